@@ -1,0 +1,4 @@
+# srf_build: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
+# what each folder holds). Until then the target exists so the layering is in place.
+add_library(srf_build INTERFACE)
+target_link_libraries(srf_build INTERFACE srf_core)

@@ -1,0 +1,25 @@
+#pragma once
+// A subcommand of `srf`: parse -> check -> one library call -> report (STYLE.md habit 4).
+// Each command file defines one Register* function that adds its CLI11 subcommand and returns the
+// function run when it is chosen. A subcommand exists here only once it works.
+
+#include <functional>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+namespace srf::cli {
+
+// Returns the action run after parsing when this subcommand (or one of its own) was chosen.
+using Action = std::function<int()>;
+
+struct Registered {
+  CLI::App* app;
+  Action action;
+};
+
+std::vector<Registered> RegisterRig(CLI::App* parent);
+std::vector<Registered> RegisterScan(CLI::App* parent);
+std::vector<Registered> RegisterImage(CLI::App* parent);
+
+}  // namespace srf::cli

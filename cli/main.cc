@@ -1,0 +1,78 @@
+// srf: the srfkit program. `srf <stage> [options]`, in the manner of colmap and git.
+
+#include <cstdio>
+#include <exception>
+
+#include <fmt/format.h>
+#include <CLI/CLI.hpp>
+
+#include "cli/command.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/parallel.h"
+#include "core/version.h"
+
+namespace {
+
+int Run(int argc, char** argv) {
+  CLI::App app{
+      "srfkit: scan a real object on a turntable rig and render it relit and deformed.\n"
+      "Stages chain through one scan folder; `srf <command> --help` describes each."};
+  app.name("srf");
+  app.set_version_flag("--version",
+                       fmt::format("srf {} (git {})", srf::kVersion, srf::kGitRevision));
+  int threads = 0;
+  bool quiet = false;
+  int verbose = 0;
+  app.add_option("--threads", threads, "worker threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("-q,--quiet", quiet, "errors only, no progress");
+  app.add_flag("-v,--verbose", verbose, "more detail (repeat for trace)");
+  app.require_subcommand(1);
+
+  std::vector<srf::cli::Registered> commands;
+  for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage}) {
+    auto r = reg(&app);
+    commands.insert(commands.end(), r.begin(), r.end());
+  }
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "srf: %s\n", e.what());
+    std::fprintf(stderr, "srf: run `srf --help` for usage\n");
+    return 2;
+  }
+  srf::InitLogging(quiet ? -1 : verbose);
+  srf::SetThreadCount(threads);
+  for (const auto& c : commands)
+    if (c.app->parsed() && c.action) {
+      // Run the most specific parsed subcommand: a parent with parsed children defers to them.
+      bool child_parsed = false;
+      for (const auto& d : commands)
+        if (d.app != c.app && d.app->parsed() && d.app->get_parent() == c.app) child_parsed = true;
+      if (!child_parsed) return c.action();
+    }
+  std::fprintf(stderr, "srf: choose a command; run `srf --help`\n");
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (const srf::Error& e) {
+    std::fprintf(stderr, "srf: error: %s\n", e.what());
+    return e.ExitCode();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "srf: error: %s\n", e.what());
+    return 1;
+  }
+}

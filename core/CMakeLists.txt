@@ -1,0 +1,7 @@
+add_library(srf_core
+  camera.cc error.cc fs.cc geometry.cc image.cc log.cc options.h parallel.cc progress.cc rig.cc
+  scan.cc yaml_map.cc)
+add_dependencies(srf_core srf_version_header)
+target_link_libraries(srf_core PUBLIC
+  Eigen3::Eigen opencv_core opencv_imgcodecs OpenEXR::OpenEXR fmt::fmt spdlog::spdlog
+  yaml-cpp::yaml-cpp nlohmann_json::nlohmann_json CLI11::CLI11 Threads::Threads)

@@ -1,0 +1,63 @@
+#pragma once
+// Files: atomic writes, whole-file reads, content digests.
+//
+// Every file srfkit writes goes to a temporary name beside its final path, is flushed with
+// fsync, and is renamed into place (then the directory is fsynced), so a crash or a kill never
+// leaves a half-written file under its real name, and an existing file is replaced only by a
+// complete new one.
+//
+//   AtomicOutput out("scan/hdr/v000_l00.exr");
+//   WriteExr(out.temp_path(), image);   // any writer that takes a path
+//   out.Commit();                        // fsync + rename; without it the temp file is removed
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace srf {
+
+namespace fs = std::filesystem;
+
+class AtomicOutput {
+ public:
+  explicit AtomicOutput(fs::path final_path);
+  ~AtomicOutput();
+  AtomicOutput(const AtomicOutput&) = delete;
+  AtomicOutput& operator=(const AtomicOutput&) = delete;
+
+  const fs::path& temp_path() const { return temp_path_; }
+  const fs::path& final_path() const { return final_path_; }
+  // fsyncs the temporary file, renames it to the final path and fsyncs the directory.
+  // Throws RuntimeError (disk full, permissions); the temporary is removed on failure.
+  void Commit();
+
+ private:
+  fs::path final_path_, temp_path_;
+  bool committed_ = false;
+};
+
+// Writes bytes to path atomically (creating parent folders).
+void WriteFileAtomic(const fs::path& path, std::string_view bytes);
+// Reads a whole file; throws InputError naming the path when it is missing or unreadable.
+std::string ReadFile(const fs::path& path);
+
+// SHA-256 (FIPS 180-4) of bytes or of a file's contents, as lowercase hex.
+std::string Sha256Hex(std::string_view bytes);
+std::string Sha256File(const fs::path& path);
+
+class Sha256 {
+ public:
+  Sha256();
+  void Update(const void* data, size_t size);
+  std::string FinalHex();
+
+ private:
+  void Block(const uint8_t* p);
+  uint32_t h_[8];
+  uint8_t buf_[64];
+  size_t buf_len_ = 0;
+  uint64_t total_ = 0;
+};
+
+}  // namespace srf

@@ -1,0 +1,189 @@
+#include "core/scan.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <ctime>
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "core/version.h"
+
+namespace srf {
+namespace {
+
+double SteadySeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+bool IsTemporary(const fs::path& p) {
+  const std::string name = p.filename().string();
+  return name.find(".tmp.") != std::string::npos || name == ".lock";
+}
+
+}  // namespace
+
+std::string NowUtc() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+ScanFolder ScanFolder::Create(const fs::path& root) {
+  std::error_code ec;
+  if (fs::exists(root) && !fs::is_empty(root, ec))
+    throw InputError(root.string(), "", "expected a new or empty folder for the scan");
+  fs::create_directories(root, ec);
+  if (ec)
+    throw RuntimeError(
+        fmt::format("{}: cannot create the scan folder: {}", root.string(), ec.message()));
+  ScanFolder s(root);
+  s.manifest_ = {{"format", "srfkit-scan"},
+                 {"format_version", kScanFormatVersion},
+                 {"tool_version", fmt::format("{} ({})", kVersion, kGitRevision)},
+                 {"created_utc", NowUtc()},
+                 {"stages", nlohmann::json::array()}};
+  s.Save();
+  return s;
+}
+
+ScanFolder ScanFolder::Open(const fs::path& root) {
+  const fs::path mf = root / "scan.json";
+  if (!fs::exists(mf))
+    throw InputError(mf.string(), "",
+                     "not a scan folder (no scan.json); create one with srf acquire");
+  ScanFolder s(root);
+  try {
+    s.manifest_ = nlohmann::json::parse(ReadFile(mf));
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(mf.string(), "", fmt::format("malformed JSON: {}", e.what()));
+  }
+  const auto& m = s.manifest_;
+  if (!m.is_object() || m.value("format", "") != "srfkit-scan")
+    throw InputError(mf.string(), "format", "expected \"srfkit-scan\"");
+  if (!m.contains("format_version") || !m["format_version"].is_number_integer())
+    throw InputError(mf.string(), "format_version", "expected an integer");
+  if (m["format_version"].get<int>() > kScanFormatVersion)
+    throw InputError(mf.string(), "format_version",
+                     fmt::format("expected at most {} (written by a newer srfkit?), got {}",
+                                 kScanFormatVersion, m["format_version"].get<int>()));
+  if (!m.contains("stages") || !m["stages"].is_array())
+    throw InputError(mf.string(), "stages", "expected a list of stage records");
+  return s;
+}
+
+std::vector<std::string> ScanFolder::ListFiles(const std::string& relative) const {
+  std::vector<std::string> out;
+  const fs::path p = root_ / relative;
+  if (fs::is_regular_file(p)) {
+    out.push_back(relative);
+  } else if (fs::is_directory(p)) {
+    for (const auto& e : fs::recursive_directory_iterator(p)) {
+      if (e.is_regular_file() && !IsTemporary(e.path()))
+        out.push_back(fs::relative(e.path(), root_).generic_string());
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::map<std::string, std::string> ScanFolder::Digest(const std::vector<std::string>& paths) const {
+  std::map<std::string, std::string> d;
+  for (const auto& rel : paths) {
+    const auto files = ListFiles(rel);
+    if (files.empty()) d[rel] = "missing";
+    for (const auto& f : files) d[f] = Sha256File(root_ / f);
+  }
+  return d;
+}
+
+StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::json& options,
+                                   const std::vector<std::string>& inputs) const {
+  StageRecord r;
+  r.stage = stage;
+  r.options = options;
+  r.inputs = Digest(inputs);
+  r.started_utc = NowUtc();
+  r.start_steady = SteadySeconds();
+  return r;
+}
+
+const nlohmann::json* ScanFolder::LastRecord(const std::string& stage) const {
+  const auto& stages = manifest_["stages"];
+  for (auto it = stages.rbegin(); it != stages.rend(); ++it)
+    if (it->value("stage", "") == stage) return &*it;
+  return nullptr;
+}
+
+bool ScanFolder::IsUpToDate(const StageRecord& begun) const {
+  const nlohmann::json* last = LastRecord(begun.stage);
+  if (!last || last->value("status", "") != "ok") return false;
+  if ((*last)["options"] != begun.options) return false;
+  if ((*last)["inputs"] != nlohmann::json(begun.inputs)) return false;
+  for (const auto& [rel, digest] : (*last)["outputs"].items()) {
+    const fs::path p = root_ / rel;
+    if (!fs::is_regular_file(p) || Sha256File(p) != digest.get<std::string>()) return false;
+  }
+  return true;
+}
+
+void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outputs,
+                             const std::string& status) {
+  r.outputs = Digest(outputs);
+  r.status = status;
+  r.seconds = SteadySeconds() - r.start_steady;
+  nlohmann::json rec = {
+      {"stage", r.stage},     {"options", r.options},
+      {"inputs", r.inputs},   {"outputs", r.outputs},
+      {"status", r.status},   {"started_utc", r.started_utc},
+      {"seconds", r.seconds}, {"tool_version", fmt::format("{} ({})", kVersion, kGitRevision)}};
+  // One record per stage: the latest run replaces the previous one.
+  auto& stages = manifest_["stages"];
+  for (auto it = stages.begin(); it != stages.end();) {
+    if (it->value("stage", "") == r.stage)
+      it = stages.erase(it);
+    else
+      ++it;
+  }
+  stages.push_back(std::move(rec));
+  Save();
+}
+
+void ScanFolder::Save() const { WriteFileAtomic(root_ / "scan.json", manifest_.dump(2) + "\n"); }
+
+ScanLock::ScanLock(const fs::path& root) {
+  const fs::path p = root / ".lock";
+  fd_ = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0)
+    throw RuntimeError(
+        fmt::format("{}: cannot open lock file: {}", p.string(), std::strerror(errno)));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    char buf[32] = {0};
+    const ssize_t n = ::pread(fd_, buf, sizeof buf - 1, 0);
+    ::close(fd_);
+    fd_ = -1;
+    throw RuntimeError(fmt::format("{}: another srf process (pid {}) is writing this scan",
+                                   root.string(), n > 0 ? std::string(buf, size_t(n)) : "?"));
+  }
+  const std::string pid = std::to_string(::getpid());
+  if (::ftruncate(fd_, 0) == 0) {
+    [[maybe_unused]] ssize_t w = ::pwrite(fd_, pid.data(), pid.size(), 0);
+  }
+}
+
+ScanLock::~ScanLock() {
+  if (fd_ >= 0) {
+    ::flock(fd_, LOCK_UN);
+    ::close(fd_);
+  }
+}
+
+}  // namespace srf

@@ -1,0 +1,89 @@
+#pragma once
+// The scan folder (DESIGN.md section 4): one folder per object that every stage reads and writes.
+//
+//   ScanFolder scan = ScanFolder::Create("doll/", rig_yaml_text);  // or ScanFolder::Open
+//   ScanLock lock(scan);                          // one writer at a time
+//   StageRecord rec = scan.BeginStage("build", options_json, {"calib/rig.json", "hdr"});
+//   if (scan.IsUpToDate(rec)) return;             // same options, same inputs, outputs intact
+//   ... write outputs with AtomicOutput ...
+//   scan.FinishStage(rec, {"hull/surfels.ply"});  // digests outputs, records the run
+//
+// scan.json holds the format version, the tool version and one record per stage (its effective
+// options, the SHA-256 of each input and output file, status, start time and duration). Inputs and
+// outputs are paths relative to the scan folder; a folder stands for every file below it.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/fs.h"
+
+namespace srf {
+
+inline constexpr int kScanFormatVersion = 1;
+
+struct StageRecord {
+  std::string stage;
+  nlohmann::json options;
+  std::map<std::string, std::string> inputs;   // relative path -> sha256
+  std::map<std::string, std::string> outputs;  // relative path -> sha256
+  std::string status;                          // "ok" or "failed"
+  std::string started_utc;
+  double seconds = 0;
+  double start_steady = 0;  // not stored
+};
+
+class ScanFolder {
+ public:
+  // Creates the folder (it must be absent or empty) with a fresh scan.json.
+  static ScanFolder Create(const fs::path& root);
+  // Opens an existing scan; InputError when scan.json is missing, malformed or of a newer format.
+  static ScanFolder Open(const fs::path& root);
+
+  const fs::path& root() const { return root_; }
+  fs::path Path(const std::string& relative) const { return root_ / relative; }
+  const nlohmann::json& manifest() const { return manifest_; }
+
+  // Digests the given inputs now and stamps the start time.
+  StageRecord BeginStage(const std::string& stage, const nlohmann::json& options,
+                         const std::vector<std::string>& inputs) const;
+  // True when the last run of this stage succeeded with the same options and input digests, and
+  // every output it recorded still has its recorded digest.
+  bool IsUpToDate(const StageRecord& begun) const;
+  // Digests the outputs and writes scan.json atomically with the record in place of the old one.
+  void FinishStage(StageRecord record, const std::vector<std::string>& outputs,
+                   const std::string& status = "ok");
+  // The last record of a stage, or null.
+  const nlohmann::json* LastRecord(const std::string& stage) const;
+
+  // Every regular file under relative (a file or a folder), relative to the root, sorted;
+  // skips temporaries (*.tmp.*) and the lock.
+  std::vector<std::string> ListFiles(const std::string& relative) const;
+
+ private:
+  explicit ScanFolder(fs::path root) : root_(std::move(root)) {}
+  std::map<std::string, std::string> Digest(const std::vector<std::string>& paths) const;
+  void Save() const;
+  fs::path root_;
+  nlohmann::json manifest_;
+};
+
+// An exclusive lock on a scan (flock on SCAN/.lock), held for the object's lifetime. A second
+// process gets RuntimeError naming the holder's pid, immediately rather than waiting.
+class ScanLock {
+ public:
+  explicit ScanLock(const fs::path& root);
+  ~ScanLock();
+  ScanLock(const ScanLock&) = delete;
+  ScanLock& operator=(const ScanLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+// Current time as ISO 8601 UTC, e.g. 2026-12-12T23:59:01Z.
+std::string NowUtc();
+
+}  // namespace srf

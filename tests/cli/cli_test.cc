@@ -1,0 +1,78 @@
+// Runs the srf program as a user would and checks its output and exit codes.
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <string>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "core/fs.h"
+
+namespace srf {
+namespace {
+
+struct Result {
+  int code;
+  std::string out;
+};
+
+Result Srf(const std::string& args) {
+  const std::string cmd = fmt::format("{}/cli/srf {} 2>&1", SRF_BINARY_DIR, args);
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+TEST(Cli, HelpListsWorkingCommandsOnly) {
+  const Result r = Srf("--help");
+  EXPECT_EQ(r.code, 0);
+  for (const char* c : {"rig", "scan", "image", "--threads", "--quiet"})
+    EXPECT_NE(r.out.find(c), std::string::npos) << c << "\n" << r.out;
+  EXPECT_EQ(r.out.find("not implemented"), std::string::npos);
+}
+
+TEST(Cli, VersionNamesGitRevision) {
+  const Result r = Srf("--version");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("srf 0."), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(git "), std::string::npos) << r.out;
+}
+
+TEST(Cli, BadUsageExitsTwo) {
+  EXPECT_EQ(Srf("--no-such-flag").code, 2);
+  EXPECT_EQ(Srf("frobnicate").code, 2);
+  EXPECT_EQ(Srf("rig show").code, 2);  // --rig is required
+}
+
+TEST(Cli, RigShowAndBadRigNamesTheKey) {
+  const Result ok =
+      Srf(fmt::format("rig show --rig {}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR));
+  EXPECT_EQ(ok.code, 0) << ok.out;
+  EXPECT_NE(ok.out.find("72 views"), std::string::npos) << ok.out;
+
+  const fs::path bad = fs::temp_directory_path() / fmt::format("srf_cli_bad_{}.yaml", ::getpid());
+  std::string text = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
+  text.replace(text.find("steps: 12"), 9, "steps: -12");
+  WriteFileAtomic(bad, text);
+  const Result r = Srf("rig show --rig " + bad.string());
+  fs::remove(bad);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("turntable.steps"), std::string::npos) << r.out;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << "one clear line:\n" << r.out;
+}
+
+TEST(Cli, ScanInfoOnMissingScanExitsTwo) {
+  const Result r = Srf("scan info /nonexistent/scan");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("scan.json"), std::string::npos) << r.out;
+}
+
+}  // namespace
+}  // namespace srf

@@ -1,0 +1,114 @@
+#include "core/rig.h"
+
+#include <cmath>
+#include <regex>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/yaml_map.h"
+
+namespace srf {
+namespace {
+
+const std::string kRig = R"(rig:
+  name: t
+  backend: sim
+cameras:
+  - id: cam0
+    width: 64
+    height: 48
+    intrinsics: {fx: 100}
+    cam_from_rig: {eye_m: [1, 0, 0.2], look_at: [0, 0, 0.1]}
+turntable:
+  steps: 4
+lamps:
+  - id: l0
+    line: {chip: c, offset: 0}
+    elevation_deg: 30
+    distance_m: 1.5
+)";
+
+std::string ErrorOf(const std::string& yaml) {
+  try {
+    ParseRig(YamlMap::LoadString(yaml, "rig.yaml"), "rig.yaml");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(Rig, LoadsReferenceRigs) {
+  const Rig small = LoadRig(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
+  EXPECT_EQ(small.NumViews(), 72);
+  EXPECT_EQ(small.NumLampDirections(), 24);
+  EXPECT_EQ(small.cameras[0].intrinsics.width, 256);
+  EXPECT_TRUE(small.target.has_value());
+  EXPECT_TRUE(small.sim.IsMap());
+  const Rig doll = LoadRig(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-doll.yaml");
+  EXPECT_EQ(doll.NumViews(), 432);
+  EXPECT_EQ(doll.NumLampDirections(), 60);
+}
+
+TEST(Rig, MinimalRigAndGeometry) {
+  const Rig r = ParseRig(YAML::Load(kRig), "rig.yaml");
+  EXPECT_EQ(r.cameras[0].backend, "sim");
+  EXPECT_DOUBLE_EQ(r.cameras[0].intrinsics.cx(), 31.5);
+  // Step 1 of 4 turns the object by 90 degrees: a point on +x of the object appears on +y.
+  const Eigen::Vector3d p = r.RigFromAcq(1) * Eigen::Vector3d::UnitX();
+  EXPECT_LT((p - Eigen::Vector3d::UnitY()).norm(), 1e-12);
+  // The lamp keeps its room position, so in the object's frame it turns the other way.
+  const Eigen::Vector3d l0 = r.LampPositionInAcq(0, 0, 0), l1 = r.LampPositionInAcq(0, 0, 1);
+  EXPECT_NEAR(l0.norm(), 1.5, 1e-12);
+  EXPECT_NEAR(
+      l0.dot(l1) / (1.5 * 1.5),
+      std::cos(M_PI / 2) * std::pow(std::cos(M_PI / 6), 2) + std::pow(std::sin(M_PI / 6), 2),
+      1e-12);
+}
+
+TEST(Rig, UnknownKeyNamedWithLine) {
+  std::string y = kRig;
+  y.replace(y.find("    width: 64"), 13, "    widht: 64\n    width: 64");
+  const std::string e = ErrorOf(y);
+  EXPECT_NE(e.find("cameras[0].widht"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+  EXPECT_NE(e.find("rig.yaml:6"), std::string::npos) << e;
+}
+
+TEST(Rig, WrongTypeNamed) {
+  std::string y = kRig;
+  y.replace(y.find("steps: 4"), 8, "steps: four");
+  const std::string e = ErrorOf(y);
+  EXPECT_NE(e.find("turntable.steps"), std::string::npos) << e;
+  EXPECT_NE(e.find("expected a positive integer, got \"four\""), std::string::npos) << e;
+}
+
+TEST(Rig, NegativeCountNamed) {
+  std::string y = kRig;
+  y.replace(y.find("steps: 4"), 8, "steps: -4");
+  const std::string e = ErrorOf(y);
+  EXPECT_NE(e.find("turntable.steps"), std::string::npos) << e;
+  EXPECT_NE(e.find("positive"), std::string::npos) << e;
+  std::string y2 = kRig;
+  y2.replace(y2.find("height: 48"), 10, "height: -48");
+  EXPECT_NE(ErrorOf(y2).find("cameras[0].height"), std::string::npos);
+}
+
+TEST(Rig, OtherProblemsNamed) {
+  std::string y = kRig;
+  y.replace(y.find("offset: 0"), 9, "offset: 2.5");
+  EXPECT_NE(ErrorOf(y).find("lamps[0].line.offset"), std::string::npos);
+  y = kRig;
+  y.replace(y.find("backend: sim"), 12, "backend: magic");
+  EXPECT_NE(ErrorOf(y).find("rig.backend"), std::string::npos);
+  EXPECT_NE(ErrorOf("cameras: [").find("YAML syntax"), std::string::npos);
+  EXPECT_NE(ErrorOf("[1, 2]").find("expected a mapping"), std::string::npos);
+  y = kRig;
+  y += y.substr(y.find("  - id: l0"));  // the same lamp twice
+  EXPECT_NE(ErrorOf(y).find("duplicate"), std::string::npos) << ErrorOf(y);
+}
+
+TEST(Rig, MissingFileIsInputError) { EXPECT_THROW(LoadRig("/nonexistent/rig.yaml"), InputError); }
+
+}  // namespace
+}  // namespace srf
