@@ -1,4 +1,3 @@
-# srf_hw: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
-add_library(srf_hw INTERFACE)
-target_link_libraries(srf_hw INTERFACE srf_core)
+# srf_hw: device interfaces and the real back ends (Aravis, Tic over libusb, libgpiod).
+add_library(srf_hw clock.cc)
+target_link_libraries(srf_hw PUBLIC srf_core)

@@ -1,4 +1,4 @@
-# srf_sim: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
+# srf_sim: the synthetic world, the ground-truth tracer, the sensor model and the simulated
+# devices behind the hw/ interfaces (docs/ARCHITECTURE.md).
 add_library(srf_sim INTERFACE)
-target_link_libraries(srf_sim INTERFACE srf_core)
+target_link_libraries(srf_sim INTERFACE srf_core srf_hw)
