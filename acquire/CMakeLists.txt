@@ -1,4 +1,3 @@
-# srf_acquire: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
-add_library(srf_acquire INTERFACE)
-target_link_libraries(srf_acquire INTERFACE srf_core)
+# srf_acquire: capture planning and execution, exposure brackets, HDR response and merge.
+add_library(srf_acquire hdr.cc)
+target_link_libraries(srf_acquire PUBLIC srf_core srf_hw)

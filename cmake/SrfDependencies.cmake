@@ -20,7 +20,7 @@ macro(srf_pkg_check prefix module debian_package)
 endmacro()
 
 srf_find_package(Eigen3 libeigen3-dev 3.4 NO_MODULE)
-srf_find_package(OpenCV libopencv-contrib-dev 4.6 COMPONENTS core imgproc imgcodecs calib3d aruco)
+srf_find_package(OpenCV libopencv-contrib-dev 4.6 COMPONENTS core imgproc imgcodecs calib3d photo aruco)
 srf_find_package(Ceres libceres-dev 2.1)
 srf_find_package(OpenEXR libopenexr-dev 3.1)
 srf_find_package(fmt libfmt-dev)

@@ -20,3 +20,5 @@ srf_add_test(srf_core_tests
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
+
+srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc LIBS srf_acquire opencv_photo)
