@@ -1,4 +1,4 @@
-# srf_calibrate: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
-add_library(srf_calibrate INTERFACE)
-target_link_libraries(srf_calibrate INTERFACE srf_core)
+#srf_calibrate : pattern detection, intrinsics, the turntable rig bundle adjustment, lamps, COLMAP.
+add_library(srf_calibrate pattern.cc intrinsics.cc)
+    target_link_libraries(srf_calibrate PUBLIC srf_core opencv_core opencv_imgproc opencv_calib3d
+                              opencv_aruco Ceres::ceres)

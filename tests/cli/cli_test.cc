@@ -9,6 +9,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include "core/fs.h"
 
 namespace srf {
@@ -72,6 +74,40 @@ TEST(Cli, ScanInfoOnMissingScanExitsTwo) {
   const Result r = Srf("scan info /nonexistent/scan");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("scan.json"), std::string::npos) << r.out;
+}
+
+}  // namespace
+}  // namespace srf
+
+namespace srf {
+namespace {
+
+TEST(Cli, CalibrateIntrinsicsOnDebianImagesWritesCameraJson) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_intr_{}", ::getpid());
+  fs::create_directories(dir / "images");
+  for (int i = 1; i <= 14; ++i) {
+    const fs::path p = fmt::format("/usr/share/doc/opencv-doc/examples/data/left{:02}.jpg", i);
+    if (fs::exists(p)) fs::copy_file(p, dir / "images" / p.filename());
+  }
+  const fs::path out = dir / "camera.json";
+  const Result r =
+      Srf(fmt::format("-q calibrate intrinsics --images {} --pattern chessboard:9x6:0.025 --out {}",
+                      (dir / "images").string(), out.string()));
+  EXPECT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(ReadFile(out));
+  for (const char* k : {"fx", "fy", "cx", "cy", "distortion", "rms"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_NEAR(j["fx"].get<double>(), 534, 5);
+  EXPECT_LT(j["rms"].get<double>(), 0.5);
+  // Bad pattern: exit 2, nothing written over the existing result.
+  const std::string before = ReadFile(out);
+  const Result bad =
+      Srf(fmt::format("calibrate intrinsics --images {} --pattern chessboard:9x6 --out {}",
+                      (dir / "images").string(), out.string()));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.out.find("--pattern"), std::string::npos) << bad.out;
+  EXPECT_EQ(ReadFile(out), before);
+  fs::remove_all(dir);
 }
 
 }  // namespace
