@@ -23,4 +23,4 @@ add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc LIBS srf_acquire opencv_photo)
 
-srf_add_test(srf_calibrate_tests SOURCES calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc LIBS srf_calibrate opencv_imgcodecs)
+srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc LIBS srf_calibrate opencv_imgcodecs)
