@@ -21,6 +21,6 @@ srf_add_test(srf_core_tests
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
 
-srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc LIBS srf_acquire opencv_photo)
+srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
 
 srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc LIBS srf_calibrate opencv_imgcodecs)

@@ -1,0 +1,75 @@
+#pragma once
+// The capture plan (DESIGN.md 5.3): what will be captured, in which order, how much data it
+// makes and how long the devices will take.
+//
+// Order: the background pass (object absent: per table step, one plate with every lamp on, and
+// one backlit plate where the rig has a backlight), then the calibration target and the mirror
+// sphere (when the rig describes them and targets are not turned off: the target at every table
+// step, the sphere at table step 0 under every arm position and lamp), then the object: for each
+// table step, each arm position, each lamp, one exposure bracket with all cameras triggered
+// together. A unit is one bracket of all cameras; the journal records finished units.
+//
+// Device time of a unit: for each exposure, max over cameras of (exposure + readout). Motion:
+// a trapezoidal profile per move, t(d) = d/v + v/a when d >= v^2/a, else 2 sqrt(d/a).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/rig.h"
+
+namespace srf::acquire {
+
+struct CaptureOptions {
+  std::string bracket = "fixed";  // "fixed" (the exposures below) or "adaptive"
+  std::string exposures_us = "1000,4000,16000,64000";  // fixed bracket; the paper's four
+  int max_exposures = 6;                               // adaptive: most exposures per bracket
+  bool targets = true;      // capture the calibration target and mirror sphere
+  bool backgrounds = true;  // capture background plates
+  bool keep_raw = false;    // keep raw brackets in raw/
+  template <typename V>
+  void Visit(V&& v) {
+    v("bracket", bracket, "fixed or adaptive exposure brackets");
+    v("exposures_us", exposures_us, "comma-separated exposure times of the fixed bracket");
+    v("max_exposures", max_exposures, "adaptive: most exposures per bracket");
+    v("targets", targets, "capture the calibration target and mirror sphere");
+    v("backgrounds", backgrounds, "capture background plates");
+    v("keep_raw", keep_raw, "keep raw exposure brackets");
+  }
+  std::string Check() const;
+  // The fixed bracket's times in seconds (Check() has validated them).
+  std::vector<double> FixedExposures() const;
+};
+
+enum class UnitKind { kBackground, kBacklight, kTarget, kMirrorSphere, kObject };
+const char* UnitKindName(UnitKind k);
+
+struct CaptureUnit {
+  UnitKind kind = UnitKind::kObject;
+  int step = 0;
+  int arm_position = 0;  // -1: every lamp on (plates, target)
+  int lamp = -1;         // -1: every lamp on
+};
+
+struct CapturePlan {
+  std::vector<CaptureUnit> units;
+  int64_t exposures = 0;  // camera exposures over the whole plan (all cameras)
+  int64_t raw_bytes = 0;  // raw frames as the cameras deliver them
+  int64_t hdr_bytes = 0;  // merged half-float RGB images written to hdr/
+  double exposure_s = 0;  // device time: exposure and readout
+  double motion_s = 0;    // device time: table and arm moves
+  int64_t Count(UnitKind kind) const;
+  double DeviceSeconds() const { return exposure_s + motion_s; }
+};
+
+// Duration of a move of `degrees` for the axis's speed and acceleration (trapezoid).
+double MoveSeconds(const AxisConfig& axis, double degrees);
+
+// Plans a capture of `rig`. With an adaptive bracket the exposure count is max_exposures per
+// bracket, the plan's upper bound; the capture reports how many it saved.
+CapturePlan PlanCapture(const Rig& rig, const CaptureOptions& options);
+
+// A human summary: unit counts, exposures, data volume, device time.
+std::string DescribePlan(const Rig& rig, const CapturePlan& plan, const CaptureOptions& options);
+
+}  // namespace srf::acquire
