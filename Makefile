@@ -14,9 +14,9 @@ deps:
 	@scripts/install-deps
 
 configure: deps
-	@cmake -S . -B $(OUT) -G Ninja -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) $(CMAKE_ARGS) > $(OUT).configure.log 2>&1 \
-	  || (cat $(OUT).configure.log; exit 1)
-	@grep -E "FATAL|CMake Error" $(OUT).configure.log || true
+	@mkdir -p $(OUT)
+	@cmake -S . -B $(OUT) -G Ninja -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) $(CMAKE_ARGS) > $(OUT)/configure.log 2>&1 \
+	  || (cat $(OUT)/configure.log; exit 1)
 
 build: configure
 	@cmake --build $(OUT) -j $(JOBS)
@@ -41,4 +41,4 @@ asan:
 	@$(MAKE) test OUT=out-asan BUILD_TYPE=Debug CMAKE_ARGS="-DSRF_ASAN=ON -DSRF_UBSAN=ON"
 
 clean:
-	rm -rf $(OUT) $(OUT).configure.log
+	rm -rf $(OUT)
