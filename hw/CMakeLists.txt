@@ -1,3 +1,13 @@
 # srf_hw: device interfaces and the real back ends (Aravis, Tic over libusb, libgpiod).
-add_library(srf_hw clock.cc)
-target_link_libraries(srf_hw PUBLIC srf_core)
+add_library(srf_hw
+  aravis_camera.cc
+  clock.cc
+  devices.cc
+  gpio_gpiod.cc
+  hw_check.cc
+  lamp_bank.cc
+  tic.cc
+  usb_libusb.cc)
+target_link_libraries(srf_hw
+  PUBLIC srf_core opencv_core
+  PRIVATE opencv_imgproc PkgConfig::ARAVIS PkgConfig::LIBUSB PkgConfig::GPIODCXX Threads::Threads)

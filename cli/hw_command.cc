@@ -1,0 +1,81 @@
+// srf hw list: what each device back end can find.
+// srf hw check --rig R: open every device of a rig, exercise it, print a pass/fail table.
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "cli/command.h"
+#include "core/rig.h"
+#include "hw/clock.h"
+#include "hw/devices.h"
+#include "hw/hw_check.h"
+#include "sim/devices/register.h"
+
+namespace srf::cli {
+namespace {
+
+bool UsesSim(const Rig& rig) {
+  bool sim = rig.turntable.backend == "sim" || (rig.lamp_arm && rig.lamp_arm->backend == "sim");
+  for (const auto& c : rig.cameras) sim = sim || c.backend == "sim";
+  for (const auto& l : rig.lamps) sim = sim || l.line.backend == "sim";
+  return sim;
+}
+
+int HwList() {
+  for (const auto& b : hw::ListBackends()) {
+    fmt::print("{}:\n", b.backend);
+    if (!b.problem.empty())
+      fmt::print("  cannot search: {}\n", b.problem);
+    else if (b.devices.empty())
+      fmt::print("  none found (looked for {})\n", b.looked_for);
+    for (const auto& d : b.devices) fmt::print("  {}\n", d);
+  }
+  return 0;
+}
+
+int HwCheck(const std::string& path, double move_deg) {
+  const Rig rig = LoadRig(path);
+  hw::DeviceRegistry registry = hw::RealBackends();
+  if (UsesSim(rig))
+    sim::RegisterSimDevices(&registry, rig, std::make_shared<sim::WorldState>(rig.lamps.size()),
+                            hw::SystemClock());
+  hw::CheckOptions options;
+  options.move_deg = move_deg;
+  const auto rows = hw::CheckRig(rig, registry, options, hw::SystemClock());
+  size_t w_dev = 6, w_check = 5;
+  for (const auto& r : rows) {
+    w_dev = std::max(w_dev, r.device.size());
+    w_check = std::max(w_check, r.check.size());
+  }
+  fmt::print("hw check of rig {} ({})\n", rig.name, path);
+  fmt::print("  {:<{}}  {:<{}}  {:<4}  {}\n", "device", w_dev, "check", w_check, "", "detail");
+  int failed = 0;
+  for (const auto& r : rows) {
+    fmt::print("  {:<{}}  {:<{}}  {:<4}  {}\n", r.device, w_dev, r.check, w_check,
+               r.pass ? "pass" : "FAIL", r.detail);
+    failed += !r.pass;
+  }
+  fmt::print("{} checks: {} passed, {} failed\n", rows.size(), rows.size() - failed, failed);
+  return failed ? 1 : 0;
+}
+
+}  // namespace
+
+std::vector<Registered> RegisterHw(CLI::App* parent) {
+  CLI::App* hw = parent->add_subcommand("hw", "Find and check the rig's devices");
+  hw->require_subcommand(1);
+  CLI::App* list = hw->add_subcommand("list", "Show the devices each back end can find");
+  CLI::App* check = hw->add_subcommand(
+      "check", "Open every device of a rig, move, blink and grab once, and print what passed");
+  auto path = std::make_shared<std::string>();
+  auto move_deg = std::make_shared<double>(2.0);
+  check->add_option("--rig", *path, "rig file")->required();
+  check->add_option("--move-deg", *move_deg, "how far each axis moves and back")
+      ->check(CLI::Range(0.01, 90.0));
+  return {{hw, nullptr},
+          {list, [] { return HwList(); }},
+          {check, [path, move_deg] { return HwCheck(*path, *move_deg); }}};
+}
+
+}  // namespace srf::cli

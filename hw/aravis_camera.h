@@ -1,0 +1,46 @@
+#pragma once
+// The Aravis camera back end (GigE Vision, USB3 Vision) behind hw::Camera (DESIGN.md 5.1).
+//
+// Exposure and gain go through arv_camera_set_exposure_time / arv_camera_set_gain, which fall
+// back to ExposureTimeAbs and the integer GainRaw on cameras (like Aravis's fake) without the
+// SFNC names. Frames come through a bounded pool of buffer_count buffers; a frame that arrives
+// incomplete (lost packets) is dropped and, with a software trigger, triggered again, up to
+// max_incomplete_retries times (Frame::retries counts them). On GigE the stream socket buffer is
+// fixed at socket_buffer_bytes, because the default one loses packets of the first large frame.
+// Pixels: Mono8 -> CV_8UC1, Mono16 -> CV_16UC1, RGB8 -> CV_8UC3 BGR, Bayer{RG,GB,GR,BG}8 ->
+// debayered to CV_8UC3 BGR with cv::cvtColor.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/rig.h"
+#include "hw/camera.h"
+
+namespace srf::hw {
+
+struct AravisOptions {
+  int buffer_count = 4;
+  int max_incomplete_retries = 3;
+  int socket_buffer_bytes = 4 << 20;
+  std::string hardware_trigger_source = "Line1";
+};
+
+// Opens the camera whose Aravis device id or serial number is config.address (empty: the only
+// camera found). Throws DeviceError naming config.id and what was found instead.
+std::unique_ptr<Camera> OpenAravisCamera(const CameraConfig& config, AravisOptions options = {});
+
+struct AravisDeviceInfo {
+  std::string id, vendor, model, serial, protocol, address;
+};
+// Every camera Aravis discovers now (GigE Vision on all interfaces, USB3 Vision).
+std::vector<AravisDeviceInfo> ListAravisCameras();
+
+// Converts one image buffer in a GenICam pixel format (PFNC code) to a cv::Mat as described
+// above. Checks that size holds width x height pixels; DeviceError naming `device` otherwise,
+// or for a format it does not handle.
+cv::Mat ConvertAravisImage(const void* data, size_t size, int width, int height,
+                           uint32_t pixel_format, const std::string& device);
+
+}  // namespace srf::hw

@@ -1,0 +1,70 @@
+#include "hw/devices.h"
+
+#include <fmt/format.h>
+
+#include "core/error.h"
+#include "hw/aravis_camera.h"
+#include "hw/gpio_gpiod.h"
+#include "hw/tic.h"
+#include "hw/usb_libusb.h"
+
+namespace srf::hw {
+
+void DeviceRegistry::RegisterCamera(const std::string& backend, CameraFactory f) {
+  cameras_[backend] = std::move(f);
+}
+void DeviceRegistry::RegisterAxis(const std::string& backend, AxisFactory f) {
+  axes_[backend] = std::move(f);
+}
+void DeviceRegistry::RegisterGpioChip(const std::string& backend, GpioChipFactory f) {
+  chips_[backend] = std::move(f);
+}
+
+std::unique_ptr<Camera> DeviceRegistry::OpenCamera(const CameraConfig& config) const {
+  const auto it = cameras_.find(config.backend);
+  if (it == cameras_.end())
+    throw DeviceError(fmt::format("camera {}", config.id),
+                      fmt::format("no back end registered for \"{}\" cameras", config.backend));
+  return it->second(config);
+}
+
+std::unique_ptr<StepperAxis> DeviceRegistry::OpenAxis(const std::string& id,
+                                                      const AxisConfig& config) const {
+  const auto it = axes_.find(config.backend);
+  if (it == axes_.end())
+    throw DeviceError(id, fmt::format("no back end registered for \"{}\" axes", config.backend));
+  return it->second(id, config);
+}
+
+std::unique_ptr<GpioLine> DeviceRegistry::OpenLine(const GpioLineConfig& line,
+                                                   const std::string& consumer) {
+  const std::string key = line.backend + "/" + line.chip;
+  auto open = open_chips_.find(key);
+  if (open == open_chips_.end()) {
+    const auto it = chips_.find(line.backend);
+    if (it == chips_.end())
+      throw DeviceError(fmt::format("{}:{} ({})", line.chip, line.offset, consumer),
+                        fmt::format("no back end registered for \"{}\" GPIO chips", line.backend));
+    open = open_chips_.emplace(key, it->second(line.chip)).first;
+  }
+  return open->second->RequestOutput(line.offset, consumer, line.active_low);
+}
+
+DeviceRegistry RealBackends() {
+  DeviceRegistry r;
+  r.RegisterCamera("aravis", [](const CameraConfig& c) { return OpenAravisCamera(c); });
+  r.RegisterAxis("tic", [](const std::string& id, const AxisConfig& c) {
+    return OpenTicAxis(id, c, OpenTicUsb(c.address), SystemClock());
+  });
+  r.RegisterGpioChip("gpiod", [](const std::string& chip) { return OpenGpiodChip(chip); });
+  return r;
+}
+
+std::unique_ptr<LampBank> OpenLamps(const Rig& rig, DeviceRegistry& registry) {
+  std::vector<LampBank::Lamp> lamps;
+  for (const auto& l : rig.lamps)
+    lamps.push_back({l.id, registry.OpenLine(l.line, "srf:" + l.id)});
+  return std::make_unique<LampBank>(std::move(lamps));
+}
+
+}  // namespace srf::hw

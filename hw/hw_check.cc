@@ -1,0 +1,182 @@
+#include "hw/hw_check.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+
+#include "core/error.h"
+#include "hw/aravis_camera.h"
+#include "hw/gpio_gpiod.h"
+#include "hw/usb_libusb.h"
+
+namespace srf::hw {
+namespace {
+
+// Runs one check, turning an exception into a failed row. Returns whether it passed.
+bool Run(std::vector<CheckRow>* rows, const std::string& device, const std::string& check,
+         const std::function<std::string()>& body) {
+  CheckRow row{device, check, false, ""};
+  try {
+    row.detail = body();
+    row.pass = true;
+  } catch (const std::exception& e) {
+    row.detail = e.what();
+  }
+  rows->push_back(row);
+  return row.pass;
+}
+
+void CheckCamera(const CameraConfig& config, DeviceRegistry& registry, const CheckOptions& o,
+                 std::vector<CheckRow>* rows) {
+  std::unique_ptr<Camera> cam;
+  if (!Run(rows, config.id, "open", [&] {
+        cam = registry.OpenCamera(config);
+        const CameraInfo i = cam->Info();
+        return fmt::format("{} {} #{} ({}), sensor {}x{}", i.vendor, i.model, i.serial, i.backend,
+                           i.sensor_width, i.sensor_height);
+      }))
+    return;
+  const CameraInfo info = cam->Info();
+  const double lo = std::max(config.exposure_min_us, info.exposure_min_us);
+  const double hi = std::min(config.exposure_max_us, info.exposure_max_us);
+  if (!Run(rows, config.id, "software trigger", [&] {
+        cam->SetTriggerMode(TriggerMode::kSoftware);
+        cam->StartAcquisition();
+        return std::string("armed");
+      }))
+    return;
+  for (double want : o.exposures_us) {
+    const double e = std::clamp(want, lo, std::max(lo, hi));
+    Run(rows, config.id, fmt::format("grab at {:.0f} us", e), [&] {
+      cam->SetExposureUs(e);
+      cam->Trigger();
+      const Frame f = cam->Grab(o.grab_timeout_s);
+      const cv::Scalar mean = cv::mean(f.image);
+      return fmt::format("{}x{} frame {}, exposure read back {:.1f} us, mean {:.1f}", f.image.cols,
+                         f.image.rows, f.frame_id, f.settings.exposure_us, mean[0]);
+    });
+  }
+  try {
+    cam->StopAcquisition();
+  } catch (const std::exception&) {
+  }
+}
+
+void CheckAxis(const std::string& id, const AxisConfig& config, DeviceRegistry& registry,
+               const CheckOptions& o, Clock& clock, std::vector<CheckRow>* rows) {
+  std::unique_ptr<StepperAxis> axis;
+  if (!Run(rows, id, "open, energize", [&] {
+        axis = registry.OpenAxis(id, config);
+        const AxisState s = axis->State();
+        return fmt::format("at {:.3f} deg, {}, errors: {}", s.position_deg,
+                           s.energized ? "energized" : "not energized",
+                           s.error_text.empty() ? "none" : s.error_text);
+      }))
+    return;
+  Run(rows, id, fmt::format("move {:+g} deg and back", o.move_deg), [&] {
+    const double start = axis->State().position_deg;
+    const double t0 = clock.Now();
+    axis->MoveTo(start + o.move_deg, config.speed_deg_s, config.accel_deg_s2);
+    axis->WaitUntilThere(config.tolerance_deg, o.move_timeout_s);
+    const double out = axis->State().position_deg;
+    axis->MoveTo(start, config.speed_deg_s, config.accel_deg_s2);
+    axis->WaitUntilThere(config.tolerance_deg, o.move_timeout_s);
+    const double back = axis->State().position_deg;
+    return fmt::format("reached {:.3f} deg, back at {:.3f} deg, {:.2f} s", out, back,
+                       clock.Now() - t0);
+  });
+  try {
+    axis->Deenergize();
+  } catch (const std::exception&) {
+  }
+}
+
+void CheckLine(const std::string& id, const GpioLineConfig& line, DeviceRegistry& registry,
+               const CheckOptions& o, Clock& clock, std::vector<CheckRow>* rows) {
+  Run(rows, id, fmt::format("blink {}:{}", line.chip, line.offset), [&] {
+    std::vector<LampBank::Lamp> one;
+    one.push_back({id, registry.OpenLine(line, "srf:check:" + id)});
+    LampBank bank(std::move(one));  // off again however this ends
+    bank.Set(0, true);
+    const bool on = bank.IsOn(0);
+    clock.SleepFor(o.blink_s);
+    bank.Set(0, false);
+    const bool off = !bank.IsOn(0);
+    if (!on || !off)
+      throw DeviceError(id, fmt::format("line read back {} after on, {} after off", on, !off));
+    return fmt::format("on {:.2f} s, read back on and off", o.blink_s);
+  });
+}
+
+}  // namespace
+
+std::vector<BackendListing> ListBackends() {
+  std::vector<BackendListing> out;
+  {
+    BackendListing l{"aravis cameras", {}, "",
+                     "GigE Vision cameras on every network interface and USB3 Vision cameras; "
+                     "check the cable, the camera's IP address and the interface"};
+    try {
+      for (const auto& d : ListAravisCameras())
+        l.devices.push_back(fmt::format("{}  {} {} serial {} ({} at {})", d.id, d.vendor, d.model,
+                                        d.serial, d.protocol, d.address));
+    } catch (const std::exception& e) {
+      l.problem = e.what();
+    }
+    out.push_back(l);
+  }
+  {
+    BackendListing l{"tic controllers (libusb)", {}, "",
+                     TicSearchDescription("") +
+                         "; check the cable, `lsusb -d 1ffb:` and the udev rule in "
+                         "docs/HARDWARE.md"};
+    try {
+      for (const auto& t : ListTicUsb())
+        l.devices.push_back(fmt::format("{} #{} on bus {} address {}{}", t.product,
+                                        t.serial.empty() ? "?" : t.serial, t.bus, t.address,
+                                        t.problem.empty() ? "" : ": " + t.problem));
+    } catch (const std::exception& e) {
+      l.problem = e.what();
+    }
+    out.push_back(l);
+  }
+  {
+    BackendListing l{"gpio chips (libgpiod)", {}, "",
+                     "/dev/gpiochip*; the kernel needs CONFIG_GPIO_CDEV and the user access "
+                     "(docs/HARDWARE.md)"};
+    try {
+      for (const auto& c : ListGpiodChips())
+        l.devices.push_back(fmt::format("{} [{}] {} lines", c.name, c.label, c.num_lines));
+    } catch (const std::exception& e) {
+      l.problem = e.what();
+    }
+    out.push_back(l);
+  }
+  return out;
+}
+
+std::vector<CheckRow> CheckRig(const Rig& rig, DeviceRegistry& registry,
+                               const CheckOptions& options, std::shared_ptr<Clock> clock) {
+  std::vector<CheckRow> rows;
+  CheckAxis("turntable", rig.turntable, registry, options, *clock, &rows);
+  if (rig.lamp_arm) CheckAxis("lamp_arm", *rig.lamp_arm, registry, options, *clock, &rows);
+  for (const auto& l : rig.lamps) CheckLine(l.id, l.line, registry, options, *clock, &rows);
+  if (rig.backlight) CheckLine("backlight", *rig.backlight, registry, options, *clock, &rows);
+  for (const auto& c : rig.cameras) {
+    if (c.trigger)
+      Run(&rows, c.id, fmt::format("trigger pulse {}:{}", c.trigger->chip, c.trigger->offset),
+          [&] {
+            TriggerLine t(registry.OpenLine(*c.trigger, "srf:trigger:" + c.id), clock);
+            const double w = t.Pulse(options.trigger_pulse_s);
+            return fmt::format("asked {:.3f} ms, measured {:.3f} ms", options.trigger_pulse_s * 1e3,
+                               w * 1e3);
+          });
+    CheckCamera(c, registry, options, &rows);
+  }
+  return rows;
+}
+
+}  // namespace srf::hw

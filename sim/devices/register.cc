@@ -1,0 +1,39 @@
+#include "sim/devices/register.h"
+
+#include "hw/tic.h"
+#include "sim/devices/sim_gpio.h"
+#include "sim/devices/sim_tic.h"
+
+namespace srf::sim {
+
+void RegisterSimDevices(hw::DeviceRegistry* registry, const Rig& rig,
+                        std::shared_ptr<WorldState> world, std::shared_ptr<hw::Clock> clock) {
+  registry->RegisterAxis("sim", [world, clock](const std::string& id, const AxisConfig& c) {
+    SimTicOptions o;
+    o.serial = "SIM-" + id;
+    o.world_axis = id == "turntable" ? WorldAxis::kTable : WorldAxis::kArm;
+    o.steps_per_degree = c.StepsPerDegree();
+    o.direction = c.direction;
+    auto tic = std::make_shared<SimTic>(clock, o, world);
+    return hw::OpenTicAxis(id, c, tic->Connect(), clock);
+  });
+  registry->RegisterGpioChip("sim", [rig, world, clock](const std::string& chip) {
+    SimGpioWiring wiring;
+    int lines = 32;
+    for (size_t i = 0; i < rig.lamps.size(); ++i) {
+      const GpioLineConfig& l = rig.lamps[i].line;
+      if (l.backend != "sim" || l.chip != chip) continue;
+      wiring.lamp_of_offset[l.offset] = int(i);
+      lines = std::max(lines, l.offset + 1);
+    }
+    if (rig.backlight && rig.backlight->backend == "sim" && rig.backlight->chip == chip) {
+      wiring.backlight_offset = rig.backlight->offset;
+      lines = std::max(lines, rig.backlight->offset + 1);
+    }
+    for (const auto& c : rig.cameras)
+      if (c.trigger && c.trigger->chip == chip) lines = std::max(lines, c.trigger->offset + 1);
+    return std::make_shared<SimGpioChip>(chip, lines, wiring, world, clock);
+  });
+}
+
+}  // namespace srf::sim
