@@ -60,7 +60,11 @@ class AravisCamera : public Camera {
 
   ~AravisCamera() override {
     try {
-      StopAcquisition();
+      // A lost camera would make every register write wait out GVCP's retries.
+      if (lost_)
+        g_clear_object(&stream_);
+      else
+        StopAcquisition();
     } catch (const std::exception& e) {
       spdlog::debug("{}: stopping on close: {}", name_, e.what());
     }
@@ -172,6 +176,7 @@ class AravisCamera : public Camera {
   }
 
   Frame Grab(double timeout_s) override {
+    if (lost_) throw DeviceError(name_, "the camera stopped answering earlier; reopen it");
     if (!stream_) throw DeviceError(name_, "Grab() before StartAcquisition()");
     const auto deadline =
         std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
@@ -181,7 +186,7 @@ class AravisCamera : public Camera {
           std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
       ArvBuffer* buffer =
           left > 0 ? arv_stream_timeout_pop_buffer(stream_, guint64(left * 1e6)) : nullptr;
-      if (!buffer) throw NoFrame(timeout_s);
+      if (!buffer) ThrowNoFrame(timeout_s);
       const ArvBufferStatus status = arv_buffer_get_status(buffer);
       if (status != ARV_BUFFER_STATUS_SUCCESS) {
         arv_stream_push_buffer(stream_, buffer);
@@ -219,19 +224,20 @@ class AravisCamera : public Camera {
 
  private:
   // Tells a camera that stopped answering from one that answers but sent no frame.
-  DeviceError NoFrame(double timeout_s) {
+  [[noreturn]] void ThrowNoFrame(double timeout_s) {
     GError* err = nullptr;
     arv_camera_get_exposure_time(camera_, &err);
     if (err) {
+      lost_ = true;
       std::string msg = fmt::format("no frame within {:.2f} s and the camera stopped answering "
                                     "({}): disconnected or powered off?",
                                     timeout_s, err->message);
       g_error_free(err);
-      return DeviceError(name_, msg);
+      throw DeviceError(name_, msg);
     }
     guint64 completed = 0, failures = 0, underruns = 0;
     arv_stream_get_statistics(stream_, &completed, &failures, &underruns);
-    return TimeoutError(
+    throw TimeoutError(
         name_, fmt::format("no frame within {:.2f} s (trigger {}; stream: {} completed, {} "
                            "failed, {} underruns)",
                            timeout_s,
@@ -248,6 +254,7 @@ class AravisCamera : public Camera {
   CameraInfo info_;
   CameraSettings settings_;
   TriggerMode trigger_ = TriggerMode::kFreeRun;
+  bool lost_ = false;
 };
 
 }  // namespace
