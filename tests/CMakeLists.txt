@@ -22,5 +22,5 @@ srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_hw_tests
-  SOURCES hw/aravis_camera_test.cc
+  SOURCES hw/aravis_camera_test.cc hw/tic_test.cc
   LIBS srf_hw srf_sim_devices PkgConfig::ARAVIS)

@@ -177,6 +177,10 @@ TEST(AravisCamera, CameraThatDisappearsGivesAClearError) {
     EXPECT_NE(msg.find("cam7"), std::string::npos) << msg;
     EXPECT_NE(msg.find("stopped answering"), std::string::npos) << msg;
   }
+  // Power the camera back on before closing: closing a vanished camera waits out GVCP's retries
+  // on every register it writes (about 10 s), which this test need not measure.
+  fake = std::make_unique<FakeGvCamera>("SRFGONE1");
+  cam.reset();
 }
 
 TEST(AravisCamera, MissingCameraNamesWhatWasLookedFor) {
