@@ -73,9 +73,9 @@ std::vector<Registered> RegisterHw(CLI::App* parent) {
   check->add_option("--rig", *path, "rig file")->required();
   check->add_option("--move-deg", *move_deg, "how far each axis moves and back")
       ->check(CLI::Range(0.01, 90.0));
-  return {{hw, nullptr},
-          {list, [] { return HwList(); }},
-          {check, [path, move_deg] { return HwCheck(*path, *move_deg); }}};
+  return {{hw, nullptr}, {list, [] { return HwList(); }}, {check, [path, move_deg] {
+                                                             return HwCheck(*path, *move_deg);
+                                                           }}};
 }
 
 }  // namespace srf::cli

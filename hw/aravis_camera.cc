@@ -103,8 +103,8 @@ class AravisCamera : public Camera {
   void SetRegion(const Region& r) override {
     GError* err = nullptr;
     arv_camera_set_region(camera_, r.x, r.y, r.width, r.height, &err);
-    ThrowIf(err, name_, fmt::format("setting the region to {}x{}+{}+{}", r.width, r.height, r.x,
-                                    r.y));
+    ThrowIf(err, name_,
+            fmt::format("setting the region to {}x{}+{}+{}", r.width, r.height, r.x, r.y));
   }
   void SetTriggerMode(TriggerMode mode) override {
     GError* err = nullptr;
@@ -145,6 +145,8 @@ class AravisCamera : public Camera {
     arv_camera_set_acquisition_mode(camera_, ARV_ACQUISITION_MODE_CONTINUOUS, &err);
     ThrowIf(err, name_, "setting continuous acquisition");
     settings_ = Settings();
+    if (arv_camera_is_gv_device(camera_) && !options_.packet_socket)
+      arv_camera_gv_set_stream_options(camera_, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
     stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &err);
     ThrowIf(err, name_, "creating the stream");
     if (ARV_IS_GV_STREAM(stream_))
@@ -229,9 +231,10 @@ class AravisCamera : public Camera {
     arv_camera_get_exposure_time(camera_, &err);
     if (err) {
       lost_ = true;
-      std::string msg = fmt::format("no frame within {:.2f} s and the camera stopped answering "
-                                    "({}): disconnected or powered off?",
-                                    timeout_s, err->message);
+      std::string msg = fmt::format(
+          "no frame within {:.2f} s and the camera stopped answering "
+          "({}): disconnected or powered off?",
+          timeout_s, err->message);
       g_error_free(err);
       throw DeviceError(name_, msg);
     }

@@ -24,6 +24,9 @@ struct AravisOptions {
   int buffer_count = 4;
   int max_incomplete_retries = 3;
   int socket_buffer_bytes = 4 << 20;
+  // GigE: let Aravis read the stream through a packet socket where it can (needs
+  // CAP_NET_RAW); false forces the standard UDP socket, whose buffer socket_buffer_bytes sets.
+  bool packet_socket = true;
   std::string hardware_trigger_source = "Line1";
 };
 

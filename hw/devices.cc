@@ -62,8 +62,7 @@ DeviceRegistry RealBackends() {
 
 std::unique_ptr<LampBank> OpenLamps(const Rig& rig, DeviceRegistry& registry) {
   std::vector<LampBank::Lamp> lamps;
-  for (const auto& l : rig.lamps)
-    lamps.push_back({l.id, registry.OpenLine(l.line, "srf:" + l.id)});
+  for (const auto& l : rig.lamps) lamps.push_back({l.id, registry.OpenLine(l.line, "srf:" + l.id)});
   return std::make_unique<LampBank>(std::move(lamps));
 }
 

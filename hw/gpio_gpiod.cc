@@ -48,8 +48,8 @@ class GpiodChip : public GpioChip {
                                           bool active_low) override {
     const std::string what = fmt::format("{}:{} ({})", chip_.name(), offset, consumer);
     if (offset < 0 || offset >= num_lines())
-      throw DeviceError(what, fmt::format("no such line: the chip has lines 0..{}",
-                                          num_lines() - 1));
+      throw DeviceError(what,
+                        fmt::format("no such line: the chip has lines 0..{}", num_lines() - 1));
     try {
       gpiod::line line = chip_.get_line(unsigned(offset));
       if (line.is_requested() || line.is_used())

@@ -116,7 +116,9 @@ void CheckLine(const std::string& id, const GpioLineConfig& line, DeviceRegistry
 std::vector<BackendListing> ListBackends() {
   std::vector<BackendListing> out;
   {
-    BackendListing l{"aravis cameras", {}, "",
+    BackendListing l{"aravis cameras",
+                     {},
+                     "",
                      "GigE Vision cameras on every network interface and USB3 Vision cameras; "
                      "check the cable, the camera's IP address and the interface"};
     try {
@@ -129,7 +131,9 @@ std::vector<BackendListing> ListBackends() {
     out.push_back(l);
   }
   {
-    BackendListing l{"tic controllers (libusb)", {}, "",
+    BackendListing l{"tic controllers (libusb)",
+                     {},
+                     "",
                      TicSearchDescription("") +
                          "; check the cable, `lsusb -d 1ffb:` and the udev rule in "
                          "docs/HARDWARE.md"};
@@ -144,7 +148,9 @@ std::vector<BackendListing> ListBackends() {
     out.push_back(l);
   }
   {
-    BackendListing l{"gpio chips (libgpiod)", {}, "",
+    BackendListing l{"gpio chips (libgpiod)",
+                     {},
+                     "",
                      "/dev/gpiochip*; the kernel needs CONFIG_GPIO_CDEV and the user access "
                      "(docs/HARDWARE.md)"};
     try {
@@ -167,13 +173,12 @@ std::vector<CheckRow> CheckRig(const Rig& rig, DeviceRegistry& registry,
   if (rig.backlight) CheckLine("backlight", *rig.backlight, registry, options, *clock, &rows);
   for (const auto& c : rig.cameras) {
     if (c.trigger)
-      Run(&rows, c.id, fmt::format("trigger pulse {}:{}", c.trigger->chip, c.trigger->offset),
-          [&] {
-            TriggerLine t(registry.OpenLine(*c.trigger, "srf:trigger:" + c.id), clock);
-            const double w = t.Pulse(options.trigger_pulse_s);
-            return fmt::format("asked {:.3f} ms, measured {:.3f} ms", options.trigger_pulse_s * 1e3,
-                               w * 1e3);
-          });
+      Run(&rows, c.id, fmt::format("trigger pulse {}:{}", c.trigger->chip, c.trigger->offset), [&] {
+        TriggerLine t(registry.OpenLine(*c.trigger, "srf:trigger:" + c.id), clock);
+        const double w = t.Pulse(options.trigger_pulse_s);
+        return fmt::format("asked {:.3f} ms, measured {:.3f} ms", options.trigger_pulse_s * 1e3,
+                           w * 1e3);
+      });
     CheckCamera(c, registry, options, &rows);
   }
   return rows;

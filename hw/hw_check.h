@@ -21,9 +21,9 @@ struct BackendListing {
 std::vector<BackendListing> ListBackends();
 
 struct CheckOptions {
-  double move_deg = 2;        // each axis moves this far and back
+  double move_deg = 2;  // each axis moves this far and back
   double move_timeout_s = 30;
-  double blink_s = 0.2;       // each lamp stays on this long
+  double blink_s = 0.2;                    // each lamp stays on this long
   double exposures_us[2] = {5000, 20000};  // clamped to the camera's and the rig's range
   double grab_timeout_s = 5;
   double trigger_pulse_s = 0.001;

@@ -81,7 +81,8 @@ void InstallLampSignalHandlers() {
   static std::once_flag once;
   std::call_once(once, [] {
     if (pipe(g_signal_pipe) != 0) {
-      spdlog::error("cannot create the signal pipe: lamps will not be turned off on SIGINT/SIGTERM");
+      spdlog::error(
+          "cannot create the signal pipe: lamps will not be turned off on SIGINT/SIGTERM");
       return;
     }
     std::thread(WatchSignals).detach();

@@ -81,8 +81,8 @@ class TicAxis : public StepperAxis {
     Quick(tic::kExitSafeStart);
     const TicVariables v = ReadVariables();
     if (!(v.misc_flags & tic::kFlagEnergized))
-      throw DeviceError(name_, fmt::format("did not energize (errors: {})",
-                                           OrNone(tic::ErrorText(v.errors))));
+      throw DeviceError(
+          name_, fmt::format("did not energize (errors: {})", OrNone(tic::ErrorText(v.errors))));
     StartKeepAlive();
   }
 
@@ -101,11 +101,12 @@ class TicAxis : public StepperAxis {
     const int64_t speed = std::llround(k * speed_deg_s * 10000.0);
     const int64_t accel = std::llround(k * accel_deg_s2 * 100.0);
     if (speed < 1 || speed > 500'000'000)
-      throw DeviceError(name_, fmt::format("speed {} deg/s is {} steps/s, outside the Tic's 0..50000",
-                                           speed_deg_s, speed / 10000.0));
+      throw DeviceError(name_,
+                        fmt::format("speed {} deg/s is {} steps/s, outside the Tic's 0..50000",
+                                    speed_deg_s, speed / 10000.0));
     if (accel < 100 || accel > std::numeric_limits<int32_t>::max())
-      throw DeviceError(name_, fmt::format("acceleration {} deg/s^2 is outside the Tic's range",
-                                           accel_deg_s2));
+      throw DeviceError(
+          name_, fmt::format("acceleration {} deg/s^2 is outside the Tic's range", accel_deg_s2));
     const int32_t target = StepsFromDeg(position_deg);
     {
       // A timeout or error while holding re-arms safe start; a move is the intent to move again.
@@ -128,10 +129,10 @@ class TicAxis : public StepperAxis {
       RethrowKeepAliveError();
       const TicVariables v = ReadVariables();
       if (v.errors != 0)
-        throw DeviceError(name_, fmt::format("stopped at {:.3f} deg before reaching {:.3f} deg: {}",
-                                             DegFromSteps(v.current_position),
-                                             DegFromSteps(v.target_position),
-                                             tic::ErrorText(v.errors)));
+        throw DeviceError(
+            name_, fmt::format("stopped at {:.3f} deg before reaching {:.3f} deg: {}",
+                               DegFromSteps(v.current_position), DegFromSteps(v.target_position),
+                               tic::ErrorText(v.errors)));
       const double now = clock_->Now();
       if (std::abs(double(v.current_position) - double(v.target_position)) <= tol_steps &&
           v.current_velocity == 0)
@@ -164,8 +165,7 @@ class TicAxis : public StepperAxis {
     for (bool seen = false;;) {
       RethrowKeepAliveError();
       const TicVariables v = ReadVariables();
-      if (v.errors != 0)
-        throw DeviceError(name_, "homing failed: " + tic::ErrorText(v.errors));
+      if (v.errors != 0) throw DeviceError(name_, "homing failed: " + tic::ErrorText(v.errors));
       const bool homing = v.misc_flags & tic::kFlagHomingActive;
       seen = seen || homing;
       if (seen && !homing && !(v.misc_flags & tic::kFlagPositionUncertain)) {
@@ -198,8 +198,8 @@ class TicAxis : public StepperAxis {
   int32_t StepsFromDeg(double deg) const {
     const double steps = std::round(config_.direction * config_.StepsPerDegree() * deg);
     if (!(std::abs(steps) <= double(std::numeric_limits<int32_t>::max())))
-      throw DeviceError(name_, fmt::format("{} deg is outside the Tic's 32-bit position range",
-                                           deg));
+      throw DeviceError(name_,
+                        fmt::format("{} deg is outside the Tic's 32-bit position range", deg));
     return int32_t(steps);
   }
   double DegFromSteps(int32_t steps) const {
@@ -230,8 +230,8 @@ class TicAxis : public StepperAxis {
     const int n =
         Transfer(tic::kRequestIn, tic::kGetVariable, 0, 0, block, tic::kVariableBlockSize);
     if (n != tic::kVariableBlockSize)
-      throw DeviceError(name_, fmt::format("variable read returned {} of {} bytes", n,
-                                           tic::kVariableBlockSize));
+      throw DeviceError(
+          name_, fmt::format("variable read returned {} of {} bytes", n, tic::kVariableBlockSize));
     TicVariables v;
     v.operation_state = block[tic::kOperationState];
     v.misc_flags = block[tic::kMiscFlags1];

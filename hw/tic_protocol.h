@@ -45,15 +45,15 @@ enum Command : uint8_t {
 
 // Offsets in the variable block (little-endian).
 enum Variable : uint16_t {
-  kOperationState = 0x00,  // u8
-  kMiscFlags1 = 0x01,      // u8
-  kErrorStatus = 0x02,     // u16
-  kErrorsOccurred = 0x04,  // u32
-  kPlanningMode = 0x09,    // u8: 0 off, 1 target position, 2 target velocity
-  kTargetPosition = 0x0A,  // i32
-  kMaxSpeed = 0x16,        // u32
-  kMaxDecel = 0x1A,        // u32
-  kMaxAccel = 0x1E,        // u32
+  kOperationState = 0x00,   // u8
+  kMiscFlags1 = 0x01,       // u8
+  kErrorStatus = 0x02,      // u16
+  kErrorsOccurred = 0x04,   // u32
+  kPlanningMode = 0x09,     // u8: 0 off, 1 target position, 2 target velocity
+  kTargetPosition = 0x0A,   // i32
+  kMaxSpeed = 0x16,         // u32
+  kMaxDecel = 0x1A,         // u32
+  kMaxAccel = 0x1E,         // u32
   kCurrentPosition = 0x22,  // i32
   kCurrentVelocity = 0x26,  // i32, microsteps per 10000 s
 };

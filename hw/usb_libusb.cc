@@ -32,7 +32,7 @@ std::shared_ptr<libusb_context> Context(const std::string& serial) {
   libusb_context* ctx = nullptr;
   const int r = libusb_init(&ctx);
   if (r != 0)
-    throw DeviceError("USB", fmt::format("libusb cannot start ({}) while looking for {}; {}",
+    throw DeviceError("USB", fmt::format("libusb cannot start ({}) while looking for a {}; {}",
                                          UsbError(r), TicSearchDescription(serial), kCheck));
   return std::shared_ptr<libusb_context>(ctx, libusb_exit);
 }
@@ -47,9 +47,10 @@ class DeviceList {
   DeviceList(libusb_context* ctx, const std::string& serial) {
     const ssize_t n = libusb_get_device_list(ctx, &list_);
     if (n < 0)
-      throw DeviceError("USB", fmt::format("libusb cannot list devices ({}) while looking for {}; "
-                                           "{}",
-                                           UsbError(int(n)), TicSearchDescription(serial), kCheck));
+      throw DeviceError("USB",
+                        fmt::format("libusb cannot list devices ({}) while looking for a {}; "
+                                    "{}",
+                                    UsbError(int(n)), TicSearchDescription(serial), kCheck));
     n_ = n;
   }
   ~DeviceList() {
@@ -127,7 +128,7 @@ std::string TicSearchDescription(const std::string& serial) {
   std::string products;
   for (const auto& p : tic::kProducts)
     products += fmt::format("{}0x{:04X} {}", products.empty() ? "" : ", ", p.id, p.name);
-  return fmt::format("a Pololu Tic (USB vendor 0x{:04X}, product {}){}", tic::kVendorId, products,
+  return fmt::format("Pololu Tic (USB vendor 0x{:04X}, product {}){}", tic::kVendorId, products,
                      serial.empty() ? "" : fmt::format(" with serial number {}", serial));
 }
 
@@ -159,12 +160,11 @@ std::unique_ptr<UsbControlTransport> OpenTicUsb(const std::string& serial) {
                                          "(its serial number) in the rig file",
                                          seen));
   const TicUsbInfo& info = match[0].info;
-  const std::string describe = fmt::format("{} #{} on bus {} address {}", info.product,
-                                           info.serial, info.bus, info.address);
+  const std::string describe =
+      fmt::format("{} #{} on bus {} address {}", info.product, info.serial, info.bus, info.address);
   libusb_device_handle* h = nullptr;
   int r = libusb_open(match[0].device, &h);
-  if (r != 0)
-    throw DeviceError(describe, fmt::format("cannot open ({}); {}", UsbError(r), kCheck));
+  if (r != 0) throw DeviceError(describe, fmt::format("cannot open ({}); {}", UsbError(r), kCheck));
   r = libusb_claim_interface(h, 0);
   if (r != 0) {
     libusb_close(h);

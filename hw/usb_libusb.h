@@ -28,7 +28,7 @@ std::vector<TicUsbInfo> ListTicUsb();
 // interface 0. Throws DeviceError naming what was looked for when none or several match.
 std::unique_ptr<UsbControlTransport> OpenTicUsb(const std::string& serial);
 
-// The search a message names: "a Pololu Tic (USB vendor 0x1FFB, product 0x00B3 T825, ...)".
+// The search a message names: "Pololu Tic (USB vendor 0x1FFB, product 0x00B3 T825, ...)".
 std::string TicSearchDescription(const std::string& serial);
 
 }  // namespace srf::hw

@@ -1,7 +1,9 @@
 # One GoogleTest target per module; CTest runs them all. Labels: `unit` for fast tests,
 # `e2e` for the slow end-to-end runs on the simulated rig (ctest -L e2e / -LE e2e).
+# RESOURCE_LOCK names a resource the target's tests must not share with each other under
+# `ctest -j` (e.g. the GigE Vision port on 127.0.0.1 that every fake camera binds).
 function(srf_add_test name)
-  cmake_parse_arguments(T "" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "LABEL;RESOURCE_LOCK" "SOURCES;LIBS" ${ARGN})
   if(NOT T_LABEL)
     set(T_LABEL unit)
   endif()
@@ -9,7 +11,11 @@ function(srf_add_test name)
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_definitions(${name} PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
                                              SRF_BINARY_DIR="${CMAKE_BINARY_DIR}")
-  gtest_discover_tests(${name} PROPERTIES LABELS ${T_LABEL} DISCOVERY_TIMEOUT 60)
+  set(lock)
+  if(T_RESOURCE_LOCK)
+    set(lock RESOURCE_LOCK ${T_RESOURCE_LOCK})
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${T_LABEL} ${lock} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 srf_add_test(srf_core_tests
@@ -22,5 +28,7 @@ srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_hw_tests
-  SOURCES hw/aravis_camera_test.cc hw/tic_test.cc
-  LIBS srf_hw srf_sim_devices PkgConfig::ARAVIS)
+  SOURCES hw/aravis_camera_test.cc hw/devices_test.cc hw/gpio_test.cc hw/tic_test.cc
+          hw/usb_test.cc
+  LIBS srf_hw srf_sim_devices PkgConfig::ARAVIS
+  RESOURCE_LOCK gvcp_loopback)

@@ -53,8 +53,8 @@ std::unique_ptr<hw::GpioLine> SimGpioChip::RequestOutput(int offset, const std::
       throw DeviceError(name_, fmt::format("line {} does not exist (the chip has lines 0..{})",
                                            offset, num_lines_ - 1));
     if (!consumer_[offset].empty())
-      throw DeviceError(name_, fmt::format("line {} is busy (held by \"{}\")", offset,
-                                           consumer_[offset]));
+      throw DeviceError(name_,
+                        fmt::format("line {} is busy (held by \"{}\")", offset, consumer_[offset]));
     consumer_[offset] = consumer.empty() ? "srf" : consumer;
     active_low_[offset] = active_low;
   }

@@ -37,8 +37,8 @@ class SimGpioChip : public hw::GpioChip, public std::enable_shared_from_this<Sim
   int num_lines() const override { return num_lines_; }
 
   std::vector<SimGpioEdge> Edges() const;
-  bool Level(int offset) const;       // physical level now
-  bool Requested(int offset) const;   // held by a line object
+  bool Level(int offset) const;      // physical level now
+  bool Requested(int offset) const;  // held by a line object
   std::string Consumer(int offset) const;
 
   // Called by the line objects.

@@ -73,8 +73,8 @@ void SimTic::Step(double dt) {
     v_want = 0;  // an error decelerates the motor to a stop
   } else if (homing_) {
     const double d = options_.home_switch_steps - position_;
-    v_want = (d > 0 ? 1 : -1) * std::min(options_.homing_speed_steps_s,
-                                         std::sqrt(2 * decel * std::abs(d)));
+    v_want = (d > 0 ? 1 : -1) *
+             std::min(options_.homing_speed_steps_s, std::sqrt(2 * decel * std::abs(d)));
     if (std::abs(d) < 0.5) {
       // On the switch: this is position 0 from now on.
       homing_ = false;
@@ -221,8 +221,8 @@ void SimTic::Command(uint8_t request, uint16_t value, uint16_t index) {
   errors_occurred_ |= errors_;
 }
 
-int SimTic::ControlTransfer(uint8_t request_type, uint8_t request, uint16_t value,
-                            uint16_t index, uint8_t* data, uint16_t length, int /*timeout_ms*/) {
+int SimTic::ControlTransfer(uint8_t request_type, uint8_t request, uint16_t value, uint16_t index,
+                            uint8_t* data, uint16_t length, int /*timeout_ms*/) {
   std::lock_guard lock(mu_);
   const double now = clock_->Now();
   transfers_.push_back({now, request_type, request, value, index, length});
@@ -231,18 +231,18 @@ int SimTic::ControlTransfer(uint8_t request_type, uint8_t request, uint16_t valu
   AdvanceTo(now);
   if (request_type == tic::kRequestOut) {
     if (length != 0)
-      throw DeviceError(Describe(), fmt::format("request 0x{:02X} carries no data (pipe stall)",
-                                                request));
+      throw DeviceError(Describe(),
+                        fmt::format("request 0x{:02X} carries no data (pipe stall)", request));
     Command(request, value, index);
     return 0;
   }
   if (request_type != tic::kRequestIn)
-    throw DeviceError(Describe(),
-                      fmt::format("bmRequestType 0x{:02X} is not a vendor request (pipe stall)",
-                                  request_type));
+    throw DeviceError(
+        Describe(),
+        fmt::format("bmRequestType 0x{:02X} is not a vendor request (pipe stall)", request_type));
   if (request != tic::kGetVariable && request != tic::kGetVariableAndClearErrors)
-    throw DeviceError(Describe(), fmt::format("unknown read request 0x{:02X} (pipe stall)",
-                                              request));
+    throw DeviceError(Describe(),
+                      fmt::format("unknown read request 0x{:02X} (pipe stall)", request));
   if (value != 0 || uint32_t(index) + length > kBlockSize || data == nullptr)
     throw DeviceError(Describe(), fmt::format("variable read at 0x{:02X}+{} is outside the "
                                               "{}-byte block (pipe stall)",

@@ -84,7 +84,7 @@ class SimTic : public std::enable_shared_from_this<SimTic> {
   mutable std::mutex mu_;
   std::vector<RecordedTransfer> transfers_;
 
-  double t_ = 0;             // simulated up to this clock time
+  double t_ = 0;  // simulated up to this clock time
   double last_command_t_ = 0;
   bool disconnected_ = false, stalled_ = false;
   bool energized_ = false, uncertain_ = true, homing_ = false;

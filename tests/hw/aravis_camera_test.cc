@@ -183,6 +183,31 @@ TEST(AravisCamera, CameraThatDisappearsGivesAClearError) {
   cam.reset();
 }
 
+// A socket buffer far smaller than a 4 MiB frame makes the kernel drop packets, and the fake never
+// resends: every frame arrives incomplete, is re-triggered max_incomplete_retries times, and the
+// grab fails saying so.
+TEST(AravisCamera, IncompleteFramesAreRetriedThenReported) {
+  FakeGvCamera fake("SRFLOSS1");
+  AravisOptions o;
+  o.socket_buffer_bytes = 16 << 10;
+  o.packet_socket = false;
+  o.max_incomplete_retries = 2;
+  auto cam = OpenAravisCamera(Config("cam5", fake.serial()), o);
+  cam->SetRegion({0, 0, 2048, 2048});
+  cam->SetTriggerMode(TriggerMode::kSoftware);
+  cam->StartAcquisition();
+  cam->Trigger();
+  try {
+    cam->Grab(5.0);
+    FAIL() << "a complete 4 MiB frame through a 16 KiB socket buffer";
+  } catch (const TimeoutError& e) {
+    FAIL() << e.what();
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("3 incomplete frames in a row"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(AravisCamera, MissingCameraNamesWhatWasLookedFor) {
   try {
     OpenAravisCamera(Config("cam3", "NO-SUCH-SERIAL"));
@@ -202,10 +227,9 @@ TEST(AravisConvert, BayerFormatsDebayerToTheSceneColour) {
     uint32_t pfnc;
     const char* tile;  // top-left 2x2 tile, row-major
   };
-  for (const Case c : {Case{ARV_PIXEL_FORMAT_BAYER_RG_8, "RGGB"},
-                       Case{ARV_PIXEL_FORMAT_BAYER_GB_8, "GBRG"},
-                       Case{ARV_PIXEL_FORMAT_BAYER_GR_8, "GRBG"},
-                       Case{ARV_PIXEL_FORMAT_BAYER_BG_8, "BGGR"}}) {
+  for (const Case c :
+       {Case{ARV_PIXEL_FORMAT_BAYER_RG_8, "RGGB"}, Case{ARV_PIXEL_FORMAT_BAYER_GB_8, "GBRG"},
+        Case{ARV_PIXEL_FORMAT_BAYER_GR_8, "GRBG"}, Case{ARV_PIXEL_FORMAT_BAYER_BG_8, "BGGR"}}) {
     std::vector<uint8_t> raw(w * h);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
@@ -229,8 +253,7 @@ TEST(AravisConvert, RgbMono16AndShortBuffers) {
   const cv::Mat m16 = ConvertAravisImage(mono16, 4, 2, 1, ARV_PIXEL_FORMAT_MONO_16, "t");
   EXPECT_EQ(m16.at<uint16_t>(0, 1), 4095);
   EXPECT_THROW(ConvertAravisImage(rgb, 5, 2, 1, ARV_PIXEL_FORMAT_RGB_8_PACKED, "t"), DeviceError);
-  EXPECT_THROW(ConvertAravisImage(rgb, 6, 2, 1, ARV_PIXEL_FORMAT_YUV_422_PACKED, "t"),
-               DeviceError);
+  EXPECT_THROW(ConvertAravisImage(rgb, 6, 2, 1, ARV_PIXEL_FORMAT_YUV_422_PACKED, "t"), DeviceError);
 }
 
 }  // namespace
