@@ -10,6 +10,7 @@
 #include "hw/clock.h"
 #include "hw/devices.h"
 #include "hw/hw_check.h"
+#include "hw/lamp_bank.h"
 #include "sim/devices/register.h"
 
 namespace srf::cli {
@@ -36,6 +37,7 @@ int HwList() {
 
 int HwCheck(const std::string& path, double move_deg) {
   const Rig rig = LoadRig(path);
+  hw::InstallLampSignalHandlers();  // Ctrl-C during a blink leaves the lamps off
   hw::DeviceRegistry registry = hw::RealBackends();
   if (UsesSim(rig))
     sim::RegisterSimDevices(&registry, rig, std::make_shared<sim::WorldState>(rig.lamps.size()),

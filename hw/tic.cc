@@ -116,7 +116,6 @@ class TicAxis : public StepperAxis {
       Write32(tic::kSetMaxDecel, uint32_t(accel));
       Write32(tic::kSetTargetPosition, uint32_t(target));
     }
-    target_steps_ = target;
     StartKeepAlive();
   }
 
@@ -161,17 +160,13 @@ class TicAxis : public StepperAxis {
     Write7(tic::kGoHome, options_.home_forward ? 1 : 0);
     StartKeepAlive();
     const double t0 = clock_->Now();
-    // The homing flag may take a moment to rise; wait until it has been seen and has fallen.
-    for (bool seen = false;;) {
+    // The Tic raises the homing flag (and position uncertain) as it takes the command, so the
+    // first read after it already shows homing; done when both have fallen.
+    for (;;) {
       RethrowKeepAliveError();
       const TicVariables v = ReadVariables();
       if (v.errors != 0) throw DeviceError(name_, "homing failed: " + tic::ErrorText(v.errors));
-      const bool homing = v.misc_flags & tic::kFlagHomingActive;
-      seen = seen || homing;
-      if (seen && !homing && !(v.misc_flags & tic::kFlagPositionUncertain)) {
-        target_steps_ = v.current_position;
-        return;
-      }
+      if (!(v.misc_flags & (tic::kFlagHomingActive | tic::kFlagPositionUncertain))) return;
       if (clock_->Now() - t0 > timeout_s)
         throw TimeoutError(name_, fmt::format("homing did not finish in {:.1f} s", timeout_s));
       clock_->SleepFor(options_.poll_period_s);
@@ -284,7 +279,6 @@ class TicAxis : public StepperAxis {
   std::atomic<bool> stop_{false};
   std::mutex error_mu_;
   std::optional<std::string> keepalive_error_;
-  int32_t target_steps_ = 0;
 };
 
 }  // namespace

@@ -107,6 +107,10 @@ void SimTic::AdvanceTo(double t) {
     double dt = std::min(kStepS, t - t_);
     const double timeout_at = last_command_t_ + tic::kCommandTimeoutS;
     const bool timeout_pending = !(errors_ & tic::kErrCommandTimeout) && energized_;
+    // At rest with nothing to do, jump ahead (up to the timeout instant, if one is pending).
+    const bool idle = velocity_ == 0 && !homing_ &&
+                      (!CanMove() || planning_mode_ != 1 || position_ == double(target_));
+    if (idle) dt = t - t_;
     if (timeout_pending && t_ < timeout_at && t_ + dt >= timeout_at) dt = timeout_at - t_;
     Step(dt);
     t_ += dt;

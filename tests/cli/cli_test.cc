@@ -74,5 +74,27 @@ TEST(Cli, ScanInfoOnMissingScanExitsTwo) {
   EXPECT_NE(r.out.find("scan.json"), std::string::npos) << r.out;
 }
 
+TEST(Cli, HwListShowsEveryBackEnd) {
+  const Result r = Srf("hw list");
+  EXPECT_EQ(r.code, 0) << r.out;
+  for (const char* b : {"aravis cameras:", "tic controllers (libusb):", "gpio chips (libgpiod):"})
+    EXPECT_NE(r.out.find(b), std::string::npos) << b << "\n" << r.out;
+}
+
+TEST(Cli, HwCheckOnTheSimRigPrintsItsTable) {
+  const Result r = Srf(
+      fmt::format("hw check --move-deg 0.5 --rig {}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR));
+  EXPECT_TRUE(r.code == 0 || r.code == 1) << r.out;  // 1 while a camera row fails
+  // Every axis and lamp row passes; each row is one line "device check pass|FAIL detail".
+  for (const char* dev : {"turntable", "lamp_arm", "lamp0", "lamp3", "backlight"}) {
+    const size_t at = r.out.find(fmt::format("  {} ", dev));
+    ASSERT_NE(at, std::string::npos) << dev << "\n" << r.out;
+    const std::string line = r.out.substr(at, r.out.find('\n', at) - at);
+    EXPECT_NE(line.find(" pass "), std::string::npos) << line;
+  }
+  EXPECT_NE(r.out.find("cam5"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" checks: "), std::string::npos) << r.out;
+}
+
 }  // namespace
 }  // namespace srf
