@@ -61,45 +61,61 @@ std::string SimTic::Describe() const {
 
 bool SimTic::CanMove() const { return energized_ && errors_ == 0 && !stalled_; }
 
-void SimTic::Step(double dt) {
+bool SimTic::Approach(double target, double vmax, double dt) {
   const double accel = max_accel_ / 100.0, decel = max_decel_ / 100.0;
-  const double vmax = max_speed_ / 10000.0;
+  const double d = target - position_;
+  const double dir = d >= 0 ? 1 : -1;
+  const double v = velocity_;
+  double v_new;
+  if (v * dir < 0) {
+    // Moving away from the target: brake first.
+    v_new = v + dir * std::min(decel * dt, std::abs(v));
+  } else {
+    const double speed = std::abs(v);
+    // The deceleration that stops exactly on the target: v^2 = 2 a |d|.
+    const double brake = std::abs(d) > 0 ? speed * speed / (2 * std::abs(d)) : decel;
+    double s;
+    if (brake >= decel)
+      s = std::max(0.0, speed - brake * dt);
+    else if (speed > vmax)
+      s = std::max(vmax, speed - decel * dt);
+    else
+      s = std::min(vmax, speed + accel * dt);
+    v_new = dir * s;
+  }
+  position_ += 0.5 * (v + v_new) * dt;  // trapezoidal rule over the step
+  velocity_ = v_new;
+  if (std::abs(target - position_) < 0.5 && std::abs(velocity_) <= decel * dt) {
+    position_ = target;
+    velocity_ = 0;
+    return true;
+  }
+  return false;
+}
+
+void SimTic::Step(double dt) {
+  const double decel = max_decel_ / 100.0;
   if (stalled_ || !energized_) {
     velocity_ = 0;
     return;
   }
-  double v_want = 0;
   if (errors_ != 0) {
-    v_want = 0;  // an error decelerates the motor to a stop
+    // An error decelerates the motor to a stop.
+    const double v = velocity_;
+    velocity_ -= std::clamp(v, -decel * dt, decel * dt);
+    position_ += 0.5 * (v + velocity_) * dt;
   } else if (homing_) {
-    const double d = options_.home_switch_steps - position_;
-    v_want = (d > 0 ? 1 : -1) *
-             std::min(options_.homing_speed_steps_s, std::sqrt(2 * decel * std::abs(d)));
-    if (std::abs(d) < 0.5) {
+    if (Approach(options_.home_switch_steps, options_.homing_speed_steps_s, dt)) {
       // On the switch: this is position 0 from now on.
       homing_ = false;
       uncertain_ = false;
+      options_.home_switch_steps -= int32_t(position_);
       position_ = 0;
-      velocity_ = 0;
       target_ = 0;
-      options_.home_switch_steps = 0;
-      return;
     }
-  } else if (planning_mode_ == 1) {
-    const double d = target_ - position_;
-    if (std::abs(d) < 0.5 && std::abs(velocity_) <= decel * dt * 2) {
-      position_ = target_;
-      velocity_ = 0;
-      return;
-    }
-    // The fastest speed from which the motor can still stop at the target: v^2 = 2 a_dec |d|.
-    v_want = (d > 0 ? 1 : -1) * std::min(vmax, std::sqrt(2 * decel * std::abs(d)));
+  } else if (planning_mode_ == 1 && (position_ != target_ || velocity_ != 0)) {
+    if (Approach(target_, max_speed_ / 10000.0, dt)) arrived_t_ = t_ + dt;
   }
-  // Speeding up in magnitude is limited by accel, slowing down by decel.
-  const bool speeding_up = std::abs(v_want) > std::abs(velocity_) && v_want * velocity_ >= 0;
-  const double limit = (speeding_up ? accel : decel) * dt;
-  velocity_ += std::clamp(v_want - velocity_, -limit, limit);
-  position_ += velocity_ * dt;
 }
 
 void SimTic::AdvanceTo(double t) {
@@ -298,6 +314,12 @@ uint16_t SimTic::Errors() {
   std::lock_guard lock(mu_);
   AdvanceTo(clock_->Now());
   return errors_;
+}
+
+double SimTic::ArrivedAt() {
+  std::lock_guard lock(mu_);
+  AdvanceTo(clock_->Now());
+  return arrived_t_;
 }
 
 bool SimTic::Energized() {

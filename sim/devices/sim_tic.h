@@ -69,10 +69,14 @@ class SimTic : public std::enable_shared_from_this<SimTic> {
   double VelocityStepsS();
   uint16_t Errors();
   bool Energized();
+  // Clock time at which the motor last came to rest on its target position (-1: never).
+  double ArrivedAt();
 
  private:
   void AdvanceTo(double t);
   void Step(double dt);
+  // One step of the trapezoid towards target; true when it has come to rest there.
+  bool Approach(double target, double vmax, double dt);
   void Command(uint8_t request, uint16_t value, uint16_t index);
   void FillVariables(uint8_t* block) const;
   void PublishWorld();
@@ -92,6 +96,7 @@ class SimTic : public std::enable_shared_from_this<SimTic> {
   uint32_t errors_occurred_ = 0;
   uint8_t planning_mode_ = 0, step_mode_ = 0, current_limit_ = 0;
   double position_ = 0, velocity_ = 0;  // microsteps, microsteps/s
+  double arrived_t_ = -1;
   int32_t target_ = 0;
   uint32_t max_speed_ = 2'000'000;  // microsteps per 10000 s (200 steps/s)
   uint32_t starting_speed_ = 0;

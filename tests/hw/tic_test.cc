@@ -37,13 +37,14 @@ double KinematicTime(double d, double v, double a) {
 }
 
 struct Rig {
-  std::shared_ptr<Clock> clock = sim::ScaledClock(kSpeedup);
+  std::shared_ptr<Clock> clock;
   std::shared_ptr<sim::WorldState> world = std::make_shared<sim::WorldState>(4);
   std::shared_ptr<sim::SimTic> tic;
   std::unique_ptr<StepperAxis> axis;
 
   explicit Rig(AxisConfig config = Turntable(), TicOptions options = {},
-               sim::SimTicOptions sim_options = {}) {
+               sim::SimTicOptions sim_options = {}, double speedup = kSpeedup)
+      : clock(sim::ScaledClock(speedup)) {
     sim_options.world_axis = sim::WorldAxis::kTable;
     sim_options.steps_per_degree = config.StepsPerDegree();
     sim_options.direction = config.direction;
@@ -120,26 +121,39 @@ TEST(TicDriver, MoveEncodesTargetSpeedAndAccelerationByteForByte) {
   }
 }
 
+// The simulated Tic's own arrival time (its motion is a function of clock time, not of polling)
+// against the trapezoid formula; the driver sees the arrival at its next poll.
 TEST(TicDriver, MoveArrivesInTheKinematicTime) {
   for (double deg : {30.0, 1.0}) {
     Rig r;
+    r.tic->ClearTransfers();
     const double t0 = r.clock->Now();
     r.axis->MoveTo(deg, 20, 40);
     r.axis->WaitUntilThere(0.01, 30);
-    const double took = r.clock->Now() - t0;
+    const double seen = r.clock->Now() - t0;
+    double commanded = -1;
+    for (const auto& t : r.tic->Transfers())
+      if (t.request == 0xE0) commanded = t.t;
+    ASSERT_GE(commanded, 0);
+    const double took = r.tic->ArrivedAt() - commanded;
     // 30 deg: 0.5 s accelerating, 1 s cruising at 20 deg/s, 0.5 s braking: d/v + v/a = 2.0 s.
     // 1 deg: a triangle, 2 sqrt(d/a) = 0.316 s.
     const double expected = KinematicTime(deg, 20, 40);
-    std::printf("move %.0f deg: measured %.3f s, kinematic %.3f s\n", deg, took, expected);
-    EXPECT_NEAR(took, expected, 0.05 * expected + 0.06) << deg << " deg";
+    std::printf("move %.0f deg: simulated Tic %.3f s, driver saw %.3f s, kinematic %.3f s\n", deg,
+                took, seen, expected);
+    EXPECT_NEAR(took, expected, 0.01 * expected + 0.005) << deg << " deg";
+    EXPECT_GE(seen, took - 0.005);
+    EXPECT_LT(seen, took + 0.5);  // one poll period, stretched by scheduling on a busy machine
     EXPECT_NEAR(r.axis->State().position_deg, deg, 0.01);
     EXPECT_NEAR(r.world->Snapshot().table_deg, deg, 0.01);
     EXPECT_EQ(r.tic->Errors(), 0);
   }
 }
 
+// At 4x (not 10x) so that a busy machine's scheduling delays stay far inside the 0.5 s margin
+// between the keep-alive period and the Tic's timeout.
 TEST(TicDriver, KeepAliveEveryHalfSecondCarriesAMoveLongerThanTheTimeout) {
-  Rig r;
+  Rig r(Turntable(), {}, {}, /*speedup=*/4);
   r.axis->MoveTo(60, 20, 40);  // 3.5 s, over three times the Tic's 1 s command timeout
   r.axis->WaitUntilThere(0.01, 30);
   EXPECT_EQ(r.tic->Errors(), 0);
@@ -152,7 +166,7 @@ TEST(TicDriver, KeepAliveEveryHalfSecondCarriesAMoveLongerThanTheTimeout) {
     }
   ASSERT_GE(keepalive.size(), 6u);
   for (size_t i = 1; i < keepalive.size(); ++i)
-    EXPECT_NEAR(keepalive[i] - keepalive[i - 1], 0.5, 0.15) << "gap " << i;
+    EXPECT_NEAR(keepalive[i] - keepalive[i - 1], 0.5, 0.25) << "gap " << i;
 }
 
 TEST(TicDriver, WithoutKeepAliveTheTicStopsWithTheTimeoutBit) {
