@@ -22,5 +22,6 @@ std::vector<Registered> RegisterRig(CLI::App* parent);
 std::vector<Registered> RegisterScan(CLI::App* parent);
 std::vector<Registered> RegisterImage(CLI::App* parent);
 std::vector<Registered> RegisterCalibrate(CLI::App* parent);
+std::vector<Registered> RegisterHw(CLI::App* parent);
 
 }  // namespace srf::cli
