@@ -66,4 +66,23 @@ std::unique_ptr<LampBank> OpenLamps(const Rig& rig, DeviceRegistry& registry) {
   return std::make_unique<LampBank>(std::move(lamps));
 }
 
+RigDevices OpenRig(const Rig& rig, DeviceRegistry& registry, std::shared_ptr<Clock> clock) {
+  RigDevices d;
+  std::vector<LampBank::Lamp> lamps;
+  for (const auto& l : rig.lamps) lamps.push_back({l.id, registry.OpenLine(l.line, "srf:" + l.id)});
+  if (rig.backlight)
+    lamps.push_back({"backlight", registry.OpenLine(*rig.backlight, "srf:backlight")});
+  d.lamps = std::make_unique<LampBank>(std::move(lamps));
+  d.turntable = registry.OpenAxis("turntable", rig.turntable);
+  if (rig.lamp_arm) d.lamp_arm = registry.OpenAxis("lamp_arm", *rig.lamp_arm);
+  for (const auto& c : rig.cameras) {
+    d.triggers.push_back(c.trigger
+                             ? std::make_unique<TriggerLine>(
+                                   registry.OpenLine(*c.trigger, "srf:trigger:" + c.id), clock)
+                             : nullptr);
+    d.cameras.push_back(registry.OpenCamera(c));
+  }
+  return d;
+}
+
 }  // namespace srf::hw

@@ -12,9 +12,11 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/rig.h"
 #include "hw/camera.h"
+#include "hw/clock.h"
 #include "hw/gpio.h"
 #include "hw/lamp_bank.h"
 #include "hw/stepper.h"
@@ -52,5 +54,16 @@ DeviceRegistry RealBackends();
 
 // Every lamp of the rig, requested with consumer "srf:<lamp id>"; throws on the first that fails.
 std::unique_ptr<LampBank> OpenLamps(const Rig& rig, DeviceRegistry& registry);
+
+// All devices of a rig, open. Destroying it turns the lamps and the backlight off.
+struct RigDevices {
+  std::unique_ptr<StepperAxis> turntable, lamp_arm;    // lamp_arm null without an arm
+  std::unique_ptr<LampBank> lamps;                     // the backlight, if any, is its last lamp
+  std::vector<std::unique_ptr<Camera>> cameras;        // in rig order
+  std::vector<std::unique_ptr<TriggerLine>> triggers;  // per camera; null: software trigger
+};
+// Opens lamps first (so that they are known off), then axes, trigger lines and cameras. Throws
+// the first device's DeviceError; what was opened before is closed again.
+RigDevices OpenRig(const Rig& rig, DeviceRegistry& registry, std::shared_ptr<Clock> clock);
 
 }  // namespace srf::hw

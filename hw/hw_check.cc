@@ -41,7 +41,10 @@ void CheckCamera(const CameraConfig& config, DeviceRegistry& registry, const Che
     return;
   const CameraInfo info = cam->Info();
   const double lo = std::max(config.exposure_min_us, info.exposure_min_us);
-  const double hi = std::min(config.exposure_max_us, info.exposure_max_us);
+  // A back end that does not know its range reports 0 for the maximum: use the rig's alone.
+  const double hi = info.exposure_max_us > 0
+                        ? std::min(config.exposure_max_us, info.exposure_max_us)
+                        : config.exposure_max_us;
   if (!Run(rows, config.id, "software trigger", [&] {
         cam->SetTriggerMode(TriggerMode::kSoftware);
         cam->StartAcquisition();

@@ -4,6 +4,7 @@
 #include "hw/devices.h"
 
 #include <gtest/gtest.h>
+#include <opencv2/core.hpp>
 
 #include "core/error.h"
 #include "hw/hw_check.h"
@@ -57,17 +58,98 @@ TEST(HwCheck, SimSmallRigRunsAndReportsEveryDevice) {
   EXPECT_FALSE(s.backlight_on);
 }
 
-// A camera back end registered later (as the simulator's will be) is used for its name.
-TEST(HwCheck, ARegisteredCameraBackendIsUsed) {
+// A stand-in camera, only to see the registry hand each camera config to its back end.
+class ConstantCamera : public Camera {
+ public:
+  explicit ConstantCamera(const CameraConfig& c) {
+    info_.id = c.id;
+    info_.backend = c.backend;
+    info_.exposure_min_us = 1;
+    info_.exposure_max_us = 1e6;
+  }
+  CameraInfo Info() const override { return info_; }
+  void SetExposureUs(double e) override { s_.exposure_us = e; }
+  double ExposureUs() override { return s_.exposure_us; }
+  void SetGain(double g) override { s_.gain = g; }
+  double Gain() override { return s_.gain; }
+  void SetPixelFormat(const std::string& f) override { s_.pixel_format = f; }
+  void SetRegion(const Region& r) override { s_.region = r; }
+  void SetTriggerMode(TriggerMode m) override { s_.trigger = m; }
+  CameraSettings Settings() override { return s_; }
+  void StartAcquisition() override {}
+  void StopAcquisition() override {}
+  void Trigger() override { ++pending_; }
+  Frame Grab(double) override {
+    if (pending_ == 0) throw TimeoutError(info_.id, "not triggered");
+    --pending_;
+    Frame f;
+    f.image = cv::Mat(4, 4, CV_8UC1, cv::Scalar(7));
+    f.settings = s_;
+    return f;
+  }
+
+ private:
+  CameraInfo info_;
+  CameraSettings s_;
+  int pending_ = 0;
+};
+
+TEST(OpenRig, OpensEveryDeviceAndTurnsTheLampsOffWhenClosed) {
   const Rig rig = LoadRig(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  auto clock = sim::ScaledClock(10);
+  auto world = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
   DeviceRegistry reg;
-  int opened = 0;
-  reg.RegisterCamera("sim", [&](const CameraConfig& c) -> std::unique_ptr<Camera> {
-    ++opened;
-    throw DeviceError("camera " + c.id, "test back end");
+  sim::RegisterSimDevices(&reg, rig, world, clock);
+  // Without a camera back end the rig does not open, and names the first camera.
+  try {
+    OpenRig(rig, reg, clock);
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("cam0"), std::string::npos) << e.what();
+  }
+  reg.RegisterCamera("sim", [](const CameraConfig& c) -> std::unique_ptr<Camera> {
+    return std::make_unique<ConstantCamera>(c);
   });
-  EXPECT_THROW(reg.OpenCamera(rig.cameras[0]), DeviceError);
-  EXPECT_EQ(opened, 1);
+  {
+    RigDevices d = OpenRig(rig, reg, clock);
+    ASSERT_EQ(d.cameras.size(), 6u);
+    EXPECT_EQ(d.cameras[5]->Info().id, "cam5");
+    ASSERT_TRUE(d.lamp_arm);
+    EXPECT_EQ(d.lamps->size(), 5);  // four lamps and the backlight
+    d.lamps->Set(2, true);
+    d.lamps->Set(4, true);
+    EXPECT_TRUE(world->Snapshot().lamps_on[2]);
+    EXPECT_TRUE(world->Snapshot().backlight_on);
+    d.turntable->MoveTo(15, 20, 40);
+    d.turntable->WaitUntilThere(0.01, 10);
+    EXPECT_NEAR(world->Snapshot().table_deg, 15, 0.01);
+  }
+  const auto s = world->Snapshot();
+  for (bool on : s.lamps_on) EXPECT_FALSE(on);
+  EXPECT_FALSE(s.backlight_on);
+}
+
+// With a camera back end registered (as the simulator's will be), the camera rows run too: a
+// trigger and a grab at each of the two exposures.
+TEST(HwCheck, CameraRowsUseTheRegisteredBackEnd) {
+  const Rig rig = LoadRig(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  auto clock = sim::ScaledClock(10);
+  DeviceRegistry reg;
+  sim::RegisterSimDevices(&reg, rig, std::make_shared<sim::WorldState>(4), clock);
+  reg.RegisterCamera("sim", [](const CameraConfig& c) -> std::unique_ptr<Camera> {
+    return std::make_unique<ConstantCamera>(c);
+  });
+  CheckOptions o;
+  o.blink_s = 0.05;
+  int grabs = 0;
+  for (const auto& r : CheckRig(rig, reg, o, clock)) {
+    EXPECT_TRUE(r.pass) << r.device << " " << r.check << ": " << r.detail;
+    if (r.check == "grab at 5000 us" || r.check == "grab at 20000 us") {
+      ++grabs;
+      EXPECT_NE(r.detail.find("4x4"), std::string::npos) << r.detail;
+    }
+  }
+  EXPECT_EQ(grabs, 12);
 }
 
 }  // namespace
