@@ -1,4 +1,3 @@
-# srf_render: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
-add_library(srf_render INTERFACE)
-target_link_libraries(srf_render INTERFACE srf_core)
+# srf_render: the renderer stage (DESIGN.md 5.6). Depends on srf_core only.
+add_library(srf_render impostor.cc)
+target_link_libraries(srf_render PUBLIC srf_core)

@@ -15,8 +15,10 @@ endfunction()
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
           core/options_test.cc core/parallel_test.cc core/progress_test.cc core/rig_test.cc
-          core/scan_test.cc
+          core/scan_test.cc core/warp_test.cc
   LIBS srf_core opencv_calib3d)
+
+srf_add_test(srf_render_tests SOURCES render/impostor_test.cc LIBS srf_render)
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
