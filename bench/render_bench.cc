@@ -90,6 +90,7 @@ void BM_ImpostorFramesIdentity(benchmark::State& state) {
 BENCHMARK(BM_ImpostorFramesIdentity)
     ->Args({530000, 1})
     ->Args({530000, 2})
+    ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

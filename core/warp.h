@@ -451,12 +451,23 @@ struct SkinningWarp {
   void Prepare();
   template <typename T>
   Vec3T<T> Evaluate(const Vec3T<T>& p) const {
+    using std::exp;
+    // One pass (the renderer's hot path): the sums are rescaled whenever a larger exponent
+    // appears, so every exp() argument is <= 0.
     Vec3T<T> sum_x = Vec3T<T>::Zero();
-    T sum_w(0);
-    const T top = TopExponent(p);
+    T sum_w(0), top(0);
     for (size_t b = 0; b < bones.size(); ++b) {
       Vec3T<T> c;
-      const T w = Weight(b, p, top, &c);
+      const T e = Exponent(b, p, &c);
+      if (b == 0) {
+        top = e;
+      } else if (e > top) {
+        const T rescale = exp(top - e);
+        sum_w *= rescale;
+        sum_x *= rescale;
+        top = e;
+      }
+      const T w = exp(e - top);
       sum_w += w;
       sum_x += w * Moved(b, p);
     }
