@@ -1,6 +1,7 @@
 // The local impostor parameterization (render/impostor.h) at the doll's scale: 530k surfels on a
 // closed surface, one frame's warp stack (the paper's Fig. 13 wave, a twist and a lifted arm),
-// surfels per second. Arguments: surfel count, threads (0 = all).
+// surfels per second (wall clock; the CPU column is the calling thread's). Arguments: surfel
+// count, threads (0 = all).
 //   out/bench/srf_render_bench --benchmark_filter=Impostor
 
 #include <cmath>
@@ -60,7 +61,8 @@ void BM_ImpostorFrames(benchmark::State& state) {
   const srf::Warp warp = DollWarp();
   srf::SetThreadCount(int(state.range(1)));
   srf::render::ImpostorFrames frames;
-  srf::render::ImpostorStats stats;
+  // Warm-up: the first call touches the output pages (about 90 MB).
+  srf::render::ImpostorStats stats = srf::render::ComputeImpostorFrames(warp, surfels, {}, &frames);
   for (auto _ : state) {
     stats = srf::render::ComputeImpostorFrames(warp, surfels, {}, &frames);
     benchmark::DoNotOptimize(frames.acq_from_object.data());
@@ -80,6 +82,7 @@ void BM_ImpostorFramesIdentity(benchmark::State& state) {
   const auto surfels = Surfels(int(state.range(0)));
   srf::SetThreadCount(int(state.range(1)));
   srf::render::ImpostorFrames frames;
+  srf::render::ComputeImpostorFrames(srf::Warp(), surfels, {}, &frames);
   for (auto _ : state) {
     srf::render::ComputeImpostorFrames(srf::Warp(), surfels, {}, &frames);
     benchmark::DoNotOptimize(frames.acq_from_object.data());

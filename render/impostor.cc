@@ -130,8 +130,7 @@ ImpostorStats ComputeImpostorFrames(const Warp& warp, const ImpostorSurfels& sur
         FrameFallback f = FrameFallback::kNonFinite;
         Eigen::Vector3d u = Eigen::Vector3d::Zero(), v = Eigen::Vector3d::Zero();
         if (!bad[k]) {
-          // Eq. 6: the step is recomputed from the stored points, so u is exactly the
-          // difference quotient of the evaluated warp.
+          // Eq. 6 for u and v; w only for the sign of det J.
           const double inv_2eps = 1.0 / (2 * options.epsilon_per_radius * surfels.radius[i]);
           u = (x[1] - x[2]) * inv_2eps;
           v = (x[3] - x[4]) * inv_2eps;
