@@ -1,4 +1,4 @@
-# srf_build: its sources land with the issue that builds this stage (docs/ARCHITECTURE.md lists
-# what each folder holds). Until then the target exists so the layering is in place.
-add_library(srf_build INTERFACE)
-target_link_libraries(srf_build INTERFACE srf_core)
+# srf_build: the build stage (DESIGN.md section 5.5). So far: PCA compression of the reflectance
+# images and the reflectance file (srf/). Depends on core only.
+add_library(srf_build crc32.cc half.cc pca.cc reflectance_file.cc)
+target_link_libraries(srf_build PUBLIC srf_core Eigen3::Eigen opencv_core)

@@ -22,3 +22,7 @@ srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc LIBS srf_acquire opencv_photo)
+
+srf_add_test(srf_build_tests
+  SOURCES build/pca_test.cc build/reflectance_file_test.cc
+  LIBS srf_build)

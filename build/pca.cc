@@ -1,0 +1,439 @@
+#include "build/pca.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+#include <Eigen/Dense>
+
+#include "build/reflectance_file.h"
+#include "core/check.h"
+#include "core/error.h"
+#include "core/parallel.h"
+
+namespace srf::build {
+namespace {
+
+constexpr const char* kInput = "<reflectance input>";
+
+// Per-thread working set, sized on the first block and reused (no allocation per block).
+struct BlockScratch {
+  Eigen::MatrixXd x;     // L x n, the block
+  Eigen::MatrixXd xc;    // centred
+  Eigen::MatrixXd gram;  // L x L or n x n
+  Eigen::MatrixXd r;     // residual of the quantised model
+  Eigen::MatrixXd u, e;  // L x Kmax, n x Kmax (unquantised, unit columns)
+  Eigen::VectorXd mean, sigma, col;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig;
+  std::vector<uint8_t> inside;  // per block pixel: inside the image
+  std::vector<uint8_t> masked;  // per block pixel: mask pixel
+  std::vector<uint16_t> mean_h, u_h, e_h;
+  // Output of this thread's contiguous range of stored blocks, in order.
+  std::vector<float> sigma_out;
+  std::vector<uint16_t> halves_out;
+};
+
+struct BlockResult {
+  double error = 0;     // e_b
+  double mask_sse = 0;  // over mask pixels
+  double mask_samples = 0;
+  double peak = 0;
+  bool missed = false;
+};
+
+void CheckInput(const std::vector<Image>& images, const cv::Mat& mask) {
+  if (images.empty()) throw InputError(kInput, "lamps", "at least one lamp image");
+  if (int64_t(images.size()) > kMaxLamps)
+    throw InputError(kInput, "lamps",
+                     fmt::format("at most {} lamps, got {}", kMaxLamps, images.size()));
+  const Image& first = images[0];
+  if (first.width <= 0 || first.height <= 0 || first.width > kMaxImageSide ||
+      first.height > kMaxImageSide)
+    throw InputError(kInput, "lamp 0",
+                     fmt::format("a size of 1..{} per side, got {}x{}", kMaxImageSide, first.width,
+                                 first.height));
+  for (size_t l = 0; l < images.size(); ++l) {
+    const Image& im = images[l];
+    if (im.channels != 3 || im.width != first.width || im.height != first.height ||
+        im.data.size() != im.pixels() * 3)
+      throw InputError(kInput, fmt::format("lamp {}", l),
+                       fmt::format("an RGB image of {}x{}, got {}x{} with {} channels", first.width,
+                                   first.height, im.width, im.height, im.channels));
+  }
+  if (mask.type() != CV_8UC1 || mask.cols != first.width || mask.rows != first.height)
+    throw InputError(kInput, "mask",
+                     fmt::format("a CV_8UC1 mask of {}x{}", first.width, first.height));
+}
+
+// Quantises, builds the residual of the first K components and returns its squared norm.
+double QuantisedResidual(const BlockScratch& s, int L, int n, int K, float mean_scale,
+                         Eigen::MatrixXd& r) {
+  const float* table = HalfTable();
+  for (int j = 0; j < n; ++j) {
+    const double m = double(mean_scale) * table[s.mean_h[j]];
+    for (int l = 0; l < L; ++l) r(l, j) = s.x(l, j) - m;
+  }
+  for (int k = 0; k < K; ++k) {
+    const double sg = float(s.sigma[k]);
+    for (int j = 0; j < n; ++j) {
+      const double ej = sg * table[s.e_h[size_t(j) * K + k]];
+      if (ej == 0) continue;
+      for (int l = 0; l < L; ++l) r(l, j) -= table[s.u_h[size_t(l) * K + k]] * ej;
+    }
+  }
+  return r.squaredNorm();
+}
+
+// Writes the half arrays for K components (u as [L][K], e as [n][K]).
+void QuantiseComponents(BlockScratch& s, int L, int n, int K) {
+  s.u_h.resize(size_t(L) * K);
+  s.e_h.resize(size_t(n) * K);
+  for (int k = 0; k < K; ++k) {
+    for (int l = 0; l < L; ++l) s.u_h[size_t(l) * K + k] = FloatToHalf(float(s.u(l, k)));
+    for (int j = 0; j < n; ++j) s.e_h[size_t(j) * K + k] = FloatToHalf(float(s.e(j, k)));
+  }
+}
+
+}  // namespace
+
+std::string PcaOptions::Check() const {
+  if (pca_block < 1 || pca_block > 64)
+    return fmt::format("pca_block: expected 1..64 pixels, got {}", pca_block);
+  if (!(pca_error >= 0 && pca_error < 1))
+    return fmt::format("pca_error: expected a relative error in [0, 1), got {}", pca_error);
+  if (!(pca_floor >= 0 && pca_floor <= 1))
+    return fmt::format("pca_floor: expected a fraction in [0, 1], got {}", pca_floor);
+  return {};
+}
+
+PcaBlock CompressedView::Block(int64_t stored) const {
+  CHECK(stored >= 0 && stored < StoredBlocks());
+  PcaBlock b;
+  b.num_components = num_components[stored];
+  b.samples = BlockSamples();
+  b.mean_scale = mean_scale[stored];
+  b.sigma = sigma.data() + sigma_offset[stored];
+  b.mean = halves.data() + half_offset[stored];
+  b.u = b.mean + b.samples;
+  b.e = b.u + size_t(lamps) * b.num_components;
+  return b;
+}
+
+double PcaViewStats::Psnr() const {
+  if (mask_samples <= 0) return 0;
+  const double mse = mask_sse / mask_samples;
+  if (mse <= 0) return std::numeric_limits<double>::infinity();
+  return 10 * std::log10(peak * peak / mse);
+}
+
+void PcaReport::Add(const PcaViewStats& v) {
+  views.push_back(v);
+  PcaViewStats& t = total;
+  const double blocks_before = double(t.stored_blocks);
+  t.blocks += v.blocks;
+  t.stored_blocks += v.stored_blocks;
+  t.mean_only_blocks += v.mean_only_blocks;
+  t.target_missed_blocks += v.target_missed_blocks;
+  t.components += v.components;
+  t.max_components = std::max(t.max_components, v.max_components);
+  t.raw_bytes += v.raw_bytes;
+  t.stored_raw_bytes += v.stored_raw_bytes;
+  t.compressed_bytes += v.compressed_bytes;
+  t.worst_block_error = std::max(t.worst_block_error, v.worst_block_error);
+  if (t.stored_blocks > 0)
+    t.mean_block_error =
+        (t.mean_block_error * blocks_before + v.mean_block_error * double(v.stored_blocks)) /
+        double(t.stored_blocks);
+  t.mask_sse += v.mask_sse;
+  t.mask_samples += v.mask_samples;
+  t.peak = std::max(t.peak, v.peak);
+}
+
+std::string PcaReport::Summary() const {
+  auto line = [&](const std::string& name, const PcaViewStats& v) {
+    return fmt::format(
+        "{}: ratio {:.1f}x (stored blocks {:.1f}x), PSNR {:.2f} dB (peak {:.4g}), block error "
+        "mean {:.2e} worst {:.2e} (target {:.2e}{}), blocks {}/{} stored, {} mean only, "
+        "components mean {:.2f} max {}\n",
+        name, v.Ratio(), v.StoredRatio(), v.Psnr(), v.peak, v.mean_block_error, v.worst_block_error,
+        options.pca_error,
+        v.target_missed_blocks ? fmt::format(", MISSED in {} blocks", v.target_missed_blocks)
+                               : std::string(", met"),
+        v.stored_blocks, v.blocks, v.mean_only_blocks,
+        v.stored_blocks ? double(v.components) / double(v.stored_blocks) : 0.0, v.max_components);
+  };
+  std::string s;
+  for (size_t i = 0; i < views.size(); ++i) s += line(fmt::format("view {}", i), views[i]);
+  s += line("total", total);
+  return s;
+}
+
+CompressedView CompressView(const std::vector<Image>& images, const cv::Mat& mask,
+                            const PcaOptions& options, PcaViewStats* stats) {
+  const std::string problem = options.Check();
+  if (!problem.empty()) throw InputError("<options>", "", problem);
+  CheckInput(images, mask);
+
+  const int L = int(images.size()), W = images[0].width, H = images[0].height;
+  const int B = options.pca_block, n = B * B * 3;
+  CompressedView view;
+  view.width = W;
+  view.height = H;
+  view.lamps = L;
+  view.block_size = B;
+  view.blocks_x = (W + B - 1) / B;
+  view.blocks_y = (H + B - 1) / B;
+  const int64_t grid = int64_t(view.blocks_x) * view.blocks_y;
+
+  // Stored blocks: those with a mask pixel, in raster order.
+  view.slot.assign(size_t(grid), -1);
+  std::vector<int64_t> stored_grid;  // stored index -> grid index
+  for (int64_t g = 0; g < grid; ++g) {
+    const int bx = int(g % view.blocks_x), by = int(g / view.blocks_x);
+    bool any = false;
+    for (int y = by * B; y < std::min(H, by * B + B) && !any; ++y)
+      for (int x = bx * B; x < std::min(W, bx * B + B) && !any; ++x) any = mask.at<uint8_t>(y, x);
+    if (any) {
+      view.slot[size_t(g)] = int32_t(stored_grid.size());
+      stored_grid.push_back(g);
+    }
+  }
+  const int64_t S = int64_t(stored_grid.size());
+
+  // RMS over the stored blocks' samples, the reference of the floor.
+  double view_sumsq = 0, view_samples = 0;
+  for (int64_t g : stored_grid) {
+    const int bx = int(g % view.blocks_x), by = int(g / view.blocks_x);
+    const int x1 = std::min(W, bx * B + B), y1 = std::min(H, by * B + B);
+    for (int l = 0; l < L; ++l)
+      for (int y = by * B; y < y1; ++y) {
+        const float* row = &images[l].data[(size_t(y) * W + bx * B) * 3];
+        for (int i = 0; i < (x1 - bx * B) * 3; ++i) view_sumsq += double(row[i]) * row[i];
+      }
+    view_samples += double(L) * (x1 - bx * B) * (y1 - by * B) * 3;
+  }
+  const double view_rms = view_samples > 0 ? std::sqrt(view_sumsq / view_samples) : 0;
+
+  view.num_components.assign(size_t(S), 0);
+  view.mean_scale.assign(size_t(S), 0.f);
+  view.sigma_offset.assign(size_t(S), 0);
+  view.half_offset.assign(size_t(S), 0);
+  std::vector<BlockResult> results(static_cast<size_t>(S));
+
+  const int chunks = NumChunks(S);
+  std::vector<std::vector<float>> sigma_parts(static_cast<size_t>(chunks));
+  std::vector<std::vector<uint16_t>> half_parts(static_cast<size_t>(chunks));
+  const int kmax_rank = std::min(L - 1, n);
+
+  ParallelForChunks(S, [&](int64_t begin, int64_t end, int t) {
+    BlockScratch s;
+    s.x.resize(L, n);
+    s.xc.resize(L, n);
+    s.r.resize(L, n);
+    const bool lamp_gram = L <= n;
+    const int gsize = lamp_gram ? L : n;
+    s.gram.resize(gsize, gsize);
+    s.eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(gsize);
+    s.u.resize(L, std::max(kmax_rank, 1));
+    s.e.resize(n, std::max(kmax_rank, 1));
+    s.sigma.resize(std::max(kmax_rank, 1));
+    s.inside.resize(size_t(B) * B);
+    s.masked.resize(size_t(B) * B);
+    s.mean_h.resize(size_t(n));
+    s.sigma_out.reserve(size_t(end - begin) * 4);
+    s.halves_out.reserve(size_t(end - begin) * (size_t(n) + 4 * size_t(n + L)));
+
+    for (int64_t i = begin; i < end; ++i) {
+      const int64_t g = stored_grid[size_t(i)];
+      const int bx = int(g % view.blocks_x), by = int(g / view.blocks_x);
+      int inside_pixels = 0;
+      for (int py = 0; py < B; ++py)
+        for (int px = 0; px < B; ++px) {
+          const int x = bx * B + px, y = by * B + py;
+          const bool in = x < W && y < H;
+          s.inside[py * B + px] = in;
+          s.masked[py * B + px] = in && mask.at<uint8_t>(y, x) != 0;
+          inside_pixels += in;
+        }
+      BlockResult& res = results[size_t(i)];
+      for (int l = 0; l < L; ++l)
+        for (int py = 0; py < B; ++py)
+          for (int px = 0; px < B; ++px) {
+            const int p = py * B + px;
+            for (int c = 0; c < 3; ++c) {
+              double v = 0;
+              if (s.inside[p]) {
+                v = images[l].data[(size_t(by * B + py) * W + bx * B + px) * 3 + c];
+                if (s.masked[p]) res.peak = std::max(res.peak, std::abs(v));
+              }
+              s.x(l, 3 * p + c) = v;
+            }
+          }
+      const double samples = double(L) * inside_pixels * 3;
+      const double block_rms = std::sqrt(s.x.squaredNorm() / samples);
+      const double ref = std::max(block_rms, options.pca_floor * view_rms);
+      const double tol2 = options.pca_error * options.pca_error * ref * ref * samples;
+
+      s.mean = s.x.colwise().mean().transpose();
+      s.xc = s.x.rowwise() - s.mean.transpose();
+      const double mean_max = s.mean.cwiseAbs().maxCoeff();
+      // The mean over its largest magnitude lies in [-1, 1], safely inside half's range.
+      const float mean_scale = float(mean_max);
+      for (int j = 0; j < n; ++j)
+        s.mean_h[j] = mean_scale > 0 ? FloatToHalf(float(s.mean[j] / mean_scale)) : 0;
+
+      int K = 0;
+      double err2 = QuantisedResidual(s, L, n, 0, mean_scale, s.r);
+      if (err2 > tol2 && kmax_rank > 0) {
+        if (lamp_gram)
+          s.gram.noalias() = s.xc * s.xc.transpose();
+        else
+          s.gram.noalias() = s.xc.transpose() * s.xc;
+        s.eig.compute(s.gram);
+        const Eigen::VectorXd& lambda = s.eig.eigenvalues();  // ascending
+        const double trace = std::max(lambda.sum(), 0.0);
+        // Components carrying less than 1e-14 of the energy (sigma below 1e-7 relative) are
+        // numerical noise: they sit below half precision and are never needed.
+        int rank = 0;
+        for (int k = 0; k < kmax_rank; ++k) {
+          const double lam = lambda[gsize - 1 - k];
+          if (!(lam > 1e-14 * trace)) break;
+          if (lamp_gram) {
+            s.col.noalias() = s.xc.transpose() * s.eig.eigenvectors().col(gsize - 1 - k);
+            const double sg = s.col.norm();
+            if (!(sg > 0)) break;
+            s.e.col(k) = s.col / sg;
+            s.u.col(k) = s.eig.eigenvectors().col(gsize - 1 - k);
+            s.sigma[k] = sg;
+          } else {
+            s.col.noalias() = s.xc * s.eig.eigenvectors().col(gsize - 1 - k);
+            const double sg = s.col.norm();
+            if (!(sg > 0)) break;
+            s.u.col(k) = s.col / sg;
+            s.e.col(k) = s.eig.eigenvectors().col(gsize - 1 - k);
+            s.sigma[k] = sg;
+          }
+          // Sign: the largest-magnitude entry of e_k positive, the first one on a tie.
+          Eigen::Index arg = 0;
+          s.e.col(k).cwiseAbs().maxCoeff(&arg);
+          if (s.e(arg, k) < 0) {
+            s.e.col(k) = -s.e.col(k);
+            s.u.col(k) = -s.u.col(k);
+          }
+          ++rank;
+        }
+        // The fewest components whose discarded energy meets the target, then grow K while the
+        // quantised model misses it.
+        double discarded = s.xc.squaredNorm();
+        K = 0;
+        while (K < rank && discarded > tol2) discarded -= lambda[gsize - 1 - K++];
+        for (K = std::max(K, 1); K <= rank; ++K) {
+          QuantiseComponents(s, L, n, K);
+          err2 = QuantisedResidual(s, L, n, K, mean_scale, s.r);
+          if (err2 <= tol2) break;
+        }
+        if (K > rank) K = rank;  // missed at the largest K; s.r and err2 hold that model
+        if (rank == 0) {
+          K = 0;
+          err2 = QuantisedResidual(s, L, n, 0, mean_scale, s.r);
+        }
+      }
+      res.missed = err2 > tol2;
+      res.error = ref > 0 ? std::sqrt(err2 / samples) / ref : 0;
+      for (int p = 0; p < B * B; ++p) {
+        if (!s.masked[p]) continue;
+        for (int c = 0; c < 3; ++c) res.mask_sse += s.r.col(3 * p + c).squaredNorm();
+        res.mask_samples += 3.0 * L;
+      }
+
+      view.num_components[size_t(i)] = uint16_t(K);
+      view.mean_scale[size_t(i)] = mean_scale;
+      view.sigma_offset[size_t(i)] = uint32_t(s.sigma_out.size());
+      view.half_offset[size_t(i)] = s.halves_out.size();
+      for (int k = 0; k < K; ++k) s.sigma_out.push_back(float(s.sigma[k]));
+      s.halves_out.insert(s.halves_out.end(), s.mean_h.begin(), s.mean_h.end());
+      if (K > 0) {
+        s.halves_out.insert(s.halves_out.end(), s.u_h.begin(), s.u_h.begin() + size_t(L) * K);
+        s.halves_out.insert(s.halves_out.end(), s.e_h.begin(), s.e_h.begin() + size_t(n) * K);
+      }
+    }
+    sigma_parts[size_t(t)] = std::move(s.sigma_out);
+    half_parts[size_t(t)] = std::move(s.halves_out);
+  });
+
+  // Concatenate the threads' ranges in order and shift their local offsets.
+  size_t sigma_total = 0, half_total = 0;
+  for (int t = 0; t < chunks; ++t) {
+    sigma_total += sigma_parts[size_t(t)].size();
+    half_total += half_parts[size_t(t)].size();
+  }
+  CHECK_MSG(sigma_total <= std::numeric_limits<uint32_t>::max(), "{} sigmas", sigma_total);
+  view.sigma.reserve(sigma_total);
+  view.halves.reserve(half_total);
+  for (int t = 0; t < chunks; ++t) {
+    const int64_t begin = S * t / chunks, end = S * (t + 1) / chunks;
+    const uint32_t sigma_base = uint32_t(view.sigma.size());
+    const uint64_t half_base = view.halves.size();
+    for (int64_t i = begin; i < end; ++i) {
+      view.sigma_offset[size_t(i)] += sigma_base;
+      view.half_offset[size_t(i)] += half_base;
+    }
+    view.sigma.insert(view.sigma.end(), sigma_parts[size_t(t)].begin(),
+                      sigma_parts[size_t(t)].end());
+    view.halves.insert(view.halves.end(), half_parts[size_t(t)].begin(),
+                       half_parts[size_t(t)].end());
+  }
+
+  if (stats) {
+    PcaViewStats v;
+    v.blocks = grid;
+    v.stored_blocks = S;
+    v.raw_bytes = double(L) * W * H * 3 * 4;
+    v.stored_raw_bytes = double(L) * n * 4 * double(S);
+    v.compressed_bytes = double(ViewChunkBytes(view));
+    double error_sum = 0;
+    for (int64_t i = 0; i < S; ++i) {
+      const BlockResult& r = results[size_t(i)];
+      const int K = view.num_components[size_t(i)];
+      v.mean_only_blocks += K == 0;
+      v.target_missed_blocks += r.missed;
+      v.components += K;
+      v.max_components = std::max(v.max_components, K);
+      v.worst_block_error = std::max(v.worst_block_error, r.error);
+      error_sum += r.error;
+      v.mask_sse += r.mask_sse;
+      v.mask_samples += r.mask_samples;
+      v.peak = std::max(v.peak, r.peak);
+    }
+    v.mean_block_error = S > 0 ? error_sum / double(S) : 0;
+    *stats = v;
+  }
+  return view;
+}
+
+Image DecodeLampImage(const CompressedView& view, int lamp) {
+  CHECK(lamp >= 0 && lamp < view.lamps);
+  Image out(view.width, view.height, 3);
+  const int B = view.block_size, n = view.BlockSamples();
+  std::vector<double> a(size_t(std::max(view.lamps, 1)));
+  std::vector<float> block(static_cast<size_t>(n));
+  const LampWeight w{lamp, 1.f};
+  for (int by = 0; by < view.blocks_y; ++by)
+    for (int bx = 0; bx < view.blocks_x; ++bx) {
+      const int32_t slot = view.slot[size_t(by) * view.blocks_x + bx];
+      if (slot < 0) continue;
+      const PcaBlock b = view.Block(slot);
+      const double mf = FoldWeights(b, std::span(&w, 1), a.data());
+      EvalBlock(b, mf, a.data(), block.data());
+      for (int py = 0; py < B; ++py)
+        for (int px = 0; px < B; ++px) {
+          const int x = bx * B + px, y = by * B + py;
+          if (x >= view.width || y >= view.height) continue;
+          for (int c = 0; c < 3; ++c) out.at(x, y, c) = block[size_t(3 * (py * B + px) + c)];
+        }
+    }
+  return out;
+}
+
+}  // namespace srf::build

@@ -1,0 +1,80 @@
+#pragma once
+// One stored PCA block, as pointers into its arrays (a CompressedView in memory or a mapped
+// reflectance file), and its reconstruction (build/pca.h gives the model):
+//
+//   X[l][j] = mean_scale * mean[j] + sum_k sigma_k u[l][k] e[j][k]      (j = 3 * pixel + channel)
+//
+// Because the sum over lamps is linear, lamp weights fold into the coefficients first:
+//
+//   sum_l w_l X[l][j] = (sum_l w_l) mean_scale mean[j] + sum_k a_k e[j][k],
+//   a_k = sigma_k sum_l w_l u[l][k]
+//
+// so a pixel under any lamp combination is one pass over the block's K components; e is stored
+// sample-major so that pass reads 3K contiguous halves. The sums run in double: a component term
+// can be far larger than the pixel (a dark pixel next to a highlight is a cancellation), and
+// float accumulation would lose the pixel's relative precision there.
+
+#include <cstdint>
+#include <span>
+
+#include "build/half.h"
+
+namespace srf::build {
+
+struct LampWeight {
+  int32_t lamp = 0;
+  float weight = 0;
+};
+
+struct PcaBlock {
+  int num_components = 0;  // K
+  int samples = 0;         // n = B * B * 3
+  float mean_scale = 0;
+  const float* sigma = nullptr;    // [K]
+  const uint16_t* mean = nullptr;  // [n] half
+  const uint16_t* u = nullptr;     // [L][K] half
+  const uint16_t* e = nullptr;     // [n][K] half
+};
+
+// Folds lamp weights into a[K] (caller's storage, at least K entries); returns the mean's factor
+// (sum_l w_l) * mean_scale. Lamp indices must be valid (the caller checks them once).
+inline double FoldWeights(const PcaBlock& b, std::span<const LampWeight> weights, double* a) {
+  const int K = b.num_components;
+  const float* table = HalfTable();
+  double wsum = 0;
+  for (int k = 0; k < K; ++k) a[k] = 0;
+  for (const LampWeight& w : weights) {
+    wsum += w.weight;
+    const uint16_t* u = b.u + size_t(w.lamp) * K;
+    for (int k = 0; k < K; ++k) a[k] += double(w.weight) * table[u[k]];
+  }
+  for (int k = 0; k < K; ++k) a[k] *= b.sigma[k];
+  return wsum * double(b.mean_scale);
+}
+
+// RGB of local pixel p (0 .. B*B-1) from folded weights.
+inline void EvalPixel(const PcaBlock& b, double mean_factor, const double* a, int p, float* rgb) {
+  const int K = b.num_components;
+  const float* table = HalfTable();
+  const int j0 = 3 * p;
+  for (int c = 0; c < 3; ++c) {
+    const uint16_t* e = b.e + size_t(j0 + c) * K;
+    double v = mean_factor * table[b.mean[j0 + c]];
+    for (int k = 0; k < K; ++k) v += a[k] * table[e[k]];
+    rgb[c] = float(v);
+  }
+}
+
+// All n samples of the block from folded weights.
+inline void EvalBlock(const PcaBlock& b, double mean_factor, const double* a, float* out) {
+  const int K = b.num_components;
+  const float* table = HalfTable();
+  for (int j = 0; j < b.samples; ++j) {
+    const uint16_t* e = b.e + size_t(j) * K;
+    double v = mean_factor * table[b.mean[j]];
+    for (int k = 0; k < K; ++k) v += a[k] * table[e[k]];
+    out[j] = float(v);
+  }
+}
+
+}  // namespace srf::build
