@@ -2,3 +2,8 @@
 # `srf bench` (docs/ARCHITECTURE.md). Run: out/bench/srf_micro_bench --benchmark_out=FILE.json
 add_executable(srf_micro_bench core_bench.cc)
 target_link_libraries(srf_micro_bench PRIVATE srf_core opencv_calib3d benchmark::benchmark benchmark::benchmark_main)
+
+# The build stage: PCA compression (blocks/s) and reflectance decoding (lookups/s).
+# Run: out/bench/srf_build_bench --benchmark_out=FILE.json
+add_executable(srf_build_bench build_bench.cc)
+target_link_libraries(srf_build_bench PRIVATE srf_build benchmark::benchmark benchmark::benchmark_main)

@@ -131,6 +131,8 @@ ReflectanceWriter::ReflectanceWriter(fs::path path, int num_views, int num_lamps
 
 ReflectanceWriter::~ReflectanceWriter() = default;
 
+int ReflectanceWriter::num_lamps() const { return impl_->num_lamps; }
+
 void ReflectanceWriter::Add(const CompressedView& v) {
   Impl& w = *impl_;
   CHECK_MSG(w.added < w.num_views, "{} views declared", w.num_views);
@@ -206,6 +208,34 @@ void WriteReflectanceFile(const fs::path& path, const std::vector<CompressedView
   ReflectanceWriter writer(path, int(views.size()), views[0].lamps, views[0].block_size);
   for (const CompressedView& v : views) writer.Add(v);
   writer.Commit();
+}
+
+PcaReport CompressReflectance(const fs::path& path, int num_views,
+                              const std::function<ReflectanceViewInput(int)>& load,
+                              const PcaOptions& options) {
+  const std::string problem = options.Check();
+  if (!problem.empty()) throw InputError("<options>", "", problem);
+  if (num_views < 1 || uint64_t(num_views) > kMaxViews)
+    throw InputError("<reflectance input>", "views",
+                     fmt::format("1..{} views, got {}", kMaxViews, num_views));
+  PcaReport report;
+  report.options = options;
+  std::unique_ptr<ReflectanceWriter> writer;
+  for (int i = 0; i < num_views; ++i) {
+    const ReflectanceViewInput in = load(i);
+    if (writer && int(in.lamps.size()) != writer->num_lamps())
+      throw InputError(
+          "<reflectance input>", fmt::format("view {}", i),
+          fmt::format("{} lamp images like view 0, got {}", writer->num_lamps(), in.lamps.size()));
+    PcaViewStats stats;
+    const CompressedView v = CompressView(in.lamps, in.mask, options, &stats);
+    if (!writer)
+      writer = std::make_unique<ReflectanceWriter>(path, num_views, v.lamps, v.block_size);
+    writer->Add(v);
+    report.Add(stats);
+  }
+  writer->Commit();
+  return report;
 }
 
 // ---- Reader ----------------------------------------------------------------------------------

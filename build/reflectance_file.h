@@ -23,6 +23,7 @@
 // once per block with FoldWeights (build/pca_block.h) and call EvalPixel per pixel.
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <span>
@@ -54,6 +55,7 @@ class ReflectanceWriter {
   // The view must match the file's lamp count and block size (CHECK: a caller bug).
   void Add(const CompressedView& view);
   void Commit();
+  int num_lamps() const;
 
  private:
   struct Impl;
@@ -61,6 +63,20 @@ class ReflectanceWriter {
 };
 
 void WriteReflectanceFile(const fs::path& path, const std::vector<CompressedView>& views);
+
+// One view's input to the compressor: its HDR images under every lamp and its object mask.
+struct ReflectanceViewInput {
+  std::vector<Image> lamps;
+  cv::Mat mask;
+};
+
+// The stage's compression step: compresses views 0 .. num_views-1 (load(i) gives view i; one
+// view is in memory at a time) into the reflectance file at `path`, written atomically, and
+// returns the report (per view and overall). Every view must have the first view's lamp count
+// (InputError otherwise, as for any inconsistent input of CompressView).
+PcaReport CompressReflectance(const fs::path& path, int num_views,
+                              const std::function<ReflectanceViewInput(int)>& load,
+                              const PcaOptions& options);
 
 // One verified view chunk inside a mapped file; valid while its ReflectanceFile lives.
 class ReflectanceView {

@@ -292,5 +292,36 @@ TEST_F(ReflectanceFileTest, WriterLeavesNothingWithoutCommit) {
     EXPECT_EQ(entry.path().string().find(".tmp."), std::string::npos) << entry.path();
 }
 
+TEST_F(ReflectanceFileTest, CompressReflectanceWritesTheFileAndReports) {
+  const fs::path p = *dir_ / "srf" / "reflectance.srfr";
+  const PcaReport report = CompressReflectance(
+      p, 2,
+      [](int v) {
+        SyntheticView in = MakeSphereView(kW, kH, kLamps, v);
+        return ReflectanceViewInput{std::move(in.lamps), in.mask};
+      },
+      PcaOptions{});
+  ASSERT_EQ(report.views.size(), 2u);
+  EXPECT_TRUE(report.TargetMet());
+  ReflectanceFile f(p);
+  EXPECT_EQ(double(f.file_bytes()), report.total.compressed_bytes + 64 + 2 * 32);
+  EXPECT_EQ(ViewChunkBytes((*views_)[1]), uint64_t(report.views[1].compressed_bytes));
+  const LampWeight w{7, 1.f};
+  float rgb[3];
+  f.View(1).Lookup(kW / 2, kH / 2, std::span(&w, 1), rgb);
+  const Image ref = DecodeLampImage((*views_)[1], 7);
+  for (int c = 0; c < 3; ++c) EXPECT_EQ(rgb[c], ref.at(kW / 2, kH / 2, c));
+  EXPECT_THROW(CompressReflectance(
+                   *dir_ / "bad.srfr", 2,
+                   [](int v) {
+                     SyntheticView in = MakeSphereView(kW, kH, v == 0 ? kLamps : kLamps - 1, v);
+                     return ReflectanceViewInput{std::move(in.lamps), in.mask};
+                   },
+                   PcaOptions{}),
+               InputError);
+  EXPECT_FALSE(fs::exists(*dir_ / "bad.srfr"));
+  std::printf("%s", report.Summary().c_str());
+}
+
 }  // namespace
 }  // namespace srf::build
