@@ -25,9 +25,9 @@ struct BlockScratch {
   Eigen::MatrixXd r;     // residual of the quantised model
   Eigen::MatrixXd u, e;  // L x Kmax, n x Kmax (unquantised, unit columns)
   Eigen::VectorXd mean, sigma, col;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig;
-  std::vector<uint8_t> inside;  // per block pixel: inside the image
-  std::vector<uint8_t> masked;  // per block pixel: mask pixel
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig;  // sized by its first compute()
+  std::vector<uint8_t> inside;                         // per block pixel: inside the image
+  std::vector<uint8_t> masked;                         // per block pixel: mask pixel
   std::vector<uint16_t> mean_h, u_h, e_h;
   // Output of this thread's contiguous range of stored blocks, in order.
   std::vector<float> sigma_out;
@@ -201,7 +201,8 @@ CompressedView CompressView(const std::vector<Image>& images, const cv::Mat& mas
   }
   const int64_t S = int64_t(stored_grid.size());
 
-  // RMS over the stored blocks' samples, the reference of the floor.
+  // RMS over the stored blocks' samples, the reference of the floor; non-finite input (which
+  // would turn a whole block's decomposition into NaN) is rejected here.
   double view_sumsq = 0, view_samples = 0;
   for (int64_t g : stored_grid) {
     const int bx = int(g % view.blocks_x), by = int(g / view.blocks_x);
@@ -209,7 +210,13 @@ CompressedView CompressView(const std::vector<Image>& images, const cv::Mat& mas
     for (int l = 0; l < L; ++l)
       for (int y = by * B; y < y1; ++y) {
         const float* row = &images[l].data[(size_t(y) * W + bx * B) * 3];
-        for (int i = 0; i < (x1 - bx * B) * 3; ++i) view_sumsq += double(row[i]) * row[i];
+        for (int i = 0; i < (x1 - bx * B) * 3; ++i) {
+          if (!std::isfinite(row[i]))
+            throw InputError(kInput, fmt::format("lamp {}", l),
+                             fmt::format("finite radiance, got {} at pixel ({}, {})", row[i],
+                                         bx * B + i / 3, y));
+          view_sumsq += double(row[i]) * row[i];
+        }
       }
     view_samples += double(L) * (x1 - bx * B) * (y1 - by * B) * 3;
   }
@@ -234,7 +241,6 @@ CompressedView CompressView(const std::vector<Image>& images, const cv::Mat& mas
     const bool lamp_gram = L <= n;
     const int gsize = lamp_gram ? L : n;
     s.gram.resize(gsize, gsize);
-    s.eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(gsize);
     s.u.resize(L, std::max(kmax_rank, 1));
     s.e.resize(n, std::max(kmax_rank, 1));
     s.sigma.resize(std::max(kmax_rank, 1));

@@ -21,8 +21,9 @@
 //
 //   e_b = RMS(X - X^) / max(RMS(X), floor * RMS_view)      required: e_b <= pca_error
 //
-// where RMS runs over the block's L * (pixels inside the image) * 3 samples and RMS_view over all
-// samples of the view's stored blocks. This is the relative Frobenius error, i.e. an absolute
+// where RMS runs over the block's L * (pixels inside the image) * 3 samples (background pixels
+// of a boundary block included: the block is decoded whole) and RMS_view over all samples of the
+// view's stored blocks. This is the relative Frobenius error, i.e. an absolute
 // RMS error after scaling each block to unit RMS. K is the fewest components whose discarded
 // eigenvalues meet the target; the data is then quantised (below) and the error recomputed
 // from the quantised values; while it still misses, K grows. A block that misses the target

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -240,6 +241,9 @@ TEST(PcaTest, RejectsBadInputAndOptions) {
   EXPECT_THROW(CompressView({}, in.mask, PcaOptions{}), InputError);
   EXPECT_THROW(CompressView(in.lamps, cv::Mat(16, 15, CV_8UC1), PcaOptions{}), InputError);
   EXPECT_THROW(CompressView(in.lamps, cv::Mat(16, 16, CV_32FC1), PcaOptions{}), InputError);
+  SyntheticView nan = in;
+  nan.lamps[1].at(8, 8, 1) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(CompressView(nan.lamps, nan.mask, PcaOptions{}), InputError);
   in.lamps[2] = Image(16, 16, 1);
   EXPECT_THROW(CompressView(in.lamps, in.mask, PcaOptions{}), InputError);
 }
