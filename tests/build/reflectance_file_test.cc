@@ -6,6 +6,8 @@
 #include <fstream>
 #include <random>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "build/crc32.h"
@@ -23,7 +25,9 @@ constexpr int kViews = 3, kLamps = 16, kW = 52, kH = 44;
 class ReflectanceFileTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(SRF_BINARY_DIR) / "test_tmp" / "reflectance_file");
+    // One folder per process: ctest runs each test in its own process, several at a time.
+    dir_ = new fs::path(fs::path(SRF_BINARY_DIR) / "test_tmp" /
+                        ("reflectance_file." + std::to_string(::getpid())));
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
     views_ = new std::vector<CompressedView>;
