@@ -163,6 +163,35 @@ TEST(PcaTest, AtMostLampsMinusOneComponents) {
   }
 }
 
+// Near-black noise (1e-4 of the bright half) costs nothing with the floor, and the full rank of
+// its blocks without it; the bright half is unaffected.
+TEST(PcaTest, FloorKeepsDarkNoiseFromBuyingComponents) {
+  const int W = 32, H = 16, L = 12;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<Image> lamps(L, Image(W, H, 3));
+  for (int l = 0; l < L; ++l)
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        for (int c = 0; c < 3; ++c)
+          lamps[l].at(x, y, c) = x < 16 ? 1e-4f * u(rng) : 10.f * (1 + std::sin(0.5f * l + x));
+  const cv::Mat mask(H, W, CV_8UC1, cv::Scalar(255));
+  PcaOptions o;
+  PcaViewStats with_floor, without;
+  const CompressedView a = CompressView(lamps, mask, o, &with_floor);
+  o.pca_floor = 0;
+  const CompressedView b = CompressView(lamps, mask, o, &without);
+  for (int by = 0; by < 2; ++by) {
+    EXPECT_EQ(a.num_components[a.slot[by * 4]], 0);      // dark: the mean alone
+    EXPECT_EQ(b.num_components[b.slot[by * 4]], L - 1);  // dark: full rank for 1% of noise
+    EXPECT_EQ(a.num_components[a.slot[by * 4 + 2]], 2);  // bright: sin = two components
+    EXPECT_EQ(b.num_components[b.slot[by * 4 + 2]], 2);
+  }
+  EXPECT_EQ(with_floor.target_missed_blocks, 0);
+  EXPECT_EQ(without.target_missed_blocks, 0);
+  EXPECT_GT(with_floor.Ratio(), without.Ratio());
+}
+
 TEST(PcaTest, ConstantAndBlackBlocksStoreTheMeanAlone) {
   const int W = 32, H = 16, L = 8;
   Image base(W, H, 3);
