@@ -38,3 +38,7 @@ srf_add_test(srf_hw_tests
           hw/usb_test.cc
   LIBS srf_hw srf_sim_devices PkgConfig::ARAVIS
   RESOURCE_LOCK gvcp_loopback)
+
+srf_add_test(srf_build_tests
+  SOURCES build/pca_test.cc build/reflectance_file_test.cc
+  LIBS srf_build)
