@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/fs.h"
+#include "core/options.h"
 #include "core/parallel.h"
 #include "core/progress.h"
 
@@ -152,6 +153,8 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<Detection>& detections,
                                      const PatternSpec& spec, int width, int height,
                                      const IntrinsicsOptions& o) {
   IntrinsicsResult r;
+  r.options = o;
+  r.pattern = fmt::format("{}:{}x{}:{}", spec.type, spec.cols, spec.rows, spec.square_m);
   std::vector<View> views;
   for (const auto& d : detections) {
     if (!d.ok) {
@@ -289,6 +292,8 @@ std::string IntrinsicsToJson(const IntrinsicsResult& r) {
   for (int i = 0; i < kCameraNumParams; ++i) j["stddev"][names[i]] = r.stddev[i];
   for (size_t i = 0; i < r.used.size(); ++i)
     j["images"].push_back({{"image", r.used[i]}, {"rms", r.image_rms_px[i]}});
+  j["options"] = OptionsToJson(r.options);
+  j["pattern"] = r.pattern;
   j["rejected"] = nlohmann::json::array();
   for (const auto& [img, why] : r.rejected)
     j["rejected"].push_back({{"image", img}, {"reason", why}});

@@ -51,6 +51,8 @@ struct IntrinsicsResult {
   std::vector<Rigid3d> cam_from_target;           // per used image
   std::vector<std::pair<std::string, std::string>> rejected;  // label, reason
   std::string solver_report;  // Ceres's full report of the last solve
+  IntrinsicsOptions options;  // the effective options of the run
+  std::string pattern;        // the pattern spec
 };
 
 // Throws InputError when fewer than min_images detections are usable.
