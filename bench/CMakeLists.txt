@@ -1,5 +1,14 @@
-# Micro-benchmarks (Google Benchmark). Whole-stage run-time-against-error benchmarks arrive with
-# `srf bench` (docs/ARCHITECTURE.md). Run: out/bench/srf_micro_bench --benchmark_out=FILE.json
+# srf_bench: the `srf bench` harness and its suites (whole stages, run time against error).
+add_library(srf_bench harness.cc suites.cc)
+add_dependencies(srf_bench srf_version_header)
+target_link_libraries(srf_bench PUBLIC srf_core srf_calibrate srf_build srf_render opencv_imgcodecs)
+
+if(NOT SRF_BUILD_BENCH)
+  return()
+endif()
+
+# Micro-benchmarks (Google Benchmark). Whole-stage run time against error is
+# `srf bench` (the srf_bench library above). Run: out/bench/srf_micro_bench --benchmark_out=FILE.json
 add_executable(srf_micro_bench core_bench.cc)
 target_link_libraries(srf_micro_bench PRIVATE srf_core opencv_calib3d benchmark::benchmark benchmark::benchmark_main)
 

@@ -23,5 +23,6 @@ std::vector<Registered> RegisterScan(CLI::App* parent);
 std::vector<Registered> RegisterImage(CLI::App* parent);
 std::vector<Registered> RegisterCalibrate(CLI::App* parent);
 std::vector<Registered> RegisterHw(CLI::App* parent);
+std::vector<Registered> RegisterBench(CLI::App* parent);
 
 }  // namespace srf::cli

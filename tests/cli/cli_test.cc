@@ -134,3 +134,23 @@ TEST(Cli, CalibrateIntrinsicsOnDebianImagesWritesCameraJson) {
 
 }  // namespace
 }  // namespace srf
+
+namespace srf {
+namespace {
+
+TEST(Cli, BenchWritesResultsWithTargets) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_bench_{}", ::getpid());
+  const Result r = Srf(fmt::format("-q bench --suite impostor --repeats 1 --out {}", dir.string()));
+  EXPECT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(ReadFile(dir / "results.json"));
+  const auto& targets = j["suites"]["impostor"]["targets"];
+  ASSERT_FALSE(targets.empty());
+  for (const char* k : {"name", "value", "unit", "target", "met"})
+    EXPECT_TRUE(targets[0].contains(k)) << k;
+  EXPECT_TRUE(fs::exists(dir / "summary.md"));
+  EXPECT_EQ(Srf(fmt::format("bench --suite nope --out {}", dir.string())).code, 2);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace srf
