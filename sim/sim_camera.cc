@@ -1,0 +1,236 @@
+#include "sim/sim_camera.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <functional>
+
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+
+#include "core/error.h"
+
+namespace srf::sim {
+namespace {
+
+uint64_t Bits(double v) { return std::bit_cast<uint64_t>(v); }
+
+// The capture unit's seed: everything that defines the frame, nothing that depends on when it
+// was taken.
+uint64_t UnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, double exposure_us,
+                  double gain) {
+  uint64_t h = MixSeed(seed, uint64_t(camera));
+  h = MixSeed(h, Bits(w.table_deg));
+  h = MixSeed(h, Bits(w.arm_deg));
+  for (size_t i = 0; i < w.lamps_on.size(); ++i) h = MixSeed(h, w.lamps_on[i] ? 2 * i + 1 : 2 * i);
+  h = MixSeed(h, (w.backlight_on ? 1 : 0) | (w.object_present ? 2 : 0));
+  h = MixSeed(h, Bits(exposure_us));
+  return MixSeed(h, Bits(gain));
+}
+
+}  // namespace
+
+SimCamera::SimCamera(std::shared_ptr<SimWorld> world, std::shared_ptr<WorldState> state, int camera,
+                     std::shared_ptr<hw::Clock> clock)
+    : world_(std::move(world)),
+      state_(std::move(state)),
+      camera_(camera),
+      clock_(std::move(clock)),
+      config_(world_->true_rig().cameras.at(camera)) {
+  settings_.pixel_format = config_.pixel_format;
+  if (!ParsePixelFormat(settings_.pixel_format, &format_))
+    throw Fail(fmt::format("pixel format \"{}\" is not simulated", settings_.pixel_format));
+  settings_.exposure_us = std::clamp(10000.0, config_.exposure_min_us, config_.exposure_max_us);
+  settings_.region = {0, 0, config_.intrinsics.width, config_.intrinsics.height};
+  settings_.trigger = hw::TriggerMode::kSoftware;
+}
+
+DeviceError SimCamera::Fail(const std::string& what) const { return DeviceError(config_.id, what); }
+
+hw::CameraInfo SimCamera::Info() const {
+  hw::CameraInfo info;
+  info.id = config_.id;
+  info.vendor = "srfkit";
+  info.model = "simulated camera";
+  info.serial = config_.address.empty() ? config_.id : config_.address;
+  info.backend = "sim";
+  info.sensor_width = config_.intrinsics.width;
+  info.sensor_height = config_.intrinsics.height;
+  info.exposure_min_us = config_.exposure_min_us;
+  info.exposure_max_us = config_.exposure_max_us;
+  info.gain_min = 0;
+  info.gain_max = kGainMaxDb;
+  info.pixel_formats = {"Mono8",    "Mono16",   "RGB8",     "RGB16",
+                        "BayerRG8", "BayerGB8", "BayerGR8", "BayerBG8"};
+  return info;
+}
+
+void SimCamera::SetExposureUs(double exposure_us) {
+  if (!std::isfinite(exposure_us)) throw Fail("exposure must be a finite number");
+  std::lock_guard lock(mu_);
+  // Like a real camera, clamp to the range and round to the sensor's 1 us line time.
+  settings_.exposure_us =
+      std::round(std::clamp(exposure_us, config_.exposure_min_us, config_.exposure_max_us));
+}
+
+double SimCamera::ExposureUs() {
+  std::lock_guard lock(mu_);
+  return settings_.exposure_us;
+}
+
+void SimCamera::SetGain(double gain) {
+  if (!std::isfinite(gain)) throw Fail("gain must be a finite number");
+  std::lock_guard lock(mu_);
+  settings_.gain = std::round(std::clamp(gain, 0.0, kGainMaxDb) * 10) / 10;  // 0.1 dB steps
+}
+
+double SimCamera::Gain() {
+  std::lock_guard lock(mu_);
+  return settings_.gain;
+}
+
+void SimCamera::SetPixelFormat(const std::string& format) {
+  PixelFormatInfo f;
+  if (!ParsePixelFormat(format, &f))
+    throw Fail(fmt::format("unsupported pixel format \"{}\"", format));
+  std::lock_guard lock(mu_);
+  if (acquiring_) throw Fail("the pixel format cannot change while acquiring");
+  settings_.pixel_format = format;
+  format_ = f;
+}
+
+void SimCamera::SetRegion(const hw::Region& r) {
+  const int w = config_.intrinsics.width, h = config_.intrinsics.height;
+  if (r.x < 0 || r.y < 0 || r.width <= 0 || r.height <= 0 || r.x + r.width > w ||
+      r.y + r.height > h)
+    throw Fail(fmt::format("region {}x{}+{}+{} is outside the {}x{} sensor", r.width, r.height, r.x,
+                           r.y, w, h));
+  std::lock_guard lock(mu_);
+  if (acquiring_) throw Fail("the region cannot change while acquiring");
+  settings_.region = r;
+}
+
+void SimCamera::SetTriggerMode(hw::TriggerMode mode) {
+  std::lock_guard lock(mu_);
+  settings_.trigger = mode;
+  pending_.clear();
+}
+
+hw::CameraSettings SimCamera::Settings() {
+  std::lock_guard lock(mu_);
+  return settings_;
+}
+
+void SimCamera::StartAcquisition() {
+  std::lock_guard lock(mu_);
+  acquiring_ = true;
+  busy_until_s_ = clock_->Now();
+}
+
+void SimCamera::StopAcquisition() {
+  std::lock_guard lock(mu_);
+  acquiring_ = false;
+  pending_.clear();
+}
+
+int64_t SimCamera::ExposureCount() const {
+  std::lock_guard lock(mu_);
+  return exposures_;
+}
+
+void SimCamera::StartExposure(double start_s) {
+  pending_.push_back({state_->Snapshot(), start_s, settings_, exposures_++});
+  busy_until_s_ = start_s + settings_.exposure_us * 1e-6 + config_.readout_s;
+}
+
+void SimCamera::Trigger() {
+  std::lock_guard lock(mu_);
+  if (!acquiring_) throw Fail("software trigger before StartAcquisition");
+  if (settings_.trigger != hw::TriggerMode::kSoftware)
+    throw Fail("software trigger while the trigger mode is not software");
+  StartExposure(clock_->Now());
+}
+
+void SimCamera::HardwareTrigger() {
+  std::lock_guard lock(mu_);
+  // A pulse the camera is not armed for is ignored, as by a real camera.
+  if (acquiring_ && settings_.trigger == hw::TriggerMode::kHardware) StartExposure(clock_->Now());
+}
+
+hw::Frame SimCamera::Grab(double timeout_s) {
+  std::unique_lock lock(mu_);
+  if (!acquiring_) throw Fail("Grab before StartAcquisition");
+  int retries = 0;
+  for (;;) {
+    if (pending_.empty() && settings_.trigger == hw::TriggerMode::kFreeRun)
+      StartExposure(std::max(clock_->Now(), busy_until_s_));
+    if (pending_.empty()) {
+      lock.unlock();
+      clock_->SleepFor(timeout_s);
+      throw TimeoutError(config_.id,
+                         fmt::format("no frame within {:.3f} s (no trigger)", timeout_s));
+    }
+    const Pending p = pending_.front();
+    FaultKind fault;
+    const bool faulty = world_->config().FaultAt(config_.id, p.number, &fault);
+    if (faulty && fault == FaultKind::kTimeout) {
+      pending_.pop_front();
+      lock.unlock();
+      clock_->SleepFor(timeout_s);
+      throw TimeoutError(config_.id, fmt::format("no answer within {:.3f} s (injected timeout, "
+                                                 "exposure {})",
+                                                 timeout_s, p.number));
+    }
+    const double ready = p.start_s + p.settings.exposure_us * 1e-6 + config_.readout_s;
+    const double wait = ready - clock_->Now();
+    if (wait > timeout_s) {
+      lock.unlock();
+      clock_->SleepFor(timeout_s);
+      throw TimeoutError(
+          config_.id,
+          fmt::format("frame not ready within {:.3f} s (needs {:.3f} s more)", timeout_s, wait));
+    }
+    pending_.pop_front();
+    if (faulty && fault == FaultKind::kDrop) {
+      if (settings_.trigger == hw::TriggerMode::kFreeRun) {
+        // The lost frame still took its time; the next one follows it.
+        lock.unlock();
+        clock_->SleepFor(std::max(0.0, wait));
+        lock.lock();
+        ++retries;
+        continue;
+      }
+      lock.unlock();
+      clock_->SleepFor(timeout_s);
+      throw TimeoutError(config_.id,
+                         fmt::format("frame of exposure {} dropped (injected)", p.number));
+    }
+    const uint64_t frame_id = frame_id_++;
+    const PixelFormatInfo format = format_;
+    lock.unlock();
+    clock_->SleepFor(std::max(0.0, wait));
+
+    const Image radiance = world_->Render(camera_, p.world);
+    const Sensor s(world_->config().sensor, std::min(config_.bit_depth, format.container_bits));
+    cv::Mat image = s.Expose(
+        radiance, p.settings.exposure_us * 1e-6, p.settings.gain, format,
+        UnitSeed(world_->config().seed, camera_, p.world, p.settings.exposure_us, p.settings.gain));
+    if (faulty && fault == FaultKind::kCorrupt) {
+      // A band of garbage rows where a corrupted packet landed, different per exposure.
+      const int rows = std::max(1, image.rows / 8);
+      const int y0 = int(MixSeed(p.number, 77) % uint64_t(image.rows - rows + 1));
+      cv::Mat band = image.rowRange(y0, y0 + rows);
+      cv::randu(band, cv::Scalar::all(0), cv::Scalar::all(s.MaxDn()));
+    }
+    const hw::Region& r = p.settings.region;
+    hw::Frame frame;
+    frame.image = image(cv::Rect(r.x, r.y, r.width, r.height)).clone();
+    frame.frame_id = frame_id;
+    frame.timestamp_s = ready;
+    frame.settings = p.settings;
+    frame.retries = retries;
+    return frame;
+  }
+}
+
+}  // namespace srf::sim

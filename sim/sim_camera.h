@@ -1,0 +1,85 @@
+#pragma once
+// A simulated camera behind hw::Camera (hw/camera.h). When triggered it takes the shared world
+// state (table and arm angles, lamps, backlight, object present) at that instant, renders the
+// radiance the true rig's camera sees (SimWorld, which caches the traced view so later lamps only
+// re-shade) and passes it through the sensor model with the current exposure and gain.
+//
+// Timing: a frame triggered at t0 is ready at t0 + exposure + readout_s (the rig's value), on
+// the given hw::Clock (a VirtualClock unless sim.realtime). Grab waits for it, or throws
+// TimeoutError when it will not be ready within the timeout. Free run starts the next exposure
+// when the previous one ends. A hardware-trigger camera is triggered by its GPIO line, which
+// calls HardwareTrigger().
+//
+// Faults (sim.faults, sim.random_faults) are keyed by the camera's exposure number, counted from
+// 0 for every exposure it starts: timeout (Grab gets no answer), drop (the frame is lost: free
+// run delivers the next one with Frame::retries = 1, a triggered camera times out), corrupt
+// (a band of rows is filled with garbage).
+//
+// Noise is seeded per capture unit: a frame's noise depends only on sim.seed, the camera, the
+// world state and the settings, so rerunning a capture (or resuming one) gives identical bytes.
+
+#include <deque>
+#include <memory>
+#include <mutex>
+
+#include "core/error.h"
+#include "hw/camera.h"
+#include "hw/clock.h"
+#include "sim/sensor.h"
+#include "sim/sim_world.h"
+#include "sim/world_state.h"
+
+namespace srf::sim {
+
+class SimCamera : public hw::Camera {
+ public:
+  SimCamera(std::shared_ptr<SimWorld> world, std::shared_ptr<WorldState> state, int camera,
+            std::shared_ptr<hw::Clock> clock);
+
+  hw::CameraInfo Info() const override;
+  void SetExposureUs(double exposure_us) override;
+  double ExposureUs() override;
+  void SetGain(double gain) override;
+  double Gain() override;
+  void SetPixelFormat(const std::string& format) override;
+  void SetRegion(const hw::Region& region) override;
+  void SetTriggerMode(hw::TriggerMode mode) override;
+  hw::CameraSettings Settings() override;
+  void StartAcquisition() override;
+  void StopAcquisition() override;
+  void Trigger() override;
+  hw::Frame Grab(double timeout_s) override;
+
+  // A rising edge on the camera's trigger line (the simulated GPIO chip calls this).
+  void HardwareTrigger();
+  // Exposures started so far.
+  int64_t ExposureCount() const;
+
+  static constexpr double kGainMaxDb = 24;
+
+ private:
+  struct Pending {
+    WorldSnapshot world;
+    double start_s;
+    hw::CameraSettings settings;
+    int64_t number;
+  };
+  void StartExposure(double start_s);  // mu_ held
+  DeviceError Fail(const std::string& what) const;
+
+  std::shared_ptr<SimWorld> world_;
+  std::shared_ptr<WorldState> state_;
+  int camera_;
+  std::shared_ptr<hw::Clock> clock_;
+  const CameraConfig& config_;
+  mutable std::mutex mu_;
+  hw::CameraSettings settings_;
+  PixelFormatInfo format_;
+  bool acquiring_ = false;
+  std::deque<Pending> pending_;
+  int64_t exposures_ = 0;
+  uint64_t frame_id_ = 0;
+  double busy_until_s_ = 0;  // free run: when the sensor is free for the next exposure
+};
+
+}  // namespace srf::sim
