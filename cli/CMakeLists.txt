@@ -1,3 +1,3 @@
-add_executable(srf main.cc rig_command.cc scan_command.cc image_command.cc)
+add_executable(srf main.cc rig_command.cc scan_command.cc image_command.cc sim_command.cc)
 add_dependencies(srf srf_version_header)
-target_link_libraries(srf PRIVATE srf_core)
+target_link_libraries(srf PRIVATE srf_core srf_sim)

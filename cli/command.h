@@ -21,5 +21,6 @@ struct Registered {
 std::vector<Registered> RegisterRig(CLI::App* parent);
 std::vector<Registered> RegisterScan(CLI::App* parent);
 std::vector<Registered> RegisterImage(CLI::App* parent);
+std::vector<Registered> RegisterSim(CLI::App* parent);
 
 }  // namespace srf::cli

@@ -31,7 +31,8 @@ int Run(int argc, char** argv) {
   app.require_subcommand(1);
 
   std::vector<srf::cli::Registered> commands;
-  for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage}) {
+  for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage,
+                   srf::cli::RegisterSim}) {
     auto r = reg(&app);
     commands.insert(commands.end(), r.begin(), r.end());
   }

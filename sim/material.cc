@@ -128,7 +128,9 @@ Eigen::Vector3f EvalBrdf(const Material& m, const Eigen::Vector3f& rho_d, const 
   const Eigen::Vector3d h = (wi + wo).normalized();
   double lobe = 0;
   if (m.lobe == LobeModel::kBlinnPhong) {
-    lobe = (m.exponent + 8) / (8 * kPi) * std::pow(std::max(h.z(), 0.0), m.exponent);
+    const double e = m.exponent;
+    lobe =
+        (e + 2) * (e + 4) / (8 * kPi * (std::exp2(-e / 2) + e)) * std::pow(std::max(h.z(), 0.0), e);
   } else {
     const double hx = h.x() / m.alpha_x, hy = h.y() / m.alpha_y;
     lobe = std::exp(-(hx * hx + hy * hy) / (h.z() * h.z())) /

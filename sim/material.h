@@ -6,8 +6,9 @@
 //
 // A material is a Lambert term plus at most one glossy lobe:
 //   Lambert      f_d = rho_d / pi                              (rho_d from a texture)
-//   Blinn-Phong  f_s = k_s (e + 8) / (8 pi) cos^e(theta_h)       (the normalised form, Akenine-
-//                Moeller et al., RTR 3rd ed. eq. 7.49: directional albedo <= k_s)
+//   Blinn-Phong  f_s = k_s (e + 2)(e + 4) / (8 pi (2^(-e/2) + e)) cos^e(theta_h)
+//                (the normalisation that makes the albedo at normal incidence exactly k_s;
+//                F. Giesen, "The Blinn-Phong normalization zoo", 2009; lower elsewhere)
 //   Ward         f_s = k_s / (4 pi a_x a_y sqrt(cos_i cos_o))
 //                      * exp(-((h.x / a_x)^2 + (h.y / a_y)^2) / (h.z)^2)   (Ward 1992, eq. 5a)
 //                isotropic when a_x = a_y; the tangent t sets the direction of a_x.

@@ -106,7 +106,10 @@ SimConfig ParseSimConfig(const Rig& rig) {
         e->Get<double>("lamp_distance_rel", ce.lamp_distance_rel, Check::kNonNegative);
     e->Finish();
   }
-  for (YamlMap& f : m.MapList("faults")) {
+  std::vector<YamlMap> faults;
+  if (m.Has("faults")) faults = m.MapList("faults");
+  m.Raw("faults");
+  for (YamlMap& f : faults) {
     FaultRule r;
     r.camera = f.Get<std::string>("camera", std::string());
     if (!r.camera.empty()) {

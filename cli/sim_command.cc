@@ -1,0 +1,105 @@
+// srf sim render --rig R --view C:T --lamp J --out F.exr: the simulator's truth for one view
+// (camera C, table step T) under one lamp direction J (arm position x lamps + lamp), as linear
+// radiance in a float EXR.
+
+#include <chrono>
+
+#include <fmt/format.h>
+
+#include "cli/command.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/rig.h"
+#include "sim/sim_world.h"
+
+namespace srf::cli {
+namespace {
+
+struct RenderArgs {
+  std::string rig, scene, view, lamp = "none", out, alpha;
+  bool backlight = false;
+  int spp = 0;
+};
+
+// "C:T" with C a camera index or id.
+void ParseView(const Rig& rig, const std::string& s, int* camera, int* step) {
+  const size_t colon = s.find(':');
+  if (colon == std::string::npos)
+    throw InputError("<flags>", "--view", fmt::format("expected CAMERA:STEP, got \"{}\"", s));
+  const std::string c = s.substr(0, colon), t = s.substr(colon + 1);
+  *camera = -1;
+  for (size_t i = 0; i < rig.cameras.size(); ++i)
+    if (rig.cameras[i].id == c) *camera = int(i);
+  try {
+    size_t pos = 0;
+    if (*camera < 0) {
+      *camera = std::stoi(c, &pos);
+      if (pos != c.size()) throw std::invalid_argument(c);
+    }
+    *step = std::stoi(t, &pos);
+    if (pos != t.size()) throw std::invalid_argument(t);
+  } catch (const std::exception&) {
+    throw InputError(
+        "<flags>", "--view",
+        fmt::format("expected CAMERA:STEP (camera index or id, step index), got \"{}\"", s));
+  }
+}
+
+int SimRender(const RenderArgs& a) {
+  const Rig rig = LoadRig(a.rig);
+  if (!rig.sim.IsDefined())
+    throw InputError(a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
+  int camera = 0, step = 0;
+  ParseView(rig, a.view, &camera, &step);
+  int lamp = -1;
+  if (a.lamp != "none") {
+    try {
+      size_t pos = 0;
+      lamp = std::stoi(a.lamp, &pos);
+      if (pos != a.lamp.size() || lamp < 0) throw std::invalid_argument(a.lamp);
+    } catch (const std::exception&) {
+      throw InputError("<flags>", "--lamp",
+                       fmt::format("expected a lamp direction index or none, got \"{}\"", a.lamp));
+    }
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  Rig effective = rig;
+  if (a.spp > 0) effective.sim["samples_per_pixel"] = a.spp;
+  auto world = sim::SimWorld::FromRig(effective, a.scene);
+  Image alpha;
+  Image img = world->RenderView(camera, step, lamp, a.backlight, &alpha);
+  img.metadata["srf.source"] = "simulator truth (linear radiance)";
+  img.metadata["srf.scene"] = world->scene().name;
+  img.metadata["srf.view"] = fmt::format("{}:{}", camera, step);
+  img.metadata["srf.lamp"] = a.lamp;
+  WriteExr(a.out, img, ExrPixelType::kFloat);
+  if (!a.alpha.empty()) WriteExr(a.alpha, alpha, ExrPixelType::kFloat);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fmt::print("rendered {} view {} lamp {} ({}x{}, {} samples/pixel) to {} in {:.2f} s\n",
+             world->scene().name, a.view, a.lamp, img.width, img.height,
+             world->config().samples_per_pixel, a.out, s);
+  return 0;
+}
+
+}  // namespace
+
+std::vector<Registered> RegisterSim(CLI::App* parent) {
+  CLI::App* sim = parent->add_subcommand("sim", "The simulated rig: render ground truth");
+  sim->require_subcommand(1);
+  CLI::App* render = sim->add_subcommand(
+      "render", "Render the true linear radiance of one view under one lamp direction");
+  auto a = std::make_shared<RenderArgs>();
+  render->add_option("--rig", a->rig, "simulated rig file")->required();
+  render->add_option("--scene", a->scene, "scene name or file (default: the rig's sim.scene)");
+  render->add_option("--view", a->view, "CAMERA:STEP (camera index or id, table step)")->required();
+  render->add_option("--lamp", a->lamp,
+                     "lamp direction arm_position*lamps+lamp, or none (backdrop only)");
+  render->add_option("--out", a->out, "output EXR (float, linear RGB)")->required();
+  render->add_option("--alpha", a->alpha, "also write the object mask (EXR, one channel)");
+  render->add_flag("--backlight", a->backlight, "backlit plate behind the object");
+  render->add_option("--spp", a->spp, "samples per pixel (default: the rig's)")
+      ->check(CLI::Range(1, 1024));
+  return {{sim, nullptr}, {render, [a] { return SimRender(*a); }}};
+}
+
+}  // namespace srf::cli

@@ -1,0 +1,113 @@
+#include "sim/sensor.h"
+
+#include <cmath>
+#include <iostream>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+namespace srf::sim {
+namespace {
+
+Image Constant(int w, int h, float r, float g, float b) {
+  Image img(w, h, 3);
+  for (size_t p = 0; p < img.pixels(); ++p) {
+    img.data[3 * p] = r;
+    img.data[3 * p + 1] = g;
+    img.data[3 * p + 2] = b;
+  }
+  return img;
+}
+
+TEST(Sensor, ResponseCurvesInvert) {
+  for (ResponseKind k : {ResponseKind::kLinear, ResponseKind::kGamma, ResponseKind::kTable}) {
+    SensorConfig c;
+    c.response = k;
+    c.table_x = {0, 0.2, 0.6, 1};
+    c.table_y = {0, 0.45, 0.8, 1};
+    const Sensor s(c, 12);
+    for (double x : {0.0, 0.01, 0.2, 0.5, 0.9, 1.0})
+      EXPECT_NEAR(s.InverseResponse(s.Response(x)), x, 1e-12);
+    EXPECT_DOUBLE_EQ(s.Response(1.0), 1.0);
+  }
+  SensorConfig c;
+  EXPECT_NEAR(Sensor(c, 12).Response(0.5), std::pow(0.5, 1 / 2.2), 1e-12);  // non-linear
+}
+
+TEST(Sensor, ExposeAndInvertReturnsRadianceWithinTheNoise) {
+  SensorConfig c;  // gamma 2.2, shot and read noise, 12 bits, black level
+  const Sensor s(c, 12);
+  const double t = 0.004, gain = 3;
+  PixelFormatInfo rgb16;
+  ASSERT_TRUE(ParsePixelFormat("RGB16", &rgb16));
+  for (double L : {0.02, 0.1, 0.5, 1.0}) {
+    const cv::Mat dn = s.Expose(Constant(64, 64, float(L), float(L), float(L)), t, gain, rgb16, 42);
+    ASSERT_EQ(dn.type(), CV_16UC3);
+    const double sigma = s.RadianceSigma(L, t, gain);
+    int within = 0;
+    double sum = 0;
+    const int n = 64 * 64 * 3;
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64 * 3; ++x) {
+        const double est = s.RadianceFromDn(dn.ptr<uint16_t>(y)[x], t, gain);
+        within += std::abs(est - L) <= 3 * sigma;
+        sum += est;
+      }
+    const double mean = sum / n;
+    std::cout << "[ figure ] sensor L=" << L << ": mean estimate " << mean << " (sigma " << sigma
+              << "), " << 100.0 * within / n << " % within 3 sigma\n";
+    EXPECT_GT(within, 0.99 * n) << L;
+    // The mean of the estimates is within its standard error (plus the curvature bias of R^-1).
+    EXPECT_NEAR(mean, L, 4 * sigma / std::sqrt(n) + 0.002 * L) << L;
+  }
+}
+
+TEST(Sensor, BlackSaturationAndBitDepth) {
+  SensorConfig c;
+  c.read_noise_e = 0;
+  c.shot_noise = false;
+  PixelFormatInfo f;
+  ASSERT_TRUE(ParsePixelFormat("Mono16", &f));
+  for (int bits : {8, 12, 16}) {
+    const Sensor s(c, bits);
+    const cv::Mat dark = s.Expose(Constant(8, 8, 0, 0, 0), 0.01, 0, f, 1);
+    const cv::Mat bright = s.Expose(Constant(8, 8, 100, 100, 100), 0.01, 0, f, 1);
+    ASSERT_EQ(dark.type(), CV_16UC1);
+    EXPECT_EQ(dark.at<uint16_t>(3, 3), uint16_t(std::lround(c.black_level * ((1 << bits) - 1))));
+    EXPECT_EQ(bright.at<uint16_t>(3, 3), (1 << bits) - 1);
+  }
+}
+
+TEST(Sensor, NoiseIsSeededAndDeterministic) {
+  const Sensor s(SensorConfig{}, 12);
+  PixelFormatInfo f;
+  ASSERT_TRUE(ParsePixelFormat("RGB16", &f));
+  const Image img = Constant(32, 24, 0.3f, 0.2f, 0.1f);
+  const cv::Mat a = s.Expose(img, 0.01, 0, f, 7), b = s.Expose(img, 0.01, 0, f, 7);
+  const cv::Mat c = s.Expose(img, 0.01, 0, f, 8);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(a, c, cv::NORM_INF), 0.0);
+}
+
+TEST(Sensor, BayerMosaicKeepsColour) {
+  SensorConfig c;
+  c.read_noise_e = 0;
+  c.shot_noise = false;
+  c.response = ResponseKind::kLinear;
+  const Sensor s(c, 8);
+  for (const char* name : {"BayerRG8", "BayerGB8", "BayerGR8", "BayerBG8"}) {
+    PixelFormatInfo f;
+    ASSERT_TRUE(ParsePixelFormat(name, &f));
+    // Pure red light: after the mosaic and OpenCV's debayering the frame is red (BGR order):
+    // R = black + 0.4 * (255 - black) = 105, G = B = black = 5.
+    const cv::Mat bgr = s.Expose(Constant(16, 16, 0.4f, 0.f, 0.f), 0.01, 0, f, 1);
+    ASSERT_EQ(bgr.type(), CV_8UC3) << name;
+    const cv::Vec3b p = bgr.at<cv::Vec3b>(8, 8);
+    EXPECT_NEAR(p[2], 105, 2) << name;
+    EXPECT_LT(p[1], 20) << name;
+    EXPECT_LT(p[0], 20) << name;
+  }
+}
+
+}  // namespace
+}  // namespace srf::sim

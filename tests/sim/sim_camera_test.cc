@@ -1,0 +1,197 @@
+#include "sim/sim_camera.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+
+#include "core/yaml_map.h"
+#include "sim/virtual_clock.h"
+
+namespace srf::sim {
+namespace {
+
+const char kRig[] = R"(rig:
+  name: t
+  backend: sim
+cameras:
+  - id: cam0
+    width: 48
+    height: 40
+    pixel_format: RGB16
+    bit_depth: 12
+    intrinsics: {fx: 120, k1: -0.05}
+    cam_from_rig: {eye_m: [0.6, 0, 0.2], look_at: [0, 0, 0.1]}
+    readout_s: 0.03
+  - id: cam1
+    width: 48
+    height: 40
+    pixel_format: Mono8
+    bit_depth: 8
+    intrinsics: {fx: 120}
+    cam_from_rig: {eye_m: [0.4, 0, 0.5], look_at: [0, 0, 0.1]}
+turntable:
+  steps: 4
+lamp_arm:
+  positions: 2
+lamps:
+  - id: l0
+    line: {chip: c, offset: 0}
+    elevation_deg: 30
+    distance_m: 1.5
+sim:
+  scene: doll
+  seed: 3
+  samples_per_pixel: 1
+  sensor: {response: {type: linear}}
+  faults:
+    - {camera: cam0, kind: timeout, frames: [2]}
+    - {camera: cam0, kind: corrupt, frames: [4]}
+    - {camera: cam0, kind: drop, frames: [5]}
+)";
+
+struct Fixture {
+  Rig rig;
+  std::shared_ptr<SimWorld> world;
+  std::shared_ptr<WorldState> state;
+  std::shared_ptr<VirtualClock> clock;
+  Fixture() {
+    rig = ParseRig(YamlMap::LoadString(kRig, "rig.yaml"),
+                   (fs::path(SRF_SOURCE_DIR) / "configs/rigs/test.yaml").string());
+    world = SimWorld::FromRig(rig);
+    state = std::make_shared<WorldState>(1);
+    clock = std::make_shared<VirtualClock>(100.0);
+  }
+};
+
+TEST(SimCamera, TimingExposureAndLamps) {
+  Fixture fx;
+  SimCamera cam(fx.world, fx.state, 0, fx.clock);
+  cam.SetExposureUs(20000.4);
+  EXPECT_EQ(cam.ExposureUs(), 20000);
+  EXPECT_THROW(cam.Trigger(), DeviceError);  // not acquiring
+  cam.StartAcquisition();
+  cam.Trigger();
+  const hw::Frame dark = cam.Grab(1.0);
+  // Ready after exposure plus readout, on the virtual clock.
+  EXPECT_NEAR(fx.clock->Now(), 100.0 + 0.02 + 0.03, 1e-9);
+  EXPECT_NEAR(dark.timestamp_s, 100.05, 1e-9);
+  EXPECT_EQ(dark.image.type(), CV_16UC3);
+  EXPECT_EQ(dark.image.cols, 48);
+  fx.state->Update([](WorldSnapshot& s) { s.lamps_on[0] = true; });
+  cam.Trigger();
+  const hw::Frame lit = cam.Grab(1.0);
+  EXPECT_GT(cv::sum(lit.image)[0], 1.5 * cv::sum(dark.image)[0]);
+  // A timeout shorter than exposure + readout.
+  cam.Trigger();  // exposure 2: the injected timeout
+  EXPECT_THROW(cam.Grab(1.0), TimeoutError);
+  cam.SetExposureUs(500000);
+  cam.Trigger();
+  EXPECT_THROW(cam.Grab(0.1), TimeoutError);
+  const hw::Frame slow = cam.Grab(1.0);  // the same frame, now ready
+  EXPECT_EQ(slow.settings.exposure_us, 500000);
+  // Linear response: 25x the exposure gives more signal above black, until saturation.
+  const double black = 0.02 * 4095;
+  EXPECT_GT(cv::mean(slow.image)[0] - black, 5 * (cv::mean(lit.image)[0] - black));
+}
+
+TEST(SimCamera, FaultsAndDeterminism) {
+  Fixture fx;
+  SimCamera cam(fx.world, fx.state, 0, fx.clock);
+  fx.state->Update([](WorldSnapshot& s) {
+    s.lamps_on[0] = true;
+    s.table_deg = 90;
+  });
+  cam.StartAcquisition();
+  std::vector<cv::Mat> frames;
+  for (int k = 0; k < 6; ++k) {
+    cam.Trigger();
+    if (k == 2 || k == 5) {
+      EXPECT_THROW(cam.Grab(1.0), TimeoutError) << k;  // injected timeout, dropped frame
+      continue;
+    }
+    frames.push_back(cam.Grab(1.0).image);
+  }
+  // Same unit, same bytes (exposures 0, 1, 3 are the same capture unit).
+  EXPECT_EQ(cv::norm(frames[0], frames[1], cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(frames[0], frames[2], cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(frames[0], frames[3], cv::NORM_INF), 100.0);  // exposure 4 is corrupted
+  // A second camera object on a fresh world renders the identical frame: reruns are exact.
+  Fixture fy;
+  SimCamera again(fy.world, fy.state, 0, fy.clock);
+  fy.state->Update([](WorldSnapshot& s) {
+    s.lamps_on[0] = true;
+    s.table_deg = 90;
+  });
+  again.StartAcquisition();
+  again.Trigger();
+  EXPECT_EQ(cv::norm(frames[0], again.Grab(1.0).image, cv::NORM_INF), 0.0);
+}
+
+TEST(SimCamera, FreeRunHardwareTriggerRegionAndMono) {
+  Fixture fx;
+  SimCamera cam(fx.world, fx.state, 1, fx.clock);
+  EXPECT_EQ(cam.Info().backend, "sim");
+  cam.SetRegion({8, 4, 16, 12});
+  EXPECT_THROW(cam.SetRegion({40, 0, 16, 12}), DeviceError);
+  cam.SetTriggerMode(hw::TriggerMode::kHardware);
+  cam.StartAcquisition();
+  EXPECT_THROW(cam.Grab(0.5), TimeoutError);  // no pulse yet
+  cam.HardwareTrigger();
+  const hw::Frame f = cam.Grab(1.0);
+  EXPECT_EQ(f.image.type(), CV_8UC1);
+  EXPECT_EQ(f.image.cols, 16);
+  EXPECT_EQ(f.image.rows, 12);
+  cam.StopAcquisition();
+  cam.SetTriggerMode(hw::TriggerMode::kFreeRun);
+  cam.StartAcquisition();
+  const double t0 = fx.clock->Now();
+  cam.Grab(1.0);
+  cam.Grab(1.0);
+  // Back-to-back frames: each takes exposure (10 ms) + readout (the rig default 50 ms).
+  EXPECT_NEAR(fx.clock->Now() - t0, 2 * (0.01 + 0.05), 1e-9);
+}
+
+TEST(SimWorld, TrueRigDiffersFromNominalBySmallErrors) {
+  Fixture fx;
+  const Rig& n = fx.world->nominal_rig();
+  const Rig& t = fx.world->true_rig();
+  for (size_t c = 0; c < n.cameras.size(); ++c) {
+    const double angle = RotationAngleBetween(n.cameras[c].cam_from_rig.rotation,
+                                              t.cameras[c].cam_from_rig.rotation);
+    EXPECT_GT(angle, 0);
+    EXPECT_LT(angle, 0.3 * 3.14159 / 180);
+    EXPECT_NE(n.cameras[c].intrinsics.fx(), t.cameras[c].intrinsics.fx());
+    EXPECT_NEAR(n.cameras[c].intrinsics.fx(), t.cameras[c].intrinsics.fx(),
+                0.01 * n.cameras[c].intrinsics.fx());
+  }
+  EXPECT_NE(n.lamps[0].elevation_deg, t.lamps[0].elevation_deg);
+  EXPECT_NEAR(n.lamps[0].elevation_deg, t.lamps[0].elevation_deg, 1.5);
+  // Same seed, same truth.
+  EXPECT_EQ(TrueRig(n, fx.world->config()).cameras[1].intrinsics.params,
+            t.cameras[1].intrinsics.params);
+}
+
+TEST(SimWorld, RejectsBadSimSections) {
+  auto error_of = [](const std::string& sim) {
+    std::string y = kRig;
+    y = y.substr(0, y.find("sim:\n")) + sim;
+    try {
+      const Rig r = ParseRig(YamlMap::LoadString(y, "rig.yaml"), "rig.yaml");
+      ParseSimConfig(r);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(error_of("sim:\n  sede: 3\n").find("sim.sede: unknown key"), std::string::npos);
+  EXPECT_NE(
+      error_of("sim:\n  faults: [{camera: camX, kind: drop, frames: [1]}]\n").find("no camera"),
+      std::string::npos);
+  EXPECT_NE(error_of("sim:\n  faults: [{kind: melt, frames: [1]}]\n").find("expected timeout"),
+            std::string::npos);
+  EXPECT_NE(error_of("sim:\n  sensor: {response: {type: table, x: [0, 1], y: [0.5, 1]}}\n")
+                .find("sim.sensor"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace srf::sim
