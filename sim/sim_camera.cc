@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/error.h"
+#include "sim/virtual_clock.h"
 
 namespace srf::sim {
 namespace {
@@ -231,6 +232,20 @@ hw::Frame SimCamera::Grab(double timeout_s) {
     frame.retries = retries;
     return frame;
   }
+}
+
+std::vector<std::shared_ptr<SimCamera>> MakeSimCameras(std::shared_ptr<SimWorld> world,
+                                                       std::shared_ptr<WorldState> state,
+                                                       std::shared_ptr<hw::Clock> clock) {
+  std::vector<std::shared_ptr<SimCamera>> cams;
+  for (size_t c = 0; c < world->true_rig().cameras.size(); ++c)
+    cams.push_back(std::make_shared<SimCamera>(world, state, int(c), clock));
+  return cams;
+}
+
+std::shared_ptr<hw::Clock> MakeSimClock(const SimConfig& config) {
+  if (config.realtime) return hw::SystemClock();
+  return std::make_shared<VirtualClock>();
 }
 
 }  // namespace srf::sim

@@ -21,6 +21,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "core/error.h"
 #include "hw/camera.h"
@@ -81,5 +82,12 @@ class SimCamera : public hw::Camera {
   uint64_t frame_id_ = 0;
   double busy_until_s_ = 0;  // free run: when the sensor is free for the next exposure
 };
+
+// One simulated camera per camera of the world's rig, sharing the world state and the clock.
+std::vector<std::shared_ptr<SimCamera>> MakeSimCameras(std::shared_ptr<SimWorld> world,
+                                                       std::shared_ptr<WorldState> state,
+                                                       std::shared_ptr<hw::Clock> clock);
+// The clock simulated devices run on: the system clock with sim.realtime, else a VirtualClock.
+std::shared_ptr<hw::Clock> MakeSimClock(const SimConfig& config);
 
 }  // namespace srf::sim

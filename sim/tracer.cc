@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <list>
+#include <mutex>
 
 #include <embree3/rtcore.h>
 #include <fmt/format.h>
@@ -324,6 +326,46 @@ struct Tracer::Impl {
   RTCScene scene = nullptr;
   std::vector<std::unique_ptr<Geom>> geoms;  // by Embree geometry id
   const SurfaceMap* warp = nullptr;
+  // Unit ray directions in the camera frame per sample, per camera model: a rig's camera is
+  // traced at every table step, and undistorting each sample (Newton) is a large part of a trace.
+  struct Rays {
+    CameraIntrinsics camera;
+    int spp;
+    std::vector<float> x, y, z;
+  };
+  std::mutex rays_mu;
+  std::list<std::shared_ptr<const Rays>> rays;  // most recent first, at most kMaxRays
+
+  static constexpr size_t kMaxRays = 16;
+  std::shared_ptr<const Rays> RaysFor(const CameraIntrinsics& c, int spp) {
+    {
+      std::lock_guard lock(rays_mu);
+      for (const auto& r : rays)
+        if (r->spp == spp && r->camera.width == c.width && r->camera.height == c.height &&
+            r->camera.params == c.params)
+          return r;
+    }
+    auto r = std::make_shared<Rays>();
+    r->camera = c;
+    r->spp = spp;
+    const size_t n = size_t(c.width) * c.height * spp;
+    r->x.resize(n);
+    r->y.resize(n);
+    r->z.resize(n);
+    ParallelFor(c.height, [&](int64_t y, int) {
+      for (int x = 0; x < c.width; ++x)
+        for (int s = 0; s < spp; ++s) {
+          const size_t i = (size_t(y) * c.width + x) * spp + s;
+          const Eigen::Vector3d d =
+              c.Unproject(Eigen::Vector2d(x, double(y)) + SampleOffset(s)).normalized();
+          r->x[i] = float(d.x()), r->y[i] = float(d.y()), r->z[i] = float(d.z());
+        }
+    });
+    std::lock_guard lock(rays_mu);
+    rays.push_front(r);
+    if (rays.size() > kMaxRays) rays.pop_back();
+    return r;
+  }
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -463,14 +505,15 @@ void Tracer::TraceView(const CameraIntrinsics& camera, const Rigid3d& cam_from_a
   view->camera_center_in_acq = center;
   const Eigen::Matrix3d rot = acq_from_cam.RotationMatrix();
   const Impl& impl = *impl_;
+  const auto rays = impl_->RaysFor(camera, spp);
   ParallelFor(h, [&](int64_t y, int) {
     RTCIntersectContext ctx;
     for (int x = 0; x < w; ++x) {
       int hits = 0;
       for (int s = 0; s < spp; ++s) {
         const size_t i = (size_t(y) * w + x) * spp + s;
-        const Eigen::Vector2d uv = Eigen::Vector2d(x, double(y)) + SampleOffset(s);
-        const Eigen::Vector3d d = (rot * camera.Unproject(uv)).normalized();
+        const Eigen::Vector3d d =
+            (rot * Eigen::Vector3d(rays->x[i], rays->y[i], rays->z[i])).normalized();
         RTCRayHit rh;
         rh.ray.org_x = float(center.x());
         rh.ray.org_y = float(center.y());
@@ -547,10 +590,14 @@ void Tracer::TraceView(const CameraIntrinsics& camera, const Rigid3d& cam_from_a
   });
 }
 
-void Tracer::ShadeLamp(const ViewGeometry& v, const Eigen::Vector3d& lamp,
-                       const Eigen::Vector3f& intensity, float* rgb) const {
-  const Impl& impl = *impl_;
-  const double eps = options_.shadow_offset_m;
+namespace {
+
+// One light's contribution to every sample of a view. light(p, &wi, &scale, &tmax) gives the
+// unit direction to the light, the irradiance factor per unit intensity at normal incidence
+// (1/d^2, or 1), and how far the shadow ray goes.
+template <typename Light>
+void ShadeSamples(const Tracer::Impl& impl, const Scene& scene, const ViewGeometry& v, double eps,
+                  const Eigen::Vector3f& intensity, float* rgb, Light&& light) {
   const Eigen::Vector3d c = v.camera_center_in_acq;
   const float inv_spp = 1.f / v.spp;
   ParallelFor(v.height, [&](int64_t y, int) {
@@ -563,9 +610,9 @@ void Tracer::ShadeLamp(const ViewGeometry& v, const Eigen::Vector3d& lamp,
         if (mi < 0) continue;
         const Eigen::Vector3d p(v.px[i], v.py[i], v.pz[i]);
         const Eigen::Vector3d n(v.nx[i], v.ny[i], v.nz[i]);
-        Eigen::Vector3d wi = lamp - p;
-        const double d2 = wi.squaredNorm(), d = std::sqrt(d2);
-        wi /= d;
+        Eigen::Vector3d wi;
+        double scale, tmax;
+        light(p, &wi, &scale, &tmax);
         const double ci = n.dot(wi);
         if (ci <= 0) continue;
         const Eigen::Vector3d g(v.gx[i], v.gy[i], v.gz[i]);
@@ -578,7 +625,7 @@ void Tracer::ShadeLamp(const ViewGeometry& v, const Eigen::Vector3d& lamp,
         ray.dir_y = float(wi.y());
         ray.dir_z = float(wi.z());
         ray.tnear = 0.f;
-        ray.tfar = float(d * (1 - 1e-6));
+        ray.tfar = float(tmax);
         ray.mask = 0xFFFFFFFFu;
         ray.flags = 0;
         ray.time = 0;
@@ -591,13 +638,38 @@ void Tracer::ShadeLamp(const ViewGeometry& v, const Eigen::Vector3d& lamp,
         const Eigen::Vector3d wi_l(wi.dot(t), wi.dot(b), ci);
         const Eigen::Vector3d wo_l(wo.dot(t), wo.dot(b), wo.dot(n));
         const Eigen::Vector3f f =
-            EvalBrdf(scene_.materials[mi], Eigen::Vector3f(v.ar[i], v.ag[i], v.ab[i]), wi_l, wo_l);
-        sum += f.cwiseProduct(intensity) * float(ci / d2);
+            EvalBrdf(scene.materials[mi], Eigen::Vector3f(v.ar[i], v.ag[i], v.ab[i]), wi_l, wo_l);
+        sum += f.cwiseProduct(intensity) * float(ci * scale);
       }
       float* out = rgb + 3 * (size_t(y) * v.width + x);
       for (int k = 0; k < 3; ++k) out[k] += sum[k] * inv_spp;
     }
   });
+}
+
+}  // namespace
+
+void Tracer::ShadeLamp(const ViewGeometry& v, const Eigen::Vector3d& lamp,
+                       const Eigen::Vector3f& intensity, float* rgb) const {
+  ShadeSamples(*impl_, scene_, v, options_.shadow_offset_m, intensity, rgb,
+               [&](const Eigen::Vector3d& p, Eigen::Vector3d* wi, double* scale, double* tmax) {
+                 *wi = lamp - p;
+                 const double d2 = wi->squaredNorm(), d = std::sqrt(d2);
+                 *wi /= d;
+                 *scale = 1 / d2;
+                 *tmax = d * (1 - 1e-6);
+               });
+}
+
+void Tracer::ShadeDirectional(const ViewGeometry& v, const Eigen::Vector3d& to_light,
+                              const Eigen::Vector3f& irradiance, float* rgb) const {
+  const Eigen::Vector3d dir = to_light.normalized();
+  ShadeSamples(*impl_, scene_, v, options_.shadow_offset_m, irradiance, rgb,
+               [&](const Eigen::Vector3d&, Eigen::Vector3d* wi, double* scale, double* tmax) {
+                 *wi = dir;
+                 *scale = 1;
+                 *tmax = std::numeric_limits<float>::infinity();
+               });
 }
 
 void Tracer::AddBackground(const ViewGeometry& v, const Eigen::Vector3f& radiance,

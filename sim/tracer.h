@@ -78,6 +78,11 @@ class Tracer {
   //   L = f(wi, wo) * intensity * max(0, n.wi) / d^2, zero when the lamp is hidden.
   void ShadeLamp(const ViewGeometry& view, const Eigen::Vector3d& lamp_in_acq,
                  const Eigen::Vector3f& intensity, float* rgb) const;
+  // Adds a directional light (towards `to_light`, irradiance at normal incidence per channel):
+  //   L = f(wi, wo) * irradiance * max(0, n.wi), zero when the direction is blocked.
+  // An environment map is many of these, weighted by solid angle.
+  void ShadeDirectional(const ViewGeometry& view, const Eigen::Vector3d& to_light,
+                        const Eigen::Vector3f& irradiance, float* rgb) const;
   // Adds `radiance` times the fraction of each pixel's samples that missed the object.
   void AddBackground(const ViewGeometry& view, const Eigen::Vector3f& radiance, float* rgb) const;
   // True when the segment from `from` to `to` (both in acq) is blocked.

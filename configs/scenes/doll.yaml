@@ -1,7 +1,7 @@
 # The reference doll (issue 3, after the paper's Figs. 12, 13, 17): a wooden base, a fabric skirt,
 # a body, a ribbon belt and a braid with anisotropic gloss, a head, and two arms as separate
 # parts, each posed at its shoulder so a skinning warp can lift it. Acq frame, metres, z up.
-# Schema: sim/scene.h and docs/FORMATS.md ("scene.yaml").
+# Schema: sim/scene.h.
 scene:
   name: doll
   backdrop_radiance: 0.01

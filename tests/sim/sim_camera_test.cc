@@ -150,6 +150,16 @@ TEST(SimCamera, FreeRunHardwareTriggerRegionAndMono) {
   EXPECT_NEAR(fx.clock->Now() - t0, 2 * (0.01 + 0.05), 1e-9);
 }
 
+TEST(SimCamera, OnePerRigCameraOnAVirtualClock) {
+  Fixture fx;
+  const auto cams = MakeSimCameras(fx.world, fx.state, MakeSimClock(fx.world->config()));
+  ASSERT_EQ(cams.size(), 2u);
+  EXPECT_EQ(cams[1]->Info().id, "cam1");
+  SimConfig realtime = fx.world->config();
+  realtime.realtime = true;
+  EXPECT_EQ(MakeSimClock(realtime), hw::SystemClock());
+}
+
 TEST(SimWorld, TrueRigDiffersFromNominalBySmallErrors) {
   Fixture fx;
   const Rig& n = fx.world->nominal_rig();

@@ -90,6 +90,39 @@ TEST(Tracer, LambertSphereMatchesClosedForm) {
   EXPECT_LT(worst, 0.005);
 }
 
+TEST(Tracer, LambertSphereUnderDirectionalLight) {
+  // The issue's closed form: radiance albedo / pi * cos(theta) * E everywhere on the lit side.
+  const Scene scene = SceneOf(kSphere);
+  TracerOptions opt;
+  opt.samples_per_pixel = 1;
+  const Tracer tracer(scene, opt);
+  const CameraIntrinsics cam = Distorted(64, 64, 120);
+  const Rigid3d cam_from_acq =
+      Rigid3d::LookAt({0.4, -0.2, 0.3}, {0, 0, 0.1}, Eigen::Vector3d::UnitZ());
+  ViewGeometry view;
+  tracer.TraceView(cam, cam_from_acq, &view);
+  const Eigen::Vector3d l = Eigen::Vector3d(0.2, -0.5, 0.8).normalized();
+  std::vector<float> rgb(64 * 64 * 3, 0.f);
+  tracer.ShadeDirectional(view, l, Eigen::Vector3f::Constant(2.5f), rgb.data());
+  const Eigen::Vector3d c(0.01, -0.005, 0.1), eye = cam_from_acq.Center();
+  const Eigen::Matrix3d acq_from_cam = cam_from_acq.RotationMatrix().transpose();
+  double worst = 0;
+  int checked = 0;
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const Eigen::Vector3d d = (acq_from_cam * cam.Unproject(Eigen::Vector2d(x, y))).normalized();
+      const double t = HitSphere(eye, d, c, 0.05);
+      if (t < 0) continue;
+      const double cos_i = ((eye + t * d - c).normalized()).dot(l);
+      if (cos_i < 0.05) continue;
+      const double want = 0.6 / kPi * cos_i * 2.5;
+      worst = std::max(worst, std::abs(rgb[3 * (size_t(y) * 64 + x) + 1] - want) / want);
+      ++checked;
+    }
+  EXPECT_GT(checked, 300);
+  EXPECT_LT(worst, 0.005);
+}
+
 TEST(Tracer, ShadowedPointIsBlack) {
   const Scene scene = SceneOf(R"(scene: {name: shadow, backdrop_radiance: 0, lamp_intensity: 1}
 parts:
