@@ -23,5 +23,5 @@ add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
-          sim/sensor_test.cc sim/sim_camera_test.cc
+          sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
   LIBS srf_sim)

@@ -1,0 +1,43 @@
+#pragma once
+// A simulated camera served through the real GigE Vision path (issue 3 item 7): an in-process
+// Aravis fake GigE Vision camera (arv_gv_fake_camera_new) whose image generator is replaced
+// (arv_fake_camera_set_fill_pattern) by the simulator, so a GigE Vision client (the Aravis back
+// end in hw/) receives the simulated scene over real GVCP/GVSP traffic on loopback.
+//
+// Each frame renders what rig camera `camera` sees in the current world state, through the
+// sensor model, at the exposure the client set (ExposureTimeAbs, us) and with the fake's integer
+// GainRaw read as dB. The fake streams Mono8 (default), Mono16 or RGB8; its Width and Height
+// should be set by the client to the rig camera's size (a larger buffer is padded with black).
+// Noise is seeded per capture unit as in SimCamera. One fake per address (DESIGN.md 5.1).
+
+#include <memory>
+#include <string>
+
+#include "sim/sim_world.h"
+#include "sim/world_state.h"
+
+namespace srf::sim {
+
+class GvFakeCamera {
+ public:
+  // Starts the fake on `interface_address` (e.g. "127.0.0.1") with `serial`; throws
+  // DeviceError when it cannot start (address in use, no such interface).
+  GvFakeCamera(std::shared_ptr<SimWorld> world, std::shared_ptr<WorldState> state, int camera,
+               const std::string& interface_address, const std::string& serial);
+  ~GvFakeCamera();
+  GvFakeCamera(const GvFakeCamera&) = delete;
+  GvFakeCamera& operator=(const GvFakeCamera&) = delete;
+
+  const std::string& serial() const { return serial_; }
+  int64_t FramesServed() const { return frames_; }
+
+  struct Context;
+
+ private:
+  std::string serial_;
+  std::unique_ptr<Context> context_;
+  void* fake_ = nullptr;  // ArvGvFakeCamera*
+  int64_t frames_ = 0;
+};
+
+}  // namespace srf::sim
