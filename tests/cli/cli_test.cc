@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "core/fs.h"
+#include "core/image.h"
 
 namespace srf {
 namespace {
@@ -33,7 +34,7 @@ Result Srf(const std::string& args) {
 TEST(Cli, HelpListsWorkingCommandsOnly) {
   const Result r = Srf("--help");
   EXPECT_EQ(r.code, 0);
-  for (const char* c : {"rig", "scan", "image", "--threads", "--quiet"})
+  for (const char* c : {"rig", "scan", "image", "sim", "--threads", "--quiet"})
     EXPECT_NE(r.out.find(c), std::string::npos) << c << "\n" << r.out;
   EXPECT_EQ(r.out.find("not implemented"), std::string::npos);
 }
@@ -72,6 +73,39 @@ TEST(Cli, ScanInfoOnMissingScanExitsTwo) {
   const Result r = Srf("scan info /nonexistent/scan");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("scan.json"), std::string::npos) << r.out;
+}
+
+TEST(Cli, SimRenderWritesLinearTruth) {
+  const fs::path out = fs::temp_directory_path() / fmt::format("srf_cli_sim_{}.exr", ::getpid());
+  const fs::path alpha = fs::temp_directory_path() / fmt::format("srf_cli_simA_{}.exr", ::getpid());
+  const std::string rig = fmt::format("{}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR);
+  const Result r =
+      Srf(fmt::format("sim render --rig {} --view cam2:3 --lamp 9 --spp 1 --out {} "
+                      "--alpha {}",
+                      rig, out.string(), alpha.string()));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Image img = ReadExr(out);
+  EXPECT_EQ(img.width, 256);
+  EXPECT_EQ(img.channels, 3);
+  EXPECT_EQ(img.metadata.at("srf.scene"), "doll");
+  const Image a = ReadExr(alpha);
+  double lit = 0, covered = 0;
+  for (size_t p = 0; p < img.pixels(); ++p) {
+    lit += img.data[3 * p] > 0.02f;
+    covered += a.data[p] > 0.5f;
+  }
+  EXPECT_GT(lit, 500);
+  EXPECT_GT(covered, 2000);
+  fs::remove(out);
+  fs::remove(alpha);
+  // Bad views and lamps are usage errors, leave no file, and name the flag.
+  const Result bad = Srf(fmt::format("sim render --rig {} --view 9:0 --out {}", rig, out.string()));
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("--view"), std::string::npos) << bad.out;
+  EXPECT_EQ(
+      Srf(fmt::format("sim render --rig {} --view 0:0 --lamp 99 --out {}", rig, out.string())).code,
+      2);
+  EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace
