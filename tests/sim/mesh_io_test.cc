@@ -125,6 +125,37 @@ TEST(MeshIo, RejectsTruncatedAndHostileFiles) {
   EXPECT_NE(e.find(":6"), std::string::npos) << e;
 }
 
+TEST(MeshIo, EveryPrefixAndByteFlipParsesOrIsRejected) {
+  // A sweep for `make asan`: no input may crash or read out of bounds; each either parses to a
+  // mesh whose indices are all valid or throws InputError.
+  const std::string files[] = {BinaryPly(false), BinaryPly(true), kOff,
+                               "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\nf -1 -2 -3\n"};
+  int parsed = 0, rejected = 0;
+  for (int k = 0; k < 4; ++k) {
+    auto run = [&](const std::string& d) {
+      try {
+        const TriangleMesh m = k < 2    ? ParsePly(d, "f")
+                               : k == 2 ? ParseOff(d, "f")
+                                        : ParseObj(d, "f");
+        for (uint32_t i : m.indices) ASSERT_LT(i, m.NumVertices());
+        ++parsed;
+      } catch (const InputError&) {
+        ++rejected;
+      }
+    };
+    const std::string& f = files[k];
+    for (size_t n = 0; n < f.size(); ++n) run(f.substr(0, n));
+    for (size_t i = 0; i < f.size(); ++i)
+      for (int b : {0, 0x7f, 0xff, int('9'), int('-'), int(' '), int('\n')}) {
+        std::string g = f;
+        g[i] = char(b);
+        run(g);
+      }
+  }
+  EXPECT_GT(rejected, 1000);
+  EXPECT_GT(parsed, 100);
+}
+
 TEST(MeshIo, LoadsTheDebianBunny) {
   const fs::path bunny = "/usr/share/doc/opencv-doc/examples/viz/data/bunny.ply";
   if (!fs::exists(bunny)) GTEST_SKIP() << "opencv-doc is not installed (scripts/install-deps)";
