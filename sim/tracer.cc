@@ -672,6 +672,14 @@ void Tracer::ShadeDirectional(const ViewGeometry& v, const Eigen::Vector3d& to_l
                });
 }
 
+void Tracer::ShadeEnvironment(const ViewGeometry& v, const std::vector<Eigen::Vector3d>& to_light,
+                              const std::vector<Eigen::Vector3f>& irradiance, float* rgb) const {
+  if (to_light.size() != irradiance.size())
+    throw RuntimeError("ShadeEnvironment: one irradiance per direction is needed");
+  for (size_t i = 0; i < to_light.size(); ++i)
+    if (irradiance[i].maxCoeff() > 0) ShadeDirectional(v, to_light[i], irradiance[i], rgb);
+}
+
 void Tracer::AddBackground(const ViewGeometry& v, const Eigen::Vector3f& radiance,
                            float* rgb) const {
   for (size_t p = 0; p < v.alpha.size(); ++p)

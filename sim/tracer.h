@@ -83,6 +83,12 @@ class Tracer {
   // An environment map is many of these, weighted by solid angle.
   void ShadeDirectional(const ViewGeometry& view, const Eigen::Vector3d& to_light,
                         const Eigen::Vector3f& irradiance, float* rgb) const;
+  // Adds an environment given as directional samples: direction i (towards the light) carries
+  // radiance times its solid angle (irradiance at normal incidence), e.g. an environment map
+  // cut into cells. Each sample is a shadowed directional light:
+  //   L = sum_i f(wi, wo) * E_i * max(0, n.wi).
+  void ShadeEnvironment(const ViewGeometry& view, const std::vector<Eigen::Vector3d>& to_light,
+                        const std::vector<Eigen::Vector3f>& irradiance, float* rgb) const;
   // Adds `radiance` times the fraction of each pixel's samples that missed the object.
   void AddBackground(const ViewGeometry& view, const Eigen::Vector3f& radiance, float* rgb) const;
   // True when the segment from `from` to `to` (both in acq) is blocked.

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/parallel.h"
 #include "core/yaml_map.h"
 
 namespace srf::sim {
@@ -341,6 +342,75 @@ parts:
   EXPECT_GT(lit, 300);
   EXPECT_GE(same_mask, int(vw.alpha.size()) - 2);
   EXPECT_LT(worst, 1e-3 * peak);
+}
+
+TEST(Tracer, UniformSkyGivesAlbedoTimesRadianceAndOcclusionDarkens) {
+  // A Lambertian floor under a uniform sky of radiance Le has irradiance pi Le, so radiance
+  // rho Le (closed form); a blocker above a point removes the sky it covers.
+  const Scene scene = SceneOf(R"(scene: {name: sky, backdrop_radiance: 0}
+parts:
+  - name: floor
+    pose: {translation_m: [0, 0, -0.01]}
+    shapes: [{type: box, size_m: [2, 2, 0.02]}]
+    material: {diffuse: 0.5}
+  - name: blocker
+    pose: {translation_m: [0, 0, 0.05]}
+    shapes: [{type: sphere, radius_m: 0.03}]
+    material: {diffuse: 0.5}
+)");
+  TracerOptions opt;
+  opt.samples_per_pixel = 1;
+  const Tracer tracer(scene, opt);
+  // Sky samples: stratified in (cos theta, phi) over the upper hemisphere, equal solid angle.
+  std::vector<Eigen::Vector3d> dirs;
+  std::vector<Eigen::Vector3f> irr;
+  const int nt = 24, np = 48;
+  const float le = 1.5f;
+  for (int i = 0; i < nt; ++i)
+    for (int j = 0; j < np; ++j) {
+      const double c = (i + 0.5) / nt, phi = 2 * kPi * (j + 0.5) / np, sn = std::sqrt(1 - c * c);
+      dirs.emplace_back(sn * std::cos(phi), sn * std::sin(phi), c);
+      irr.push_back(Eigen::Vector3f::Constant(float(le * 2 * kPi / (nt * np))));
+    }
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(48, 48, 60, 60, 23.5, 23.5);
+  const Rigid3d cam_from_acq =
+      Rigid3d::LookAt({0.0, -0.5, 0.5}, {0, 0, 0}, Eigen::Vector3d::UnitZ());
+  ViewGeometry view;
+  tracer.TraceView(cam, cam_from_acq, &view);
+  std::vector<float> rgb(48 * 48 * 3, 0.f);
+  tracer.ShadeEnvironment(view, dirs, irr, rgb.data());
+  Eigen::Vector2d far_uv, near_uv;
+  ASSERT_TRUE(cam.Project(cam_from_acq * Eigen::Vector3d(0.25, 0.1, 0), &far_uv));
+  ASSERT_TRUE(cam.Project(cam_from_acq * Eigen::Vector3d(0.0, 0.0, 0), &near_uv));
+  auto at = [&](const Eigen::Vector2d& uv) {
+    return rgb[3 * (size_t(std::lround(uv.y())) * 48 + size_t(std::lround(uv.x())))];
+  };
+  // The far point still loses the sky behind the blocker (a small solid angle): within 2%.
+  EXPECT_NEAR(at(far_uv), 0.5 * le, 0.02 * 0.5 * le);
+  // Straight under the sphere (distance d = 0.05, radius r = 0.03, at the zenith) the blocked
+  // fraction of cosine-weighted sky is sin^2(asin(r / d)) = (r / d)^2 = 0.36.
+  EXPECT_NEAR(at(near_uv), 0.5 * le * (1 - 0.36), 0.04 * 0.5 * le * 0.64);
+}
+
+TEST(Tracer, ResultsDoNotDependOnTheThreadCount) {
+  const Scene scene = LoadScene(fs::path(SRF_SOURCE_DIR) / "configs/scenes/doll.yaml");
+  TracerOptions opt;
+  opt.samples_per_pixel = 2;
+  const Tracer tracer(scene, opt);
+  const CameraIntrinsics cam = Distorted(64, 64, 220);
+  const Rigid3d cam_from_acq =
+      Rigid3d::LookAt({0.9, 0.3, 0.4}, {0, 0, 0.1}, Eigen::Vector3d::UnitZ());
+  std::vector<float> img[2];
+  for (int t : {1, 2}) {
+    SetThreadCount(t);
+    ViewGeometry view;
+    tracer.TraceView(cam, cam_from_acq, &view);
+    img[t - 1].assign(64 * 64 * 3, 0.f);
+    tracer.ShadeLamp(view, {0.8, -0.9, 1.0}, Eigen::Vector3f::Constant(4.f), img[t - 1].data());
+  }
+  SetThreadCount(0);
+  EXPECT_EQ(img[0], img[1]);
+  EXPECT_GT(*std::max_element(img[0].begin(), img[0].end()), 0.01f);
 }
 
 TEST(Tracer, SampleOffsetsStartAtTheCentreAndFillThePixel) {
