@@ -270,7 +270,7 @@ Scene LoadScene(const fs::path& path) {
 
 fs::path ResolveScenePath(const std::string& name, const fs::path& rig_file) {
   const fs::path rig_dir = rig_file.parent_path();
-  const fs::path p(name);
+  fs::path p(name);
   if (p.has_extension()) {
     if (p.is_absolute()) return p;
     if (fs::exists(rig_dir / p)) return rig_dir / p;

@@ -100,6 +100,9 @@ lamps:
 backlight: {chip: simchip0, offset: 16}
 target: {type: chessboard, cols: 9, rows: 6, square_m: 0.02}
 mirror_sphere: {radius_m: 0.025, center_m: [0, 0, 0.025]}
+# The simulator's section (sim/sim_config.h lists every key): scene, seed, samples per pixel;
+# sensor, calibration errors and faults keep their defaults here.
 sim:
   scene: doll
   seed: 1
+  samples_per_pixel: 4
