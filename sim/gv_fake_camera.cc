@@ -1,5 +1,6 @@
 #include "sim/gv_fake_camera.h"
 
+#include <atomic>
 #include <cstring>
 
 #include <arv.h>
@@ -7,6 +8,7 @@
 
 #include "core/error.h"
 #include "sim/sensor.h"
+#include "sim/sim_camera.h"
 
 namespace srf::sim {
 
@@ -14,7 +16,7 @@ struct GvFakeCamera::Context {
   std::shared_ptr<SimWorld> world;
   std::shared_ptr<WorldState> state;
   int camera = 0;
-  int64_t* frames = nullptr;
+  std::atomic<int64_t>* frames = nullptr;
 };
 
 namespace {
@@ -47,12 +49,8 @@ void FillFromSimulator(ArvBuffer* buffer, void* data, guint32 exposure_time_us, 
   const Image radiance = ctx->world->Render(ctx->camera, snap);
   const CameraConfig& cam = ctx->world->true_rig().cameras.at(ctx->camera);
   const Sensor sensor(ctx->world->config().sensor, std::min(cam.bit_depth, format.container_bits));
-  uint64_t seed = MixSeed(ctx->world->config().seed, uint64_t(ctx->camera));
-  seed = MixSeed(seed, uint64_t(snap.table_deg * 1e6));
-  seed = MixSeed(seed, uint64_t(snap.arm_deg * 1e6));
-  for (size_t i = 0; i < snap.lamps_on.size(); ++i)
-    seed = MixSeed(seed, snap.lamps_on[i] ? i + 1 : 0);
-  seed = MixSeed(seed, uint64_t(exposure_time_us) * 1000 + gain);
+  const uint64_t seed = CaptureUnitSeed(ctx->world->config().seed, ctx->camera, snap,
+                                        double(exposure_time_us), double(gain));
   const cv::Mat dn = sensor.Expose(radiance, exposure_time_us * 1e-6, double(gain), format, seed);
   const int w = std::min(bw, dn.cols), h = std::min(bh, dn.rows);
   const size_t row_bytes = size_t(bw) * channels * bytes_per_sample;
@@ -70,7 +68,7 @@ void FillFromSimulator(ArvBuffer* buffer, void* data, guint32 exposure_time_us, 
       std::memcpy(out, dn.ptr(y), size_t(w) * bytes_per_sample);  // GigE Vision: little-endian
     }
   }
-  ++*ctx->frames;
+  ctx->frames->fetch_add(1);
 }
 
 }  // namespace

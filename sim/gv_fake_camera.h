@@ -10,6 +10,7 @@
 // should be set by the client to the rig camera's size (a larger buffer is padded with black).
 // Noise is seeded per capture unit as in SimCamera. One fake per address (DESIGN.md 5.1).
 
+#include <atomic>
 #include <memory>
 #include <string>
 
@@ -37,7 +38,7 @@ class GvFakeCamera {
   std::string serial_;
   std::unique_ptr<Context> context_;
   void* fake_ = nullptr;  // ArvGvFakeCamera*
-  int64_t frames_ = 0;
+  std::atomic<int64_t> frames_{0};
 };
 
 }  // namespace srf::sim

@@ -16,10 +16,10 @@ namespace {
 
 uint64_t Bits(double v) { return std::bit_cast<uint64_t>(v); }
 
-// The capture unit's seed: everything that defines the frame, nothing that depends on when it
-// was taken.
-uint64_t UnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, double exposure_us,
-                  double gain) {
+}  // namespace
+
+uint64_t CaptureUnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, double exposure_us,
+                         double gain) {
   uint64_t h = MixSeed(seed, uint64_t(camera));
   h = MixSeed(h, Bits(w.table_deg));
   h = MixSeed(h, Bits(w.arm_deg));
@@ -28,8 +28,6 @@ uint64_t UnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, double expo
   h = MixSeed(h, Bits(exposure_us));
   return MixSeed(h, Bits(gain));
 }
-
-}  // namespace
 
 SimCamera::SimCamera(std::shared_ptr<SimWorld> world, std::shared_ptr<WorldState> state, int camera,
                      std::shared_ptr<hw::Clock> clock)
@@ -213,9 +211,9 @@ hw::Frame SimCamera::Grab(double timeout_s) {
 
     const Image radiance = world_->Render(camera_, p.world);
     const Sensor s(world_->config().sensor, std::min(config_.bit_depth, format.container_bits));
-    cv::Mat image = s.Expose(
-        radiance, p.settings.exposure_us * 1e-6, p.settings.gain, format,
-        UnitSeed(world_->config().seed, camera_, p.world, p.settings.exposure_us, p.settings.gain));
+    cv::Mat image = s.Expose(radiance, p.settings.exposure_us * 1e-6, p.settings.gain, format,
+                             CaptureUnitSeed(world_->config().seed, camera_, p.world,
+                                             p.settings.exposure_us, p.settings.gain));
     if (faulty && fault == FaultKind::kCorrupt) {
       // A band of garbage rows where a corrupted packet landed, different per exposure.
       const int rows = std::max(1, image.rows / 8);

@@ -83,6 +83,11 @@ class SimCamera : public hw::Camera {
   double busy_until_s_ = 0;  // free run: when the sensor is free for the next exposure
 };
 
+// The noise seed of a capture unit: everything that defines the frame (sim.seed, camera, world
+// state, exposure, gain), nothing that depends on when it was taken.
+uint64_t CaptureUnitSeed(uint64_t seed, int camera, const WorldSnapshot& world, double exposure_us,
+                         double gain);
+
 // One simulated camera per camera of the world's rig, sharing the world state and the clock.
 std::vector<std::shared_ptr<SimCamera>> MakeSimCameras(std::shared_ptr<SimWorld> world,
                                                        std::shared_ptr<WorldState> state,
