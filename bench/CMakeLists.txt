@@ -20,3 +20,8 @@ target_link_libraries(srf_render_bench PRIVATE srf_render benchmark::benchmark b
 # Run: out/bench/srf_build_bench --benchmark_out=FILE.json
 add_executable(srf_build_bench build_bench.cc)
 target_link_libraries(srf_build_bench PRIVATE srf_build benchmark::benchmark benchmark::benchmark_main)
+
+# The simulator's whole-rig benchmark: out/bench/srf_sim_bench [--doll] --out sim-bench.json
+add_executable(srf_sim_bench sim_bench.cc)
+target_link_libraries(srf_sim_bench PRIVATE srf_sim)
+target_compile_definitions(srf_sim_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

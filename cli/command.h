@@ -24,5 +24,6 @@ std::vector<Registered> RegisterImage(CLI::App* parent);
 std::vector<Registered> RegisterCalibrate(CLI::App* parent);
 std::vector<Registered> RegisterHw(CLI::App* parent);
 std::vector<Registered> RegisterBench(CLI::App* parent);
+std::vector<Registered> RegisterSim(CLI::App* parent);
 
 }  // namespace srf::cli

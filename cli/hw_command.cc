@@ -12,6 +12,8 @@
 #include "hw/hw_check.h"
 #include "hw/lamp_bank.h"
 #include "sim/devices/register.h"
+#include "sim/register_cameras.h"
+#include "sim/sim_world.h"
 
 namespace srf::cli {
 namespace {
@@ -39,9 +41,16 @@ int HwCheck(const std::string& path, double move_deg) {
   const Rig rig = LoadRig(path);
   hw::InstallLampSignalHandlers();  // Ctrl-C during a blink leaves the lamps off
   hw::DeviceRegistry registry = hw::RealBackends();
-  if (UsesSim(rig))
-    sim::RegisterSimDevices(&registry, rig, std::make_shared<sim::WorldState>(rig.lamps.size()),
-                            hw::SystemClock());
+  if (UsesSim(rig)) {
+    auto state = std::make_shared<sim::WorldState>(rig.lamps.size());
+    sim::RegisterSimDevices(&registry, rig, state, hw::SystemClock());
+    // Simulated cameras need the rig's sim section (its scene); a rig that simulates only some
+    // devices has none, and its "sim" cameras then report that no back end is registered.
+    if (rig.sim.IsDefined() && !rig.sim.IsNull())
+      sim::RegisterSimCameras(&registry,
+                              std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig)), state,
+                              hw::SystemClock());
+  }
   hw::CheckOptions options;
   options.move_deg = move_deg;
   const auto rows = hw::CheckRig(rig, registry, options, hw::SystemClock());

@@ -42,3 +42,10 @@ srf_add_test(srf_hw_tests
 srf_add_test(srf_build_tests
   SOURCES build/pca_test.cc build/reflectance_file_test.cc
   LIBS srf_build)
+
+# The GigE Vision fake binds the GVCP port on 127.0.0.1, as the hw tests' fakes do.
+srf_add_test(srf_sim_tests
+  SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
+          sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
+  LIBS srf_sim
+  RESOURCE_LOCK gvcp_loopback)

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/fs.h"
+#include "core/image.h"
 
 namespace srf {
 namespace {
@@ -35,7 +36,7 @@ Result Srf(const std::string& args) {
 TEST(Cli, HelpListsWorkingCommandsOnly) {
   const Result r = Srf("--help");
   EXPECT_EQ(r.code, 0);
-  for (const char* c : {"rig", "scan", "image", "--threads", "--quiet"})
+  for (const char* c : {"rig", "scan", "image", "sim", "--threads", "--quiet"})
     EXPECT_NE(r.out.find(c), std::string::npos) << c << "\n" << r.out;
   EXPECT_EQ(r.out.find("not implemented"), std::string::npos);
 }
@@ -86,15 +87,16 @@ TEST(Cli, HwListShowsEveryBackEnd) {
 TEST(Cli, HwCheckOnTheSimRigPrintsItsTable) {
   const Result r = Srf(
       fmt::format("hw check --move-deg 0.5 --rig {}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR));
-  EXPECT_TRUE(r.code == 0 || r.code == 1) << r.out;  // 1 while a camera row fails
-  // Every axis and lamp row passes; each row is one line "device check pass|FAIL detail".
-  for (const char* dev : {"turntable", "lamp_arm", "lamp0", "lamp3", "backlight"}) {
+  EXPECT_EQ(r.code, 0) << r.out;
+  // Every axis, lamp and camera row passes (the cameras through the simulator's registered
+  // back end); each row is one line "device check pass|FAIL detail".
+  for (const char* dev : {"turntable", "lamp_arm", "lamp0", "lamp3", "backlight", "cam0", "cam5"}) {
     const size_t at = r.out.find(fmt::format("  {} ", dev));
     ASSERT_NE(at, std::string::npos) << dev << "\n" << r.out;
     const std::string line = r.out.substr(at, r.out.find('\n', at) - at);
     EXPECT_NE(line.find(" pass "), std::string::npos) << line;
   }
-  EXPECT_NE(r.out.find("cam5"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("FAIL"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find(" checks: "), std::string::npos) << r.out;
 }
 
@@ -150,6 +152,39 @@ TEST(Cli, BenchWritesResultsWithTargets) {
   EXPECT_TRUE(fs::exists(dir / "summary.md"));
   EXPECT_EQ(Srf(fmt::format("bench --suite nope --out {}", dir.string())).code, 2);
   fs::remove_all(dir);
+}
+
+TEST(Cli, SimRenderWritesLinearTruth) {
+  const fs::path out = fs::temp_directory_path() / fmt::format("srf_cli_sim_{}.exr", ::getpid());
+  const fs::path alpha = fs::temp_directory_path() / fmt::format("srf_cli_simA_{}.exr", ::getpid());
+  const std::string rig = fmt::format("{}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR);
+  const Result r =
+      Srf(fmt::format("sim render --rig {} --view cam2:3 --lamp 9 --spp 1 --out {} "
+                      "--alpha {}",
+                      rig, out.string(), alpha.string()));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Image img = ReadExr(out);
+  EXPECT_EQ(img.width, 256);
+  EXPECT_EQ(img.channels, 3);
+  EXPECT_EQ(img.metadata.at("srf.scene"), "doll");
+  const Image a = ReadExr(alpha);
+  double lit = 0, covered = 0;
+  for (size_t p = 0; p < img.pixels(); ++p) {
+    lit += img.data[3 * p] > 0.02f;
+    covered += a.data[p] > 0.5f;
+  }
+  EXPECT_GT(lit, 500);
+  EXPECT_GT(covered, 2000);
+  fs::remove(out);
+  fs::remove(alpha);
+  // Bad views and lamps are usage errors, leave no file, and name the flag.
+  const Result bad = Srf(fmt::format("sim render --rig {} --view 9:0 --out {}", rig, out.string()));
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("--view"), std::string::npos) << bad.out;
+  EXPECT_EQ(
+      Srf(fmt::format("sim render --rig {} --view 0:0 --lamp 99 --out {}", rig, out.string())).code,
+      2);
+  EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace
