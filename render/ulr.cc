@@ -1,0 +1,303 @@
+#include "render/ulr.h"
+
+#include <limits>
+#include <utility>
+
+#include <Eigen/Dense>
+#include <nanoflann.hpp>
+
+#include "core/check.h"
+
+namespace srf::render {
+
+void BlendStats::Count(BlendPath path) {
+  ++queries;
+  switch (path) {
+    case BlendPath::kRegular:
+      ++regular;
+      break;
+    case BlendPath::kExact:
+      ++exact;
+      break;
+    case BlendPath::kFewValid:
+      ++few_valid;
+      break;
+    case BlendPath::kUniform:
+      ++uniform;
+      break;
+    case BlendPath::kRelaxed:
+      ++relaxed;
+      break;
+    case BlendPath::kNearest:
+      ++nearest;
+      break;
+  }
+}
+
+BlendStats& BlendStats::operator+=(const BlendStats& o) {
+  queries += o.queries;
+  regular += o.regular;
+  exact += o.exact;
+  few_valid += o.few_valid;
+  uniform += o.uniform;
+  relaxed += o.relaxed;
+  nearest += o.nearest;
+  invalid_input += o.invalid_input;
+  exhaustive += o.exhaustive;
+  return *this;
+}
+
+namespace ulr_detail {
+
+// nanoflann's dataset adaptor over an array of unit vectors.
+struct DirectionCloud {
+  const std::vector<Eigen::Vector3d>* points;
+  size_t kdtree_get_point_count() const { return points->size(); }
+  double kdtree_get_pt(size_t i, size_t d) const { return (*points)[i][int(d)]; }
+  template <class Box>
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
+};
+
+class DirectionTree {
+ public:
+  using Index =
+      nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, DirectionCloud>,
+                                          DirectionCloud, 3, uint32_t>;
+  explicit DirectionTree(std::vector<Eigen::Vector3d> points)
+      : points_(std::move(points)),
+        cloud_{&points_},
+        index_(3, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8)) {
+    index_.buildIndex();
+  }
+  int Nearest(const Eigen::Vector3d& dir, int count, uint32_t* indices, double* chord2) const {
+    // KNNResultSet writes into the caller's arrays; findNeighbors with a fixed dimension keeps
+    // its per-axis distances in a std::array: nothing here allocates.
+    nanoflann::KNNResultSet<double, uint32_t> result(count);
+    result.init(indices, chord2);
+    index_.findNeighbors(result, dir.data(), nanoflann::SearchParams());
+    return int(result.size());
+  }
+
+ private:
+  std::vector<Eigen::Vector3d> points_;
+  DirectionCloud cloud_;
+  Index index_;
+};
+
+int Nearest(const DirectionTree& tree, const Eigen::Vector3d& dir, int count, uint32_t* indices,
+            double* chord2) {
+  return tree.Nearest(dir, count, indices, chord2);
+}
+
+void Single(int32_t index, BlendPath path, BlendList* out) {
+  out->size = 1;
+  out->entries[0] = {index, 1.0};
+  out->path = path;
+}
+
+BlendPath Finish(const TopList& top, int k, const BlendOptions& options, BlendList* out) {
+  CHECK(top.size >= 1);
+  if (top.penalty[0] <= options.exact_epsilon) {
+    Single(top.index[0], BlendPath::kExact, out);
+    return BlendPath::kExact;
+  }
+  BlendPath path = BlendPath::kRegular;
+  int m = k;
+  double threshold = 0;
+  if (top.size == k + 1) {
+    threshold = top.penalty[k];
+  } else {
+    // Fewer valid candidates than k + 1: no (k+1)-th penalty exists, so the threshold is put a
+    // margin beyond the worst valid one and every valid one keeps a weight.
+    path = BlendPath::kFewValid;
+    m = top.size;
+    threshold = top.penalty[m - 1] * (1 + options.threshold_margin) + options.exact_epsilon;
+  }
+  double sum = 0;
+  int size = 0;
+  for (int i = 0; i < m; ++i) {
+    const double w = threshold > 0 ? 1.0 - top.penalty[i] / threshold : 0.0;
+    if (w > 0) {
+      out->entries[size++] = {top.index[i], w};
+      sum += w;
+    }
+  }
+  if (!(sum > 0) || !std::isfinite(sum)) {
+    // All k best at the threshold (a tie, e.g. coincident views): uniform over them.
+    for (int i = 0; i < m; ++i) out->entries[i] = {top.index[i], 1.0 / m};
+    out->size = m;
+    out->path = BlendPath::kUniform;
+    return BlendPath::kUniform;
+  }
+  for (int i = 0; i < size; ++i) out->entries[i].weight /= sum;
+  out->size = size;
+  out->path = path;
+  return path;
+}
+
+bool Sanitize(const Eigen::Vector3d& centre, Eigen::Vector3d* p0, Eigen::Vector3d* dir) {
+  bool replaced = false;
+  if (!p0->allFinite()) {
+    *p0 = centre;
+    replaced = true;
+  }
+  const double n = dir->norm();
+  if (n > 0 && std::isfinite(n)) {
+    // Callers pass unit vectors; renormalising keeps the penalty an angle regardless.
+    if (std::abs(n - 1) > 1e-12) *dir /= n;
+    return replaced;
+  }
+  const Eigen::Vector3d outward = *p0 - centre;
+  const double m = outward.norm();
+  *dir = m > 0 && std::isfinite(m) ? Eigen::Vector3d(outward / m) : Eigen::Vector3d::UnitZ();
+  return true;
+}
+
+}  // namespace ulr_detail
+
+// ---- views ----
+
+ViewSet::ViewSet(std::vector<CapturedView> views, const Eigen::Vector3d& centre,
+                 BlendOptions options)
+    : views_(std::move(views)), centre_(centre), options_(options) {
+  CHECK_MSG(!views_.empty(), "a view set needs views");
+  CHECK(centre_.allFinite());
+  CHECK(options_.alpha >= 0 && options_.exact_epsilon >= 0 && options_.threshold_margin > 0);
+  std::vector<Eigen::Vector3d> dirs;
+  dirs.reserve(views_.size());
+  min_distance_ = std::numeric_limits<double>::infinity();
+  for (const CapturedView& v : views_) {
+    CHECK_MSG(v.centre_in_acq.allFinite() && v.focal_px > 0, "view {}", v.id);
+    const Eigen::Vector3d d = v.centre_in_acq - centre_;
+    const double n = d.norm();
+    min_distance_ = std::min(min_distance_, n);
+    // A camera at the centre has no direction; +z keeps the tree defined and d_min = 0 sends
+    // every query to the exhaustive scan, which is still exact.
+    dirs.push_back(n > 0 ? Eigen::Vector3d(d / n) : Eigen::Vector3d::UnitZ());
+  }
+  tree_ = std::make_unique<ulr_detail::DirectionTree>(std::move(dirs));
+}
+
+ViewSet::~ViewSet() = default;
+ViewSet::ViewSet(ViewSet&&) noexcept = default;
+ViewSet& ViewSet::operator=(ViewSet&&) noexcept = default;
+
+ViewSet ViewSet::FromRig(const Rig& rig, BlendOptions options) {
+  const int cams = int(rig.cameras.size());
+  std::vector<CapturedView> views;
+  views.reserve(rig.NumViews());
+  // The object centre: the point nearest to all optical axes in least squares,
+  //   Σ (I − a aᵀ) x = Σ (I − a aᵀ) c   (a the unit axis, c the centre of each view).
+  Eigen::Matrix3d lhs = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (int s = 0; s < rig.turntable.steps; ++s) {
+    for (int c = 0; c < cams; ++c) {
+      const Rigid3d cam_from_acq = rig.CamFromAcq(c, s);
+      const auto& p = rig.cameras[c].intrinsics.params;
+      CapturedView v;
+      v.id = s * cams + c;
+      v.centre_in_acq = cam_from_acq.Center();
+      v.focal_px = 0.5 * (p[0] + p[1]);
+      views.push_back(v);
+      const Eigen::Vector3d axis = cam_from_acq.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+      const Eigen::Matrix3d proj = Eigen::Matrix3d::Identity() - axis * axis.transpose();
+      lhs += proj;
+      rhs += proj * v.centre_in_acq;
+    }
+  }
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  const Eigen::FullPivLU<Eigen::Matrix3d> lu(lhs);
+  if (lu.isInvertible()) centre = lu.solve(rhs);  // parallel axes: the acq origin
+  return ViewSet(std::move(views), centre, options);
+}
+
+// ---- lamps ----
+
+LampSet::LampSet(std::vector<std::vector<Eigen::Vector3d>> directions,
+                 std::vector<int> group_of_view, BlendOptions options)
+    : group_of_view_(std::move(group_of_view)), options_(options) {
+  for (auto& dirs : directions) {
+    CHECK_MSG(!dirs.empty(), "a lamp group needs lamps");
+    for (Eigen::Vector3d& d : dirs) {
+      const double n = d.norm();
+      CHECK_MSG(n > 0 && std::isfinite(n), "a lamp direction must be finite and non-zero");
+      d /= n;
+    }
+    Group g;
+    g.tree = std::make_unique<ulr_detail::DirectionTree>(dirs);
+    g.directions = std::move(dirs);
+    groups_.push_back(std::move(g));
+  }
+  for (int g : group_of_view_) CHECK(g >= 0 && g < int(groups_.size()));
+}
+
+LampSet::~LampSet() = default;
+LampSet::LampSet(LampSet&&) noexcept = default;
+LampSet& LampSet::operator=(LampSet&&) noexcept = default;
+
+LampSet LampSet::FromRig(const Rig& rig, const Eigen::Vector3d& centre, BlendOptions options) {
+  const int cams = int(rig.cameras.size());
+  std::vector<std::vector<Eigen::Vector3d>> groups(rig.turntable.steps);
+  std::vector<int> group_of_view(rig.NumViews());
+  for (int s = 0; s < rig.turntable.steps; ++s) {
+    for (int a = 0; a < rig.NumArmPositions(); ++a) {
+      for (int j = 0; j < int(rig.lamps.size()); ++j) {
+        groups[s].push_back(rig.LampPositionInAcq(j, a, s) - centre);
+      }
+    }
+    for (int c = 0; c < cams; ++c) group_of_view[s * cams + c] = s;
+  }
+  return LampSet(std::move(groups), std::move(group_of_view), options);
+}
+
+void LampSet::ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, BlendList* out,
+                            BlendStats* stats) const {
+  ulr_detail::TopList top;
+  top.Reset(k + 1);
+  for (int j = 0; j < int(g.directions.size()); ++j) {
+    top.Insert(ulr_detail::Angle(g.directions[j], l), j);
+  }
+  stats->Count(ulr_detail::Finish(top, k, options_, out));
+}
+
+void LampSet::BlendBruteForce(int view, Eigen::Vector3d l, int k, BlendList* out,
+                              BlendStats* stats) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  if (ulr_detail::Sanitize(Eigen::Vector3d::Zero(), &origin, &l)) ++stats->invalid_input;
+  ScanAndFinish(groups_[group_of_view_[view]], l, k, out, stats);
+}
+
+void LampSet::Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  if (ulr_detail::Sanitize(Eigen::Vector3d::Zero(), &origin, &l)) ++stats->invalid_input;
+  const Group& g = groups_[group_of_view_[view]];
+  const int n = int(g.directions.size());
+  std::array<uint32_t, kMaxCandidates> idx;
+  std::array<double, kMaxCandidates> chord2;
+  ulr_detail::TopList top;
+  // Lamps are at infinity, so the penalty is the angle to the indexed direction itself: the
+  // bound of ViewSet::Blend with δ = 0 (plus 1e-12 for the rounding of the two angle formulas).
+  for (int count = std::min(n, k + 1 + 4); count <= kMaxCandidates;
+       count = std::min(n, count * 4)) {
+    const int got = ulr_detail::Nearest(*g.tree, l, count, idx.data(), chord2.data());
+    top.Reset(k + 1);
+    for (int j = 0; j < got; ++j) top.Insert(ulr_detail::Angle(g.directions[idx[j]], l), idx[j]);
+    bool complete = got == n;
+    if (!complete && top.size == k + 1) {
+      const double theta_k = 2 * std::asin(std::min(1.0, std::sqrt(chord2[got - 1]) / 2));
+      complete = theta_k - 1e-12 > top.penalty[k] + 1e-12;
+    }
+    if (complete) {
+      stats->Count(ulr_detail::Finish(top, k, options_, out));
+      return;
+    }
+  }
+  ++stats->exhaustive;
+  ScanAndFinish(g, l, k, out, stats);
+}
+
+}  // namespace srf::render

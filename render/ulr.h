@@ -1,0 +1,336 @@
+#pragma once
+// Unstructured lumigraph blending (Buehler et al. 2001, "Unstructured Lumigraph Rendering",
+// section 4) over the captured views and over each view's lamps (paper section V-B, DESIGN.md
+// 5.6). A query comes from the impostor (render/impostor.h) already in the acquisition frame:
+// the rest position p0 and the mapped directions L v*, L l*.
+//
+// Views. The penalty of view i at p0 for the desired unit direction v is
+//   p_i = angle(c_i − p0, v) + α · max(0, ρ_i / ρ − 1),   ρ_i = |c_i − p0| / f_i,
+// the angular term of Buehler eq. (1) plus his resolution term in relative form: ρ_i is the
+// footprint of one pixel of view i at p0 (metres per pixel, f_i the focal length in pixels) and
+// ρ the footprint the output wants (0: no resolution term). Views that do not see p0 are out.
+// With k wanted, the threshold t is the (k+1)-th smallest penalty and the k best get
+//   w_i = 1 − p_i / t, normalised to sum 1 (Buehler section 4, "k nearest").
+// Lamps are cameras at infinity (paper V-B): p_j = angle(d_j, l) with d_j the unit direction from
+// the object centre to lamp j at the view's table step and arm position; no visibility test
+// (shadows are in the images). Same weighting and fall-backs.
+//
+// Fall-backs, applied in this order and counted in BlendStats:
+//   exact      the best penalty is ≤ exact_epsilon (1e-9 rad by default: the atan2 angle of two
+//              parallel vectors is ~1e-16, any rig's spacing is > 1e-3): that view alone, weight 1.
+//              Without it a query along a captured view would still blend in its neighbours.
+//   few_valid  only n ≤ k valid candidates: t = p_max (1 + threshold_margin) + exact_epsilon, so
+//              the worst valid one keeps a weight of about margin / (1 + margin) > 0.
+//   uniform    the weight sum is zero (all k best tie at the threshold, e.g. coincident views
+//              with k = 1, or t = 0): uniform weights over the k best.
+//   relaxed    no view sees p0 at the strict test: the lowest-penalty view that sees it at the
+//              caller's relaxed test, alone.
+//   nearest    none at the relaxed test either: the lowest-penalty view regardless, alone.
+//   invalid    v (or l) is zero or not finite: replaced by the direction from the object centre to
+//              p0 (the view looking straight at it), or +z when p0 is the centre; a non-finite p0
+//              is replaced by the object centre. The result is then well defined, never NaN.
+// Ties in penalty are broken by the lower index, so the result is a total order's k+1 smallest
+// and the same whatever order views are visited in: the indexed search equals the brute force
+// bit for bit.
+//
+// Index: a k-d tree (nanoflann) over the unit directions u_i from the object centre o to the
+// camera centres, not the rig's camera × step grid: calibration (DESIGN.md 5.4) moves cameras and
+// step angles off the nominal grid, and the tree needs no assumption about where they are. The
+// penalty uses the direction from p0, not o; with r = |p0 − o| and d_min the nearest camera's
+// distance from o, angle(c_i − p0, u_i) ≤ asin(r / d_min) =: δ (the sine rule in the triangle
+// o, p0, c_i). So every view beyond the K nearest directions (angle ≥ θ_K from v) has penalty
+// ≥ θ_K − δ (the resolution term is ≥ 0): once the (k+1)-th best valid penalty among the K is
+// below that bound the search is complete; else K grows ×4. Past kMaxCandidates, or r ≥ d_min, it
+// scans all (counted as exhaustive). The visibility test is only asked about candidates.
+//
+// No allocation per query: results are a fixed-capacity BlendList, the candidates live on the
+// stack. The set is immutable after construction, so queries may run on many threads at once.
+//
+//   ViewSet views = ViewSet::FromRig(rig);
+//   LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre());
+//   BlendList vb, lb;
+//   views.Blend(p0, L * v_obj, 4, [&](int view, bool relaxed) { return Sees(view, p0, relaxed); },
+//               &vb, &stats);
+//   for (int e = 0; e < vb.size; ++e) lamps.Blend(vb[e].index, L * l_obj, 3, &lb, &lamp_stats);
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/rig.h"
+
+namespace srf::render {
+
+// The most views or lamps one blend can return (k ≤ kMaxBlend).
+inline constexpr int kMaxBlend = 16;
+// Candidates the indexed search gathers before it falls back to scanning all.
+inline constexpr int kMaxCandidates = 128;
+
+enum class BlendPath : uint8_t { kRegular, kExact, kFewValid, kUniform, kRelaxed, kNearest };
+
+struct BlendEntry {
+  int32_t index = -1;  // into the ViewSet, or into the view's lamp group
+  double weight = 0;
+};
+
+// The blend of one query: entries with weight > 0, in order of increasing penalty, sum 1.
+struct BlendList {
+  std::array<BlendEntry, kMaxBlend> entries;
+  int size = 0;
+  BlendPath path = BlendPath::kRegular;
+  const BlendEntry& operator[](int i) const { return entries[i]; }
+};
+
+// How many queries took each path (DESIGN.md 5.6: the fall-back taken is counted and reported).
+struct BlendStats {
+  int64_t queries = 0;
+  int64_t regular = 0;
+  int64_t exact = 0;
+  int64_t few_valid = 0;
+  int64_t uniform = 0;
+  int64_t relaxed = 0;
+  int64_t nearest = 0;
+  int64_t invalid_input = 0;  // a zero or non-finite direction, or a non-finite p0
+  int64_t exhaustive = 0;     // the indexed search scanned all
+  void Count(BlendPath path);
+  BlendStats& operator+=(const BlendStats& o);
+};
+
+struct BlendOptions {
+  double alpha = 0.05;             // α: radians of penalty per unit of relative footprint excess
+  double exact_epsilon = 1e-9;     // radians
+  double threshold_margin = 0.25;  // few_valid: t = p_max (1 + margin) + exact_epsilon
+};
+
+struct CapturedView {
+  int32_t id = 0;                 // the caller's view id (FromRig: step · cameras + camera)
+  Eigen::Vector3d centre_in_acq;  // camera centre, metres
+  double focal_px = 1;            // (fx + fy) / 2
+};
+
+// Every view sees every point (tests, and the lamp-free case).
+struct AllVisible {
+  bool operator()(int, bool) const { return true; }
+};
+
+namespace ulr_detail {
+
+class DirectionTree;  // a nanoflann k-d tree over unit vectors (ulr.cc)
+
+// The n smallest (penalty, index) pairs seen so far, ascending in that lexicographic order.
+struct TopList {
+  int capacity = 0;
+  int size = 0;
+  std::array<double, kMaxBlend + 1> penalty;
+  std::array<int32_t, kMaxBlend + 1> index;
+  void Reset(int n) {
+    capacity = n;
+    size = 0;
+  }
+  void Insert(double p, int32_t i) {
+    if (size == capacity &&
+        !(p < penalty[size - 1] || (p == penalty[size - 1] && i < index[size - 1]))) {
+      return;
+    }
+    int j = size < capacity ? size++ : size - 1;
+    while (j > 0 && (p < penalty[j - 1] || (p == penalty[j - 1] && i < index[j - 1]))) {
+      penalty[j] = penalty[j - 1];
+      index[j] = index[j - 1];
+      --j;
+    }
+    penalty[j] = p;
+    index[j] = i;
+  }
+};
+
+// Angle between a (any length) and unit b, in [0, π]; 0 for a = 0. atan2 of |a×b| and a·b is
+// accurate near 0 and π, where acos of the normalised dot product loses half the digits.
+inline double Angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b));
+}
+
+// Weights from the k+1 (or fewer, when few_valid) best in `top`; top.size ≥ 1.
+BlendPath Finish(const TopList& top, int k, const BlendOptions& options, BlendList* out);
+// A single entry of weight 1.
+void Single(int32_t index, BlendPath path, BlendList* out);
+// Replaces a zero or non-finite direction (see the header comment); true when it did.
+bool Sanitize(const Eigen::Vector3d& centre, Eigen::Vector3d* p0, Eigen::Vector3d* dir);
+// The indices of the `count` unit directions nearest to `dir`, ascending by squared chord
+// distance; returns how many were found.
+int Nearest(const DirectionTree& tree, const Eigen::Vector3d& dir, int count, uint32_t* indices,
+            double* chord2);
+
+}  // namespace ulr_detail
+
+class ViewSet {
+ public:
+  // centre: the object centre o of the index (any point works; near the object is fastest).
+  ViewSet(std::vector<CapturedView> views, const Eigen::Vector3d& centre,
+          BlendOptions options = {});
+  ~ViewSet();
+  ViewSet(ViewSet&&) noexcept;
+  ViewSet& operator=(ViewSet&&) noexcept;
+
+  // The nominal views of a rig, index = id = step · cameras + camera (capture order, DESIGN.md
+  // 5.3: all cameras fire at each step), centred at the point nearest to all optical axes.
+  static ViewSet FromRig(const Rig& rig, BlendOptions options = {});
+
+  int size() const { return int(views_.size()); }
+  const CapturedView& view(int index) const { return views_[index]; }
+  const Eigen::Vector3d& ObjectCentre() const { return centre_; }
+  const BlendOptions& options() const { return options_; }
+
+  double Penalty(int i, const Eigen::Vector3d& p0, const Eigen::Vector3d& v,
+                 double footprint_m) const {
+    const Eigen::Vector3d a = views_[i].centre_in_acq - p0;
+    double p = ulr_detail::Angle(a, v);
+    if (footprint_m > 0) {
+      p += options_.alpha * std::max(0.0, a.norm() / views_[i].focal_px / footprint_m - 1.0);
+    }
+    return p;
+  }
+
+  // The k best views (1 ≤ k ≤ kMaxBlend, clamped) for p0 and unit v, through the index.
+  // visible(index, relaxed) says whether view `index` sees p0 (the caller binds p0).
+  template <class Visible>
+  void Blend(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visible, BlendList* out,
+             BlendStats* stats, double footprint_m = 0) const;
+  // The same by scanning every view: the reference for tests and the benchmark.
+  template <class Visible>
+  void BlendBruteForce(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visible,
+                       BlendList* out, BlendStats* stats, double footprint_m = 0) const;
+
+ private:
+  template <class Visible>
+  void ScanAndFinish(const Eigen::Vector3d& p0, const Eigen::Vector3d& v, int k, Visible& visible,
+                     double footprint_m, BlendList* out, BlendStats* stats) const;
+
+  std::vector<CapturedView> views_;
+  Eigen::Vector3d centre_;
+  double min_distance_ = 0;  // d_min: the nearest camera centre's distance from centre_
+  BlendOptions options_;
+  std::unique_ptr<ulr_detail::DirectionTree> tree_;
+};
+
+// The lamp directions of each view, grouped: the views of one table step share the lamps' acq
+// directions (the arm and the table move, the cameras do not move the lamps).
+class LampSet {
+ public:
+  // directions[g][j]: unit direction to lamp j in group g; group_of_view[view index] = g.
+  LampSet(std::vector<std::vector<Eigen::Vector3d>> directions, std::vector<int> group_of_view,
+          BlendOptions options = {});
+  ~LampSet();
+  LampSet(LampSet&&) noexcept;
+  LampSet& operator=(LampSet&&) noexcept;
+
+  // Lamp index = arm_position · lamps + lamp (capture order, DESIGN.md 5.3); one group per table
+  // step; direction from `centre` to Rig::LampPositionInAcq. Views as in ViewSet::FromRig.
+  static LampSet FromRig(const Rig& rig, const Eigen::Vector3d& centre, BlendOptions options = {});
+
+  int NumGroups() const { return int(groups_.size()); }
+  int NumLamps(int view) const { return int(groups_[group_of_view_[view]].directions.size()); }
+  const Eigen::Vector3d& Direction(int view, int lamp) const {
+    return groups_[group_of_view_[view]].directions[lamp];
+  }
+
+  // The k best lamps of view `view` for the unit light direction l in acq, through the index.
+  void Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const;
+  void BlendBruteForce(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const;
+
+ private:
+  struct Group {
+    std::vector<Eigen::Vector3d> directions;
+    std::unique_ptr<ulr_detail::DirectionTree> tree;
+  };
+  void ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, BlendList* out,
+                     BlendStats* stats) const;
+  std::vector<Group> groups_;
+  std::vector<int> group_of_view_;
+  BlendOptions options_;
+};
+
+// ---- implementation of the templates ----
+
+template <class Visible>
+void ViewSet::ScanAndFinish(const Eigen::Vector3d& p0, const Eigen::Vector3d& v, int k,
+                            Visible& visible, double footprint_m, BlendList* out,
+                            BlendStats* stats) const {
+  ulr_detail::TopList top;
+  top.Reset(k + 1);
+  for (int i = 0; i < size(); ++i) {
+    if (visible(i, false)) top.Insert(Penalty(i, p0, v, footprint_m), i);
+  }
+  BlendPath path;
+  if (top.size > 0) {
+    path = ulr_detail::Finish(top, k, options_, out);
+  } else {
+    // Every view occluded: the nearest at the relaxed test, then the nearest regardless.
+    top.Reset(1);
+    for (int i = 0; i < size(); ++i) {
+      if (visible(i, true)) top.Insert(Penalty(i, p0, v, footprint_m), i);
+    }
+    path = BlendPath::kRelaxed;
+    if (top.size == 0) {
+      for (int i = 0; i < size(); ++i) top.Insert(Penalty(i, p0, v, footprint_m), i);
+      path = BlendPath::kNearest;
+    }
+    ulr_detail::Single(top.index[0], path, out);
+  }
+  stats->Count(path);
+}
+
+template <class Visible>
+void ViewSet::BlendBruteForce(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visible,
+                              BlendList* out, BlendStats* stats, double footprint_m) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  if (ulr_detail::Sanitize(centre_, &p0, &v)) ++stats->invalid_input;
+  if (!(footprint_m > 0) || !std::isfinite(footprint_m)) footprint_m = 0;
+  ScanAndFinish(p0, v, k, visible, footprint_m, out, stats);
+}
+
+template <class Visible>
+void ViewSet::Blend(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visible, BlendList* out,
+                    BlendStats* stats, double footprint_m) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  if (ulr_detail::Sanitize(centre_, &p0, &v)) ++stats->invalid_input;
+  if (!(footprint_m > 0) || !std::isfinite(footprint_m)) footprint_m = 0;
+  const double r = (p0 - centre_).norm();
+  const int n = size();
+  if (r < min_distance_) {
+    // δ bounds angle(c_i − p0, u_i) for every view; 1e-12 covers the rounding of both angles.
+    const double delta = std::asin(r / min_distance_) + 1e-12;
+    std::array<uint32_t, kMaxCandidates> idx;
+    std::array<double, kMaxCandidates> chord2;
+    ulr_detail::TopList top;
+    for (int count = std::min(n, std::max(2 * (k + 1) + 4, 12)); count <= kMaxCandidates;
+         count = std::min(n, count * 4)) {
+      const int got = ulr_detail::Nearest(*tree_, v, count, idx.data(), chord2.data());
+      top.Reset(k + 1);
+      for (int j = 0; j < got; ++j) {
+        const int i = int(idx[j]);
+        if (visible(i, false)) top.Insert(Penalty(i, p0, v, footprint_m), i);
+      }
+      bool complete = got == n;
+      if (!complete && top.size == k + 1) {
+        // Views not gathered lie at least θ_K from v (chord c = 2 sin(θ/2)).
+        const double theta_k = 2 * std::asin(std::min(1.0, std::sqrt(chord2[got - 1]) / 2));
+        complete = theta_k - delta > top.penalty[k] + 1e-12;
+      }
+      if (complete && top.size > 0) {
+        stats->Count(ulr_detail::Finish(top, k, options_, out));
+        return;
+      }
+      if (complete || count == n) break;  // all gathered, none visible: the fall-backs below
+    }
+  }
+  ++stats->exhaustive;
+  ScanAndFinish(p0, v, k, visible, footprint_m, out, stats);
+}
+
+}  // namespace srf::render
