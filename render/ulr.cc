@@ -143,7 +143,10 @@ bool Sanitize(const Eigen::Vector3d& centre, Eigen::Vector3d* p0, Eigen::Vector3
     *p0 = centre;
     replaced = true;
   }
-  const double n = dir->norm();
+  // |d|² under- or overflows for components beyond about 1e±154; stableNorm rescales (slower,
+  // so only then).
+  const double n2 = dir->squaredNorm();
+  const double n = n2 > 1e-200 && n2 < 1e200 ? std::sqrt(n2) : dir->stableNorm();
   if (n > 0 && std::isfinite(n)) {
     // Callers pass unit vectors; renormalising keeps the penalty an angle regardless.
     if (std::abs(n - 1) > 1e-12) *dir /= n;
