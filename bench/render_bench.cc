@@ -3,15 +3,22 @@
 // surfels per second (wall clock; the CPU column is the calling thread's). Arguments: surfel
 // count, threads (0 = all).
 //   out/bench/srf_render_bench --benchmark_filter=Impostor
+// ULR blending (render/ulr.h) on the doll rig (432 views, 60 lamps per view), queries per second,
+// the k-d tree search against the brute-force scan side by side. Argument: k.
+//   out/bench/srf_render_bench --benchmark_filter=Ulr
 
 #include <cmath>
 #include <numbers>
+#include <random>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
 #include "core/geometry.h"
 #include "core/parallel.h"
+#include "core/rig.h"
 #include "render/impostor.h"
+#include "render/ulr.h"
 
 namespace {
 
@@ -95,5 +102,89 @@ BENCHMARK(BM_ImpostorFramesIdentity)
     ->Args({530000, 2})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
+
+// ---- ULR ----
+
+struct UlrQueries {
+  srf::Rig rig = srf::LoadRig(srf::fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-doll.yaml");
+  srf::render::ViewSet views = srf::render::ViewSet::FromRig(rig);
+  srf::render::LampSet lamps = srf::render::LampSet::FromRig(rig, views.ObjectCentre());
+  std::vector<Eigen::Vector3d> p0, dir;
+  std::vector<int> view;
+  UlrQueries() {
+    // Points on the doll-sized sphere of Surfels() about the object centre.
+    std::mt19937_64 rng(1);
+    std::normal_distribution<double> g;
+    std::uniform_int_distribution<int> vd(0, views.size() - 1);
+    for (int i = 0; i < 4096; ++i) {
+      const Eigen::Vector3d n = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+      p0.push_back(views.ObjectCentre() + 0.15 * n);
+      // The renderer shades only surfels that face the camera (the depth pass), so the mapped
+      // view direction lies in the hemisphere of the normal.
+      Eigen::Vector3d d = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+      dir.push_back(d.dot(n) < 0 ? Eigen::Vector3d(-d) : d);
+      view.push_back(vd(rng));
+    }
+  }
+};
+
+const UlrQueries& Queries() {
+  static const UlrQueries q;
+  return q;
+}
+
+// A stand-in for the depth-map test: a view sees p0 when p0 faces it (p0 on a sphere about the
+// centre, so about half the views), at the cost of one dot product.
+struct FacingVisibility {
+  const srf::render::ViewSet* views;
+  Eigen::Vector3d p0, normal;
+  bool operator()(int i, bool) const { return normal.dot(views->view(i).centre_in_acq - p0) > 0; }
+};
+
+template <bool kIndexed>
+void BM_UlrViews(benchmark::State& state) {
+  const UlrQueries& q = Queries();
+  const int k = int(state.range(0));
+  srf::render::BlendList out;
+  srf::render::BlendStats stats;
+  size_t i = 0;
+  for (auto _ : state) {
+    const FacingVisibility vis{&q.views, q.p0[i], (q.p0[i] - q.views.ObjectCentre()).normalized()};
+    if constexpr (kIndexed) {
+      q.views.Blend(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+    } else {
+      q.views.BlendBruteForce(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+    }
+    benchmark::DoNotOptimize(out.entries.data());
+    i = (i + 1) % q.p0.size();
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["exhaustive"] = double(stats.exhaustive) / double(stats.queries);
+  state.counters["fallbacks"] = double(stats.queries - stats.regular) / double(stats.queries);
+}
+BENCHMARK(BM_UlrViews<false>)->Name("BM_UlrViews/brute")->Arg(4)->Arg(8);
+BENCHMARK(BM_UlrViews<true>)->Name("BM_UlrViews/indexed")->Arg(4)->Arg(8);
+
+template <bool kIndexed>
+void BM_UlrLamps(benchmark::State& state) {
+  const UlrQueries& q = Queries();
+  const int k = int(state.range(0));
+  srf::render::BlendList out;
+  srf::render::BlendStats stats;
+  size_t i = 0;
+  for (auto _ : state) {
+    if constexpr (kIndexed) {
+      q.lamps.Blend(q.view[i], q.dir[i], k, &out, &stats);
+    } else {
+      q.lamps.BlendBruteForce(q.view[i], q.dir[i], k, &out, &stats);
+    }
+    benchmark::DoNotOptimize(out.entries.data());
+    i = (i + 1) % q.dir.size();
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["exhaustive"] = double(stats.exhaustive) / double(stats.queries);
+}
+BENCHMARK(BM_UlrLamps<false>)->Name("BM_UlrLamps/brute")->Arg(3)->Arg(6);
+BENCHMARK(BM_UlrLamps<true>)->Name("BM_UlrLamps/indexed")->Arg(3)->Arg(6);
 
 }  // namespace

@@ -79,12 +79,44 @@ class DirectionTree {
     index_.findNeighbors(result, dir.data(), nanoflann::SearchParams());
     return int(result.size());
   }
+  int Within(const Eigen::Vector3d& dir, double radius2, int capacity, uint32_t* indices,
+             double* chord2) const {
+    FixedRadiusSet result{radius2, capacity, 0, false, indices, chord2};
+    index_.findNeighbors(result, dir.data(), nanoflann::SearchParams());
+    return result.overflow ? -1 : result.count;
+  }
 
  private:
+  // nanoflann's RadiusResultSet grows a std::vector; this one fills the caller's arrays and stops
+  // the search when they are full.
+  struct FixedRadiusSet {
+    double radius2;
+    int capacity, count;
+    bool overflow;
+    uint32_t* indices;
+    double* dists;
+    double worstDist() const { return radius2; }
+    bool full() const { return true; }
+    bool addPoint(double d, uint32_t i) {
+      if (d >= radius2) return true;
+      if (count == capacity) {
+        overflow = true;
+        return false;
+      }
+      indices[count] = i;
+      dists[count++] = d;
+      return true;
+    }
+  };
   std::vector<Eigen::Vector3d> points_;
   DirectionCloud cloud_;
   Index index_;
 };
+
+int Within(const DirectionTree& tree, const Eigen::Vector3d& dir, double radius2, int capacity,
+           uint32_t* indices, double* chord2) {
+  return tree.Within(dir, radius2, capacity, indices, chord2);
+}
 
 int Nearest(const DirectionTree& tree, const Eigen::Vector3d& dir, int count, uint32_t* indices,
             double* chord2) {
@@ -278,26 +310,15 @@ void LampSet::Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendSta
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   if (ulr_detail::Sanitize(Eigen::Vector3d::Zero(), &origin, &l)) ++stats->invalid_input;
   const Group& g = groups_[group_of_view_[view]];
-  const int n = int(g.directions.size());
-  std::array<uint32_t, kMaxCandidates> idx;
-  std::array<double, kMaxCandidates> chord2;
+  // Lamps are at infinity: the penalty is the angle to the indexed direction itself, δ = 0 up to
+  // the rounding of the two angle formulas.
+  auto penalty = [&](int j) { return ulr_detail::Angle(g.directions[j], l); };
+  auto valid = [](int) { return true; };
   ulr_detail::TopList top;
-  // Lamps are at infinity, so the penalty is the angle to the indexed direction itself: the
-  // bound of ViewSet::Blend with δ = 0 (plus 1e-12 for the rounding of the two angle formulas).
-  for (int count = std::min(n, k + 1 + 4); count <= kMaxCandidates;
-       count = std::min(n, count * 4)) {
-    const int got = ulr_detail::Nearest(*g.tree, l, count, idx.data(), chord2.data());
-    top.Reset(k + 1);
-    for (int j = 0; j < got; ++j) top.Insert(ulr_detail::Angle(g.directions[idx[j]], l), idx[j]);
-    bool complete = got == n;
-    if (!complete && top.size == k + 1) {
-      const double theta_k = 2 * std::asin(std::min(1.0, std::sqrt(chord2[got - 1]) / 2));
-      complete = theta_k - 1e-12 > top.penalty[k] + 1e-12;
-    }
-    if (complete) {
-      stats->Count(ulr_detail::Finish(top, k, options_, out));
-      return;
-    }
+  if (ulr_detail::IndexedBest(*g.tree, int(g.directions.size()), l, k, k + 5, 1e-12, penalty, valid,
+                              &top)) {
+    stats->Count(ulr_detail::Finish(top, k, options_, out));
+    return;
   }
   ++stats->exhaustive;
   ScanAndFinish(g, l, k, out, stats);

@@ -39,9 +39,11 @@
 // penalty uses the direction from p0, not o; with r = |p0 − o| and d_min the nearest camera's
 // distance from o, angle(c_i − p0, u_i) ≤ asin(r / d_min) =: δ (the sine rule in the triangle
 // o, p0, c_i). So every view beyond the K nearest directions (angle ≥ θ_K from v) has penalty
-// ≥ θ_K − δ (the resolution term is ≥ 0): once the (k+1)-th best valid penalty among the K is
-// below that bound the search is complete; else K grows ×4. Past kMaxCandidates, or r ≥ d_min, it
-// scans all (counted as exhaustive). The visibility test is only asked about candidates.
+// ≥ θ − δ (the resolution term is ≥ 0) where θ = angle(u_i, v). A k-nearest search over the u_i
+// finds k+1 valid views (growing ×4 while many are occluded), whose (k+1)-th penalty T bounds the
+// answer; a radius search then gathers every view with θ < T + δ, which contains every view that
+// could beat T (ulr_detail::IndexedBest). Past kMaxCandidates, or r ≥ d_min, it scans all
+// (counted as exhaustive). The visibility test is only asked about candidates.
 //
 // No allocation per query: results are a fixed-capacity BlendList, the candidates live on the
 // stack. The set is immutable after construction, so queries may run on many threads at once.
@@ -58,6 +60,7 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <numbers>
 #include <span>
 #include <vector>
 
@@ -165,6 +168,58 @@ bool Sanitize(const Eigen::Vector3d& centre, Eigen::Vector3d* p0, Eigen::Vector3
 // distance; returns how many were found.
 int Nearest(const DirectionTree& tree, const Eigen::Vector3d& dir, int count, uint32_t* indices,
             double* chord2);
+// The directions with squared chord distance to `dir` below `radius2`, unordered, at most
+// `capacity`; returns how many, or -1 when there are more.
+int Within(const DirectionTree& tree, const Eigen::Vector3d& dir, double radius2, int capacity,
+           uint32_t* indices, double* chord2);
+
+// The k+1 best valid candidates of an indexed set of n directions, into `top`, or false when the
+// search gave up (more than kMaxCandidates needed). Every item j satisfies
+//   penalty(j) ≥ angle(u_j, dir) − delta,
+// so, once k+1 valid ones are known with the (k+1)-th penalty T, every item that could beat T
+// lies within the angle T + delta of dir: a k-nearest search (of `first` directions, growing)
+// finds T, and a radius search the rest unless the k nearest already reach past T + delta.
+// The 1e-12 covers the rounding between the chord distances of the tree and the atan2 angles.
+template <class Penalty, class Valid>
+bool IndexedBest(const DirectionTree& tree, int n, const Eigen::Vector3d& dir, int k, int first,
+                 double delta, Penalty& penalty, Valid& valid, TopList* top) {
+  if (k < 1 || k > kMaxBlend) return false;
+  std::array<uint32_t, kMaxCandidates> idx, idx2;
+  std::array<double, kMaxCandidates> chord2, chord2b;
+  int got = 0;
+  // Stage 1: nearest directions until k+1 valid ones are in (×4 while many are occluded).
+  for (int count = std::min(n, first);; count = std::min(n, 4 * count)) {
+    if (count > kMaxCandidates) return false;
+    got = Nearest(tree, dir, count, idx.data(), chord2.data());
+    top->Reset(k + 1);
+    for (int j = 0; j < got; ++j) {
+      if (valid(int(idx[j]))) top->Insert(penalty(int(idx[j])), int32_t(idx[j]));
+    }
+    if (got == n) return true;  // all seen
+    if (top->size == k + 1) break;
+  }
+  // Done when the nearest unseen direction (angle ≥ θ_last, chord c = 2 sin(θ/2)) cannot beat T.
+  const double theta_last = 2 * std::asin(std::min(1.0, std::sqrt(chord2[got - 1]) / 2));
+  if (theta_last - delta > top->penalty[k] + 1e-12) return true;
+  // Stage 2: everything within T + delta. The `got` nearest are all those with chord² below the
+  // last one's; only ties with it need a membership test.
+  const double rho = top->penalty[k] + delta + 1e-12;
+  if (rho >= std::numbers::pi) return false;
+  const double c = 2 * std::sin(rho / 2);
+  const int more =
+      Within(tree, dir, c * c * (1 + 1e-12) + 1e-300, kMaxCandidates, idx2.data(), chord2b.data());
+  if (more < 0) return false;
+  const double last = chord2[got - 1];
+  for (int m = 0; m < more; ++m) {
+    if (chord2b[m] < last) continue;
+    if (chord2b[m] == last &&
+        std::find(idx.begin(), idx.begin() + got, idx2[m]) != idx.begin() + got) {
+      continue;
+    }
+    if (valid(int(idx2[m]))) top->Insert(penalty(int(idx2[m])), int32_t(idx2[m]));
+  }
+  return true;
+}
 
 }  // namespace ulr_detail
 
@@ -301,34 +356,20 @@ void ViewSet::Blend(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visi
   if (ulr_detail::Sanitize(centre_, &p0, &v)) ++stats->invalid_input;
   if (!(footprint_m > 0) || !std::isfinite(footprint_m)) footprint_m = 0;
   const double r = (p0 - centre_).norm();
-  const int n = size();
   if (r < min_distance_) {
-    // δ bounds angle(c_i − p0, u_i) for every view; 1e-12 covers the rounding of both angles.
+    // δ bounds angle(c_i − p0, u_i) for every view (sine rule); 1e-12 for its rounding.
     const double delta = std::asin(r / min_distance_) + 1e-12;
-    std::array<uint32_t, kMaxCandidates> idx;
-    std::array<double, kMaxCandidates> chord2;
+    auto penalty = [&](int i) { return Penalty(i, p0, v, footprint_m); };
+    auto valid = [&](int i) { return bool(visible(i, false)); };
     ulr_detail::TopList top;
-    for (int count = std::min(n, std::max(2 * (k + 1) + 4, 12)); count <= kMaxCandidates;
-         count = std::min(n, count * 4)) {
-      const int got = ulr_detail::Nearest(*tree_, v, count, idx.data(), chord2.data());
-      top.Reset(k + 1);
-      for (int j = 0; j < got; ++j) {
-        const int i = int(idx[j]);
-        if (visible(i, false)) top.Insert(Penalty(i, p0, v, footprint_m), i);
-      }
-      bool complete = got == n;
-      if (!complete && top.size == k + 1) {
-        // Views not gathered lie at least θ_K from v (chord c = 2 sin(θ/2)).
-        const double theta_k = 2 * std::asin(std::min(1.0, std::sqrt(chord2[got - 1]) / 2));
-        complete = theta_k - delta > top.penalty[k] + 1e-12;
-      }
-      if (complete && top.size > 0) {
-        stats->Count(ulr_detail::Finish(top, k, options_, out));
-        return;
-      }
-      if (complete || count == n) break;  // all gathered, none visible: the fall-backs below
+    if (ulr_detail::IndexedBest(*tree_, size(), v, k, 2 * (k + 1) + 4, delta, penalty, valid,
+                                &top) &&
+        top.size > 0) {
+      stats->Count(ulr_detail::Finish(top, k, options_, out));
+      return;
     }
   }
+  // Given up, or every view occluded (the fall-backs need all views at the relaxed test).
   ++stats->exhaustive;
   ScanAndFinish(p0, v, k, visible, footprint_m, out, stats);
 }
