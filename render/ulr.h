@@ -6,7 +6,7 @@
 //
 // Views. The penalty of view i at p0 for the desired unit direction v is
 //   p_i = angle(c_i − p0, v) + α · max(0, ρ_i / ρ − 1),   ρ_i = |c_i − p0| / f_i,
-// the angular term of Buehler eq. (1) plus his resolution term in relative form: ρ_i is the
+// Buehler's angular penalty plus his resolution penalty in relative form: ρ_i is the
 // footprint of one pixel of view i at p0 (metres per pixel, f_i the focal length in pixels) and
 // ρ the footprint the output wants (0: no resolution term). Views that do not see p0 are out.
 // With k wanted, the threshold t is the (k+1)-th smallest penalty and the k best get
@@ -38,12 +38,13 @@
 // step angles off the nominal grid, and the tree needs no assumption about where they are. The
 // penalty uses the direction from p0, not o; with r = |p0 − o| and d_min the nearest camera's
 // distance from o, angle(c_i − p0, u_i) ≤ asin(r / d_min) =: δ (the sine rule in the triangle
-// o, p0, c_i). So every view beyond the K nearest directions (angle ≥ θ_K from v) has penalty
-// ≥ θ − δ (the resolution term is ≥ 0) where θ = angle(u_i, v). A k-nearest search over the u_i
-// finds k+1 valid views (growing ×4 while many are occluded), whose (k+1)-th penalty T bounds the
-// answer; a radius search then gathers every view with θ < T + δ, which contains every view that
-// could beat T (ulr_detail::IndexedBest). Past kMaxCandidates, or r ≥ d_min, it scans all
-// (counted as exhaustive). The visibility test is only asked about candidates.
+// o, p0, c_i). So with θ_i = angle(u_i, v), penalty_i ≥ θ_i − δ (the resolution term is ≥ 0).
+// A k-nearest search over the u_i finds k+1 valid views (growing ×4 while many are occluded),
+// whose (k+1)-th penalty T bounds the answer; if the nearest direction not gathered is already
+// beyond T + δ the search is complete, else a radius search gathers every view with θ_i < T + δ,
+// a superset of those that could beat T (ulr_detail::IndexedBest). Past kMaxCandidates, or r ≥
+// d_min, it scans all views (counted as exhaustive). The visibility test is only asked about
+// candidates.
 //
 // No allocation per query: results are a fixed-capacity BlendList, the candidates live on the
 // stack. The set is immutable after construction, so queries may run on many threads at once.
@@ -61,7 +62,6 @@
 #include <cstdint>
 #include <memory>
 #include <numbers>
-#include <span>
 #include <vector>
 
 #include <Eigen/Core>

@@ -1,18 +1,39 @@
 #include "render/ulr.h"
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
+#include <new>
 #include <numbers>
 #include <random>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "core/rig.h"
 
+// Counts every allocation through the global operator new of this test binary, so a test can
+// check that a code path allocates nothing.
+namespace {
+std::atomic<int64_t> g_allocations{0};
+}  // namespace
+
+[[gnu::noinline]] void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+[[gnu::noinline]] void operator delete(void* p) noexcept { std::free(p); }
+[[gnu::noinline]] void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
 namespace srf::render {
 namespace {
+
+// Keeps the probe allocation of QueriesDoNotAllocate from being optimised away.
+volatile void* g_sink = nullptr;
 
 Rig LoadTestRig(const std::string& name) {
   return LoadRig(fs::path(SRF_SOURCE_DIR) / "configs" / "rigs" / (name + ".yaml"));
@@ -398,6 +419,38 @@ TEST(UlrTest, ScaleInvariant) {
       }
     }
   }
+}
+
+// Queries allocate nothing: views (indexed, brute force, every fall-back) and lamps.
+TEST(UlrTest, QueriesDoNotAllocate) {
+  const Rig rig = LoadTestRig("sim-doll");
+  const ViewSet views = ViewSet::FromRig(rig);
+  const LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre());
+  std::mt19937_64 rng(9);
+  std::vector<Eigen::Vector3d> p0, dir;
+  for (int q = 0; q < 1000; ++q) {
+    p0.push_back(RandomPoint(rng, views.ObjectCentre(), 0.3));
+    dir.push_back(RandomUnit(rng));
+  }
+  BlendStats stats;
+  BlendList b;
+  const int64_t before = g_allocations.load();
+  for (int q = 0; q < 1000; ++q) {
+    const HashVisibility vis{uint64_t(q), q % 10 == 0 ? 2.0 : 0.3};
+    views.Blend(p0[q], dir[q], 1 + q % 10, vis, &b, &stats, q % 2 ? 1e-3 : 0.0);
+    views.BlendBruteForce(p0[q], dir[q], 1 + q % 10, vis, &b, &stats);
+    lamps.Blend(q % views.size(), dir[q], 1 + q % 6, &b, &stats);
+    lamps.BlendBruteForce(q % views.size(), dir[q], 1 + q % 6, &b, &stats);
+  }
+  const int64_t allocations = g_allocations.load() - before;
+  EXPECT_EQ(allocations, 0);
+  EXPECT_GT(stats.nearest, 0);
+  EXPECT_GT(stats.exhaustive, 0);
+  // The counter works: one vector is one allocation.
+  const int64_t mark = g_allocations.load();
+  std::vector<double> probe(10);
+  g_sink = probe.data();
+  EXPECT_EQ(g_allocations.load() - mark, 1);
 }
 
 }  // namespace
