@@ -4,7 +4,7 @@
 // count, threads (0 = all).
 //   out/bench/srf_render_bench --benchmark_filter=Impostor
 // ULR blending (render/ulr.h) on the doll rig (432 views, 60 lamps per view), queries per second,
-// the k-d tree search against the brute-force scan side by side. Argument: k.
+// the k-d tree search against the brute-force scan side by side.
 //   out/bench/srf_render_bench --benchmark_filter=Ulr
 
 #include <cmath>
@@ -141,19 +141,33 @@ struct FacingVisibility {
   bool operator()(int i, bool) const { return normal.dot(views->view(i).centre_in_acq - p0) > 0; }
 };
 
+// Arguments: k, visibility (0: every view sees every point; 1: FacingVisibility).
 template <bool kIndexed>
 void BM_UlrViews(benchmark::State& state) {
   const UlrQueries& q = Queries();
   const int k = int(state.range(0));
+  const bool facing = state.range(1) != 0;
   srf::render::BlendList out;
   srf::render::BlendStats stats;
   size_t i = 0;
   for (auto _ : state) {
-    const FacingVisibility vis{&q.views, q.p0[i], (q.p0[i] - q.views.ObjectCentre()).normalized()};
+    const FacingVisibility vis{&q.views, q.p0[i],
+                               facing ? Eigen::Vector3d((q.p0[i] - q.views.ObjectCentre()) / 0.15)
+                                      : Eigen::Vector3d::Zero()};
+    // A zero normal makes FacingVisibility false for all: AllVisible stands in for it then.
     if constexpr (kIndexed) {
-      q.views.Blend(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+      if (facing) {
+        q.views.Blend(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+      } else {
+        q.views.Blend(q.p0[i], q.dir[i], k, srf::render::AllVisible{}, &out, &stats, 1e-3);
+      }
     } else {
-      q.views.BlendBruteForce(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+      if (facing) {
+        q.views.BlendBruteForce(q.p0[i], q.dir[i], k, vis, &out, &stats, 1e-3);
+      } else {
+        q.views.BlendBruteForce(q.p0[i], q.dir[i], k, srf::render::AllVisible{}, &out, &stats,
+                                1e-3);
+      }
     }
     benchmark::DoNotOptimize(out.entries.data());
     i = (i + 1) % q.p0.size();
@@ -162,8 +176,8 @@ void BM_UlrViews(benchmark::State& state) {
   state.counters["exhaustive"] = double(stats.exhaustive) / double(stats.queries);
   state.counters["fallbacks"] = double(stats.queries - stats.regular) / double(stats.queries);
 }
-BENCHMARK(BM_UlrViews<false>)->Name("BM_UlrViews/brute")->Arg(4)->Arg(8);
-BENCHMARK(BM_UlrViews<true>)->Name("BM_UlrViews/indexed")->Arg(4)->Arg(8);
+BENCHMARK(BM_UlrViews<false>)->Name("BM_UlrViews/brute")->ArgsProduct({{4, 8}, {0, 1}});
+BENCHMARK(BM_UlrViews<true>)->Name("BM_UlrViews/indexed")->ArgsProduct({{4, 8}, {0, 1}});
 
 template <bool kIndexed>
 void BM_UlrLamps(benchmark::State& state) {
