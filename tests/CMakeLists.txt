@@ -24,7 +24,7 @@ srf_add_test(srf_core_tests
           core/scan_test.cc core/warp_test.cc
   LIBS srf_core opencv_calib3d)
 
-srf_add_test(srf_render_tests SOURCES render/impostor_test.cc LIBS srf_render)
+srf_add_test(srf_render_tests SOURCES render/impostor_test.cc render/splat_test.cc LIBS srf_render)
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
