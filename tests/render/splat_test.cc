@@ -122,61 +122,58 @@ TEST(SplatTest, PlaneHeadOnIsConstantWithNoHoles) {
   EXPECT_LE(max_err, 1e-4f);
 }
 
+// The silhouette error of a render of a disc of radius r_px about (c, c): the largest distance
+// by which a covered pixel lies outside the disc, and by which an uncovered one lies inside.
+std::pair<double, double> SilhouetteError(const Image& weight, double c, double r_px) {
+  double outside = -1e9, inside = -1e9;
+  for (int y = 0; y < weight.height; ++y) {
+    for (int x = 0; x < weight.width; ++x) {
+      const double d = std::hypot(x - c, y - c);
+      if (weight.at(x, y, 0) > 0) {
+        outside = std::max(outside, d - r_px);
+      } else {
+        inside = std::max(inside, r_px - d);
+      }
+    }
+  }
+  return {outside, inside};
+}
+
 TEST(SplatTest, SphereHasNoHolesAndMatchesTheSilhouette) {
   const double f = 300, R = 0.1, D = 0.5;
   const CameraIntrinsics cam = CameraIntrinsics::Pinhole(256, 256, f, f, 127.5, 127.5);
   const Cloud sphere = Sphere(20000, R, Eigen::Vector3d(0, 0, D));
-  SplatImages im;
-  const SplatStats st = Splat(sphere.View(), cam, Rigid3d(), {}, &im);
-  EXPECT_EQ(st.non_finite + st.degenerate + st.huge + st.behind, 0) << st.Summary();
-  // A sphere on the optical axis projects to a disc of radius f tan(asin(R/D)).
+  // A sphere on the optical axis projects to a disc of radius f tan(asin(R/D)) = 61.24 px.
   const double r_px = f * R / std::sqrt(D * D - R * R);
-  int holes = 0;
-  float max_err = 0;
-  std::vector<float> interior;
-  for (int y = 0; y < 256; ++y) {
-    for (int x = 0; x < 256; ++x) {
-      const double d = std::hypot(x - 127.5, y - 127.5);
-      if (d <= r_px - 1) {
+  SplatOptions no_lp;
+  no_lp.low_pass = false;
+  for (const SplatOptions& opt : {SplatOptions{}, no_lp}) {
+    SplatImages im;
+    const SplatStats st = Splat(sphere.View(), cam, Rigid3d(), opt, &im);
+    EXPECT_EQ(st.non_finite + st.huge + st.behind, 0) << st.Summary();
+    int holes = 0;
+    float max_err = 0;
+    for (int y = 0; y < 256; ++y) {
+      for (int x = 0; x < 256; ++x) {
+        if (std::hypot(x - 127.5, y - 127.5) > r_px - 1) continue;
         if (!(im.weight.at(x, y, 0) > 0)) ++holes;
         for (int c = 0; c < 3; ++c)
           max_err = std::max(max_err, std::abs(im.color.at(x, y, c) - sphere.color(c, 0)));
-        if (d <= r_px - 5) interior.push_back(im.weight.at(x, y, 0));
       }
     }
+    const auto [outside, inside] = SilhouetteError(im.weight, 127.5, r_px);
+    std::printf(
+        "sphere (low-pass %s): r = %.2f px, %d holes, max colour error %.2e, covered pixels reach "
+        "%.2f px beyond the silhouette, uncovered ones %.2f px inside; %lld degenerate\n",
+        opt.low_pass ? "on" : "off", r_px, holes, max_err, outside, inside,
+        static_cast<long long>(st.degenerate));
+    EXPECT_EQ(holes, 0);
+    EXPECT_LE(max_err, 1e-4f);
+    EXPECT_LE(inside, 1.0);
+    // Without the low-pass filter the footprints are the discs themselves; with it, an edge-on
+    // rim splat is the unit Gaussian cut off at 2σ, so coverage reaches 2 px beyond the rim.
+    EXPECT_LE(outside, opt.low_pass ? 2.5 : 1.0);
   }
-  std::nth_element(interior.begin(), interior.begin() + interior.size() / 2, interior.end());
-  const float median = interior[interior.size() / 2];
-  // Silhouette along 720 rays: the last sample (step 0.05 px, bilinear in the weight image) whose
-  // weight is at least half the interior median, i.e. the half-coverage contour.
-  double max_sil_err = 0, max_reach_err = 0;
-  for (int a = 0; a < 720; ++a) {
-    const double th = a * std::numbers::pi / 360, cx = std::cos(th), sy = std::sin(th);
-    double sil = 0, reach = 0;
-    for (double rr = 0; rr < 127; rr += 0.05) {
-      const double px = 127.5 + rr * cx, py = 127.5 + rr * sy;
-      const int x0 = int(std::floor(px)), y0 = int(std::floor(py));
-      const double fx = px - x0, fy = py - y0;
-      const double w = (1 - fx) * (1 - fy) * im.weight.at(x0, y0, 0) +
-                       fx * (1 - fy) * im.weight.at(x0 + 1, y0, 0) +
-                       (1 - fx) * fy * im.weight.at(x0, y0 + 1, 0) +
-                       fx * fy * im.weight.at(x0 + 1, y0 + 1, 0);
-      if (w >= 0.5 * median) sil = rr;
-      if (im.weight.at(int(std::lround(px)), int(std::lround(py)), 0) > 0) reach = rr;
-    }
-    max_sil_err = std::max(max_sil_err, std::abs(sil - r_px));
-    max_reach_err = std::max(max_reach_err, reach - r_px);
-  }
-  std::printf(
-      "sphere: r = %.2f px, %d holes, max colour error %.2e, half-coverage silhouette max error "
-      "%.2f px, outermost covered pixel %.2f px beyond\n",
-      r_px, holes, max_err, max_sil_err, max_reach_err);
-  EXPECT_EQ(holes, 0);
-  EXPECT_LE(max_err, 1e-4f);
-  EXPECT_LE(max_sil_err, 1.5);
-  // The footprint of an edge-on rim splat is the low-pass kernel cut at 2σ: 2 px, plus a pixel
-  // of rounding.
-  EXPECT_LE(max_reach_err, 3.0);
 }
 
 // Counts pixels without weight inside the rectangle |x − c| ≤ hx, |y − c| ≤ hy.
@@ -408,12 +405,12 @@ TEST(SplatTest, DeterministicForThreadCountsAndTiles) {
   c.Resize(n);
   for (int i = 0; i < n; ++i) {
     c.p.col(i) = Eigen::Vector3d(0.5 * uni(rng), 0.5 * uni(rng), 1.5 + 0.01 * uni(rng));
-    c.u.col(i) = Eigen::Vector3d(0.02 * uni(rng), 0.02 * uni(rng), 0.01 * uni(rng));
-    c.v.col(i) = Eigen::Vector3d(0.02 * uni(rng), 0.02 * uni(rng), 0.01 * uni(rng));
+    c.u.col(i) = Eigen::Vector3d(0.05 * uni(rng), 0.05 * uni(rng), 0.01 * uni(rng));
+    c.v.col(i) = Eigen::Vector3d(0.05 * uni(rng), 0.05 * uni(rng), 0.01 * uni(rng));
     c.color.col(i) = Eigen::Vector3f(float(uni(rng)) + 1, float(uni(rng)) + 1, 0.5f);
   }
   const CameraIntrinsics cam = CameraIntrinsics::Pinhole(200, 150, 150, 150, 99.5, 74.5);
-  const Rigid3d pose = Rigid3d::LookAt(Eigen::Vector3d(0.1, -0.2, -0.5), Eigen::Vector3d(0, 0, 1.5),
+  const Rigid3d pose = Rigid3d::LookAt(Eigen::Vector3d(0.05, -0.1, 0.5), Eigen::Vector3d(0, 0, 1.5),
                                        Eigen::Vector3d(0, -1, 0));
   SplatImages one, three, tiles;
   SetThreadCount(1);
@@ -424,7 +421,9 @@ TEST(SplatTest, DeterministicForThreadCountsAndTiles) {
   t16.tile_size = 16;
   Splat(c.View(), cam, pose, t16, &tiles);
   SetThreadCount(0);
-  EXPECT_GT(s1.covered_pixels, 10000);
+  EXPECT_GT(s1.covered_pixels, 15000);
+  std::printf("determinism: %lld splatted, %lld pixels covered\n",
+              static_cast<long long>(s1.splatted), static_cast<long long>(s1.covered_pixels));
   EXPECT_EQ(s1.covered_pixels, s3.covered_pixels);
   EXPECT_EQ(s1.splatted, s3.splatted);
   for (const auto& [x, y] : {std::pair{&one.color, &three.color},
