@@ -12,6 +12,7 @@
 #include "core/geometry.h"
 #include "core/parallel.h"
 #include "render/impostor.h"
+#include "render/splat.h"
 
 namespace {
 
@@ -93,6 +94,49 @@ void BM_ImpostorFramesIdentity(benchmark::State& state) {
 BENCHMARK(BM_ImpostorFramesIdentity)
     ->Args({530000, 1})
     ->Args({530000, 2})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// EWA splatting (render/splat.h) of a closed Fibonacci sphere, radius 0.15 m at 0.5 m, filling a
+// 512×512 image (projected radius 189 px; splats about 1.4 px across on the front). Splats per
+// second. Arguments: surfel count, threads (0 = all), cull back faces.
+//   out/bench/srf_render_bench --benchmark_filter=Splat
+void BM_Splat(benchmark::State& state) {
+  const int n = int(state.range(0));
+  Eigen::Matrix3Xd p(3, n), u(3, n), v(3, n);
+  Eigen::Matrix3Xf color(3, n);
+  const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
+  const double r = 0.15 * std::sqrt(4 * std::numbers::pi / n);
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / n, s = std::sqrt(1 - z * z);
+    const Eigen::Vector3d normal(s * std::cos(golden * i), s * std::sin(golden * i), z);
+    Eigen::Vector3d tu, tv;
+    srf::TangentFrame(normal, &tu, &tv);
+    p.col(i) = 0.15 * normal + Eigen::Vector3d(0, 0, 0.5);
+    u.col(i) = r * tu;
+    v.col(i) = r * tv;
+    color.col(i) = (0.5 * (normal.array() + 1)).cast<float>();
+  }
+  const auto camera = srf::CameraIntrinsics::Pinhole(512, 512, 600, 600, 255.5, 255.5);
+  srf::render::SplatOptions options;
+  options.cull_backfaces = state.range(2) != 0;
+  srf::SetThreadCount(int(state.range(1)));
+  srf::render::SplatImages images;
+  srf::render::SplatStats stats =
+      srf::render::Splat({&p, &u, &v, &color}, camera, {}, options, &images);
+  for (auto _ : state) {
+    stats = srf::render::Splat({&p, &u, &v, &color}, camera, {}, options, &images);
+    benchmark::DoNotOptimize(images.color.data.data());
+  }
+  srf::SetThreadCount(0);
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["splatted"] = double(stats.splatted);
+  state.counters["covered_px"] = double(stats.covered_pixels);
+}
+BENCHMARK(BM_Splat)
+    ->Args({500000, 1, 0})
+    ->Args({500000, 2, 0})
+    ->Args({500000, 2, 1})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
