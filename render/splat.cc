@@ -286,9 +286,14 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
   }
 
   // Phase 3: rasterize the tiles, in parallel; each pixel belongs to one tile.
-  out->color = Image(width, height, 3);
-  out->depth = Image(width, height, 1);
-  out->weight = Image(width, height, 1);
+  // Every pixel is written below, so images of the right size are reused as they are.
+  const auto fit = [&](Image* im, int channels) {
+    if (im->width != width || im->height != height || im->channels != channels)
+      *im = Image(width, height, channels);
+  };
+  fit(&out->color, 3);
+  fit(&out->depth, 1);
+  fit(&out->weight, 1);
   const float c2 = float(options.cutoff_sigmas * options.cutoff_sigmas);
   const float tol_rel = float(options.depth_tolerance_rel);
   const float tol_abs = float(options.depth_tolerance_abs_m);
@@ -312,8 +317,16 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
           const int y0 = std::max(s.y0, ty0), y1 = std::min(s.y1, ty1);
           for (int y = y0; y <= y1; ++y) {
             const float dy = float(y) - s.my;
+            // The row's span inside the cut-off: qa dx² + 2 qb dy dx + qc dy² − c² ≤ 0.
+            const float disc = s.qb * s.qb * dy * dy - s.qa * (s.qc * dy * dy - c2);
+            if (!(disc >= 0)) continue;
+            const float root = std::sqrt(disc), centre = s.mx - s.qb * dy / s.qa;
+            // One pixel of slack each side; the test on q below decides, so rounding here
+            // cannot change the result.
+            const int xa = std::max(x0, int(std::floor(centre - root / s.qa)) - 1);
+            const int xb = std::min(x1, int(std::ceil(centre + root / s.qa)) + 1);
             const int row = (y - ty0) * ts - tx0;
-            for (int x = x0; x <= x1; ++x) {
+            for (int x = xa; x <= xb; ++x) {
               const float dx = float(x) - s.mx;
               const float q = s.qa * dx * dx + 2.f * s.qb * dx * dy + s.qc * dy * dy;
               if (!(q <= c2)) continue;
@@ -346,6 +359,8 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
             out->weight.at(x, y, 0) = w;
           } else {
             for (int ch = 0; ch < 3; ++ch) out->color.at(x, y, ch) = options.background[ch];
+            out->depth.at(x, y, 0) = 0.f;
+            out->weight.at(x, y, 0) = 0.f;
           }
         }
       }
