@@ -326,6 +326,38 @@ TEST(SplatTest, NearerPlaneWinsAndPlanesWithinToleranceBlend) {
   EXPECT_LE(max_err_strict, 1e-6f);
 }
 
+TEST(SplatTest, SameImageAtObjectScalesFromMillimetresToKilometres) {
+  // The two-plane scene of the occlusion test scaled by 1e-3 and 1e3 (positions and tangents;
+  // the camera's intrinsics unchanged): the projection, the relative depth tolerance and hence
+  // the image are the same.
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(96, 96, 150, 150, 47.5, 47.5);
+  Cloud scene = Plane(10, 0.01, 1.0, Eigen::Vector3f(1, 0, 0));
+  scene.Append(Plane(20, 0.02, 2.0, Eigen::Vector3f(0, 0, 1)));
+  scene.Append(Plane(10, 0.01, 1.004, Eigen::Vector3f(0, 1, 0)));  // blends with the first
+  SplatImages ref;
+  Splat(scene.View(), cam, Rigid3d(), {}, &ref);
+  for (double scale : {1e-3, 1e3}) {
+    Cloud scaled = scene;
+    scaled.p *= scale;
+    scaled.u *= scale;
+    scaled.v *= scale;
+    SplatImages im;
+    const SplatStats st = Splat(scaled.View(), cam, Rigid3d(), {}, &im);
+    EXPECT_EQ(st.splatted, st.surfels);
+    float max_err = 0;
+    int coverage_differs = 0;
+    for (size_t i = 0; i < ref.color.data.size(); ++i)
+      max_err = std::max(max_err, std::abs(im.color.data[i] - ref.color.data[i]));
+    for (size_t i = 0; i < ref.weight.data.size(); ++i)
+      coverage_differs += (im.weight.data[i] > 0) != (ref.weight.data[i] > 0);
+    std::printf("scale %g: max colour difference %.2e, %d pixels differ in coverage\n", scale,
+                max_err, coverage_differs);
+    EXPECT_LE(max_err, 1e-3f);
+    EXPECT_EQ(coverage_differs, 0);
+    EXPECT_TRUE(AllFinite(im.color) && AllFinite(im.depth) && AllFinite(im.weight));
+  }
+}
+
 TEST(SplatTest, DegenerateSplatsAreCountedAndWriteNoNaN) {
   const CameraIntrinsics cam = CameraIntrinsics::Pinhole(64, 64, 100, 100, 32, 32);
   const double nan = std::numeric_limits<double>::quiet_NaN();
