@@ -160,6 +160,9 @@ Outcome SetUp(const SplatSurfels& in, int64_t i, const CameraIntrinsics& camera,
 // Per-thread pixel buffers of one tile.
 struct TileScratch {
   std::vector<float> zmin, w, rgb;
+  // The tile's splats copied together: both passes then read them contiguously instead of
+  // gathering from the whole frame's setup twice.
+  std::vector<SplatSetup> splats;
   void Resize(int n) {
     zmin.resize(n);
     w.resize(n);
@@ -274,7 +277,11 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
     for (int ty = s.y0 / ts; ty <= s.y1 / ts; ++ty)
       for (int tx = s.x0 / ts; tx <= s.x1 / ts; ++tx) ++offset[size_t(ty * tiles_x + tx) + 1];
   }
-  for (int64_t t = 0; t < num_tiles; ++t) offset[size_t(t) + 1] += offset[size_t(t)];
+  int64_t max_per_tile = 0;
+  for (int64_t t = 0; t < num_tiles; ++t) {
+    max_per_tile = std::max(max_per_tile, offset[size_t(t) + 1]);
+    offset[size_t(t) + 1] += offset[size_t(t)];
+  }
   std::vector<int64_t> cursor(offset.begin(), offset.end() - 1);
   std::vector<int64_t> list(size_t(offset.back()));
   for (int64_t i = 0; i < n; ++i) {
@@ -302,6 +309,7 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
   ParallelForChunks(num_tiles, [&](int64_t begin, int64_t end, int thread) {
     TileScratch sc;
     sc.Resize(ts * ts);
+    sc.splats.reserve(size_t(max_per_tile));
     int64_t covered = 0;
     for (int64_t tile = begin; tile < end; ++tile) {
       const int tx0 = int(tile % tiles_x) * ts, ty0 = int(tile / tiles_x) * ts;
@@ -309,10 +317,12 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
       std::fill(sc.zmin.begin(), sc.zmin.end(), inf);
       std::fill(sc.w.begin(), sc.w.end(), 0.f);
       std::fill(sc.rgb.begin(), sc.rgb.end(), 0.f);
+      sc.splats.clear();
+      for (int64_t k = offset[size_t(tile)]; k < offset[size_t(tile) + 1]; ++k)
+        sc.splats.push_back(setup[size_t(list[size_t(k)])]);  // within the reserved capacity
       // pass == 0: nearest depth per pixel; pass == 1: blend the splats within tolerance of it.
       for (int pass = 0; pass < 2; ++pass) {
-        for (int64_t k = offset[size_t(tile)]; k < offset[size_t(tile) + 1]; ++k) {
-          const SplatSetup& s = setup[size_t(list[size_t(k)])];
+        for (const SplatSetup& s : sc.splats) {
           const int x0 = std::max(s.x0, tx0), x1 = std::min(s.x1, tx1);
           const int y0 = std::max(s.y0, ty0), y1 = std::min(s.y1, ty1);
           for (int y = y0; y <= y1; ++y) {
