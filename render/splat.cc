@@ -172,6 +172,18 @@ struct TileScratch {
 
 }  // namespace
 
+// The frame's splat set-ups and tile lists, kept with the images between calls.
+struct SplatScratch {
+  std::vector<SplatSetup> setup;
+  std::vector<uint8_t> valid;
+  std::vector<int64_t> offset, cursor, list;
+};
+
+SplatImages::SplatImages() = default;
+SplatImages::~SplatImages() = default;
+SplatImages::SplatImages(SplatImages&&) noexcept = default;
+SplatImages& SplatImages::operator=(SplatImages&&) noexcept = default;
+
 std::string SplatOptions::Check() const {
   if (!(disc_sigmas > 0 && disc_sigmas <= 6))
     return fmt::format("disc_sigmas must be in (0, 6], got {}", disc_sigmas);
@@ -241,8 +253,13 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
   const Eigen::Vector3d trans = cam_from_world.translation;
 
   // Phase 1: per-surfel setup, in parallel, each surfel written to its own slot.
-  std::vector<SplatSetup> setup(static_cast<size_t>(n));
-  std::vector<uint8_t> valid(size_t(n), 0);
+  if (!out->scratch) out->scratch = std::make_unique<SplatScratch>();
+  SplatScratch& scratch = *out->scratch;
+  // resize keeps the capacity of the previous frame: a sequence allocates only when it grows.
+  std::vector<SplatSetup>& setup = scratch.setup;
+  std::vector<uint8_t>& valid = scratch.valid;
+  setup.resize(size_t(n));
+  valid.resize(size_t(n));
   std::vector<SplatStats> chunk_stats(size_t(NumChunks(n)));
   ParallelForChunks(n, [&](int64_t begin, int64_t end, int t) {
     SplatStats& st = chunk_stats[size_t(t)];
@@ -270,7 +287,8 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
   const int ts = options.tile_size;
   const int tiles_x = (width + ts - 1) / ts, tiles_y = (height + ts - 1) / ts;
   const int64_t num_tiles = int64_t(tiles_x) * tiles_y;
-  std::vector<int64_t> offset(size_t(num_tiles) + 1, 0);
+  std::vector<int64_t>& offset = scratch.offset;
+  offset.assign(size_t(num_tiles) + 1, 0);
   for (int64_t i = 0; i < n; ++i) {
     if (!valid[size_t(i)]) continue;
     const SplatSetup& s = setup[size_t(i)];
@@ -282,8 +300,10 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
     max_per_tile = std::max(max_per_tile, offset[size_t(t) + 1]);
     offset[size_t(t) + 1] += offset[size_t(t)];
   }
-  std::vector<int64_t> cursor(offset.begin(), offset.end() - 1);
-  std::vector<int64_t> list(size_t(offset.back()));
+  std::vector<int64_t>& cursor = scratch.cursor;
+  std::vector<int64_t>& list = scratch.list;
+  cursor.assign(offset.begin(), offset.end() - 1);
+  list.resize(size_t(offset.back()));
   for (int64_t i = 0; i < n; ++i) {
     if (!valid[size_t(i)]) continue;
     const SplatSetup& s = setup[size_t(i)];

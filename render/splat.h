@@ -37,6 +37,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -102,11 +103,21 @@ struct SplatSurfels {
   std::string Check(SplatMode mode) const;
 };
 
-// Images of the camera's size, resized by Splat.
+struct SplatScratch;
+
+// Images of the camera's size, resized by Splat. Rendering a sequence into the same SplatImages
+// reuses the images and the per-frame buffers (scratch): nothing is allocated after the first
+// frame unless the image size or the surfel count grows.
 struct SplatImages {
   Image color;   // 3 channels: Σ w c / Σ w, the background where Σ w = 0
   Image depth;   // 1 channel: nearest splat depth (camera z, metres), 0 where nothing was drawn
   Image weight;  // 1 channel: Σ w over the accepted splats
+  std::unique_ptr<SplatScratch> scratch;  // splat set-ups and tile lists, owned by Splat
+
+  SplatImages();
+  ~SplatImages();
+  SplatImages(SplatImages&&) noexcept;
+  SplatImages& operator=(SplatImages&&) noexcept;
 };
 
 // What happened to the surfels. Every surfel lands in exactly one of the categories below

@@ -451,6 +451,8 @@ TEST(SplatTest, DeterministicForThreadCountsAndTiles) {
   const SplatStats s3 = Splat(c.View(), cam, pose, {}, &three);
   SplatOptions t16;
   t16.tile_size = 16;
+  // A different frame first: the reused images and buffers must not leak into the next one.
+  Splat(Plane(30, 0.01, 1.0, Eigen::Vector3f(5, 5, 5)).View(), cam, Rigid3d(), {}, &tiles);
   Splat(c.View(), cam, pose, t16, &tiles);
   SetThreadCount(0);
   EXPECT_GT(s1.covered_pixels, 15000);
