@@ -18,8 +18,8 @@
 #include "core/parallel.h"
 #include "core/rig.h"
 #include "render/impostor.h"
-#include "render/ulr.h"
 #include "render/splat.h"
+#include "render/ulr.h"
 
 namespace {
 
