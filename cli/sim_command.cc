@@ -10,15 +10,18 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "core/rig.h"
+#include "core/warp.h"
 #include "sim/sim_world.h"
+#include "sim/warped_truth.h"
 
 namespace srf::cli {
 namespace {
 
 struct RenderArgs {
-  std::string rig, scene, view, lamp = "none", out, alpha;
+  std::string rig, scene, view, lamp = "none", out, alpha, warp;
   bool backlight = false;
   int spp = 0;
+  double time = 0;
 };
 
 // "C:T" with C a camera index or id.
@@ -67,7 +70,15 @@ int SimRender(const RenderArgs& a) {
   if (a.spp > 0) effective.sim["samples_per_pixel"] = a.spp;
   auto world = sim::SimWorld::FromRig(effective, a.scene);
   Image alpha;
-  Image img = world->RenderView(camera, step, lamp, a.backlight, &alpha);
+  Image img;
+  if (a.warp.empty()) {
+    img = world->RenderView(camera, step, lamp, a.backlight, &alpha);
+  } else {
+    if (a.backlight) throw InputError("<flags>", "--backlight", "not available with --warp");
+    const Warp warp = LoadWarpStack(a.warp).At(a.time);
+    img = sim::RenderWarpedView(*world, warp, camera, step, lamp, &alpha);
+    img.metadata["srf.warp"] = fmt::format("{} at t = {}", a.warp, a.time);
+  }
   img.metadata["srf.source"] = "simulator truth (linear radiance)";
   img.metadata["srf.scene"] = world->scene().name;
   img.metadata["srf.view"] = fmt::format("{}:{}", camera, step);
@@ -97,6 +108,11 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   render->add_option("--out", a->out, "output EXR (float, linear RGB)")->required();
   render->add_option("--alpha", a->alpha, "also write the object mask (EXR, one channel)");
   render->add_flag("--backlight", a->backlight, "backlit plate behind the object");
+  render->add_option("--warp", a->warp,
+                     "deform the scene by this warp stack (YAML, core/warp.h); the truth of the "
+                     "deformed frame: materials in the rotated frame of the paper's eqs. 7-10");
+  render->add_option("--time", a->time,
+                     "time at which the warp stack's keys are evaluated (default 0)");
   render->add_option("--spp", a->spp, "samples per pixel (default: the rig's)")
       ->check(CLI::Range(1, 1024));
   return {{sim, nullptr}, {render, [a] { return SimRender(*a); }}};

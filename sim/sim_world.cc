@@ -90,7 +90,8 @@ Image SimWorld::Render(int camera, const WorldSnapshot& s, Image* alpha) {
   return img;
 }
 
-Image SimWorld::RenderView(int camera, int step, int lamp_direction, bool backlight, Image* alpha) {
+WorldSnapshot SimWorld::ViewSnapshot(int camera, int step, int lamp_direction,
+                                     bool backlight) const {
   if (camera < 0 || camera >= int(true_.cameras.size()))
     throw InputError(
         "<flags>", "--view",
@@ -111,7 +112,11 @@ Image SimWorld::RenderView(int camera, int step, int lamp_direction, bool backli
     s.arm_deg = true_.ArmDeg(lamp_direction / lamps);
     s.lamps_on[lamp_direction % lamps] = true;
   }
-  return Render(camera, s, alpha);
+  return s;
+}
+
+Image SimWorld::RenderView(int camera, int step, int lamp_direction, bool backlight, Image* alpha) {
+  return Render(camera, ViewSnapshot(camera, step, lamp_direction, backlight), alpha);
 }
 
 }  // namespace srf::sim

@@ -46,6 +46,10 @@ class SimWorld {
   // off for j < 0.
   Image RenderView(int camera, int step, int lamp_direction, bool backlight = false,
                    Image* alpha = nullptr);
+  // The world state of view (camera, table step) under lamp direction j (or none for j < 0);
+  // InputError naming --view or --lamp when out of range.
+  WorldSnapshot ViewSnapshot(int camera, int step, int lamp_direction,
+                             bool backlight = false) const;
   // True lamp position in acq for lamp `lamp` with the arm at arm_deg and the table at table_deg.
   Eigen::Vector3d LampInAcq(int lamp, double arm_deg, double table_deg) const;
   // True cam_from_acq of camera c with the table at table_deg.

@@ -569,7 +569,7 @@ void Tracer::TraceView(const CameraIntrinsics& camera, const Rigid3d& cam_from_a
         Eigen::Vector3d n = n0, t = t0;
         if (impl.warp) {
           // Shading in the rotated frame: f(p0; L l, L v) needs n = L^T n0, t = L^T t0.
-          const Eigen::Matrix3d L = impl.warp->rotation(p0);
+          const Eigen::Matrix3d L = impl.warp->rotation(p0, n0, t0);
           n = L.transpose() * n0;
           t = L.transpose() * t0;
         }

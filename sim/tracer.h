@@ -47,8 +47,12 @@ struct ViewGeometry {
 // A deformation for truth of deformed frames. Both functions take the undeformed point p0 in acq.
 struct SurfaceMap {
   std::function<Eigen::Vector3d(const Eigen::Vector3d&)> point;  // p* = Psi(p0)
-  // L(p0): maps a direction in the deformed (object) space to the acquisition space.
-  std::function<Eigen::Matrix3d(const Eigen::Vector3d&)> rotation;
+  // L(p0): maps a direction in the deformed (object) space to the acquisition space. Given the
+  // rest point p0 with its unit normal n0 and unit tangent t0 (the material's tangent), since
+  // the paper's construction (eqs. 7-10) depends on the rest frame, not on p0 alone.
+  std::function<Eigen::Matrix3d(const Eigen::Vector3d& p0, const Eigen::Vector3d& n0,
+                                const Eigen::Vector3d& t0)>
+      rotation;
 };
 
 struct TracerOptions {

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -185,6 +186,43 @@ TEST(Cli, SimRenderWritesLinearTruth) {
       Srf(fmt::format("sim render --rig {} --view 0:0 --lamp 99 --out {}", rig, out.string())).code,
       2);
   EXPECT_FALSE(fs::exists(out));
+}
+
+}  // namespace
+}  // namespace srf
+
+namespace srf {
+namespace {
+
+// The deformed truth (issue 3 item 4): the paper's wave on the doll changes the image, keeps it
+// finite, and records the warp in the EXR.
+TEST(Cli, SimRenderWithAWarpRendersTheDeformedTruth) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_warp_{}", ::getpid());
+  fs::create_directories(dir);
+  const std::string rig = fmt::format("{}/configs/rigs/sim-small.yaml", SRF_SOURCE_DIR);
+  const std::string anim = fmt::format("{}/configs/anims/wave.yaml", SRF_SOURCE_DIR);
+  ASSERT_EQ(Srf(fmt::format("sim render --rig {} --view cam2:3 --lamp 9 --spp 1 --out {}", rig,
+                            (dir / "rest.exr").string()))
+                .code,
+            0);
+  const Result r = Srf(fmt::format(
+      "sim render --rig {} --view cam2:3 --lamp 9 --spp 1 --warp {} --time 0.5 --out {}", rig, anim,
+      (dir / "wave.exr").string()));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Image rest = ReadExr(dir / "rest.exr"), wave = ReadExr(dir / "wave.exr");
+  ASSERT_EQ(rest.data.size(), wave.data.size());
+  double changed = 0;
+  for (size_t i = 0; i < wave.data.size(); ++i) {
+    ASSERT_TRUE(std::isfinite(wave.data[i]));
+    changed += std::abs(wave.data[i] - rest.data[i]) > 1e-3f;
+  }
+  EXPECT_GT(changed, 500);  // the wave moves the body by up to 11.5 mm, several pixels
+  EXPECT_NE(wave.metadata.at("srf.warp").find("wave.yaml"), std::string::npos);
+  const Result bad = Srf(fmt::format("sim render --rig {} --view 0:0 --warp {} --out {}", rig, rig,
+                                     (dir / "bad.exr").string()));
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_FALSE(fs::exists(dir / "bad.exr"));
+  fs::remove_all(dir);
 }
 
 }  // namespace

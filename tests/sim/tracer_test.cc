@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include "core/parallel.h"
+#include "core/warp.h"
 #include "core/yaml_map.h"
+#include "sim/warped_truth.h"
 
 namespace srf::sim {
 namespace {
@@ -289,10 +291,9 @@ parts:
   EXPECT_NEAR(area[2], annulus, 0.01 * annulus);
 }
 
-TEST(Tracer, RigidWarpTruthEqualsMovedCameraAndLamp) {
-  // Warp invariance (issue 3): the truth of the scene warped by a rigid motion W, seen from
-  // camera C with lamp P, equals the unwarped truth seen from C W with lamp W^-1 P.
-  const Scene scene = SceneOf(R"(scene: {name: w, backdrop_radiance: 0, lamp_intensity: 1}
+// A glossy ellipsoid with an anisotropic lobe and a post: the scene of the warp tests.
+Scene WarpTestScene() {
+  return SceneOf(R"(scene: {name: w, backdrop_radiance: 0, lamp_intensity: 1}
 parts:
   - name: ball
     pose: {translation_m: [0, 0, 0.1]}
@@ -305,14 +306,24 @@ parts:
     shapes: [{type: cylinder, radius_m: 0.01, height_m: 0.1}]
     material: {diffuse: 0.4, specular: {model: blinn_phong, ks: 0.3, exponent: 30}}
 )");
+}
+
+TEST(Tracer, RigidWarpTruthEqualsMovedCameraAndLamp) {
+  // Warp invariance (issue 3): the truth of the scene warped by a rigid motion W, seen from
+  // camera C with lamp P, equals the unwarped truth seen from C W with lamp W^-1 P.
+  const Scene scene = WarpTestScene();
   const Rigid3d W(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),
                   Eigen::Vector3d(0.03, -0.02, 0.05));
   const Eigen::Matrix3d R = W.RotationMatrix();
   SurfaceMap identity{[](const Eigen::Vector3d& p) { return p; },
-                      [](const Eigen::Vector3d&) { return Eigen::Matrix3d::Identity().eval(); }};
+                      [](const Eigen::Vector3d&, const Eigen::Vector3d&, const Eigen::Vector3d&) {
+                        return Eigen::Matrix3d::Identity().eval();
+                      }};
   // For a rigid warp the paper's L is R^T: it takes deformed directions back to acq.
   SurfaceMap rigid{[W](const Eigen::Vector3d& p) { return W * p; },
-                   [R](const Eigen::Vector3d&) { return Eigen::Matrix3d(R.transpose()); }};
+                   [R](const Eigen::Vector3d&, const Eigen::Vector3d&, const Eigen::Vector3d&) {
+                     return Eigen::Matrix3d(R.transpose());
+                   }};
   TracerOptions opt;
   opt.samples_per_pixel = 1;
   opt.tessellation = 96;
@@ -342,6 +353,69 @@ parts:
   EXPECT_GT(lit, 300);
   EXPECT_GE(same_mask, int(vw.alpha.size()) - 2);
   EXPECT_LT(worst, 1e-3 * peak);
+}
+
+TEST(Tracer, WarpSurfaceMapOfCoreWarpsMatchesTheRigidTruthAndStaysFinite) {
+  // The adapter from core/warp.h: a rigid core warp must give the hand-made rigid map's image
+  // (L = R^T from the exact Jacobian), and a strong wave must render with no NaN.
+  const Scene scene = WarpTestScene();
+  const Rigid3d W(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),
+                  Eigen::Vector3d(0.03, -0.02, 0.05));
+  const Eigen::Matrix3d R = W.RotationMatrix();
+  RigidWarp rw;
+  rw.rotation = W.rotation;
+  rw.translation_m = W.translation;
+  const SurfaceMap from_core = WarpSurfaceMap(Warp({rw}));
+  const SurfaceMap by_hand{[W](const Eigen::Vector3d& p) { return W * p; },
+                           [R](const Eigen::Vector3d&, const Eigen::Vector3d&,
+                               const Eigen::Vector3d&) { return Eigen::Matrix3d(R.transpose()); }};
+  TracerOptions opt;
+  opt.samples_per_pixel = 1;
+  opt.tessellation = 96;
+  const CameraIntrinsics cam = Distorted(80, 64, 120);
+  const Rigid3d C = Rigid3d::LookAt({0.4, 0.2, 0.3}, {0.02, 0.0, 0.12}, Eigen::Vector3d::UnitZ());
+  const Eigen::Vector3d P(0.5, -0.4, 0.8);
+  std::vector<float> a(80 * 64 * 3, 0.f), b(80 * 64 * 3, 0.f);
+  {
+    const Tracer t1(scene, opt, &from_core), t2(scene, opt, &by_hand);
+    ViewGeometry v1, v2;
+    t1.TraceView(cam, C, &v1);
+    t2.TraceView(cam, C, &v2);
+    t1.ShadeLamp(v1, P, Eigen::Vector3f::Ones(), a.data());
+    t2.ShadeLamp(v2, P, Eigen::Vector3f::Ones(), b.data());
+  }
+  double peak = 0, worst = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    peak = std::max(peak, double(b[i]));
+    worst = std::max(worst, double(std::abs(a[i] - b[i])));
+  }
+  std::cout << "[ figure ] core rigid warp through WarpSurfaceMap vs by hand: " << worst / peak
+            << " of the peak\n";
+  EXPECT_GT(peak, 0);
+  EXPECT_LT(worst, 1e-5 * peak);
+
+  SinusoidalWarp wave;
+  wave.amplitude_m = 0.01;
+  wave.wavelength_m = 0.05;
+  const SurfaceMap waved = WarpSurfaceMap(Warp({wave}));
+  // L is a rotation at every rest frame.
+  Eigen::Vector3d t0, b0;
+  const Eigen::Vector3d n0 = Eigen::Vector3d(0.3, -0.2, 0.9).normalized();
+  TangentFrame(n0, &t0, &b0);
+  const Eigen::Matrix3d L = waved.rotation(Eigen::Vector3d(0.01, 0.02, 0.1), n0, t0);
+  EXPECT_LT((L.transpose() * L - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+  EXPECT_NEAR(L.determinant(), 1.0, 1e-12);
+  const Tracer tw(scene, opt, &waved);
+  ViewGeometry vw;
+  tw.TraceView(cam, C, &vw);
+  std::vector<float> c(80 * 64 * 3, 0.f);
+  tw.ShadeLamp(vw, P, Eigen::Vector3f::Ones(), c.data());
+  double lit = 0;
+  for (float x : c) {
+    ASSERT_TRUE(std::isfinite(x));
+    lit += x > 0;
+  }
+  EXPECT_GT(lit, 300);
 }
 
 TEST(Tracer, UniformSkyGivesAlbedoTimesRadianceAndOcclusionDarkens) {
