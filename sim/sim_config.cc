@@ -109,6 +109,7 @@ SimConfig ParseSimConfig(const Rig& rig) {
   std::vector<YamlMap> faults;
   if (m.Has("faults")) faults = m.MapList("faults");
   m.Raw("faults");
+  m.Raw("axis_faults");  // the simulated Tics' faults, parsed by sim/devices/register.cc
   for (YamlMap& f : faults) {
     FaultRule r;
     r.camera = f.Get<std::string>("camera", std::string());

@@ -15,6 +15,8 @@
 //     faults:
 //       - {camera: cam1, kind: timeout, frames: [3, 17]}   # kinds: timeout, drop, corrupt
 //     random_faults: {probability: 0.001, seed: 7, kinds: [drop, corrupt]}
+//     axis_faults:                 # the simulated Tics (sim/devices/register.cc)
+//       - {axis: turntable, kind: stall, move: 3}     # kinds: stall, disconnect; move: 0-based
 //
 // The errors are the gap between the nominal rig (what the file says) and the true rig (what
 // the simulator renders): each camera's pose and intrinsics and each lamp's direction and

@@ -1,15 +1,44 @@
 #include "sim/devices/register.h"
 
+#include <fmt/format.h>
+
+#include "core/yaml_map.h"
 #include "hw/tic.h"
 #include "sim/devices/sim_gpio.h"
 #include "sim/devices/sim_tic.h"
 
 namespace srf::sim {
 
+namespace {
+
+// sim.axis_faults: [{axis: turntable | lamp_arm, kind: stall | disconnect, move: N}, ...]
+void ApplyAxisFaults(const Rig& rig, const std::string& id, SimTicOptions* o) {
+  if (!rig.sim.IsDefined() || !rig.sim.IsMap() || !rig.sim["axis_faults"].IsDefined()) return;
+  YamlMap sim(rig.sim, rig.source.string(), "sim");
+  for (YamlMap f : sim.MapList("axis_faults")) {
+    const std::string axis = f.Get<std::string>("axis");
+    if (axis != "turntable" && axis != "lamp_arm")
+      throw f.ErrorAt("axis", fmt::format("expected turntable or lamp_arm, got \"{}\"", axis));
+    const std::string kind = f.Get<std::string>("kind");
+    if (kind != "stall" && kind != "disconnect")
+      throw f.ErrorAt("kind", fmt::format("expected stall or disconnect, got \"{}\"", kind));
+    const int move = f.Get<int>("move", Check::kNonNegative);
+    f.Finish();
+    if (axis != id) continue;
+    (kind == "stall" ? o->stall_at_move : o->disconnect_at_move) = move;
+  }
+}
+
+}  // namespace
+
 void RegisterSimDevices(hw::DeviceRegistry* registry, const Rig& rig,
                         std::shared_ptr<WorldState> world, std::shared_ptr<hw::Clock> clock) {
-  registry->RegisterAxis("sim", [world, clock](const std::string& id, const AxisConfig& c) {
+  // Checked now, so a bad fault list is an error before any device opens.
+  SimTicOptions probe;
+  ApplyAxisFaults(rig, "", &probe);
+  registry->RegisterAxis("sim", [rig, world, clock](const std::string& id, const AxisConfig& c) {
     SimTicOptions o;
+    ApplyAxisFaults(rig, id, &o);
     o.serial = "SIM-" + id;
     o.world_axis = id == "turntable" ? WorldAxis::kTable : WorldAxis::kArm;
     o.steps_per_degree = c.StepsPerDegree();

@@ -175,10 +175,14 @@ void SimTic::Command(uint8_t request, uint16_t value, uint16_t index) {
   last_command_t_ = t_;
   errors_ &= ~tic::kErrCommandTimeout;
   switch (request) {
-    case tic::kSetTargetPosition:
+    case tic::kSetTargetPosition: {
       planning_mode_ = 1;
       target_ = int32_t(arg);
+      const int move = moves_++;
+      if (move == options_.stall_at_move) StallLocked();
+      if (move == options_.disconnect_at_move) disconnected_ = true;
       break;
+    }
     case tic::kSetTargetVelocity:
       throw DeviceError(Describe(), "target velocity mode is not simulated (pipe stall)");
     case tic::kHaltAndSetPosition:
@@ -277,6 +281,10 @@ int SimTic::ControlTransfer(uint8_t request_type, uint8_t request, uint16_t valu
 void SimTic::InjectStall() {
   std::lock_guard lock(mu_);
   AdvanceTo(clock_->Now());
+  StallLocked();
+}
+
+void SimTic::StallLocked() {
   stalled_ = true;
   velocity_ = 0;
   errors_ |= tic::kErrMotorDriver;

@@ -38,6 +38,11 @@ struct SimTicOptions {
   WorldAxis world_axis = WorldAxis::kNone;
   double steps_per_degree = 1;
   int direction = 1;
+  // Faults from the rig file (sim.axis_faults): at the n-th "set target position" command
+  // (0-based) the motor stalls (it stays where it is, "motor driver error") or the controller
+  // disconnects (that command is accepted, every later transfer fails). -1: never.
+  int stall_at_move = -1;
+  int disconnect_at_move = -1;
 };
 
 struct RecordedTransfer {
@@ -91,6 +96,8 @@ class SimTic : public std::enable_shared_from_this<SimTic> {
   double t_ = 0;  // simulated up to this clock time
   double last_command_t_ = 0;
   bool disconnected_ = false, stalled_ = false;
+  int moves_ = 0;  // set-target-position commands received
+  void StallLocked();
   bool energized_ = false, uncertain_ = true, homing_ = false;
   uint16_t errors_ = 0;
   uint32_t errors_occurred_ = 0;

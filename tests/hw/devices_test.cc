@@ -129,6 +129,46 @@ TEST(OpenRig, OpensEveryDeviceAndTurnsTheLampsOffWhenClosed) {
   EXPECT_FALSE(s.backlight_on);
 }
 
+// Stepper faults from the rig file: the turntable stalls at its second move, the arm disconnects
+// at its first; both are DeviceErrors naming the axis. A bad fault entry names its key.
+TEST(OpenRig, AxisFaultsFromTheRigFile) {
+  Rig rig = LoadRig(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  rig.sim["axis_faults"] = YAML::Load(
+      "[{axis: turntable, kind: stall, move: 1}, {axis: lamp_arm, kind: disconnect, move: 0}]");
+  auto clock = sim::ScaledClock(10);
+  auto world = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
+  DeviceRegistry reg;
+  sim::RegisterSimDevices(&reg, rig, world, clock);
+  auto table = reg.OpenAxis("turntable", rig.turntable);
+  table->MoveTo(2, 20, 40);
+  table->WaitUntilThere(0.01, 10);
+  table->MoveTo(4, 20, 40);
+  try {
+    table->WaitUntilThere(0.01, 10);
+    FAIL() << "the stall was not reported";
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("turntable"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("motor driver"), std::string::npos) << e.what();
+  }
+  EXPECT_NEAR(world->Snapshot().table_deg, 2, 0.01);  // it stayed where it stalled
+  auto arm = reg.OpenAxis("lamp_arm", *rig.lamp_arm);
+  try {
+    arm->MoveTo(60, 30, 60);
+    arm->WaitUntilThere(0.01, 10);
+    FAIL() << "the disconnect was not reported";
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("disconnected"), std::string::npos) << e.what();
+  }
+  rig.sim["axis_faults"] = YAML::Load("[{axis: table, kind: stall, move: 1}]");
+  DeviceRegistry bad;
+  try {
+    sim::RegisterSimDevices(&bad, rig, world, clock);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sim.axis_faults[0].axis"), std::string::npos) << e.what();
+  }
+}
+
 // With a camera back end registered (as the simulator's will be), the camera rows run too: a
 // trigger and a grab at each of the two exposures.
 TEST(HwCheck, CameraRowsUseTheRegisteredBackEnd) {
