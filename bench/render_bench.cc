@@ -14,6 +14,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench/fixtures.h"
 #include "core/geometry.h"
 #include "core/parallel.h"
 #include "core/rig.h"
@@ -25,20 +26,7 @@ namespace {
 
 // Fibonacci sphere of radius 0.15 m: roughly the doll's surface area for 530k surfels.
 srf::render::ImpostorSurfels Surfels(int n) {
-  srf::render::ImpostorSurfels s;
-  s.p0.resize(3, n);
-  s.r0_mrp.resize(3, n);
-  s.radius.setConstant(n, 0.15 * std::sqrt(4 * std::numbers::pi / n));
-  const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
-    const Eigen::Vector3d normal(r * std::cos(golden * i), r * std::sin(golden * i), z);
-    Eigen::Vector3d u, v;
-    srf::TangentFrame(normal, &u, &v);
-    s.p0.col(i) = 0.15 * normal + Eigen::Vector3d(0, 0, 0.15);
-    s.r0_mrp.col(i) = srf::RotationToMrp(srf::FrameToRotation(u, v, normal));
-  }
-  return s;
+  return srf::bench::FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d(0, 0, 0.15));
 }
 
 srf::Warp DollWarp() {

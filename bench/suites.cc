@@ -2,12 +2,12 @@
 // the baseline the stage replaces, side by side in this process.
 
 #include <cmath>
-#include <numbers>
 
 #include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "bench/fixtures.h"
 #include "bench/harness.h"
 #include "build/pca.h"
 #include "calibrate/intrinsics.h"
@@ -111,19 +111,7 @@ void PcaSuite(const BenchOptions& o, SuiteReport* rep) {
 // The local impostor parameterization at the doll's scale, with the paper's Fig. 13 wave.
 void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
   const int n = o.doll ? 530000 : 100000;
-  render::ImpostorSurfels s;
-  s.p0.resize(3, n);
-  s.r0_mrp.resize(3, n);
-  s.radius.setConstant(n, 0.15 * std::sqrt(4 * std::numbers::pi / n));
-  const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
-  for (int i = 0; i < n; ++i) {
-    const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
-    const Eigen::Vector3d normal(r * std::cos(golden * i), r * std::sin(golden * i), z);
-    Eigen::Vector3d u, v;
-    TangentFrame(normal, &u, &v);
-    s.p0.col(i) = 0.15 * normal;
-    s.r0_mrp.col(i) = RotationToMrp(FrameToRotation(u, v, normal));
-  }
+  const render::ImpostorSurfels s = FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d::Zero());
   SinusoidalWarp wave;
   wave.amplitude_m = 0.015;
   wave.wavelength_m = 0.12;
