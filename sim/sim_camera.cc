@@ -24,7 +24,11 @@ uint64_t CaptureUnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, doub
   h = MixSeed(h, Bits(w.table_deg));
   h = MixSeed(h, Bits(w.arm_deg));
   for (size_t i = 0; i < w.lamps_on.size(); ++i) h = MixSeed(h, w.lamps_on[i] ? 2 * i + 1 : 2 * i);
-  h = MixSeed(h, (w.backlight_on ? 1 : 0) | (w.object_present ? 2 : 0));
+  // Object 2 and empty table 0 as before the table had other content; target and sphere above.
+  const uint64_t content = w.content == hw::TableContent::kObject  ? 2
+                           : w.content == hw::TableContent::kEmpty ? 0
+                                                                   : 4 + uint64_t(w.content);
+  h = MixSeed(h, (w.backlight_on ? 1 : 0) | content);
   h = MixSeed(h, Bits(exposure_us));
   return MixSeed(h, Bits(gain));
 }

@@ -71,7 +71,10 @@ Image SimWorld::Render(int camera, const WorldSnapshot& s, Image* alpha) {
   Image img(in.width, in.height, 3);
   const Eigen::Vector3f background =
       s.backlight_on ? scene_->backlight_radiance : scene_->backdrop_radiance;
-  if (!s.object_present) {
+  if (s.content == hw::TableContent::kTarget || s.content == hw::TableContent::kMirrorSphere)
+    throw RuntimeError(fmt::format("the simulator cannot render the {} on the table yet",
+                                   hw::TableContentName(s.content)));
+  if (s.content == hw::TableContent::kEmpty) {
     for (size_t p = 0; p < img.pixels(); ++p)
       for (int k = 0; k < 3; ++k) img.data[3 * p + k] = background[k];
     if (alpha) *alpha = Image(in.width, in.height, 1);

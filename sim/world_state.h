@@ -7,6 +7,8 @@
 #include <mutex>
 #include <vector>
 
+#include "hw/operator.h"
+
 namespace srf::sim {
 
 struct WorldSnapshot {
@@ -14,7 +16,7 @@ struct WorldSnapshot {
   double arm_deg = 0;
   std::vector<bool> lamps_on;  // by lamp index in the rig
   bool backlight_on = false;
-  bool object_present = true;  // false for background plates
+  hw::TableContent content = hw::TableContent::kObject;  // what stands on the table
 };
 
 class WorldState {
