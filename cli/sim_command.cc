@@ -8,10 +8,12 @@
 
 #include "cli/command.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
 #include "core/warp.h"
 #include "sim/sim_world.h"
+#include "sim/truth_scan.h"
 #include "sim/warped_truth.h"
 
 namespace srf::cli {
@@ -92,6 +94,28 @@ int SimRender(const RenderArgs& a) {
   return 0;
 }
 
+struct ScanArgs {
+  std::string rig, scene, out;
+  bool no_hdr = false, no_backgrounds = false, no_calibration = false;
+};
+
+int SimScan(const ScanArgs& a) {
+  const Rig rig = LoadRig(a.rig);
+  if (!rig.sim.IsDefined())
+    throw InputError(a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
+  auto world = sim::SimWorld::FromRig(rig, a.scene);
+  sim::TruthScanOptions options;
+  options.hdr = !a.no_hdr;
+  options.backgrounds = !a.no_backgrounds;
+  options.calibration = !a.no_calibration;
+  const auto t0 = std::chrono::steady_clock::now();
+  sim::WriteTruthScan(*world, ReadFile(a.rig), a.out, options);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  fmt::print("wrote the truth scan of {} ({} views, {} lamp directions) to {} in {:.1f} s\n",
+             world->scene().name, rig.NumViews(), rig.NumLampDirections(), a.out, s);
+  return 0;
+}
+
 }  // namespace
 
 std::vector<Registered> RegisterSim(CLI::App* parent) {
@@ -115,7 +139,19 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
                      "time at which the warp stack's keys are evaluated (default 0)");
   render->add_option("--spp", a->spp, "samples per pixel (default: the rig's)")
       ->check(CLI::Range(1, 1024));
-  return {{sim, nullptr}, {render, [a] { return SimRender(*a); }}};
+  CLI::App* scan = sim->add_subcommand(
+      "scan",
+      "Write a scan folder from the truth (hdr/, background/, calib/rig.json, truth/masks/) "
+      "without devices or sensor, for the stages after acquisition");
+  auto b = std::make_shared<ScanArgs>();
+  scan->add_option("--rig", b->rig, "simulated rig file")->required();
+  scan->add_option("--scene", b->scene, "scene name or file (default: the rig's sim.scene)");
+  scan->add_option("--out", b->out, "the scan folder to create (absent or empty)")->required();
+  scan->add_flag("--no-hdr", b->no_hdr, "leave out the object's images");
+  scan->add_flag("--no-backgrounds", b->no_backgrounds, "leave out the empty-table plates");
+  scan->add_flag("--no-calibration", b->no_calibration, "leave out calib/rig.json");
+  return {
+      {sim, nullptr}, {render, [a] { return SimRender(*a); }}, {scan, [b] { return SimScan(*b); }}};
 }
 
 }  // namespace srf::cli

@@ -21,7 +21,7 @@ endfunction()
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
           core/options_test.cc core/parallel_test.cc core/progress_test.cc core/rig_test.cc
-          core/scan_test.cc core/warp_test.cc
+          core/scan_test.cc core/warp_test.cc core/calibrated_rig_test.cc core/surfels_test.cc
   LIBS srf_core opencv_calib3d)
 
 srf_add_test(srf_render_tests
@@ -49,5 +49,6 @@ srf_add_test(srf_build_tests
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
           sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
+          sim/truth_scan_test.cc
   LIBS srf_sim
   RESOURCE_LOCK gvcp_loopback)
