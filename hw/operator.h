@@ -11,10 +11,14 @@ enum class TableContent { kObject, kEmpty, kTarget, kMirrorSphere };
 
 inline const char* TableContentName(TableContent c) {
   switch (c) {
-    case TableContent::kObject: return "object";
-    case TableContent::kEmpty: return "empty";
-    case TableContent::kTarget: return "target";
-    case TableContent::kMirrorSphere: return "mirror_sphere";
+    case TableContent::kObject:
+      return "object";
+    case TableContent::kEmpty:
+      return "empty";
+    case TableContent::kTarget:
+      return "target";
+    case TableContent::kMirrorSphere:
+      return "mirror_sphere";
   }
   return "?";
 }
