@@ -19,6 +19,7 @@ option(SRF_ASAN "Build with AddressSanitizer" OFF)
 option(SRF_UBSAN "Build with UndefinedBehaviorSanitizer" OFF)
 option(SRF_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SRF_BUILD_BENCH "Build the benchmarks" ON)
+option(SRF_FUZZ "Build the libFuzzer targets (clang; scripts/fuzz)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -34,6 +35,17 @@ endif()
 if(SRF_UBSAN)
   add_compile_options(-fsanitize=undefined -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=undefined)
+endif()
+
+if(SRF_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SRF_FUZZ needs clang (scripts/fuzz configures it: CXX=clang++).")
+  endif()
+  # Coverage for libFuzzer in every library; AddressSanitizer and UndefinedBehaviorSanitizer
+  # turn a read out of bounds or undefined behaviour into a finding.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_SOURCE_DIR}/cmake")
@@ -61,4 +73,7 @@ add_subdirectory(bench)
 add_subdirectory(cli)
 if(SRF_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(SRF_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -52,3 +52,10 @@ srf_add_test(srf_sim_tests
           sim/truth_scan_test.cc
   LIBS srf_sim
   RESOURCE_LOCK gvcp_loopback)
+
+# Writes the binary seeds of the fuzz corpus (tests/fuzz/README.md); not a test.
+add_executable(srf_fuzz_seeds fuzz/make_seeds.cc)
+target_link_libraries(srf_fuzz_seeds PRIVATE srf_acquire srf_build srf_calibrate srf_core)
+target_compile_definitions(srf_fuzz_seeds PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+srf_add_test(srf_bench_tests SOURCES bench/report_test.cc LIBS srf_bench srf_sim)
