@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 
 #include <Imath/half.h>
 #include <ImfChannelList.h>
@@ -25,6 +26,93 @@ std::vector<std::string> ChannelNames(int channels) {
   if (channels == 1) return {"Y"};
   if (channels == 3) return {"R", "G", "B"};
   return {};
+}
+
+// Walks the header of an OpenEXR file before OpenEXR reads it, so that sizes a hostile file
+// declares are checked against the file before any allocation: OpenEXR 3.1 allocates an
+// attribute's declared size, a preview's declared pixels and the line offset table from the data
+// window before it reads them. Accepts single-part scanline and tiled images (what srfkit and
+// most tools write); rejects deep and multi-part files, which the readers here do not take.
+void CheckExrHeader(const fs::path& path, const std::string& where) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(where, "", "cannot open the file");
+  in.seekg(0, std::ios::end);
+  const uint64_t size = uint64_t(in.tellg());
+  in.seekg(0);
+  constexpr uint64_t kMaxHeader = 1 << 20;
+  std::string buf(std::min(size, kMaxHeader), '\0');
+  in.read(buf.data(), std::streamsize(buf.size()));
+  auto u32 = [&](uint64_t at) {
+    uint32_t v;
+    std::memcpy(&v, buf.data() + at, 4);
+    return v;
+  };
+  if (size < 8 || u32(0) != 20000630u)
+    throw InputError(where, "header", "expected an OpenEXR file (magic number 20000630)");
+  const uint32_t version = u32(4);
+  if ((version & 0xff) != 2) throw InputError(where, "header", "expected OpenEXR format version 2");
+  if (version & 0x1800)
+    throw InputError(where, "header", "expected a single-part flat image, not deep or multi-part");
+  const bool tiled = version & 0x200;
+  uint64_t pos = 8;
+  auto token = [&](const char* what) {
+    const size_t end = buf.find('\0', pos);
+    if (end == std::string::npos || end - pos > 255)
+      throw InputError(where, "header",
+                       fmt::format("{} at byte {} is not a terminated name within the header "
+                                   "(truncated, or a header over 1 MiB)",
+                                   what, pos));
+    std::string t = buf.substr(pos, end - pos);
+    pos = end + 1;
+    return t;
+  };
+  int64_t height = -1;
+  int compression = 0;
+  while (true) {
+    const std::string name = token("attribute name");
+    if (name.empty()) break;
+    const std::string type = token("attribute type");
+    if (pos + 4 > buf.size()) throw InputError(where, name, "header ends inside the attribute");
+    const int32_t bytes = int32_t(u32(pos));
+    pos += 4;
+    if (bytes < 0 || pos + uint64_t(bytes) > size)
+      throw InputError(
+          where, name,
+          fmt::format("attribute of {} bytes runs past the end of the {}-byte file", bytes, size));
+    if (pos + uint64_t(bytes) > buf.size())
+      throw InputError(where, name, "expected a header under 1 MiB");
+    if (type == "box2i" && name == "dataWindow" && bytes == 16) {
+      const int64_t x0 = int32_t(u32(pos)), y0 = int32_t(u32(pos + 4));
+      const int64_t x1 = int32_t(u32(pos + 8)), y1 = int32_t(u32(pos + 12));
+      const int64_t w = x1 - x0 + 1;
+      height = y1 - y0 + 1;
+      if (w <= 0 || height <= 0 || uint64_t(w) * uint64_t(height) > kMaxImageSamples)
+        throw InputError(where, "dataWindow",
+                         fmt::format("expected a size up to 2^30 pixels, got {}x{}", w, height));
+    } else if (type == "compression" && bytes == 1) {
+      compression = uint8_t(buf[pos]);
+    } else if (type == "preview") {
+      if (bytes < 8 || uint64_t(u32(pos)) * u32(pos + 4) * 4 + 8 != uint64_t(bytes))
+        throw InputError(where, name, "expected a preview whose pixels fill the attribute");
+    }
+    pos += uint64_t(bytes);
+  }
+  if (height < 0) throw InputError(where, "dataWindow", "expected a box2i data window");
+  if (!tiled) {
+    // Scan lines per chunk by compression: none, RLE, ZIPS 1; ZIP, PXR24 16; PIZ, B44(A),
+    // DWAA 32; DWAB 256. The offset table has one 8-byte entry per chunk.
+    const int lines = compression == 3 || compression == 5 ? 16
+                      : compression == 4 || compression == 6 || compression == 7 || compression == 8
+                          ? 32
+                      : compression == 9 ? 256
+                                         : 1;
+    const uint64_t chunks = (uint64_t(height) + lines - 1) / lines;
+    if (chunks * 8 > size - pos)
+      throw InputError(where, "offsets",
+                       fmt::format("the table of {} chunk offsets runs past the end of the file "
+                                   "(truncated?)",
+                                   chunks));
+  }
 }
 
 }  // namespace
@@ -69,6 +157,7 @@ void WriteExr(const fs::path& path, const Image& image, ExrPixelType type) {
 Image ReadExr(const fs::path& path) {
   const std::string where = path.string();
   if (!fs::exists(path)) throw InputError(where, "", "file not found");
+  CheckExrHeader(path, where);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();

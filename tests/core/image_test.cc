@@ -1,10 +1,12 @@
 #include "core/image.h"
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
 
 #include <fmt/format.h>
+
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
@@ -80,6 +82,37 @@ TEST_F(ImageTest, GarbageAndMissingExrAreTypedErrors) {
   WriteFileAtomic(dir_ / "g.exr", std::string(1000, 'x'));
   EXPECT_THROW(ReadExr(dir_ / "g.exr"), InputError);
   EXPECT_THROW(ReadExr(dir_ / "absent.exr"), InputError);
+}
+
+// Found by the image fuzzer (tests/fuzz): OpenEXR allocates the sizes a header declares before it
+// reads them, so the reader checks them against the file first.
+TEST_F(ImageTest, ExrWithInflatedHeaderSizesIsRejectedBeforeAllocation) {
+  const fs::path p = dir_ / "h.exr";
+  WriteExr(p, Ramp(16, 8, 3));
+  const std::string good = ReadFile(p);
+  auto rejects = [&](std::string bytes, const std::string& field) {
+    WriteFileAtomic(dir_ / "bad.exr", bytes);
+    try {
+      ReadExr(dir_ / "bad.exr");
+      ADD_FAILURE() << "accepted; expected a message naming " << field;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  // The size field of the first attribute ("channels", type "chlist") set to 1.6 GB.
+  std::string inflated = good;
+  const size_t at = inflated.find("chlist") + 7;
+  const int32_t huge = 1685213029;
+  std::memcpy(inflated.data() + at, &huge, 4);
+  rejects(inflated, "channels");
+  // A data window of 2^31 lines.
+  std::string tall = good;
+  const size_t dw = tall.find("dataWindow") + 11 + 6 + 4;
+  const int32_t max_y = 0x7ffffff0;
+  std::memcpy(tall.data() + dw + 12, &max_y, 4);
+  rejects(tall, "dataWindow");
+  // Not EXR at all, and a multi-part flag.
+  rejects(std::string("\x76\x2f\x31\x01\x02\x10\x00\x00", 8), "multi-part");
 }
 
 TEST_F(ImageTest, Png8And16RoundTrip) {
