@@ -1,5 +1,5 @@
 # srf_bench: the `srf bench` harness and its suites (whole stages, run time against error).
-add_library(srf_bench harness.cc suites.cc report.cc)
+add_library(srf_bench harness.cc suites.cc report.cc pareto.cc)
 add_dependencies(srf_bench srf_version_header)
 target_link_libraries(srf_bench PUBLIC srf_core srf_acquire srf_calibrate srf_build srf_render opencv_imgcodecs)
 

@@ -58,7 +58,8 @@ add_executable(srf_fuzz_seeds fuzz/make_seeds.cc)
 target_link_libraries(srf_fuzz_seeds PRIVATE srf_acquire srf_build srf_calibrate srf_core)
 target_compile_definitions(srf_fuzz_seeds PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
-srf_add_test(srf_bench_tests SOURCES bench/report_test.cc LIBS srf_bench srf_sim)
+srf_add_test(srf_bench_tests SOURCES bench/report_test.cc bench/pareto_test.cc
+  LIBS srf_bench srf_sim)
 
 # The numerical stress suite (issue 9 item 5): bounds at the edges, run in CI.
 srf_add_test(srf_stress_tests SOURCES stress/stress_test.cc
