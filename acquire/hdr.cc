@@ -249,7 +249,7 @@ ResponseCurve ResponseFromJson(const std::string& text, const std::string& file)
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // also out_of_range: a number overflow
     throw InputError(file, "", fmt::format("malformed JSON: {}", e.what()));
   }
   auto int_field = [&](const char* key, int lo, int hi) {

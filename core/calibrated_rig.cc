@@ -151,7 +151,7 @@ CalibratedRig CalibratedRigFromJson(const std::string& text, const std::string& 
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
     throw InputError(file, "", fmt::format("expected JSON ({})", e.what()));
   }
   if (!j.is_object() || j.value("format", "") != "srfkit-calibrated-rig")

@@ -63,7 +63,7 @@ ScanFolder ScanFolder::Open(const fs::path& root) {
   ScanFolder s(root);
   try {
     s.manifest_ = nlohmann::json::parse(ReadFile(mf));
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // also out_of_range: a number overflow
     throw InputError(mf.string(), "", fmt::format("malformed JSON: {}", e.what()));
   }
   const auto& m = s.manifest_;

@@ -184,7 +184,13 @@ YAML::Node YamlMap::Raw(const std::string& key) { return Lookup(key); }
 
 void YamlMap::Finish() const {
   for (auto it = node_.begin(); it != node_.end(); ++it) {
-    const std::string k = it->first.as<std::string>();
+    // Found by the warp fuzzer: a complex key ("? - a") is a map or list, not a name.
+    if (!it->first.IsScalar())
+      throw InputError(file_, path_.empty() ? "<key>" : path_ + ".<key>",
+                       "expected a plain key name, got a " +
+                           std::string(it->first.IsMap() ? "mapping" : "list or null"),
+                       LineOf(it->first));
+    const std::string k = it->first.Scalar();
     if (!used_.count(k)) {
       std::string known;
       for (const auto& u : used_) known += (known.empty() ? "" : ", ") + u;

@@ -54,6 +54,8 @@ TEST(CalibratedRig, RejectsBadFilesNamingTheField) {
     return std::string("accepted");
   };
   EXPECT_NE(message("{").find("expected JSON"), std::string::npos);
+  // Found by the json fuzzer: a number too large for a double is a parse error too.
+  EXPECT_NE(message(R"({"steps": 3.14e6488})").find("expected JSON"), std::string::npos);
   EXPECT_NE(message(R"({"format": "other"})").find("format"), std::string::npos);
   std::string bad = good;
   bad.replace(bad.find("\"steps\": 12"), 11, "\"steps\": 13");

@@ -589,3 +589,20 @@ TEST(ShadingFrame, DegenerateJacobiansGiveRotations) {
 
 }  // namespace
 }  // namespace srf
+
+namespace srf {
+namespace {
+
+// Found by the warp fuzzer: a YAML complex key must be an input error, not a yaml-cpp exception.
+TEST(WarpYaml, ComplexKeyIsAnInputError) {
+  try {
+    LoadWarpStackFromString(
+        "warps:\n  - type: twist\n    angle_deg_per_m: 1\n    ? [a, b]\n    : 1\n", "w.yaml");
+    ADD_FAILURE() << "accepted a complex key";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("plain key"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace srf
