@@ -260,7 +260,7 @@ ResponseCurve ResponseFromJson(const std::string& text, const std::string& file)
       throw InputError(file, key, fmt::format("expected {}..{}, got {}", lo, hi, v));
     return int(v);
   };
-  if (j.value("format", "") != "srfkit-response")
+  if (!j.is_object() || !j.contains("format") || j["format"] != "srfkit-response")
     throw InputError(file, "format", "expected \"srfkit-response\"");
   if (int_field("format_version", 1, 1) != 1)
     throw InputError(file, "format_version", "expected 1");

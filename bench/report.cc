@@ -319,10 +319,15 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
                                 {"tool version", m.value("tool_version", "?")},
                                 {"created", m.value("created_utc", "?")}});
   std::vector<std::vector<std::string>> stages;
-  for (const json& s : m.value("stages", json::array()))
-    stages.push_back({s.value("stage", "?"), s.value("status", "?"), s.value("started_utc", "?"),
-                      fmt::format("{:.1f}", s.value("seconds", 0.0)),
-                      std::to_string(s.value("outputs", json::object()).size())});
+  try {
+    for (const json& s : m.value("stages", json::array()))
+      stages.push_back({s.value("stage", "?"), s.value("status", "?"), s.value("started_utc", "?"),
+                        fmt::format("{:.1f}", s.value("seconds", 0.0)),
+                        std::to_string(s.value("outputs", json::object()).size())});
+  } catch (const json::exception& e) {
+    throw InputError(scan.Path("scan.json").string(), "stages",
+                     fmt::format("expected stage records ({})", e.what()));
+  }
   if (stages.empty())
     page.Missing("No stage record", "srf acquire RIG --out " + name);
   else

@@ -154,7 +154,7 @@ CalibratedRig CalibratedRigFromJson(const std::string& text, const std::string& 
   } catch (const json::exception& e) {  // parse_error, and out_of_range for a number overflow
     throw InputError(file, "", fmt::format("expected JSON ({})", e.what()));
   }
-  if (!j.is_object() || j.value("format", "") != "srfkit-calibrated-rig")
+  if (!j.is_object() || !j.contains("format") || j["format"] != "srfkit-calibrated-rig")
     throw InputError(file, "format", "expected \"srfkit-calibrated-rig\"");
   const int version = Int(j, "format_version", file, "", 1, 1 << 20);
   if (version > kCalibratedRigFormatVersion)

@@ -67,7 +67,7 @@ ScanFolder ScanFolder::Open(const fs::path& root) {
     throw InputError(mf.string(), "", fmt::format("malformed JSON: {}", e.what()));
   }
   const auto& m = s.manifest_;
-  if (!m.is_object() || m.value("format", "") != "srfkit-scan")
+  if (!m.is_object() || !m.contains("format") || m["format"] != "srfkit-scan")
     throw InputError(mf.string(), "format", "expected \"srfkit-scan\"");
   if (!m.contains("format_version") || !m["format_version"].is_number_integer())
     throw InputError(mf.string(), "format_version", "expected an integer");
@@ -77,6 +77,9 @@ ScanFolder ScanFolder::Open(const fs::path& root) {
                                  kScanFormatVersion, m["format_version"].get<int>()));
   if (!m.contains("stages") || !m["stages"].is_array())
     throw InputError(mf.string(), "stages", "expected a list of stage records");
+  for (const auto& r : m["stages"])
+    if (!r.is_object() || !r.contains("stage") || !r["stage"].is_string())
+      throw InputError(mf.string(), "stages", "expected stage records with a \"stage\" name");
   return s;
 }
 

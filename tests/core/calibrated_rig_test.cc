@@ -57,6 +57,8 @@ TEST(CalibratedRig, RejectsBadFilesNamingTheField) {
   // Found by the json fuzzer: a number too large for a double is a parse error too.
   EXPECT_NE(message(R"({"steps": 3.14e6488})").find("expected JSON"), std::string::npos);
   EXPECT_NE(message(R"({"format": "other"})").find("format"), std::string::npos);
+  EXPECT_NE(message(R"({"format": 5})").find("format"), std::string::npos);  // json fuzzer
+  EXPECT_NE(message("[1, 2]").find("format"), std::string::npos);
   std::string bad = good;
   bad.replace(bad.find("\"steps\": 12"), 11, "\"steps\": 13");
   EXPECT_NE(message(bad).find("table_deg"), std::string::npos);
