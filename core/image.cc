@@ -66,7 +66,8 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     pos = end + 1;
     return t;
   };
-  int64_t height = -1;
+  int64_t height = -1, width = -1;
+  uint64_t line_bytes = 0;  // bytes of one pixel over all channels
   int compression = 0;
   while (true) {
     const std::string name = token("attribute name");
@@ -84,11 +85,30 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     if (type == "box2i" && name == "dataWindow" && bytes == 16) {
       const int64_t x0 = int32_t(u32(pos)), y0 = int32_t(u32(pos + 4));
       const int64_t x1 = int32_t(u32(pos + 8)), y1 = int32_t(u32(pos + 12));
-      const int64_t w = x1 - x0 + 1;
+      width = x1 - x0 + 1;
       height = y1 - y0 + 1;
-      if (w <= 0 || height <= 0 || uint64_t(w) * uint64_t(height) > kMaxImageSamples)
+      if (width <= 0 || height <= 0 || width > 65536 || height > 65536 ||
+          uint64_t(width) * uint64_t(height) > kMaxImageSamples)
         throw InputError(where, "dataWindow",
-                         fmt::format("expected a size up to 2^30 pixels, got {}x{}", w, height));
+                         fmt::format("expected at most 65536 x 65536 and 2^30 pixels, got {}x{}",
+                                     width, height));
+    } else if (type == "chlist") {
+      // Channels: name, int32 pixel type (0 uint, 1 half, 2 float), uint8 linear, 3 reserved,
+      // int32 x and y sampling; a NUL ends the list.
+      uint64_t at = pos, end = pos + uint64_t(bytes);
+      line_bytes = 0;
+      int count = 0;
+      while (at < end && buf[at] != '\0') {
+        const size_t name_end = buf.find('\0', at);
+        if (name_end == std::string::npos || name_end + 17 > end)
+          throw InputError(where, name, "expected a channel list that fits its attribute");
+        const uint32_t pixel_type = u32(name_end + 1);
+        if (pixel_type > 2)
+          throw InputError(where, name, "expected channel types uint, half, float");
+        line_bytes += pixel_type == 1 ? 2 : 4;
+        at = name_end + 17;
+        if (++count > 64) throw InputError(where, name, "expected at most 64 channels");
+      }
     } else if (type == "compression" && bytes == 1) {
       compression = uint8_t(buf[pos]);
     } else if (type == "preview") {
@@ -107,6 +127,11 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
                       : compression == 9 ? 256
                                          : 1;
     const uint64_t chunks = (uint64_t(height) + lines - 1) / lines;
+    // OpenEXR allocates a decompression buffer of one chunk's bytes before reading any.
+    if (uint64_t(width) * line_bytes * uint64_t(lines) > (uint64_t(1) << 28))
+      throw InputError(where, "channels",
+                       fmt::format("expected chunks under 256 MiB, got {} lines of {} x {} bytes",
+                                   lines, width, line_bytes));
     if (chunks * 8 > size - pos)
       throw InputError(where, "offsets",
                        fmt::format("the table of {} chunk offsets runs past the end of the file "
