@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <map>
 
 #include <Imath/half.h>
 #include <ImfChannelList.h>
@@ -31,8 +32,8 @@ std::vector<std::string> ChannelNames(int channels) {
 // Walks the header of an OpenEXR file before OpenEXR reads it, so that sizes a hostile file
 // declares are checked against the file before any allocation: OpenEXR 3.1 allocates an
 // attribute's declared size, a preview's declared pixels and the line offset table from the data
-// window before it reads them. Accepts single-part scanline and tiled images (what srfkit and
-// most tools write); rejects deep and multi-part files, which the readers here do not take.
+// window before it reads them. Accepts single-part scan-line images (what srfkit and most tools
+// write); rejects tiled, deep and multi-part files.
 void CheckExrHeader(const fs::path& path, const std::string& where) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(where, "", "cannot open the file");
@@ -53,7 +54,10 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
   if ((version & 0xff) != 2) throw InputError(where, "header", "expected OpenEXR format version 2");
   if (version & 0x1800)
     throw InputError(where, "header", "expected a single-part flat image, not deep or multi-part");
-  const bool tiled = version & 0x200;
+  // Tiled files are refused: their offset tables depend on tile sizes and levels that OpenEXR
+  // allocates before reading, and srfkit and the cameras write scan lines.
+  if (version & 0x200)
+    throw InputError(where, "header", "expected a scan-line image, not a tiled one");
   uint64_t pos = 8;
   auto token = [&](const char* what) {
     const size_t end = buf.find('\0', pos);
@@ -82,7 +86,25 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
           fmt::format("attribute of {} bytes runs past the end of the {}-byte file", bytes, size));
     if (pos + uint64_t(bytes) > buf.size())
       throw InputError(where, name, "expected a header under 1 MiB");
-    if (type == "box2i" && name == "dataWindow" && bytes == 16) {
+    // OpenEXR reads a known type's own size whatever the attribute declares, so a mismatch
+    // would make it read the rest of the header from another offset than this walk checked.
+    static const std::map<std::string, int> kFixed = {{"float", 4},     {"double", 8},
+                                                      {"int", 4},       {"box2i", 16},
+                                                      {"box2f", 16},    {"v2i", 8},
+                                                      {"v2f", 8},       {"v2d", 16},
+                                                      {"v3i", 12},      {"v3f", 12},
+                                                      {"v3d", 24},      {"m33f", 36},
+                                                      {"m33d", 72},     {"m44f", 64},
+                                                      {"m44d", 128},    {"compression", 1},
+                                                      {"lineOrder", 1}, {"envmap", 1},
+                                                      {"rational", 8},  {"timecode", 8},
+                                                      {"keycode", 28},  {"chromaticities", 32},
+                                                      {"tiledesc", 9},  {"deepImageState", 1}};
+    if (const auto f = kFixed.find(type); f != kFixed.end() && f->second != bytes)
+      throw InputError(where, name,
+                       fmt::format("expected {} bytes for an attribute of type {}, got {}",
+                                   f->second, type, bytes));
+    if (type == "box2i" && name == "dataWindow") {
       const int64_t x0 = int32_t(u32(pos)), y0 = int32_t(u32(pos + 4));
       const int64_t x1 = int32_t(u32(pos + 8)), y1 = int32_t(u32(pos + 12));
       width = x1 - x0 + 1;
@@ -109,7 +131,9 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
         at = name_end + 17;
         if (++count > 64) throw InputError(where, name, "expected at most 64 channels");
       }
-    } else if (type == "compression" && bytes == 1) {
+      if (at + 1 != end)
+        throw InputError(where, name, "expected the channel list to end with its attribute");
+    } else if (type == "compression") {
       compression = uint8_t(buf[pos]);
     } else if (type == "preview") {
       if (bytes < 8 || uint64_t(u32(pos)) * u32(pos + 4) * 4 + 8 != uint64_t(bytes))
@@ -118,7 +142,7 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     pos += uint64_t(bytes);
   }
   if (height < 0) throw InputError(where, "dataWindow", "expected a box2i data window");
-  if (!tiled) {
+  {
     // Scan lines per chunk by compression: none, RLE, ZIPS 1; ZIP, PXR24 16; PIZ, B44(A),
     // DWAA 32; DWAB 256. The offset table has one 8-byte entry per chunk.
     const int lines = compression == 3 || compression == 5 ? 16
