@@ -248,6 +248,18 @@ ViewSet ViewSet::FromRig(const Rig& rig, BlendOptions options) {
   return ViewSet(std::move(views), centre, options);
 }
 
+ViewSet ViewSet::FromCalibratedRig(const CalibratedRig& rig, const Eigen::Vector3d& centre,
+                                   BlendOptions options) {
+  std::vector<CapturedView> views(rig.NumViews());
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    const CameraIntrinsics& k = rig.Intrinsics(v);
+    views[v].id = v;
+    views[v].centre_in_acq = rig.cam_from_acq[v].Center();
+    views[v].focal_px = 0.5 * (k.fx() + k.fy());
+  }
+  return ViewSet(std::move(views), centre, options);
+}
+
 // ---- lamps ----
 
 LampSet::LampSet(std::vector<std::vector<Eigen::Vector3d>> directions,
@@ -283,6 +295,20 @@ LampSet LampSet::FromRig(const Rig& rig, const Eigen::Vector3d& centre, BlendOpt
       }
     }
     for (int c = 0; c < cams; ++c) group_of_view[s * cams + c] = s;
+  }
+  return LampSet(std::move(groups), std::move(group_of_view), options);
+}
+
+LampSet LampSet::FromCalibratedRig(const CalibratedRig& rig, const Eigen::Vector3d& centre,
+                                   BlendOptions options) {
+  std::vector<std::vector<Eigen::Vector3d>> groups(rig.steps);
+  std::vector<int> group_of_view(rig.NumViews());
+  for (int s = 0; s < rig.steps; ++s) {
+    for (int d = 0; d < rig.NumLampDirections(); ++d) {
+      const Eigen::Vector3d& l = rig.lamp_in_acq[s][d];
+      groups[s].push_back(rig.lamp_model == LampModel::kNear ? Eigen::Vector3d(l - centre) : l);
+    }
+    for (int c = 0; c < rig.NumCameras(); ++c) group_of_view[rig.ViewIndex(c, s)] = s;
   }
   return LampSet(std::move(groups), std::move(group_of_view), options);
 }

@@ -66,6 +66,7 @@
 
 #include <Eigen/Core>
 
+#include "core/calibrated_rig.h"
 #include "core/rig.h"
 
 namespace srf::render {
@@ -235,6 +236,10 @@ class ViewSet {
   // The nominal views of a rig, index = id = step · cameras + camera (capture order, DESIGN.md
   // 5.3: all cameras fire at each step), centred at the point nearest to all optical axes.
   static ViewSet FromRig(const Rig& rig, BlendOptions options = {});
+  // The calibrated views (calib/rig.json), index = id = view index of the rig, centred at
+  // `centre` (the renderer passes the surfels' centroid).
+  static ViewSet FromCalibratedRig(const CalibratedRig& rig, const Eigen::Vector3d& centre,
+                                   BlendOptions options = {});
 
   int size() const { return int(views_.size()); }
   const CapturedView& view(int index) const { return views_[index]; }
@@ -287,6 +292,10 @@ class LampSet {
   // Lamp index = arm_position · lamps + lamp (capture order, DESIGN.md 5.3); one group per table
   // step; direction from `centre` to Rig::LampPositionInAcq. Views as in ViewSet::FromRig.
   static LampSet FromRig(const Rig& rig, const Eigen::Vector3d& centre, BlendOptions options = {});
+  // The calibrated lamps: one group per table step, lamp index d = arm_position · L + lamp;
+  // near lamps by their direction from `centre`, distant lamps by their stored direction.
+  static LampSet FromCalibratedRig(const CalibratedRig& rig, const Eigen::Vector3d& centre,
+                                   BlendOptions options = {});
 
   int NumGroups() const { return int(groups_.size()); }
   int NumLamps(int view) const { return int(groups_[group_of_view_[view]].directions.size()); }

@@ -52,3 +52,9 @@ srf_add_test(srf_sim_tests
           sim/truth_scan_test.cc
   LIBS srf_sim
   RESOURCE_LOCK gvcp_loopback)
+
+# The renderer's frames on a tiny simulated scan (tests/render/sim_scan_fixture.h), lights and
+# animation files.
+srf_add_test(srf_render_frame_tests
+  SOURCES render/frame_renderer_test.cc render/lights_test.cc
+  LIBS srf_render srf_sim)

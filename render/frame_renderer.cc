@@ -1,0 +1,514 @@
+#include "render/frame_renderer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+#include <Eigen/LU>
+
+#include "core/check.h"
+#include "core/error.h"
+#include "core/parallel.h"
+#include "core/surfels.h"
+
+namespace srf::render {
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+}  // namespace
+
+// ---- scene ----
+
+void RenderScene::Finish() {
+  const int64_t n = surfels.size();
+  centre = n > 0 ? Eigen::Vector3d(surfels.p0.rowwise().mean()) : Eigen::Vector3d::Zero();
+  if (!centre.allFinite()) centre.setZero();
+  views = std::make_unique<ViewSet>(ViewSet::FromCalibratedRig(rig, centre));
+  lamps = std::make_unique<LampSet>(LampSet::FromCalibratedRig(rig, centre));
+  lamp_distance_m = 1;
+  if (rig.lamp_model == LampModel::kNear) {
+    double sum = 0;
+    int count = 0;
+    for (const auto& step : rig.lamp_in_acq)
+      for (const Eigen::Vector3d& l : step) {
+        sum += (l - centre).norm();
+        ++count;
+      }
+    if (count > 0 && sum > 0) lamp_distance_m = sum / count;
+  }
+}
+
+std::string RenderScene::Check() const {
+  if (std::string m = surfels.Check(); !m.empty()) return "surfels: " + m;
+  if (n0.cols() != surfels.size()) return "normals and surfels differ in count";
+  if (std::string m = rig.Check(); !m.empty()) return "rig: " + m;
+  if (!reflectance) return "no reflectance file";
+  if (reflectance->num_views() != rig.NumViews())
+    return fmt::format("the reflectance file has {} views, the rig {}", reflectance->num_views(),
+                       rig.NumViews());
+  if (reflectance->num_lamps() != rig.NumLampDirections())
+    return fmt::format("the reflectance file has {} lamps, the rig {} lamp directions",
+                       reflectance->num_lamps(), rig.NumLampDirections());
+  if (rig.NumViews() > 65535 || rig.NumLampDirections() > 65535)
+    return "more than 65535 views or lamps";
+  if (visibility.surfels() != surfels.size() || visibility.views() != rig.NumViews())
+    return "visibility does not match the surfels and views";
+  if (!views || !lamps) return "Finish() was not called";
+  return {};
+}
+
+RenderScene LoadRenderScene(const fs::path& root, const SceneOptions& options) {
+  RenderScene scene;
+  const fs::path ply = root / "hull/surfels.ply";
+  if (!fs::exists(ply))
+    throw InputError(ply.string(), "", "the build stage's surfels (run `srf build`)");
+  const SurfelSet set = ReadSurfelsPly(ply);
+  scene.surfels.p0 = set.p0;
+  scene.surfels.r0_mrp = set.r0_mrp;
+  scene.surfels.radius = set.radius;
+  scene.n0.resize(3, set.size());
+  for (int64_t i = 0; i < set.size(); ++i) scene.n0.col(i) = set.Normal(i);
+  scene.rig = LoadCalibratedRig(root / "calib/rig.json");
+  const fs::path srfr = root / build::kReflectanceFileName;
+  if (!fs::exists(srfr))
+    throw InputError(srfr.string(), "", "the build stage's reflectance file (run `srf build`)");
+  scene.reflectance = std::make_unique<build::ReflectanceFile>(srfr);
+  if (scene.reflectance->num_views() != scene.rig.NumViews() ||
+      scene.reflectance->num_lamps() != scene.rig.NumLampDirections())
+    throw InputError(srfr.string(), "views, lamps",
+                     fmt::format("{} views and {} lamps as calib/rig.json", scene.rig.NumViews(),
+                                 scene.rig.NumLampDirections()));
+  const auto where = [&](int v) { return (root / VisibilityMapPath(scene.rig, v)).string(); };
+  scene.visibility = SurfelVisibility::FromDepthMaps(
+      scene.rig, scene.surfels.p0, scene.n0,
+      [&](int v) {
+        const fs::path p = where(v);
+        if (!fs::exists(p)) throw InputError(p.string(), "", "the build stage's depth map");
+        return ReadExr(p);
+      },
+      where, options.visibility);
+  scene.Finish();
+  CHECK_MSG(scene.Check().empty(), "{}", scene.Check());
+  return scene;
+}
+
+// ---- options ----
+
+std::string RenderOptions::Check() const {
+  if (k_views < 1 || k_views > kMaxBlend)
+    return fmt::format("k_views must be in 1..{}, got {}", kMaxBlend, k_views);
+  if (k_lamps < 1 || k_lamps > kMaxBlend)
+    return fmt::format("k_lamps must be in 1..{}, got {}", kMaxBlend, k_lamps);
+  if (batch_surfels < 1) return fmt::format("batch_surfels must be >= 1, got {}", batch_surfels);
+  if (std::string m = ShadingOptions{cache_blocks}.Check(); !m.empty()) return m;
+  if (!(cutoff_sigmas >= 1 && cutoff_sigmas <= 4))
+    return fmt::format("cutoff_sigmas must be in [1, 4], got {}", cutoff_sigmas);
+  if (!(depth_tolerance_rel >= 0 && depth_tolerance_rel < 1))
+    return fmt::format("depth_tolerance_rel must be in [0, 1), got {}", depth_tolerance_rel);
+  if (mapping != "rigid" && mapping != "inverse_jacobian" && mapping != "none")
+    return fmt::format("mapping must be rigid, inverse_jacobian or none, got \"{}\"", mapping);
+  if (mode != "color" && mode != "stretch" && mode != "view_field" && mode != "lamp_field")
+    return fmt::format("mode must be color, stretch, view_field or lamp_field, got \"{}\"", mode);
+  return {};
+}
+
+DirectionMapping RenderOptions::Mapping() const {
+  if (mapping == "inverse_jacobian") return DirectionMapping::kInverseJacobian;
+  if (mapping == "none") return DirectionMapping::kNone;
+  return DirectionMapping::kRigidL;
+}
+
+RenderMode RenderOptions::Mode() const {
+  if (mode == "stretch") return RenderMode::kStretchAnisotropy;
+  if (mode == "view_field") return RenderMode::kViewField;
+  if (mode == "lamp_field") return RenderMode::kLampField;
+  return RenderMode::kColor;
+}
+
+bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
+  if (name == "fast") {
+    o->k_views = 2;
+    o->k_lamps = 2;
+    o->low_pass = true;
+    o->cutoff_sigmas = 2.0;
+  } else if (name == "balanced") {
+    o->k_views = 3;
+    o->k_lamps = 3;
+    o->low_pass = true;
+    o->cutoff_sigmas = 2.0;
+  } else if (name == "best") {
+    o->k_views = 4;
+    o->k_lamps = 4;
+    o->low_pass = true;
+    o->cutoff_sigmas = 2.5;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+std::string FrameStats::Summary() const {
+  return fmt::format(
+      "impostor: {}\n"
+      "visibility: {} surfels, {} visible, {} outside, {} backface, {} hidden\n"
+      "views: {} queries, {} regular, {} exact, {} few-valid, {} uniform, {} relaxed, {} nearest, "
+      "{} invalid, {} exhaustive; {} unprojectable\n"
+      "lamps: {} queries, {} regular, {} exact, {} few-valid, {} uniform, {} invalid; {} lights, "
+      "{} skipped behind the surface\n"
+      "shading: {} ops, {} taps, {} decodes (hit rate {:.3f}), {} unstored\n"
+      "splat: {}\n"
+      "time: impostor {:.3f} s, visibility {:.3f} s, queries {:.3f} s, shading {:.3f} s, splat "
+      "{:.3f} s, total {:.3f} s{}{}; non-finite pixels {}",
+      impostor.Summary(), surfels, visible, outside, backface, hidden, view_blend.queries,
+      view_blend.regular, view_blend.exact, view_blend.few_valid, view_blend.uniform,
+      view_blend.relaxed, view_blend.nearest, view_blend.invalid_input, view_blend.exhaustive,
+      unprojectable, lamp_blend.queries, lamp_blend.regular, lamp_blend.exact, lamp_blend.few_valid,
+      lamp_blend.uniform, lamp_blend.invalid_input, lights, light_skips, shading.ops, shading.taps,
+      shading.decodes, shading.HitRate(), shading.unstored, splat.Summary(), seconds_impostor,
+      seconds_visibility, seconds_queries, seconds_shading, seconds_splat, seconds_total,
+      reused_geometry ? " (geometry reused)" : "", reused_image ? " (image reused)" : "",
+      non_finite_pixels);
+}
+
+Eigen::Vector3f IndexColor(int index) {
+  // A hash of the index to a hue, full saturation and value, so neighbouring views differ.
+  uint32_t h = uint32_t(index) * 2654435761u;
+  h ^= h >> 16;
+  const float hue = float(h % 3600) / 600.f;  // [0, 6)
+  const int sector = int(hue);
+  const float f = hue - float(sector);
+  switch (sector) {
+    case 0:
+      return {1, f, 0};
+    case 1:
+      return {1 - f, 1, 0};
+    case 2:
+      return {0, 1, f};
+    case 3:
+      return {0, 1 - f, 1};
+    case 4:
+      return {f, 0, 1};
+    default:
+      return {1, 0, 1 - f};
+  }
+}
+
+// ---- renderer ----
+
+FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& options)
+    : scene_(scene),
+      options_(options),
+      mapping_(options.Mapping()),
+      mode_(options.Mode()),
+      shader_(*scene.reflectance, {options.cache_blocks,
+                                   options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive}) {
+  CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
+  CHECK_MSG(scene_.Check().empty(), "{}", scene_.Check());
+}
+
+FrameRenderer::~FrameRenderer() = default;
+
+void FrameRenderer::ComputeDirectionMaps(const Warp& warp) {
+  const int64_t n = scene_.surfels.size();
+  normal_.resize(3, n);
+  ParallelFor(n, [&](int64_t i, int) {
+    normal_.col(i) = frames_.AcqFromObject(i).transpose() * scene_.n0.col(i);
+  });
+  if (mapping_ == DirectionMapping::kRigidL) {
+    direction_map_.resize(9, 0);
+    return;
+  }
+  direction_map_.resize(9, n);
+  ParallelFor(n, [&](int64_t i, int) {
+    Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+    if (mapping_ == DirectionMapping::kInverseJacobian) {
+      // J = (u, v, w) R0ᵀ with w = (Ψ(p0 + ε n0) − Ψ(p0 − ε n0)) / 2ε, as eq. 6 for u and v.
+      const Eigen::Vector3d p0 = scene_.surfels.p0.col(i), n0 = scene_.n0.col(i);
+      const double eps = 0.1 * scene_.surfels.radius[i];
+      const Eigen::Vector3d w = (warp.Evaluate(Eigen::Vector3d(p0 + eps * n0)) -
+                                 warp.Evaluate(Eigen::Vector3d(p0 - eps * n0))) /
+                                (2 * eps);
+      Eigen::Matrix3d uvw;
+      uvw << frames_.u.col(i), frames_.v.col(i), w;
+      const Eigen::Matrix3d r0 = MrpToRotation(scene_.surfels.r0_mrp.col(i)).toRotationMatrix();
+      const Eigen::Matrix3d j = uvw * r0.transpose();
+      const double det = j.determinant();
+      if (std::isfinite(det) && std::abs(det) > 1e-12) m = j.inverse();
+    }
+    Eigen::Map<Eigen::Matrix3d>(direction_map_.col(i).data()) = m;
+  });
+}
+
+void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats) {
+  const int64_t n = scene_.surfels.size();
+  const CameraIntrinsics& k = camera.intrinsics;
+  const int w = k.width, h = k.height;
+  const Eigen::Vector3d eye = camera.cam_from_object.Center();
+  const double f = 0.5 * (k.fx() + k.fy());
+  skip_.assign(n, 1);
+  // Pass 1: frustum and facing, and each candidate's inner disc into a per-thread depth buffer.
+  enum : uint8_t { kVisible = 0, kOutside = 1, kBackface = 2, kHidden = 3 };
+  std::vector<uint8_t> state(n, kOutside);
+  std::vector<float> depth(n, 0.f);
+  std::vector<int32_t> pixel(n, -1);
+  const int threads = ThreadCount();
+  zbuffer_.assign(size_t(threads) * w * h, std::numeric_limits<float>::infinity());
+  ParallelFor(n, [&](int64_t i, int t) {
+    const Eigen::Vector3d p = frames_.p.col(i);
+    const Eigen::Vector3d x = camera.cam_from_object * p;
+    if (!(x.z() > 0) || !x.allFinite()) return;
+    Eigen::Vector2d uv;
+    if (!k.Project(x, &uv) || !uv.allFinite()) return;
+    const double stretch = std::max(frames_.u.col(i).norm(), frames_.v.col(i).norm());
+    const double r = f * scene_.surfels.radius[i] * stretch / x.z() + 1.0;
+    if (!std::isfinite(r) || uv.x() + r < -0.5 || uv.y() + r < -0.5 || uv.x() - r > w - 0.5 ||
+        uv.y() - r > h - 0.5)
+      return;
+    if (normal_.col(i).dot(eye - p) <= 0) {
+      state[i] = kBackface;
+      return;
+    }
+    state[i] = kVisible;
+    depth[i] = float(x.z());
+    const int px = int(std::lround(uv.x())), py = int(std::lround(uv.y()));
+    if (px < 0 || py < 0 || px >= w || py >= h) return;  // near the edge: kept, never hides
+    pixel[i] = py * w + px;
+    const int ri = std::min(64, int(0.5 * (r - 1.0)));
+    float* zb = zbuffer_.data() + size_t(t) * w * h;
+    for (int y = std::max(0, py - ri); y <= std::min(h - 1, py + ri); ++y)
+      for (int xx = std::max(0, px - ri); xx <= std::min(w - 1, px + ri); ++xx) {
+        float& z = zb[size_t(y) * w + xx];
+        z = std::min(z, float(x.z()));
+      }
+  });
+  for (int t = 1; t < threads; ++t) {
+    const float* zb = zbuffer_.data() + size_t(t) * w * h;
+    for (size_t j = 0; j < size_t(w) * h; ++j) zbuffer_[j] = std::min(zbuffer_[j], zb[j]);
+  }
+  // Pass 2: hidden when clearly behind the nearest inner disc at the centre pixel.
+  const double tol = 2 * options_.depth_tolerance_rel;
+  for (int64_t i = 0; i < n; ++i) {
+    if (state[i] == kVisible && pixel[i] >= 0 &&
+        double(depth[i]) > double(zbuffer_[pixel[i]]) * (1 + tol))
+      state[i] = kHidden;
+    switch (state[i]) {
+      case kVisible:
+        ++stats->visible;
+        skip_[i] = 0;
+        break;
+      case kOutside:
+        ++stats->outside;
+        break;
+      case kBackface:
+        ++stats->backface;
+        break;
+      default:
+        ++stats->hidden;
+        break;
+    }
+  }
+}
+
+namespace {
+
+// One light prepared for a surfel.
+struct SurfelLight {
+  Eigen::Vector3d query;  // the lamp query direction in acq
+  double inv_d2 = 0;      // point: 1 / |P − p*|²; directional: 1 / d_c²
+  int index = 0;
+};
+
+struct OpScratch {
+  std::vector<ShadingOp> ops;
+  std::vector<SurfelLight> lights;
+  BlendStats views, lamps;
+  int64_t light_skips = 0, unprojectable = 0;
+};
+
+}  // namespace
+
+void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
+  const int64_t n = scene_.surfels.size();
+  const RenderScene& s = scene_;
+  const Eigen::Vector3d eye = frame.camera.cam_from_object.Center();
+  const double f_out = 0.5 * (frame.camera.intrinsics.fx() + frame.camera.intrinsics.fy());
+  const bool near = s.rig.lamp_model == LampModel::kNear;
+  const double inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
+  colours_.setZero(3, n);
+  std::vector<OpScratch> scratch(ThreadCount());
+  std::vector<ShadingOp> ops;
+  const bool lookups = mode_ == RenderMode::kColor;
+  for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
+    const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));
+    const auto t0 = std::chrono::steady_clock::now();
+    ParallelForChunks(end - begin, [&](int64_t a, int64_t b, int t) {
+      OpScratch& sc = scratch[t];
+      BlendList vb, lb;
+      for (int64_t i = begin + a; i < begin + b; ++i) {
+        if (skip_[i]) continue;
+        const Eigen::Vector3d p = frames_.p.col(i), p0 = s.surfels.p0.col(i);
+        const Eigen::Matrix3d m =
+            mapping_ == DirectionMapping::kRigidL
+                ? Eigen::Matrix3d(frames_.AcqFromObject(i))
+                : Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix3d>(direction_map_.col(i).data()));
+        const Eigen::Vector3d v_acq = m * (eye - p).normalized();
+        const double footprint = options_.resolution_term ? (eye - p).norm() / f_out : 0.0;
+        s.views->Blend(
+            p0, v_acq.normalized(), options_.k_views,
+            [&](int view, bool relaxed) { return s.visibility.Sees(i, view, relaxed); }, &vb,
+            &sc.views, footprint);
+        // The lights this surfel faces, with their lamp query directions.
+        sc.lights.clear();
+        for (int li = 0; li < int(frame.lights.size()); ++li) {
+          const LightSample& light = frame.lights[li];
+          SurfelLight sl;
+          sl.index = li;
+          Eigen::Vector3d to_light;
+          if (light.point) {
+            const Eigen::Vector3d d = light.position_or_direction - p;
+            const double d2 = d.squaredNorm();
+            if (!(d2 > 0) || !std::isfinite(d2)) {
+              ++sc.light_skips;  // a light on the surfel: no direction, no finite attenuation
+              continue;
+            }
+            to_light = d / std::sqrt(d2);
+            sl.inv_d2 = 1.0 / d2;
+            const Eigen::Vector3d virtual_light = p0 + m * d;
+            sl.query = near ? Eigen::Vector3d(virtual_light - s.centre) : Eigen::Vector3d(m * d);
+          } else {
+            to_light = light.position_or_direction;
+            sl.inv_d2 = inv_dc2;
+            sl.query = m * to_light;
+          }
+          if (normal_.col(i).dot(to_light) <= 0) {
+            ++sc.light_skips;
+            continue;
+          }
+          const double qn = sl.query.norm();
+          if (!(qn > 0) || !std::isfinite(qn)) {
+            ++sc.light_skips;
+            continue;
+          }
+          sl.query /= qn;
+          sc.lights.push_back(sl);
+        }
+        Eigen::Vector3f field = Eigen::Vector3f::Zero();
+        for (int e = 0; e < vb.size; ++e) {
+          const int view = vb[e].index;
+          const double vw = vb[e].weight;
+          if (mode_ == RenderMode::kViewField) {
+            field += float(vw) * IndexColor(view);
+            continue;
+          }
+          Eigen::Vector2d uv;
+          const Eigen::Vector3d x = s.rig.cam_from_acq[view] * p0;
+          if (!(x.z() > 0) || !s.rig.Intrinsics(view).Project(x, &uv) || !uv.allFinite()) {
+            ++sc.unprojectable;
+            continue;
+          }
+          const int step = s.rig.StepOfView(view);
+          for (const SurfelLight& sl : sc.lights) {
+            s.lamps->Blend(view, sl.query, options_.k_lamps, &lb, &sc.lamps);
+            const Eigen::Vector3d& rgb = frame.lights[sl.index].rgb;
+            for (int j = 0; j < lb.size; ++j) {
+              const int lamp = lb[j].index;
+              const double dj2 = near ? (s.rig.lamp_in_acq[step][lamp] - p0).squaredNorm() : 1.0;
+              const double w = vw * lb[j].weight * dj2 * sl.inv_d2;
+              if (mode_ == RenderMode::kLampField) {
+                if (&sl == &sc.lights.front()) field += float(vw * lb[j].weight) * IndexColor(lamp);
+                continue;
+              }
+              ShadingOp op;
+              op.surfel = int32_t(i);
+              op.view = uint16_t(view);
+              op.lamp = uint16_t(lamp);
+              op.x = float(uv.x());
+              op.y = float(uv.y());
+              for (int c = 0; c < 3; ++c) op.weight[c] = float(w * rgb[c]);
+              sc.ops.push_back(op);
+            }
+          }
+        }
+        if (!lookups) colours_.col(i) = field;
+      }
+    });
+    ops.clear();
+    for (OpScratch& sc : scratch) {
+      ops.insert(ops.end(), sc.ops.begin(), sc.ops.end());
+      sc.ops.clear();
+    }
+    stats->seconds_queries += Seconds(t0);
+    const auto t1 = std::chrono::steady_clock::now();
+    if (!ops.empty()) stats->shading += shader_.Execute(&ops, begin, end, &colours_);
+    stats->seconds_shading += Seconds(t1);
+  }
+  for (const OpScratch& sc : scratch) {
+    stats->view_blend += sc.views;
+    stats->lamp_blend += sc.lamps;
+    stats->light_skips += sc.light_skips;
+    stats->unprojectable += sc.unprojectable;
+  }
+}
+
+FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
+  const auto start = std::chrono::steady_clock::now();
+  FrameStats stats;
+  stats.surfels = scene_.surfels.size();
+  stats.lights = int64_t(frame.lights.size());
+  if (have_frame_ && frame.all_still) {
+    *out = last_image_;
+    stats.reused_geometry = stats.reused_image = true;
+    stats.seconds_total = Seconds(start);
+    return stats;
+  }
+  auto t = std::chrono::steady_clock::now();
+  if (!(have_frame_ && frame.warp_still)) {
+    stats.impostor = ComputeImpostorFrames(frame.warp, scene_.surfels, {}, &frames_);
+    ComputeDirectionMaps(frame.warp);
+  } else {
+    stats.reused_geometry = true;
+  }
+  stats.seconds_impostor = Seconds(t);
+  t = std::chrono::steady_clock::now();
+  VisibilityPass(frame.camera, &stats);
+  stats.seconds_visibility = Seconds(t);
+  if (mode_ != RenderMode::kStretchAnisotropy) {
+    ShadeSurfels(frame, &stats);
+  } else {
+    colours_.setZero(3, scene_.surfels.size());
+  }
+  t = std::chrono::steady_clock::now();
+  SplatSurfels in;
+  in.p = &frames_.p;
+  in.u = &frames_.u;
+  in.v = &frames_.v;
+  in.color = &colours_;
+  in.radius = &scene_.surfels.radius;
+  in.skip = &skip_;
+  SplatOptions so;
+  so.cutoff_sigmas = std::max(options_.cutoff_sigmas, so.disc_sigmas);
+  so.low_pass = options_.low_pass;
+  so.depth_tolerance_rel = options_.depth_tolerance_rel;
+  so.mode =
+      mode_ == RenderMode::kStretchAnisotropy ? SplatMode::kStretchAnisotropy : SplatMode::kColor;
+  stats.splat =
+      Splat(in, frame.camera.intrinsics, frame.camera.cam_from_object, so, &splat_images_);
+  stats.seconds_splat = Seconds(t);
+  *out = splat_images_.color;
+  for (float& x : out->data)
+    if (!std::isfinite(x)) {
+      ++stats.non_finite_pixels;
+      x = 0;
+    }
+  last_image_ = *out;
+  have_frame_ = true;
+  stats.seconds_total = Seconds(start);
+  return stats;
+}
+
+}  // namespace srf::render

@@ -1,0 +1,195 @@
+#pragma once
+// One frame of a deformed surface reflectance field (paper sections IV–V, DESIGN.md 5.6):
+//
+//   impostor   p* = Ψ(p0), tangents by central differences, L (render/impostor.h)
+//   visibility which surfels reach the image: in the frustum, facing the camera (outward normal
+//              Lᵀ n0), not hidden in a conservative depth buffer of the surfels' inner discs
+//   queries    per visible surfel v* = (eye − p*)/|eye − p*| and, per light, l*; in acq L v*, L l*
+//   ULR        k views at p0 (visibility bits, render/visibility.h), per view k lamps
+//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped
+//   lookups    one shading operation per (view, lamp, light) at p0's projection into the view,
+//              weight = view weight × lamp weight × light colour × attenuation (render/lights.h,
+//              eq. 11), executed deferred and sorted (render/shading.h) into surfel colours
+//   splat      EWA splatting of the visible surfels (render/splat.h)
+//
+// Point lights and near lamps. The lamps are indexed by their direction from the object centre
+// o, and a query light at P seen from p* becomes, in acq, the point p0 + L (P − p*); the lamp
+// query direction is from o to that point. Undeformed (L = I, p* = p0) this is exactly the
+// direction of a capture lamp at P, so a captured lamp reproduces its own image. A directional
+// light's query direction is L l*.
+//
+// Ablation (the paper's central claim): `mapping` replaces L for the directions by the normalised
+// inverse Jacobian J⁻¹ x / |J⁻¹ x| (J from central differences along u0, v0, n0; Ψ⁻¹-style
+// mapping) or by nothing (directions used as they are in object space).
+//
+// Between frames the renderer keeps the impostor frames when the caller says the warp did not
+// move, and the whole image when warp, lights and camera are all still.
+//
+//   RenderScene scene = LoadRenderScene(scan_root, {});
+//   FrameRenderer renderer(scene, options);
+//   FrameStats stats = renderer.Render(frame, &image);
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "build/reflectance_file.h"
+#include "core/calibrated_rig.h"
+#include "core/camera.h"
+#include "core/fs.h"
+#include "core/geometry.h"
+#include "core/image.h"
+#include "core/warp.h"
+#include "render/impostor.h"
+#include "render/lights.h"
+#include "render/shading.h"
+#include "render/splat.h"
+#include "render/ulr.h"
+#include "render/visibility.h"
+
+namespace srf::render {
+
+// What a scan gives the renderer; fixed over an animation.
+struct RenderScene {
+  ImpostorSurfels surfels;
+  Eigen::Matrix3Xd n0;  // rest normals (the third column of R0)
+  CalibratedRig rig;
+  std::unique_ptr<build::ReflectanceFile> reflectance;
+  std::unique_ptr<ViewSet> views;
+  std::unique_ptr<LampSet> lamps;
+  SurfelVisibility visibility;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // object centre o (mean of p0)
+  double lamp_distance_m = 1;  // d_c: the lamps' mean distance from o (1 for distant lamps)
+
+  // Builds views, lamps, centre and lamp distance from rig and surfels (the others given).
+  void Finish();
+  // "" when the parts agree (views, lamps, surfel counts), else what is wrong.
+  std::string Check() const;
+};
+
+struct SceneOptions {
+  VisibilityOptions visibility;
+};
+
+// Reads hull/surfels.ply, calib/rig.json, hull/visibility/ and srf/reflectance.srfr of a scan;
+// InputError naming the file for anything missing or inconsistent.
+RenderScene LoadRenderScene(const fs::path& scan_root, const SceneOptions& options);
+
+enum class DirectionMapping { kRigidL, kInverseJacobian, kNone };
+enum class RenderMode { kColor, kStretchAnisotropy, kViewField, kLampField };
+
+struct RenderOptions {
+  int k_views = 4;              // ULR views per surfel
+  int k_lamps = 3;              // ULR lamps per view
+  bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
+  int batch_surfels = 16384;    // surfels whose operations are sorted and executed together
+  int cache_blocks = 256;       // decoded blocks per thread (render/shading.h)
+  bool sorted = true;           // false: the naive order (benchmarks)
+  double cutoff_sigmas = 2.0;   // EWA cut-off radius (render/splat.h)
+  bool low_pass = true;         // EWA's one-pixel low-pass filter
+  double depth_tolerance_rel = 0.01;  // fuzzy depth test and the visibility pass
+  std::string mapping = "rigid";      // rigid | inverse_jacobian | none
+  std::string mode = "color";         // color | stretch | view_field | lamp_field
+
+  template <typename V>
+  void Visit(V&& v) {
+    v("k_views", k_views, "ULR views blended per surfel (1..16)");
+    v("k_lamps", k_lamps, "ULR lamps blended per view (1..16)");
+    v("resolution_term", resolution_term, "ULR resolution penalty against the output pixel size");
+    v("batch_surfels", batch_surfels, "surfels per batch of sorted shading operations");
+    v("cache_blocks", cache_blocks, "decoded reflectance blocks cached per thread (power of 2)");
+    v("sorted", sorted, "sort shading operations by view and block (false: naive order)");
+    v("cutoff_sigmas", cutoff_sigmas, "EWA splat cut-off radius in standard deviations");
+    v("low_pass", low_pass, "EWA one-pixel low-pass filter");
+    v("depth_tolerance_rel", depth_tolerance_rel, "fuzzy depth test tolerance, fraction of depth");
+    v("mapping", mapping, "direction mapping: rigid (the paper's L), inverse_jacobian, none");
+    v("mode", mode, "picture: color, stretch (anisotropy), view_field, lamp_field");
+  }
+  std::string Check() const;
+  DirectionMapping Mapping() const;
+  RenderMode Mode() const;
+  // k, batch, cache and filter settings of a preset: fast, balanced (the defaults), best.
+  // Returns false for an unknown name.
+  static bool FromPreset(const std::string& name, RenderOptions* options);
+};
+
+// The camera of one frame, in object space.
+struct FrameCamera {
+  CameraIntrinsics intrinsics;
+  Rigid3d cam_from_object;
+};
+
+struct FrameSpec {
+  double time_s = 0;
+  Warp warp;
+  FrameCamera camera;
+  std::vector<LightSample> lights;
+  // Reuse hints from the animation (render/animation.h): the warp did not move since the previous
+  // frame rendered by this renderer; warp, lights and camera did not move.
+  bool warp_still = false;
+  bool all_still = false;
+};
+
+struct FrameStats {
+  ImpostorStats impostor;
+  int64_t surfels = 0;
+  int64_t visible = 0;
+  int64_t outside = 0;        // behind the camera or outside the frustum
+  int64_t backface = 0;       // facing away
+  int64_t hidden = 0;         // behind the depth buffer
+  int64_t lights = 0;         // lights in the frame
+  int64_t light_skips = 0;    // (surfel, light) pairs skipped: the light is behind the surface
+  int64_t unprojectable = 0;  // (surfel, view) pairs whose p0 does not project into the view
+  BlendStats view_blend, lamp_blend;
+  ShadingStats shading;
+  SplatStats splat;
+  bool reused_geometry = false, reused_image = false;
+  double seconds_impostor = 0, seconds_visibility = 0, seconds_queries = 0, seconds_shading = 0,
+         seconds_splat = 0, seconds_total = 0;
+  int64_t non_finite_pixels = 0;  // NaN or Inf in the image (should be 0)
+  // One line per stage with its fall-backs.
+  std::string Summary() const;
+};
+
+class FrameRenderer {
+ public:
+  // The scene must outlive the renderer. CHECKs options.Check().
+  FrameRenderer(const RenderScene& scene, const RenderOptions& options);
+  ~FrameRenderer();
+
+  // Renders one frame into *out (the camera's size, RGB linear; background 0).
+  FrameStats Render(const FrameSpec& frame, Image* out);
+  // Per-surfel colours of the last frame (3×N; zero for surfels not shaded).
+  const Eigen::Matrix3Xf& colours() const { return colours_; }
+  const ImpostorFrames& frames() const { return frames_; }
+  const std::vector<uint8_t>& skip() const { return skip_; }
+
+ private:
+  void ComputeDirectionMaps(const Warp& warp);
+  void VisibilityPass(const FrameCamera& camera, FrameStats* stats);
+  void ShadeSurfels(const FrameSpec& frame, FrameStats* stats);
+
+  const RenderScene& scene_;
+  RenderOptions options_;
+  DirectionMapping mapping_;
+  RenderMode mode_;
+  ImpostorFrames frames_;
+  Eigen::Matrix<double, 9, Eigen::Dynamic> direction_map_;  // ablation modes only
+  Eigen::Matrix3Xd normal_;                                 // outward n̄ = Lᵀ n0
+  Eigen::Matrix3Xf colours_;
+  std::vector<uint8_t> skip_;
+  std::vector<float> zbuffer_;
+  Shader shader_;
+  SplatImages splat_images_;
+  bool have_frame_ = false;
+  Image last_image_;
+};
+
+// A random but fixed colour per index (the blending-field pictures, paper Fig. 16).
+Eigen::Vector3f IndexColor(int index);
+
+}  // namespace srf::render

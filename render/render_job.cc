@@ -1,0 +1,104 @@
+#include "render/render_job.h"
+
+#include <chrono>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/image.h"
+#include "core/options.h"
+#include "core/process.h"
+#include "core/progress.h"
+#include "core/scan.h"
+
+namespace srf::render {
+
+std::vector<int> JobFrames(int first, int end, int shard, int shards) {
+  std::vector<int> out;
+  for (int i = first; i < end; ++i)
+    if (i % shards == shard) out.push_back(i);
+  return out;
+}
+
+RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
+                             const SceneOptions& scene_options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (std::string m = options.Check(); !m.empty()) throw InputError("<options>", "", m);
+  if (job.shards < 1 || job.shard < 0 || job.shard >= job.shards)
+    throw InputError("<flags>", "--shard",
+                     fmt::format("I/N with 0 <= I < N, got {}/{}", job.shard, job.shards));
+  ScanFolder::Open(job.scan);  // a scan folder (scan.json), or an InputError saying so
+  const Animation anim = LoadAnimation(job.animation);
+  const RenderScene scene = LoadRenderScene(job.scan, scene_options);
+  const LightRig lights = anim.Lights(scene.rig);
+  const bool still = job.still_time_s >= 0;
+  const int end = job.end < 0 ? anim.frames : job.end;
+  if (!still && (job.first < 0 || end > anim.frames || job.first >= end))
+    throw InputError("<flags>", "--frames",
+                     fmt::format("A:B with 0 <= A < B <= {} (the animation's frames), got {}:{}",
+                                 anim.frames, job.first, end));
+  if (!job.video.empty() && (still || job.shards > 1))
+    throw InputError("<flags>", "--video",
+                     "a whole frame range in one job (not with --shard or --frame)");
+  const std::vector<int> frames =
+      still ? std::vector<int>{0} : JobFrames(job.first, end, job.shard, job.shards);
+  fs::create_directories(job.out_dir);
+  FrameRenderer renderer(scene, options);
+  RenderJobReport report;
+  nlohmann::json per_frame = nlohmann::json::array();
+  Progress progress("render", int64_t(frames.size()));
+  double previous = -1;
+  for (int i : frames) {
+    const double t = still ? job.still_time_s : anim.TimeOfFrame(i);
+    const FrameSpec spec = anim.Frame(t, previous, scene.rig, lights);
+    Image image;
+    const FrameStats stats = renderer.Render(spec, &image);
+    previous = t;
+    const std::string stem = still ? std::string("still") : fmt::format("frame_{:05}", i);
+    image.metadata["srf.source"] = "srf render";
+    image.metadata["srf.animation"] = job.animation;
+    image.metadata["srf.time_s"] = fmt::format("{}", t);
+    WriteExr(job.out_dir / (stem + ".exr"), image);
+    WritePng(job.out_dir / (stem + ".png"), TonemapToSrgb8(image, job.exposure));
+    report.images.push_back(job.out_dir / (stem + ".exr"));
+    report.stats.push_back(stats);
+    per_frame.push_back({{"frame", i},
+                         {"time_s", t},
+                         {"seconds", stats.seconds_total},
+                         {"visible_surfels", stats.visible},
+                         {"shading_ops", stats.shading.ops},
+                         {"reused_image", stats.reused_image},
+                         {"non_finite_pixels", stats.non_finite_pixels},
+                         {"summary", stats.Summary()}});
+    progress.Advance();
+  }
+  progress.Finish();
+  report.frames = int(frames.size());
+  if (!job.video.empty()) {
+    const fs::path video = fs::absolute(job.video);
+    AtomicOutput out(video);
+    const ProcessResult r = RunProcess(
+        {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", anim.fps),
+         "-start_number", fmt::format("{}", job.first), "-i",
+         (job.out_dir / "frame_%05d.png").string(), "-frames:v", fmt::format("{}", end - job.first),
+         "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", out.temp_path().string()},
+        "ffmpeg");
+    if (r.exit_code != 0)
+      throw RuntimeError(fmt::format("ffmpeg failed (exit {}): {}", r.exit_code, r.output));
+    out.Commit();
+  }
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const nlohmann::json doc = {{"options", OptionsToJson(options)},
+                              {"animation", job.animation},
+                              {"scan", job.scan.string()},
+                              {"frames", per_frame},
+                              {"seconds", report.seconds}};
+  const std::string name = job.shards > 1
+                               ? fmt::format("render.shard{}of{}.json", job.shard, job.shards)
+                               : "render.json";
+  WriteFileAtomic(job.out_dir / name, doc.dump(2) + "\n");
+  return report;
+}
+
+}  // namespace srf::render

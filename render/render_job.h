@@ -1,0 +1,50 @@
+#pragma once
+// `srf render`: an animation of a scan rendered to frames (DESIGN.md 5.6, "Output").
+//
+//   DIR/frame_NNNNN.exr   linear RGB, half float (frame index N of the animation)
+//   DIR/frame_NNNNN.png   tone-mapped 8-bit sRGB (core/image.h TonemapToSrgb8, `exposure` stops)
+//   DIR/still.exr/.png    with `still_time_s` (a still at that time instead of frames)
+//   DIR/render.json       the effective options, the animation, and each frame's statistics
+//   VIDEO.mp4             with `video`: the PNG frames through ffmpeg (libx264, yuv420p), at the
+//                         animation's fps; only when the job renders every frame of its range in
+//                         one process (not with a shard)
+// Frames [first, end) of the animation, of which this job renders those with index % shards ==
+// shard: shards of one range can run as separate processes on separate machines, writing into
+// one DIR. Every file is written atomically.
+
+#include <string>
+#include <vector>
+
+#include "core/fs.h"
+#include "render/animation.h"
+#include "render/frame_renderer.h"
+
+namespace srf::render {
+
+struct RenderJob {
+  fs::path scan;
+  std::string animation;  // the animation file
+  fs::path out_dir;
+  int first = 0, end = -1;  // frames [first, end); end < 0: to the animation's last frame
+  int shard = 0, shards = 1;
+  double still_time_s = -1;  // >= 0: one still at this time
+  std::string video;         // an .mp4 to write, or ""
+  double exposure = 0;       // tone mapping, stops
+  bool quiet = false;        // no progress output
+};
+
+struct RenderJobReport {
+  int frames = 0;
+  double seconds = 0;
+  std::vector<FrameStats> stats;
+  std::vector<fs::path> images;  // the EXR files written
+};
+
+// InputError for a bad scan, animation or frame range; RuntimeError when ffmpeg fails.
+RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
+                             const SceneOptions& scene_options = {});
+
+// The frame indices of a job: [first, end) ∩ {i : i % shards == shard}.
+std::vector<int> JobFrames(int first, int end, int shard, int shards);
+
+}  // namespace srf::render
