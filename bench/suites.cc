@@ -129,9 +129,13 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
 
 }  // namespace
 
+// bench/render_suite.cc
+void RenderSuite(const BenchOptions& o, SuiteReport* rep);
+
 const std::map<std::string, SuiteFn>& Suites() {
   static const std::map<std::string, SuiteFn> kSuites = {
-      {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite}};
+      {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite},
+      {"render", RenderSuite}};
   return kSuites;
 }
 

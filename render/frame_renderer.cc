@@ -321,6 +321,10 @@ struct SurfelLight {
   Eigen::Vector3d query;  // the lamp query direction in acq
   double inv_d2 = 0;      // point: 1 / |P − p*|²; directional: 1 / d_c²
   int index = 0;
+  // The lamp blend of the last table step asked for: the views of one step share their lamps,
+  // and the k views of a surfel are often cameras of one step.
+  int step = -1;
+  BlendList lamps;
 };
 
 struct OpScratch {
@@ -348,7 +352,7 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
     const auto t0 = std::chrono::steady_clock::now();
     ParallelForChunks(end - begin, [&](int64_t a, int64_t b, int t) {
       OpScratch& sc = scratch[t];
-      BlendList vb, lb;
+      BlendList vb;
       for (int64_t i = begin + a; i < begin + b; ++i) {
         if (skip_[i]) continue;
         const Eigen::Vector3d p = frames_.p.col(i), p0 = s.surfels.p0.col(i);
@@ -412,8 +416,12 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
             continue;
           }
           const int step = s.rig.StepOfView(view);
-          for (const SurfelLight& sl : sc.lights) {
-            s.lamps->Blend(view, sl.query, options_.k_lamps, &lb, &sc.lamps);
+          for (SurfelLight& sl : sc.lights) {
+            if (sl.step != step) {
+              s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+              sl.step = step;
+            }
+            const BlendList& lb = sl.lamps;
             const Eigen::Vector3d& rgb = frame.lights[sl.index].rgb;
             for (int j = 0; j < lb.size; ++j) {
               const int lamp = lb[j].index;

@@ -83,7 +83,7 @@ enum class DirectionMapping { kRigidL, kInverseJacobian, kNone };
 enum class RenderMode { kColor, kStretchAnisotropy, kViewField, kLampField };
 
 struct RenderOptions {
-  int k_views = 4;              // ULR views per surfel
+  int k_views = 3;              // ULR views per surfel
   int k_lamps = 3;              // ULR lamps per view
   bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
   int batch_surfels = 16384;    // surfels whose operations are sorted and executed together

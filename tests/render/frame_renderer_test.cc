@@ -9,10 +9,13 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include "core/error.h"
 #include "core/parallel.h"
+#include "core/process.h"
 #include "core/rig.h"
 #include "render/animation.h"
 #include "render/frame_renderer.h"
+#include "render/render_job.h"
 #include "sim/sim_world.h"
 #include "tests/render/sim_scan_fixture.h"
 
@@ -255,6 +258,56 @@ TEST(FrameRendererTest, StillFramesReuseTheImage) {
   const FrameStats sc = r.Render(anim.Frame(0.0, 0.2, fx.scene.rig, lights), &c);
   EXPECT_FALSE(sc.reused_image);
   EXPECT_FALSE(sc.reused_geometry);
+}
+
+TEST(RenderJobTest, WritesFramesShardsStillsAndVideo) {
+  Fixture& fx = Shared();
+  const fs::path dir = fx.root.parent_path() / fmt::format("srf_render_job_{}", ::getpid());
+  fs::remove_all(dir);
+  const fs::path anim = dir / "anim.yaml";
+  WriteFileAtomic(anim,
+                  "fps: 4\nframes: 4\ncamera: {view: 5, width: 48, height: 48}\n"
+                  "lights:\n  - {type: point, position_m: [1, 0.5, 1], color: [1, 0.5, 0.2]}\n"
+                  "  - {type: directional, direction: [0, -1, 1], intensity: 0.3}\n"
+                  "warps:\n  - type: twist\n    keys:\n"
+                  "      - {time_s: 0, angle_deg_per_m: 0}\n"
+                  "      - {time_s: 0.5, angle_deg_per_m: 200}\n");
+  RenderJob job;
+  job.scan = fx.root;
+  job.animation = anim.string();
+  job.out_dir = dir / "out";
+  job.shard = 1;
+  job.shards = 2;
+  RunRenderJob(job, {});
+  EXPECT_TRUE(fs::exists(job.out_dir / "frame_00001.exr"));
+  EXPECT_FALSE(fs::exists(job.out_dir / "frame_00000.exr"));  // the other shard's
+  EXPECT_TRUE(fs::exists(job.out_dir / "render.shard1of2.json"));
+  job.shard = 0;
+  job.shards = 1;
+  job.first = 0;
+  job.end = 4;
+  if (!FindProgram("ffmpeg").empty()) job.video = (dir / "anim.mp4").string();
+  const RenderJobReport r = RunRenderJob(job, {});
+  EXPECT_EQ(r.frames, 4);
+  for (int i = 0; i < 4; ++i) {
+    const Image im = ReadExr(job.out_dir / fmt::format("frame_{:05}.exr", i));
+    EXPECT_EQ(im.width, 48);
+    EXPECT_TRUE(fs::exists(job.out_dir / fmt::format("frame_{:05}.png", i)));
+  }
+  EXPECT_FALSE(r.stats[2].reused_image);
+  EXPECT_TRUE(r.stats[3].reused_image);  // the twist holds from 0.5 s on: frame 3 is frame 2
+  if (!job.video.empty()) EXPECT_GT(fs::file_size(job.video), 0u);
+  job.video.clear();
+  job.still_time_s = 0.25;
+  RunRenderJob(job, {});
+  EXPECT_TRUE(fs::exists(job.out_dir / "still.png"));
+  job.still_time_s = -1;
+  job.first = 2;
+  job.end = 9;  // past the animation's 4 frames
+  EXPECT_THROW(RunRenderJob(job, {}), InputError);
+  job.scan = dir;  // not a scan folder
+  EXPECT_THROW(RunRenderJob(job, {}), InputError);
+  fs::remove_all(dir);
 }
 
 }  // namespace

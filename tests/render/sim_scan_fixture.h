@@ -157,8 +157,10 @@ inline std::vector<uint8_t> ObjectMask(const Image& alpha, float min_alpha = 1.f
 }
 
 // PSNR in dB over the masked pixels, all three channels, with the truth's largest masked value
-// as the peak (HDR images have no fixed white).
-inline double ObjectPsnr(const Image& test, const Image& truth, const std::vector<uint8_t>& mask) {
+// as the peak (HDR images have no fixed white). 200 for identical images.
+// `peak` > 0 replaces the peak (to measure a region against the whole object's white).
+inline double ObjectPsnr(const Image& test, const Image& truth, const std::vector<uint8_t>& mask,
+                         double peak_override = 0) {
   double se = 0, peak = 0;
   int64_t n = 0;
   for (size_t i = 0; i < mask.size(); ++i) {
@@ -170,6 +172,7 @@ inline double ObjectPsnr(const Image& test, const Image& truth, const std::vecto
       ++n;
     }
   }
+  if (peak_override > 0) peak = peak_override;
   if (n == 0 || peak <= 0) return 0;
   if (se == 0) return 200;
   return 10 * std::log10(peak * peak / (se / double(n)));
@@ -177,6 +180,15 @@ inline double ObjectPsnr(const Image& test, const Image& truth, const std::vecto
 
 // SSIM (Wang et al. 2004: 11×11 Gaussian window, σ = 1.5, K1 = 0.01, K2 = 0.03) of each channel
 // scaled by the peak of ObjectPsnr, averaged over the masked pixels and the channels.
+// The truth's largest value over the masked pixels.
+inline double MaskPeak(const Image& truth, const std::vector<uint8_t>& mask) {
+  double peak = 0;
+  for (size_t i = 0; i < mask.size(); ++i)
+    if (mask[i])
+      for (int c = 0; c < 3; ++c) peak = std::max(peak, double(truth.data[3 * i + c]));
+  return peak;
+}
+
 inline double ObjectSsim(const Image& test, const Image& truth, const std::vector<uint8_t>& mask) {
   double peak = 0;
   for (size_t i = 0; i < mask.size(); ++i)

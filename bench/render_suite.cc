@@ -1,0 +1,490 @@
+// `srf bench --suite render`: the renderer against the simulator's truth (accuracy, the L
+// mapping against its alternatives, rigid invariance, stress) and at the doll's scale on synthetic
+// data (speed, sorted against naive shading, indexed against brute-force ULR, memory).
+
+#include <malloc.h>
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+#include "bench/fixtures.h"
+#include "bench/harness.h"
+#include "build/half.h"
+#include "core/error.h"
+#include "core/parallel.h"
+#include "render/frame_renderer.h"
+#include "sim/sim_world.h"
+#include "sim/tracer.h"
+#include "sim/warped_truth.h"
+#include "tests/render/sim_scan_fixture.h"
+
+namespace srf::bench {
+namespace {
+
+using render::FrameRenderer;
+using render::FrameSpec;
+using render::FrameStats;
+using render::LightSample;
+using render::RenderOptions;
+using render::RenderScene;
+
+FrameSpec ViewFrame(const RenderScene& scene, int view) {
+  FrameSpec f;
+  f.camera.intrinsics = scene.rig.Intrinsics(view);
+  f.camera.cam_from_object = scene.rig.cam_from_acq[view];
+  return f;
+}
+
+// Truth of an arbitrary camera under one point light of `intensity` (W/sr) at `light`.
+Image TruthImage(const sim::Tracer& tracer, const CameraIntrinsics& k, const Rigid3d& cam_from_acq,
+                 const Eigen::Vector3d& light, const Eigen::Vector3f& intensity, Image* alpha,
+                 std::vector<int32_t>* material = nullptr) {
+  sim::ViewGeometry g;
+  tracer.TraceView(k, cam_from_acq, &g);
+  Image img(k.width, k.height, 3);
+  tracer.ShadeLamp(g, light, intensity, img.data.data());
+  *alpha = Image(k.width, k.height, 1);
+  for (size_t i = 0; i < img.pixels(); ++i) alpha->data[i] = g.alpha[i];
+  if (material) {
+    material->resize(img.pixels());
+    for (size_t i = 0; i < img.pixels(); ++i) (*material)[i] = g.material[i * g.spp];
+  }
+  return img;
+}
+
+void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, const Image& truth,
+                 const std::vector<uint8_t>& mask, double target, const std::string& source) {
+  const double psnr = render::testing::ObjectPsnr(img, truth, mask);
+  const double ssim = render::testing::ObjectSsim(img, truth, mask);
+  if (target > 0)
+    rep->AddTarget(name + ": PSNR on object pixels", psnr, "dB", ">=", target, source);
+  else
+    rep->AddFigure(name + ": PSNR on object pixels", psnr, "dB");
+  rep->AddFigure(name + ": SSIM on object pixels", ssim, "");
+}
+
+void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
+  // The small reference rig (DESIGN.md 6): 72 views, 24 lamp directions, 256×256, the doll.
+  const std::string yaml = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
+  Rig rig = ParseRig(YAML::Load(yaml), "bench-rig.yaml");
+  rig.source = fs::path(SRF_SOURCE_DIR) / "configs/rigs/bench-rig.yaml";
+  auto world = sim::SimWorld::FromRig(rig);
+  const fs::path root = fs::temp_directory_path() / fmt::format("srf_render_bench_{}", ::getpid());
+  fs::remove_all(root);
+  render::testing::SimScanOptions so;
+  so.spacing_m = 0.0015;
+  const auto t0 = std::chrono::steady_clock::now();
+  const render::testing::SimScanReport made = render::testing::WriteSimScan(*world, yaml, root, so);
+  rep->AddFigure("accuracy scan: views", rig.NumViews(), "views");
+  rep->AddFigure("accuracy scan: lamp directions", rig.NumLampDirections(), "lamps");
+  rep->AddFigure("accuracy scan: image side",
+                 sim::TrueCalibration(*world).cameras[0].intrinsics.width, "px");
+  rep->AddFigure("accuracy scan: surfels", double(made.surfels), "surfels");
+  rep->AddFigure("accuracy scan: reflectance PSNR (compression alone)", made.pca.total.Psnr(),
+                 "dB");
+  rep->AddFigure("accuracy scan: compression ratio", made.pca.total.Ratio(), "x");
+  rep->AddFigure("accuracy scan: time to make",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), "s");
+  const RenderScene scene = render::LoadRenderScene(root, {});
+  const CalibratedRig& cr = scene.rig;
+  const Eigen::Vector3f lamp_intensity = world->scene().lamp_intensity;
+  const int steps = cr.steps, cams = cr.NumCameras();
+  const int cam = std::min(1, cams - 1), step = steps / 2, lamp = cr.NumLampDirections() / 2 + 1;
+  const int view = cr.ViewIndex(cam, step);
+  RenderOptions ro;  // the default (balanced) for the mapping, invariance and stress figures
+  const std::vector<std::string> presets = {"fast", "balanced", "best"};
+
+  // 1. A captured view under a captured lamp.
+  for (const std::string& preset : presets) {
+    RenderOptions po;
+    RenderOptions::FromPreset(preset, &po);
+    FrameSpec f = ViewFrame(scene, view);
+    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
+    FrameRenderer r(scene, po);
+    Image img, alpha;
+    r.Render(f, &img);
+    const Image truth = world->RenderView(cam, step, lamp, false, &alpha);
+    AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
+                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "issue 8");
+  }
+  // 2. A novel view (between two cameras and two table steps) under a novel point light.
+  {
+    const Eigen::Vector3d c0 = cr.cam_from_acq[cr.ViewIndex(cam, step)].Center();
+    const Eigen::Vector3d c1 =
+        cr.cam_from_acq[cr.ViewIndex(std::min(cam + 1, cams - 1), (step + 1) % steps)].Center();
+    const Eigen::Vector3d eye = 0.5 * (c0 + c1);
+    FrameSpec f = ViewFrame(scene, view);
+    f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
+    const Eigen::Vector3d light(0.9, -0.7, 1.1);
+    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+    Image alpha;
+    const Image truth = TruthImage(world->tracer(), f.camera.intrinsics, f.camera.cam_from_object,
+                                   light, lamp_intensity, &alpha);
+    for (const std::string& preset : presets) {
+      RenderOptions po;
+      RenderOptions::FromPreset(preset, &po);
+      FrameRenderer r(scene, po);
+      Image img;
+      r.Render(f, &img);
+      AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
+                  render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "issue 8");
+    }
+  }
+  // 3. The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
+  {
+    SinusoidalWarp wave;
+    wave.amplitude_m = 0.05 * 0.23;
+    wave.wavelength_m = 0.12;
+    wave.phase_rad = std::numbers::pi / 2;
+    FrameSpec f = ViewFrame(scene, view);
+    f.warp = Warp({wave});
+    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
+    Image alpha;
+    const Image truth = sim::RenderWarpedView(*world, f.warp, cam, step, lamp, &alpha);
+    for (const std::string& preset : presets) {
+      RenderOptions po;
+      RenderOptions::FromPreset(preset, &po);
+      FrameRenderer r(scene, po);
+      Image img;
+      const FrameStats st = r.Render(f, &img);
+      AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
+                  render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0, "issue 8");
+      if (preset == "balanced")
+        rep->AddFigure("sinusoidal warp: impostor fall-backs",
+                       double(st.impostor.surfels - st.impostor.regular), "surfels");
+    }
+  }
+  // 4. The paper's central claim: L against the normalised inverse Jacobian and no mapping, under
+  //    shear and stretch, on the braid (anisotropic Ward) and on the whole object.
+  {
+    const int braid_part = world->scene().FindPart("braid");
+    const int braid = braid_part >= 0 ? world->scene().parts[braid_part].material : -1;
+    AffineWarp shear;
+    shear.matrix << 1, 0, 0.6, 0, 1, 0, 0, 0, 1;
+    shear.center_m = {0, 0, 0.12};
+    // Stretched by 1.6 along an axis 45° between x and z: the braid's axis and its
+    // circumference are sheared against each other, so u and v are no longer orthogonal.
+    StretchWarp stretch;
+    stretch.scale = {1.6, 1.0, 1.0};
+    stretch.axes = Eigen::AngleAxisd(std::numbers::pi / 4, Eigen::Vector3d::UnitY());
+    stretch.center_m = {-0.022, 0, 0.17};
+    // The braid hangs at −x: the view from the table's opposite side sees it.
+    const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
+    const Eigen::Vector3d light = cr.lamp_in_acq[bstep][lamp];
+    for (const auto& [wname, warp] : std::vector<std::pair<std::string, Warp>>{
+             {"shear", Warp({shear})}, {"stretch", Warp({stretch})}}) {
+      const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
+      const sim::Tracer warped(world->scene(), world->tracer().options(), &map);
+      FrameSpec f = ViewFrame(scene, bview);
+      f.warp = warp;
+      f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+      Image alpha;
+      std::vector<int32_t> material;
+      const Image truth = TruthImage(warped, f.camera.intrinsics, f.camera.cam_from_object, light,
+                                     lamp_intensity, &alpha, &material);
+      std::vector<uint8_t> object = render::testing::ObjectMask(alpha), braid_mask = object;
+      int64_t braid_pixels = 0;
+      for (size_t i = 0; i < braid_mask.size(); ++i) {
+        braid_mask[i] = braid_mask[i] && material[i] == braid;
+        braid_pixels += braid_mask[i];
+      }
+      double psnr_l = 0, psnr_l_all = 0;
+      for (const char* mapping : {"rigid", "inverse_jacobian", "none"}) {
+        RenderOptions mo = ro;
+        mo.mapping = mapping;
+        FrameRenderer r(scene, mo);
+        Image img;
+        r.Render(f, &img);
+        // The braid's error against the whole object's peak: its own peak is a dim highlight.
+        const double pb = render::testing::ObjectPsnr(img, truth, braid_mask,
+                                                      render::testing::MaskPeak(truth, object));
+
+        const double pa = render::testing::ObjectPsnr(img, truth, object);
+        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the braid", wname, mapping), pb, "dB");
+        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object", wname, mapping), pa, "dB");
+        if (std::string(mapping) == "rigid") {
+          psnr_l = pb;
+          psnr_l_all = pa;
+        } else {
+          rep->AddTarget(fmt::format("{}: L minus {} on the braid", wname, mapping), psnr_l - pb,
+                         "dB", ">=", 0, "issue 8 (L must be best)");
+          rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping),
+                         psnr_l_all - pa, "dB");
+        }
+      }
+      rep->AddFigure(fmt::format("{}: braid pixels", wname), double(braid_pixels), "px");
+    }
+  }
+  // 5. Invariance: a rigid warp with the camera and the light moved by the same motion.
+  {
+    FrameSpec base = ViewFrame(scene, view);
+    base.camera.cam_from_object = Rigid3d::LookAt({0.7, -0.6, 0.5}, {0, 0, 0.1}, {0, 0, 1});
+    base.lights.push_back({true, Eigen::Vector3d(0.4, 0.9, 1.0), Eigen::Vector3d::Ones()});
+    RigidWarp rw;
+    rw.rotation = Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.2, -0.3, 1).normalized());
+    rw.translation_m = {0.1, -0.05, 0.02};
+    rw.center_m = {0, 0, 0.1};
+    const Rigid3d object_from_acq(rw.rotation,
+                                  rw.center_m + rw.translation_m - rw.rotation * rw.center_m);
+    FrameSpec moved = base;
+    moved.warp = Warp({rw});
+    moved.camera.cam_from_object = base.camera.cam_from_object * object_from_acq.Inverse();
+    for (LightSample& l : moved.lights)
+      l.position_or_direction = object_from_acq * l.position_or_direction;
+    FrameRenderer a(scene, ro), b(scene, ro);
+    Image ia, ib;
+    a.Render(base, &ia);
+    b.Render(moved, &ib);
+    const std::vector<uint8_t> all(ia.pixels(), 1);
+    rep->AddTarget("rigid invariance: PSNR moved against still",
+                   std::min(200.0, render::testing::ObjectPsnr(ib, ia, all)), "dB", ">=", 50,
+                   "issue 8");
+  }
+  // 6. Stress: fold, collapse, mirror; a light on the surface; every view occluded for some
+  //    surfels; object scales 1e-3 and 1e3.
+  {
+    StretchWarp mirror;
+    mirror.scale = {-1, 1, 1};
+    AffineWarp collapse;
+    collapse.matrix = Eigen::Matrix3d::Identity();
+    collapse.matrix(2, 2) = 0;
+    SinusoidalWarp fold;
+    fold.amplitude_m = 0.04;
+    fold.wavelength_m = 0.02;
+    int64_t non_finite = 0, fallbacks = 0, light_skips = 0, nearest = 0, relaxed = 0;
+    for (const Warp& w : {Warp({mirror}), Warp({collapse}), Warp({fold})}) {
+      FrameSpec f = ViewFrame(scene, view);
+      f.warp = w;
+      f.lights.push_back({true, scene.surfels.p0.col(0), Eigen::Vector3d::Ones()});
+      f.lights.push_back({true, cr.lamp_in_acq[step][0], Eigen::Vector3d::Ones()});
+      FrameRenderer r(scene, ro);
+      Image img;
+      const FrameStats st = r.Render(f, &img);
+      non_finite += st.non_finite_pixels + (r.colours().allFinite() ? 0 : 1);
+      fallbacks += st.impostor.surfels - st.impostor.regular;
+      light_skips += st.light_skips;
+      nearest += st.view_blend.nearest;
+      relaxed += st.view_blend.relaxed;
+    }
+    rep->AddTarget("stress warps: non-finite pixels or colours", double(non_finite), "", "<=", 0,
+                   "issue 8");
+    rep->AddFigure("stress warps: impostor fall-backs", double(fallbacks), "surfels");
+    rep->AddFigure("stress warps: light skips (on or behind the surface)", double(light_skips),
+                   "pairs");
+    rep->AddFigure("stress warps: view fall-backs relaxed + nearest", double(relaxed + nearest),
+                   "queries");
+  }
+  fs::remove_all(root);
+}
+
+// ---- doll scale, synthetic ----
+
+// 6 cameras × 72 steps of a sphere of radius 0.15 m at 1 m, 4 lamps × 15 arm positions at 1.5 m.
+CalibratedRig DollScaleRig(int side) {
+  CalibratedRig rig;
+  const double f = side * 1.6;
+  for (int c = 0; c < 6; ++c)
+    rig.cameras.push_back(
+        {fmt::format("cam{}", c),
+         CameraIntrinsics::Pinhole(side, side, f, f, 0.5 * (side - 1), 0.5 * (side - 1))});
+  rig.steps = 72;
+  rig.lamps_per_position = 4;
+  rig.arm_positions = 15;
+  rig.lamp_model = LampModel::kNear;
+  for (int s = 0; s < rig.steps; ++s) {
+    const double table = 2 * std::numbers::pi * s / rig.steps;
+    rig.table_deg.push_back(table * 180 / std::numbers::pi);
+    for (int c = 0; c < 6; ++c) {
+      const double el = (5 + 15.0 * c) * std::numbers::pi / 180;
+      const Eigen::Vector3d eye(std::cos(el) * std::cos(table), std::cos(el) * std::sin(table),
+                                std::sin(el));
+      rig.cam_from_acq.push_back(Rigid3d::LookAt(eye, Eigen::Vector3d::Zero(), {0, 0, 1}));
+    }
+    std::vector<Eigen::Vector3d> lamps;
+    for (int a = 0; a < 15; ++a)
+      for (int j = 0; j < 4; ++j) {
+        const double az = table + 2 * std::numbers::pi * a / 15 + 0.3;
+        const double el = (10 + 20.0 * j) * std::numbers::pi / 180;
+        lamps.push_back(1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az),
+                                              std::cos(el) * std::sin(az), std::sin(el)));
+      }
+    rig.lamp_in_acq.push_back(lamps);
+  }
+  return rig;
+}
+
+// A reflectance file of the rig's views: the blocks inside the sphere's image stored with K
+// components of seeded random data (speed does not depend on the values).
+void WriteSyntheticReflectance(const fs::path& path, const CalibratedRig& rig, int components) {
+  const int side = rig.cameras[0].intrinsics.width, B = 8, L = rig.NumLampDirections();
+  build::ReflectanceWriter w(path, rig.NumViews(), L, B);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    build::CompressedView cv;
+    cv.width = cv.height = side;
+    cv.lamps = L;
+    cv.block_size = B;
+    cv.blocks_x = cv.blocks_y = (side + B - 1) / B;
+    cv.slot.assign(cv.blocks_x * cv.blocks_y, -1);
+    const double r_px = rig.cameras[0].intrinsics.fx() * 0.15 / 1.0 + 2 * B;
+    const int n = cv.BlockSamples();
+    for (int by = 0; by < cv.blocks_y; ++by)
+      for (int bx = 0; bx < cv.blocks_x; ++bx) {
+        const double dx = (bx + 0.5) * B - 0.5 * side, dy = (by + 0.5) * B - 0.5 * side;
+        if (dx * dx + dy * dy > r_px * r_px) continue;
+        cv.slot[by * cv.blocks_x + bx] = int32_t(cv.num_components.size());
+        cv.num_components.push_back(uint16_t(components));
+        cv.mean_scale.push_back(1.f);
+        cv.sigma_offset.push_back(uint32_t(cv.sigma.size()));
+        cv.half_offset.push_back(uint64_t(cv.halves.size()));
+        for (int k = 0; k < components; ++k) cv.sigma.push_back(0.1f / (k + 1));
+        for (int j = 0; j < n + L * components + n * components; ++j)
+          cv.halves.push_back(build::FloatToHalf(j < n ? 0.5f + 0.2f * u(rng) : u(rng)));
+      }
+    w.Add(cv);
+  }
+  w.Commit();
+}
+
+double PeakRssMiB() {
+  const std::string s = ReadFile("/proc/self/status");
+  const size_t at = s.find("VmHWM:");
+  return at == std::string::npos ? 0 : std::stod(s.substr(at + 6)) / 1024;
+}
+
+double HeapMiB() {
+  const struct mallinfo2 m = mallinfo2();
+  return double(m.uordblks + m.hblkhd) / (1024.0 * 1024.0);
+}
+
+void SpeedPart(const BenchOptions& o, SuiteReport* rep) {
+  const int n = o.doll ? 530000 : 100000;
+  const int view_side = 192;
+  const fs::path file =
+      fs::temp_directory_path() / fmt::format("srf_render_bench_{}.srfr", ::getpid());
+  RenderScene scene;
+  scene.rig = DollScaleRig(view_side);
+  const render::ImpostorSurfels s = FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d::Zero());
+  scene.surfels = s;
+  scene.n0 = s.p0 / 0.15;
+  WriteSyntheticReflectance(file, scene.rig, 4);
+  scene.reflectance = std::make_unique<build::ReflectanceFile>(file);
+  // A convex sphere: view i sees a surfel exactly when it faces the camera.
+  scene.visibility = render::SurfelVisibility(n, scene.rig.NumViews());
+  ParallelFor(n, [&](int64_t i, int) {
+    for (int v = 0; v < scene.rig.NumViews(); ++v) {
+      const bool sees =
+          scene.n0.col(i).dot(scene.rig.cam_from_acq[v].Center() - scene.surfels.p0.col(i)) > 0;
+      scene.visibility.Set(i, v, sees, sees);
+    }
+  });
+  scene.Finish();
+  FrameSpec f;
+  f.camera.intrinsics = CameraIntrinsics::Pinhole(512, 512, 900, 900, 255.5, 255.5);
+  f.camera.cam_from_object = Rigid3d::LookAt({0.6, -0.6, 0.35}, {0, 0, 0}, {0, 0, 1});
+  for (int l = 0; l < 5; ++l) {
+    const double az = 0.9 * l - 1.5;
+    f.lights.push_back({true, Eigen::Vector3d(std::cos(az), std::sin(az), 0.3 + 0.2 * l) * 1.4,
+                        Eigen::Vector3d(1.0, 0.9 - 0.1 * l, 0.6 + 0.1 * l)});
+  }
+  SinusoidalWarp wave;
+  wave.amplitude_m = 0.015;
+  wave.wavelength_m = 0.12;
+  f.warp = Warp({wave});
+  rep->AddFigure("speed workload: surfels", n, "surfels");
+  rep->AddFigure("speed workload: views x lamps",
+                 double(scene.rig.NumViews()) * scene.rig.NumLampDirections(), "images");
+  rep->AddFigure("speed workload: reflectance file",
+                 double(scene.reflectance->file_bytes()) / (1 << 20), "MiB");
+  rep->AddFigure("threads", ThreadCount(), "threads");
+  double heap = 0;
+  for (const char* preset : {"fast", "balanced", "best"}) {
+    RenderOptions ro;
+    RenderOptions::FromPreset(preset, &ro);
+    FrameRenderer r(scene, ro);
+    Image img;
+    FrameStats st;
+    const double t = MedianSeconds(o.repeats, [&] { st = r.Render(f, &img); });
+    heap = std::max(heap, HeapMiB());  // with the renderer and its buffers alive
+    const std::string tag = fmt::format("preset {}", preset);
+    if (std::string(preset) == "balanced") {
+      rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 1.0,
+                     "issue 8 (doll scale with --doll)");
+    } else {
+      rep->AddFigure(tag + ": frame time", t, "s");
+    }
+    rep->AddFigure(tag + ": visible surfels", double(st.visible), "surfels");
+    rep->AddFigure(tag + ": shading operations", double(st.shading.ops), "ops");
+    rep->AddFigure(tag + ": block cache hit rate", st.shading.HitRate(), "");
+    rep->AddFigure(tag + ": time impostor", st.seconds_impostor, "s");
+    rep->AddFigure(tag + ": time visibility", st.seconds_visibility, "s");
+    rep->AddFigure(tag + ": time queries (ULR)", st.seconds_queries, "s");
+    rep->AddFigure(tag + ": time shading", st.seconds_shading, "s");
+    rep->AddFigure(tag + ": time splat", st.seconds_splat, "s");
+  }
+  // Sorted against naive order, the same operations through the same cache size.
+  {
+    RenderOptions sorted, naive;
+    naive.sorted = false;
+    FrameRenderer a(scene, sorted), b(scene, naive);
+    Image img;
+    FrameStats sa, sb;
+    const int reps = std::max(1, o.repeats / 2);
+    const double ta = MedianSeconds(reps, [&] { sa = a.Render(f, &img); });
+    const double tb = MedianSeconds(reps, [&] { sb = b.Render(f, &img); });
+    rep->AddFigure("shading time sorted", sa.seconds_shading, "s");
+    rep->AddFigure("shading time naive", sb.seconds_shading, "s");
+    rep->AddFigure("shading naive / sorted", sb.seconds_shading / sa.seconds_shading, "x");
+    rep->AddFigure("frame naive / sorted", tb / ta, "x");
+    rep->AddFigure("block decodes naive / sorted",
+                   double(sb.shading.decodes) / double(std::max<int64_t>(1, sa.shading.decodes)),
+                   "x");
+  }
+  // Indexed against brute-force ULR over the frame's view queries.
+  {
+    FrameRenderer r(scene, {});
+    Image img;
+    r.Render(f, &img);
+    std::vector<int64_t> ids;
+    for (int64_t i = 0; i < n; ++i)
+      if (!r.skip()[i]) ids.push_back(i);
+    const Eigen::Vector3d eye = f.camera.cam_from_object.Center();
+    auto run = [&](bool brute) {
+      std::vector<render::BlendStats> stats(ThreadCount());
+      ParallelFor(int64_t(ids.size()), [&](int64_t j, int t) {
+        const int64_t i = ids[j];
+        const Eigen::Vector3d v =
+            (r.frames().AcqFromObject(i) * (eye - r.frames().p.col(i)).normalized());
+        render::BlendList out;
+        auto vis = [&](int view, bool relaxed) { return scene.visibility.Sees(i, view, relaxed); };
+        if (brute)
+          scene.views->BlendBruteForce(scene.surfels.p0.col(i), v, 3, vis, &out, &stats[t]);
+        else
+          scene.views->Blend(scene.surfels.p0.col(i), v, 3, vis, &out, &stats[t]);
+      });
+    };
+    const double ti = MedianSeconds(o.repeats, [&] { run(false); });
+    const double tb = MedianSeconds(std::max(1, o.repeats / 2), [&] { run(true); });
+    rep->AddFigure("ULR view queries per second, indexed", double(ids.size()) / ti, "queries/s");
+    rep->AddFigure("ULR brute force / indexed", tb / ti, "x");
+  }
+  rep->AddFigure("peak resident memory (reflectance file mapped)", PeakRssMiB(), "MiB");
+  rep->AddTarget("heap in use while rendering", heap, "MiB", "<=", 1024, "issue 8");
+  rep->AddFigure("visibility bits", double(scene.visibility.bytes()) / (1 << 20), "MiB");
+  scene.reflectance.reset();
+  fs::remove(file);
+}
+
+}  // namespace
+
+void RenderSuite(const BenchOptions& o, SuiteReport* rep) {
+  AccuracyPart(o, rep);
+  SpeedPart(o, rep);
+}
+
+}  // namespace srf::bench
