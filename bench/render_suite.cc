@@ -309,8 +309,8 @@ CalibratedRig DollScaleRig(int side) {
       for (int j = 0; j < 4; ++j) {
         const double az = table + 2 * std::numbers::pi * a / 15 + 0.3;
         const double el = (10 + 20.0 * j) * std::numbers::pi / 180;
-        lamps.push_back(1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az),
-                                              std::cos(el) * std::sin(az), std::sin(el)));
+        lamps.emplace_back(1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az),
+                                                 std::cos(el) * std::sin(az), std::sin(el)));
       }
     rig.lamp_in_acq.push_back(lamps);
   }

@@ -133,9 +133,10 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
 void RenderSuite(const BenchOptions& o, SuiteReport* rep);
 
 const std::map<std::string, SuiteFn>& Suites() {
-  static const std::map<std::string, SuiteFn> kSuites = {
-      {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite},
-      {"render", RenderSuite}};
+  static const std::map<std::string, SuiteFn> kSuites = {{"impostor", ImpostorSuite},
+                                                         {"intrinsics", IntrinsicsSuite},
+                                                         {"pca", PcaSuite},
+                                                         {"render", RenderSuite}};
   return kSuites;
 }
 
