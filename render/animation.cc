@@ -17,7 +17,7 @@ namespace {
 Eigen::Vector3d Vec(YamlMap& m, const std::string& key, const Eigen::Vector3d& fallback) {
   if (!m.Has(key)) return fallback;
   const std::vector<double> v = m.GetVector(key, 3);
-  const Eigen::Vector3d x(v[0], v[1], v[2]);
+  Eigen::Vector3d x(v[0], v[1], v[2]);
   if (!x.allFinite()) throw m.ErrorAt(key, "three finite numbers");
   return x;
 }
@@ -45,7 +45,7 @@ LightKey ParseLightKey(YamlMap& m, LightType type, const LightKey& previous, boo
 
 AnimatedLight ParseLight(YamlMap& m, const fs::path& base) {
   AnimatedLight light;
-  const std::string type = m.Get<std::string>("type");
+  const auto type = m.Get<std::string>("type");
   if (type == "point") {
     light.type = LightType::kPoint;
   } else if (type == "directional") {
@@ -61,7 +61,7 @@ AnimatedLight ParseLight(YamlMap& m, const fs::path& base) {
     eo.rows = m.Get<int>("rows", eo.rows, Check::kPositive);
     eo.threshold = m.Get<double>("threshold", eo.threshold, Check::kNonNegative);
     if (std::string e = eo.Check(); !e.empty()) throw m.ErrorAt("rows", e);
-    const std::string name = m.Get<std::string>("file");
+    const auto name = m.Get<std::string>("file");
     const fs::path path = fs::path(name).is_absolute() ? fs::path(name) : base / name;
     if (!fs::exists(path))
       throw m.ErrorAt("file", fmt::format("an existing EXR, {}", path.string()));

@@ -60,14 +60,14 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
                              Eigen::Matrix3Xf* colours) {
   std::vector<ShadingOp>& ops = *ops_in;
   CHECK(begin >= 0 && begin <= end && end <= colours->cols());
-  const int64_t n = int64_t(ops.size());
+  const auto n = int64_t(ops.size());
   const int B = file_->block_size();
   const int views = file_->num_views();
 
   if (options_.order == ShadingOrder::kSorted && n > 1) {
     // Counting sort by view (stable), then each view's operations by (block, lamp, position).
     bucket_.assign(views + 1, 0);
-    keys_.resize(n);
+    pairs_.resize(n);
     for (const ShadingOp& op : ops) {
       CHECK(op.view < views);
       ++bucket_[op.view + 1];
@@ -82,19 +82,19 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
       const int64_t a = bucket_[v], b = bucket_[v + 1];
       if (a == b) return;
       const build::ReflectanceView& rv = file_->View(int(v));
+      // (block << 16 | lamp, position) pairs sorted contiguously: a total order, so the result
+      // does not depend on the sort's stability.
       for (int64_t j = a; j < b; ++j) {
         const ShadingOp& op = ops[order_[j]];
-        const int x = std::clamp(int(std::floor(op.x)), 0, rv.width() - 1);
-        const int y = std::clamp(int(std::floor(op.y)), 0, rv.height() - 1);
+        const int x = int(std::clamp(std::floor(op.x), 0.f, float(rv.width() - 1)));
+        const int y = int(std::clamp(std::floor(op.y), 0.f, float(rv.height() - 1)));
         const uint64_t block = uint64_t(y / B) * rv.blocks_x() + uint64_t(x / B);
-        keys_[order_[j]] = block << 16 | op.lamp;
+        pairs_[j] = {block << 16 | op.lamp, order_[j]};
       }
-      std::sort(order_.begin() + a, order_.begin() + b, [&](uint32_t i, uint32_t j) {
-        return keys_[i] != keys_[j] ? keys_[i] < keys_[j] : i < j;
-      });
+      std::sort(pairs_.begin() + a, pairs_.begin() + b);
     });
     sorted_.resize(n);
-    ParallelFor(n, [&](int64_t j, int) { sorted_[j] = ops[order_[j]]; });
+    ParallelFor(n, [&](int64_t j, int) { sorted_[j] = ops[pairs_[j].second]; });
     ops.swap(sorted_);
   }
 
@@ -113,28 +113,47 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
       CHECK(op.surfel >= begin && op.surfel < end);
       const build::ReflectanceView& rv = file_->View(op.view);
       CHECK(op.lamp < rv.lamps());
-      const float fx0 = std::floor(op.x), fy0 = std::floor(op.y);
-      const float ax = op.x - fx0, ay = op.y - fy0;
+      // Clamped before the conversion to int: a position far outside the image reads its edge.
+      const float fx0 = std::clamp(std::floor(op.x), -1.f, float(rv.width()));
+      const float fy0 = std::clamp(std::floor(op.y), -1.f, float(rv.height()));
+      const float ax = std::clamp(op.x - fx0, 0.f, 1.f), ay = std::clamp(op.y - fy0, 0.f, 1.f);
       const int x0 = int(fx0), y0 = int(fy0);
       float rgb[3] = {0, 0, 0};
       float wsum = 0;
-      for (int tap = 0; tap < 4; ++tap) {
-        const int dx = tap & 1, dy = tap >> 1;
-        const float w = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
-        if (w <= 0) continue;
-        const int x = std::clamp(x0 + dx, 0, rv.width() - 1);
-        const int y = std::clamp(y0 + dy, 0, rv.height() - 1);
-        const int32_t slot = rv.Slot(x / B, y / B);
-        if (slot < 0) continue;
+      // The block of one tap through the cache (decoded on a miss); null when not stored.
+      auto block_data = [&](int bx, int by) -> const float* {
+        const int32_t slot = rv.Slot(bx, by);
+        if (slot < 0) return nullptr;
         const uint64_t tag = uint64_t(op.view) << 40 | uint64_t(slot) << 16 | op.lamp;
         const uint32_t line = Line(tag, mask);
         float* data = s.data.data() + size_t(line) * samples;
         if (s.tag[line] != tag) {
           one.lamp = op.lamp;
-          rv.DecodeBlock(x / B, y / B, {&one, 1}, data);
+          rv.DecodeBlock(bx, by, {&one, 1}, data);
           s.tag[line] = tag;
           ++s.stats.decodes;
         }
+        return data;
+      };
+      const int xa = std::clamp(x0, 0, rv.width() - 1), xb = std::clamp(x0 + 1, 0, rv.width() - 1);
+      const int ya = std::clamp(y0, 0, rv.height() - 1),
+                yb = std::clamp(y0 + 1, 0, rv.height() - 1);
+      const float* same = nullptr;  // all four taps in one block: one cache look-up
+      if (xa / B == xb / B && ya / B == yb / B) {
+        same = block_data(xa / B, ya / B);
+        if (!same) {
+          ++s.stats.ops;
+          ++s.stats.unstored;
+          continue;
+        }
+      }
+      for (int tap = 0; tap < 4; ++tap) {
+        const int dx = tap & 1, dy = tap >> 1;
+        const float w = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
+        if (w <= 0) continue;
+        const int x = dx ? xb : xa, y = dy ? yb : ya;
+        const float* data = same ? same : block_data(x / B, y / B);
+        if (!data) continue;
         const float* px = data + 3 * ((y % B) * B + x % B);
         rgb[0] += w * px[0];
         rgb[1] += w * px[1];

@@ -27,6 +27,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -82,7 +83,7 @@ class Shader {
   const build::ReflectanceFile* file_;
   ShadingOptions options_;
   std::vector<Scratch> scratch_;  // per thread
-  std::vector<uint64_t> keys_;
+  std::vector<std::pair<uint64_t, uint32_t>> pairs_;
   std::vector<uint32_t> order_;
   std::vector<int64_t> bucket_;
   std::vector<ShadingOp> sorted_;

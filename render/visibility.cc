@@ -63,7 +63,7 @@ SurfelVisibility SurfelVisibility::FromDepthMaps(const CalibratedRig& rig,
     const Rigid3d& cam_from_acq = rig.cam_from_acq[v];
     const Eigen::Vector3d centre = cam_from_acq.Center();
     const int bit = v & 63;
-    const size_t word = size_t(v >> 6);
+    const auto word = size_t(v >> 6);
     // Each surfel's words are written by one thread only (chunks are disjoint), one view at a time.
     ParallelFor(p0.cols(), [&](int64_t s, int) {
       const Eigen::Vector3d p = p0.col(s);

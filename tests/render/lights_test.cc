@@ -114,6 +114,17 @@ TEST(AnimationTest, TheWaveFileIsAnAnimation) {
   EXPECT_EQ(a.frames, 49);
 }
 
+TEST(AnimationTest, EveryShippedAnimationParses) {
+  int count = 0;
+  for (const auto& e : fs::directory_iterator(std::string(SRF_SOURCE_DIR) + "/configs/anims")) {
+    if (e.path().extension() != ".yaml") continue;
+    const Animation a = LoadAnimation(e.path().string());
+    EXPECT_GE(a.frames, 1) << e.path();
+    ++count;
+  }
+  EXPECT_GE(count, 2);
+}
+
 TEST(AnimationTest, ErrorsNameTheKeyAndLine) {
   try {
     ParseAnimation(
