@@ -26,5 +26,6 @@ std::vector<Registered> RegisterHw(CLI::App* parent);
 std::vector<Registered> RegisterBench(CLI::App* parent);
 std::vector<Registered> RegisterSim(CLI::App* parent);
 std::vector<Registered> RegisterReport(CLI::App* parent);
+std::vector<Registered> RegisterRender(CLI::App* parent);
 
 }  // namespace srf::cli

@@ -64,3 +64,9 @@ srf_add_test(srf_bench_tests SOURCES bench/report_test.cc bench/pareto_test.cc
 # The numerical stress suite (issue 9 item 5): bounds at the edges, run in CI.
 srf_add_test(srf_stress_tests SOURCES stress/stress_test.cc
   LIBS srf_acquire srf_build srf_render srf_core)
+
+# The renderer's frames on a tiny simulated scan (tests/render/sim_scan_fixture.h), lights and
+# animation files.
+srf_add_test(srf_render_frame_tests
+  SOURCES render/frame_renderer_test.cc render/lights_test.cc
+  LIBS srf_render srf_sim)
