@@ -25,5 +25,7 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent);
 std::vector<Registered> RegisterHw(CLI::App* parent);
 std::vector<Registered> RegisterBench(CLI::App* parent);
 std::vector<Registered> RegisterSim(CLI::App* parent);
+std::vector<Registered> RegisterBuild(CLI::App* parent);
+std::vector<Registered> RegisterVerify(CLI::App* parent);
 
 }  // namespace srf::cli

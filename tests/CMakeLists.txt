@@ -45,6 +45,11 @@ srf_add_test(srf_build_tests
   SOURCES build/pca_test.cc build/reflectance_file_test.cc
   LIBS srf_build)
 
+# The build stage on simulated scans (silhouettes, hull, surfels, visibility, srf build/verify).
+srf_add_test(srf_build_stage_tests
+  SOURCES build/hull_test.cc build/stage_test.cc
+  LIBS srf_build srf_sim opencv_imgproc)
+
 # The GigE Vision fake binds the GVCP port on 127.0.0.1, as the hw tests' fakes do.
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc

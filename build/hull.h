@@ -1,0 +1,161 @@
+#pragma once
+// The visual hull by octree carving (DESIGN.md 5.5), and its surface.
+//
+// Each silhouette is turned into a signed distance sd(u) in pixels (negative inside the mask,
+// the boundary half-way between an inside and an outside pixel centre; exact Euclidean distance
+// transform, bilinear between pixel centres, stored in quarter pixels and saturated at 31.75 px
+// in a crop around the mask). A cell of the octree (centre c, half-diagonal R) is tested against
+// view v by projecting c to u and bounding the projection of its ball of radius R by a disc of
+// radius r(c) (the pinhole's magnification at c's depth and field angle, times the largest
+// stretch of the lens distortion over the image, plus margin_px). Then, conservatively:
+//
+//   sd(u) >= r   the whole cell projects outside the silhouette: v rejects it
+//   sd(u) <= -r  the whole cell projects inside the silhouette: v keeps it wholly
+//   otherwise    the projection touches the silhouette's edge: undecided
+//
+// A point outside the image is outside every silhouette; a cell reaching behind a camera is
+// undecided. A cell is carved when more than `tolerance_views` views reject it (so one bad
+// mask does not cut the object), interior when every view that does not reject it keeps it
+// wholly, and otherwise split, down to `depth`, where undecided cells are kept. Hence every
+// point that projects inside all silhouettes but at most M is inside the kept cells: the hull
+// contains the object whenever the masks contain it.
+//
+// The root cube: the region every camera sees (grid points in front of every camera, inside
+// every image, above the table top z = floor_z) gives a box; a carving to depth 5 inside it
+// gives the hull's bounding box, and the final carving runs in the cube around that. The
+// effective resolution is 2^depth cells along the cube's side.
+//
+// Surface: the hull's implicit function, in metres,
+//
+//   phi(p) = max( the (M+1)-th largest over views of sd_v(u_v(p)) z_v(p) / f_v,
+//                 floor_z - p.z,  distance outside the cube )
+//
+// (phi < 0 inside) is sampled at the corners of the finest undecided cells, and the surface is
+// extracted by naive surface nets: one vertex per finest cell whose corners change sign, at the
+// mean of its edges' zero crossings; one quad per sign-changing lattice edge, joining the four
+// cells around it, split into two triangles, facing outwards. The mesh is closed.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core/mat.hpp>
+
+#include "core/camera.h"
+#include "core/geometry.h"
+
+namespace srf::build {
+
+struct HullOptions {
+  int depth = 8;            // octree depth of the finest cell: 2^depth cells per side
+  int tolerance_views = 0;  // a cell survives when at most this many views reject it
+  double margin_px = 1.0;   // added to every projected cell radius
+  double floor_z = 0.0;     // the table top in acq (nothing below it is the object)
+  template <typename V>
+  void Visit(V&& v) {
+    v("depth", depth, "hull: octree depth (2^depth cells along the hull's bounding cube)");
+    v("tolerance_views", tolerance_views,
+      "hull: a cell survives when at most this many views reject it");
+    v("margin_px", margin_px, "hull: pixels added to every projected cell radius");
+    v("floor_z", floor_z, "hull: height of the table top in the acq frame, metres");
+  }
+  std::string Check() const;
+};
+
+// One view's silhouette as the carving uses it.
+class SilhouetteView {
+ public:
+  SilhouetteView() = default;
+  // mask: CV_8UC1, non-zero inside, the camera's image size (CHECK).
+  SilhouetteView(const CameraIntrinsics& camera, const Rigid3d& cam_from_acq, const cv::Mat& mask);
+
+  // Signed distance in pixels at pixel coordinates (u, v), saturated at +-kSaturation.
+  float SignedDistance(double u, double v) const;
+  static constexpr float kSaturation = 31.75f;
+
+  // The view's test of a ball: -1 rejects (outside), +1 keeps wholly (inside), 0 undecided.
+  int ClassifyBall(const Eigen::Vector3d& c_in_acq, double radius, double margin_px) const;
+  // sd at the projection of p, in metres at p's depth (sd * z / f); +1 behind the camera.
+  double PointValue(const Eigen::Vector3d& p_in_acq) const;
+
+  const CameraIntrinsics& camera() const { return camera_; }
+  Eigen::Vector3d Centre() const { return -(r_.transpose() * t_); }  // in acq
+  Eigen::Vector3d Axis() const { return r_.row(2).transpose(); }     // optical axis in acq
+  // Projects p; false when behind the camera.
+  bool Project(const Eigen::Vector3d& p_in_acq, Eigen::Vector2d* uv, double* z) const;
+
+ private:
+  CameraIntrinsics camera_;
+  Eigen::Matrix3d r_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t_ = Eigen::Vector3d::Zero();
+  double f_max_ = 0, stretch_ = 1;
+  int x0_ = 0, y0_ = 0, w_ = 0, h_ = 0;  // the crop in pixel coordinates (may pass the edge)
+  std::vector<int8_t> sd_;               // quarter pixels, row-major over the crop
+};
+
+// The largest singular value of the lens distortion's Jacobian (normalized to distorted
+// coordinates) over the image and a margin around it; 1 for a pinhole. Used to bound a ball's
+// projected radius.
+double DistortionStretch(const CameraIntrinsics& camera);
+
+struct HullLevelStats {
+  int64_t tested = 0, carved = 0, interior = 0, split = 0, kept = 0;
+};
+
+struct VisualHull {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // the root cube's lowest corner
+  double size = 0;                                   // the root cube's side
+  int depth = 0;
+  int tolerance_views = 0;
+  double floor_z = 0;
+  Eigen::AlignedBox3d common_view;  // the box every camera sees
+  // Kept leaves as packed integer coordinates at their level (Pack below), sorted, per level:
+  // interior[k] at level k, and the undecided cells of the finest level.
+  std::vector<std::vector<uint64_t>> interior;
+  std::vector<uint64_t> boundary;
+  std::vector<HullLevelStats> levels;
+  double seconds = 0;
+
+  double CellSize() const { return size / double(int64_t(1) << depth); }
+  // True when p lies in a kept cell.
+  bool Contains(const Eigen::Vector3d& p) const;
+  int64_t KeptCells() const;
+  // Volume of the kept cells, m^3.
+  double Volume() const;
+
+  static uint64_t Pack(int64_t i, int64_t j, int64_t k) {
+    return (uint64_t(i) << 42) | (uint64_t(j) << 21) | uint64_t(k);
+  }
+  static void Unpack(uint64_t key, int64_t* i, int64_t* j, int64_t* k) {
+    *i = int64_t(key >> 42), *j = int64_t((key >> 21) & 0x1fffff), *k = int64_t(key & 0x1fffff);
+  }
+};
+
+// The box that every view sees above floor_z (see the header comment).
+Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, double floor_z);
+
+// Carves the hull from the views' silhouettes (parallel over cells, deterministic).
+// InputError when there is no view, or when nothing survives (the masks do not agree).
+VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions& options);
+
+// A triangle mesh: positions and unit normals per vertex, three vertex indices per face.
+struct TriangleMeshF {
+  double cell_size = 0;  // the finest cell of the hull it came from (0: unknown)
+  std::vector<float> xyz, normal;
+  std::vector<int32_t> faces;
+  int64_t NumVertices() const { return int64_t(xyz.size() / 3); }
+  int64_t NumFaces() const { return int64_t(faces.size() / 3); }
+  Eigen::Vector3d Vertex(int64_t i) const { return {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}; }
+  double Area() const;
+};
+
+// The hull's surface by surface nets over phi (header comment).
+TriangleMeshF ExtractHullSurface(const VisualHull& hull, const std::vector<SilhouetteView>& views);
+
+// The hull's implicit function phi at p (metres, negative inside).
+double HullValue(const VisualHull& hull, const std::vector<SilhouetteView>& views,
+                 const Eigen::Vector3d& p);
+
+}  // namespace srf::build

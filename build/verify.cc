@@ -1,0 +1,84 @@
+#include "build/verify.h"
+
+#include <map>
+
+#include <fmt/format.h>
+
+#include "build/mesh_ply.h"
+#include "build/reflectance_file.h"
+#include "core/error.h"
+#include "core/scan.h"
+#include "core/surfels.h"
+
+namespace srf::build {
+
+std::string VerifyReport::Summary() const {
+  std::string s;
+  for (const auto& p : problems) s += fmt::format("{}: {}\n", p.path, p.what);
+  s += ok() ? fmt::format("{} files verified, all intact\n", files_checked)
+            : fmt::format("{} files verified, {} problems\n", files_checked, problems.size());
+  return s;
+}
+
+VerifyReport VerifyScan(const fs::path& scan_root) {
+  const ScanFolder scan = ScanFolder::Open(scan_root);
+  VerifyReport report;
+  const nlohmann::json& stages = scan.manifest().value("stages", nlohmann::json::array());
+  // Producer of each output: path -> (digest, stage).
+  std::map<std::string, std::pair<std::string, std::string>> produced;
+  std::map<std::string, std::vector<std::pair<std::string, std::string>>> consumed;
+  for (const auto& rec : stages) {
+    const std::string stage = rec.value("stage", "?");
+    if (rec.contains("outputs"))
+      for (const auto& [path, digest] : rec["outputs"].items())
+        produced[path] = {digest.get<std::string>(), stage};
+    if (rec.contains("inputs"))
+      for (const auto& [path, digest] : rec["inputs"].items())
+        consumed[path].push_back({digest.get<std::string>(), stage});
+  }
+  std::map<std::string, std::string> actual;
+  auto digest = [&](const std::string& path) -> const std::string& {
+    auto it = actual.find(path);
+    if (it != actual.end()) return it->second;
+    const fs::path full = scan.Path(path);
+    std::string d = fs::is_regular_file(full) ? Sha256File(full) : "missing";
+    ++report.files_checked;
+    return actual.emplace(path, std::move(d)).first->second;
+  };
+  for (const auto& [path, rec] : produced) {
+    if (rec.first == "missing") continue;
+    const std::string& d = digest(path);
+    if (d == "missing")
+      report.problems.push_back({path, fmt::format("missing (written by {})", rec.second)});
+    else if (d != rec.first)
+      report.problems.push_back(
+          {path, fmt::format("damaged: its SHA-256 differs from the one {} recorded", rec.second)});
+  }
+  for (const auto& [path, uses] : consumed) {
+    auto prod = produced.find(path);
+    for (const auto& [want, stage] : uses) {
+      if (want == "missing") continue;
+      if (prod != produced.end() && prod->second.first == want) continue;  // checked above
+      const std::string& d = digest(path);
+      if (d == "missing")
+        report.problems.push_back({path, fmt::format("missing (read by {})", stage)});
+      else if (d != want)
+        report.problems.push_back({path, fmt::format("changed since {} ran", stage)});
+    }
+  }
+  // Files with their own structure and checksums.
+  auto check = [&](const std::string& rel, const std::function<void(const fs::path&)>& fn) {
+    if (!fs::exists(scan.Path(rel))) return;
+    try {
+      fn(scan.Path(rel));
+    } catch (const Error& e) {
+      report.problems.push_back({rel, fmt::format("damaged: {}", e.what())});
+    }
+  };
+  check(kReflectanceFileName, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
+  check("hull/surfels.ply", [](const fs::path& p) { (void)ReadSurfelsPly(p); });
+  check("hull/hull.ply", [](const fs::path& p) { (void)ReadMeshPly(p); });
+  return report;
+}
+
+}  // namespace srf::build

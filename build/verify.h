@@ -1,0 +1,33 @@
+#pragma once
+// `srf verify SCAN`: every file a stage recorded in scan.json against its recorded SHA-256, and
+// the files with their own checks: the reflectance file's header, view table and every chunk's
+// CRC (build/reflectance_file.h), the surfel and hull PLY files' structure.
+//
+// A file recorded as a stage's output that is absent is "missing"; one whose digest differs is
+// "damaged". A stage's input that differs from what the stage read, when no stage produced it
+// or its producer recorded another digest, is reported as "changed since <stage> ran" (the
+// stage's outputs are stale; rerun it).
+
+#include <string>
+#include <vector>
+
+#include "core/fs.h"
+
+namespace srf::build {
+
+struct VerifyProblem {
+  std::string path;  // relative to the scan
+  std::string what;  // "missing", "damaged: ...", "changed since build-hull ran"
+};
+
+struct VerifyReport {
+  int64_t files_checked = 0;
+  std::vector<VerifyProblem> problems;
+  bool ok() const { return problems.empty(); }
+  std::string Summary() const;
+};
+
+// InputError when SCAN/scan.json cannot be read.
+VerifyReport VerifyScan(const fs::path& scan_root);
+
+}  // namespace srf::build
