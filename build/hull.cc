@@ -208,9 +208,37 @@ Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, doub
 
 namespace {
 
-// One carving of the cube (origin, size) to `depth`.
+// View lists: a cell carries the views still undecided for it and, flagged, the views that
+// reject it (a view that keeps the parent wholly keeps every child, and one that rejects it
+// rejects every child), so a cell is tested only against the views its parent left open.
+constexpr uint16_t kRejected = 0x8000;
+
+// The (M+1)-th largest of the listed views' values at p (flagged views included).
+double ListValue(const std::vector<SilhouetteView>& views, const uint16_t* list, int n, int keep,
+                 const Eigen::Vector3d& p) {
+  std::array<double, 16> top;
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = views[list[i] & ~kRejected].PointValue(p);
+    if (count < keep) {
+      int k = count++;
+      while (k > 0 && top[k - 1] < x) top[k] = top[k - 1], --k;
+      top[k] = x;
+    } else if (x > top[keep - 1]) {
+      int k = keep - 1;
+      while (k > 0 && top[k - 1] < x) top[k] = top[k - 1], --k;
+      top[k] = x;
+    }
+  }
+  // Views not listed keep the cell wholly: their values are below zero there.
+  return count >= keep ? top[keep - 1] : -1e-9;
+}
+
+// One carving of the cube (origin, size) to `depth`. leaf_lists (optional) gets each finest
+// undecided cell's view list, in the order of hull.boundary.
 VisualHull CarveCube(const std::vector<SilhouetteView>& views, const HullOptions& o,
-                     const Eigen::Vector3d& origin, double size, int depth) {
+                     const Eigen::Vector3d& origin, double size, int depth,
+                     std::vector<std::vector<uint16_t>>* leaf_lists) {
   VisualHull hull;
   hull.origin = origin;
   hull.size = size;
@@ -221,16 +249,30 @@ VisualHull CarveCube(const std::vector<SilhouetteView>& views, const HullOptions
   hull.levels.resize(size_t(depth) + 1);
   const int nv = int(views.size());
   const int m = o.tolerance_views;
+  CHECK(nv < int(kRejected));
   std::vector<uint64_t> cells = {VisualHull::Pack(0, 0, 0)};
+  // Per cell: its list in `pool` (shared by the eight children of one parent).
+  std::vector<uint16_t> pool(static_cast<size_t>(nv));
+  for (int v = 0; v < nv; ++v) pool[v] = uint16_t(v);
+  std::vector<uint32_t> list_start = {0}, list_len = {uint32_t(nv)};
+  std::vector<std::pair<uint64_t, std::vector<uint16_t>>> leaves;
   for (int level = 0; level <= depth && !cells.empty(); ++level) {
     const double h = size / double(int64_t(1) << level);
     const double radius = h * std::sqrt(3.0) / 2;
     const int chunks = NumChunks(int64_t(cells.size()));
-    std::vector<std::vector<uint64_t>> next(chunks), interior(chunks), boundary(chunks);
-    std::vector<HullLevelStats> stats(chunks);
+    struct Out {
+      std::vector<uint64_t> next, interior;
+      std::vector<uint32_t> next_start, next_len;
+      std::vector<uint16_t> pool;
+      std::vector<std::pair<uint64_t, std::vector<uint16_t>>> leaves;
+      HullLevelStats stats;
+    };
+    std::vector<Out> out(chunks);
     ParallelForChunks(int64_t(cells.size()), [&](int64_t begin, int64_t end, int t) {
-      int hint = 0;  // the view that carved the last cell rejects its neighbours too, usually
-      HullLevelStats& st = stats[t];
+      Out& o_t = out[t];
+      HullLevelStats& st = o_t.stats;
+      std::vector<uint16_t> list;
+      int hint = 0;  // the view that carved the last cell often carves its neighbours
       for (int64_t ci = begin; ci < end; ++ci) {
         int64_t i, j, k;
         VisualHull::Unpack(cells[ci], &i, &j, &k);
@@ -240,50 +282,87 @@ VisualHull CarveCube(const std::vector<SilhouetteView>& views, const HullOptions
           ++st.carved;
           continue;
         }
-        int rejects = 0, whole = 0;
-        bool carved = false;
-        for (int n = 0; n < nv; ++n) {
-          const int v = (hint + n) % nv;
-          const int r = views[v].ClassifyBall(c, radius, o.margin_px);
+        const uint16_t* parent = &pool[list_start[ci]];
+        const int n = int(list_len[ci]);
+        int rejects = 0, undecided = 0;
+        for (int a = 0; a < n; ++a) rejects += (parent[a] & kRejected) != 0;
+        bool carved = rejects > m;
+        list.clear();
+        // Start at the hint's place in the (sorted) list.
+        int first = 0;
+        while (first < n && (parent[first] & ~kRejected) < hint) ++first;
+        for (int a = 0; a < n && !carved; ++a) {
+          const uint16_t e = parent[(first + a) % n];
+          if (e & kRejected) {
+            list.push_back(e);
+            continue;
+          }
+          const int r = views[e].ClassifyBall(c, radius, o.margin_px);
           if (r < 0) {
+            list.push_back(e | kRejected);
             if (++rejects > m) {
-              hint = v;
+              hint = e;
               carved = true;
-              break;
             }
-          } else if (r > 0) {
-            ++whole;
+          } else if (r == 0) {
+            list.push_back(e);
+            ++undecided;
           }
         }
         if (carved) {
           ++st.carved;
-        } else if (whole + rejects == nv && c.z() - h / 2 >= o.floor_z) {
+          continue;
+        }
+        std::sort(list.begin(), list.end(),
+                  [](uint16_t x, uint16_t y) { return (x & ~kRejected) < (y & ~kRejected); });
+        if (undecided == 0 && c.z() - h / 2 >= o.floor_z) {
           ++st.interior;
-          interior[t].push_back(cells[ci]);
+          o_t.interior.push_back(cells[ci]);
         } else if (level == depth) {
           ++st.kept;
-          boundary[t].push_back(cells[ci]);
+          o_t.leaves.emplace_back(cells[ci], list);
         } else {
           ++st.split;
-          for (int d = 0; d < 8; ++d)
-            next[t].push_back(
+          const uint32_t start = uint32_t(o_t.pool.size());
+          o_t.pool.insert(o_t.pool.end(), list.begin(), list.end());
+          for (int d = 0; d < 8; ++d) {
+            o_t.next.push_back(
                 VisualHull::Pack(2 * i + (d & 1), 2 * j + ((d >> 1) & 1), 2 * k + ((d >> 2) & 1)));
+            o_t.next_start.push_back(start);
+            o_t.next_len.push_back(uint32_t(list.size()));
+          }
         }
       }
     });
     cells.clear();
+    std::vector<uint16_t> next_pool;
+    list_start.clear();
+    list_len.clear();
     for (int t = 0; t < chunks; ++t) {
-      cells.insert(cells.end(), next[t].begin(), next[t].end());
-      hull.interior[level].insert(hull.interior[level].end(), interior[t].begin(),
-                                  interior[t].end());
-      hull.boundary.insert(hull.boundary.end(), boundary[t].begin(), boundary[t].end());
-      HullLevelStats& s = hull.levels[level];
-      s.tested += stats[t].tested, s.carved += stats[t].carved, s.interior += stats[t].interior;
-      s.split += stats[t].split, s.kept += stats[t].kept;
+      Out& o_t = out[t];
+      const uint32_t shift = uint32_t(next_pool.size());
+      next_pool.insert(next_pool.end(), o_t.pool.begin(), o_t.pool.end());
+      cells.insert(cells.end(), o_t.next.begin(), o_t.next.end());
+      for (size_t a = 0; a < o_t.next.size(); ++a) {
+        list_start.push_back(o_t.next_start[a] + shift);
+        list_len.push_back(o_t.next_len[a]);
+      }
+      hull.interior[level].insert(hull.interior[level].end(), o_t.interior.begin(),
+                                  o_t.interior.end());
+      for (auto& leaf : o_t.leaves) leaves.push_back(std::move(leaf));
+      HullLevelStats& s2 = hull.levels[level];
+      s2.tested += o_t.stats.tested, s2.carved += o_t.stats.carved;
+      s2.interior += o_t.stats.interior, s2.split += o_t.stats.split, s2.kept += o_t.stats.kept;
     }
+    pool = std::move(next_pool);
     std::sort(hull.interior[level].begin(), hull.interior[level].end());
   }
-  std::sort(hull.boundary.begin(), hull.boundary.end());
+  std::sort(leaves.begin(), leaves.end(),
+            [](const auto& x, const auto& y) { return x.first < y.first; });
+  hull.boundary.reserve(leaves.size());
+  for (const auto& leaf : leaves) hull.boundary.push_back(leaf.first);
+  if (leaf_lists)
+    for (auto& leaf : leaves) leaf_lists->push_back(std::move(leaf.second));
   return hull;
 }
 
@@ -313,7 +392,8 @@ VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions
   const Eigen::AlignedBox3d common = CommonViewBox(views, options.floor_z);
   const double side0 = common.sizes().maxCoeff();
   const Eigen::Vector3d origin0 = common.center() - Eigen::Vector3d::Constant(side0 / 2);
-  const VisualHull coarse = CarveCube(views, options, origin0, side0, std::min(5, options.depth));
+  const VisualHull coarse =
+      CarveCube(views, options, origin0, side0, std::min(5, options.depth), nullptr);
   if (coarse.KeptCells() == 0)
     throw InputError("hull/masks", "silhouettes",
                      "silhouettes that agree on some region (nothing survived carving)");
@@ -322,7 +402,9 @@ VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions
   box.max() += Eigen::Vector3d::Constant(coarse.CellSize());
   const double side = box.sizes().maxCoeff();
   const Eigen::Vector3d origin = box.center() - Eigen::Vector3d::Constant(side / 2);
-  VisualHull hull = CarveCube(views, options, origin, side, options.depth);
+  std::vector<std::vector<uint16_t>> lists;
+  VisualHull hull = CarveCube(views, options, origin, side, options.depth, &lists);
+  hull.boundary_views = std::move(lists);
   hull.common_view = common;
   hull.seconds = Seconds() - start;
   if (hull.KeptCells() == 0)
@@ -375,7 +457,10 @@ double HullValue(const VisualHull& hull, const std::vector<SilhouetteView>& view
       top[i] = x;
     }
   }
-  const double phi = count >= keep ? top[keep - 1] : -1.0;
+  return ClipToCube(hull, p, count >= keep ? top[keep - 1] : -1.0);
+}
+
+double ClipToCube(const VisualHull& hull, const Eigen::Vector3d& p, double phi) {
   const Eigen::Vector3d lo = hull.origin - p;
   const Eigen::Vector3d hi = p - (hull.origin + Eigen::Vector3d::Constant(hull.size));
   const double box = lo.cwiseMax(hi).maxCoeff();
@@ -411,22 +496,29 @@ class SurfaceNets {
       : hull_(hull), views_(views), h_(hull.CellSize()) {}
 
   TriangleMeshF Run() {
-    // phi at every corner of the finest undecided cells, in parallel.
-    std::vector<uint64_t> points;
-    points.reserve(hull_.boundary.size() * 8);
-    for (uint64_t key : hull_.boundary) {
+    // phi at every corner of the finest undecided cells, in parallel, over each cell's views;
+    // a corner shared by cells takes the largest value.
+    const bool lists = hull_.boundary_views.size() == hull_.boundary.size();
+    std::vector<std::pair<uint64_t, float>> corner(hull_.boundary.size() * 8);
+    ParallelFor(int64_t(hull_.boundary.size()), [&](int64_t n, int) {
       int64_t i, j, k;
-      VisualHull::Unpack(key, &i, &j, &k);
-      for (const auto& c : kCorner) points.push_back(PointKey(i + c[0], j + c[1], k + c[2]));
-    }
-    std::sort(points.begin(), points.end());
-    points.erase(std::unique(points.begin(), points.end()), points.end());
-    std::vector<float> values(points.size());
-    ParallelFor(int64_t(points.size()), [&](int64_t n, int) {
-      values[n] = float(HullValue(hull_, views_, PointPosition(points[n])));
+      VisualHull::Unpack(hull_.boundary[n], &i, &j, &k);
+      for (int c = 0; c < 8; ++c) {
+        const uint64_t key = PointKey(i + kCorner[c][0], j + kCorner[c][1], k + kCorner[c][2]);
+        const Eigen::Vector3d p = PointPosition(key);
+        const double v = lists ? ClipToCube(hull_, p,
+                                            ListValue(views_, hull_.boundary_views[n].data(),
+                                                      int(hull_.boundary_views[n].size()),
+                                                      hull_.tolerance_views + 1, p))
+                               : HullValue(hull_, views_, p);
+        corner[8 * n + c] = {key, float(v)};
+      }
     });
-    phi_.reserve(points.size() * 2);
-    for (size_t n = 0; n < points.size(); ++n) phi_.emplace(points[n], values[n]);
+    std::sort(corner.begin(), corner.end());
+    phi_.reserve(corner.size() / 2);
+    for (size_t n = 0; n < corner.size(); ++n)
+      if (n + 1 == corner.size() || corner[n + 1].first != corner[n].first)
+        phi_.emplace(corner[n].first, corner[n].second);  // the largest of the key's values
 
     // Sign-changing edges of the cells, each once.
     std::vector<uint64_t> edges;

@@ -20,6 +20,10 @@
 // point that projects inside all silhouettes but at most M is inside the kept cells: the hull
 // contains the object whenever the masks contain it.
 //
+// Each cell carries the views its parent left undecided: a view that keeps a cell wholly keeps
+// its children, one that rejects it rejects them, so near the surface a cell meets only the few
+// views whose silhouette edge it straddles.
+//
 // The root cube: the region every camera sees (grid points in front of every camera, inside
 // every image, above the table top z = floor_z) gives a box; a carving to depth 5 inside it
 // gives the hull's bounding box, and the final carving runs in the cube around that. The
@@ -30,7 +34,9 @@
 //   phi(p) = max( the (M+1)-th largest over views of sd_v(u_v(p)) z_v(p) / f_v,
 //                 floor_z - p.z,  distance outside the cube )
 //
-// (phi < 0 inside) is sampled at the corners of the finest undecided cells, and the surface is
+// (phi < 0 inside) is sampled at the corners of the finest undecided cells (over the views that
+// left the cell undecided or rejected it: the others hold it inside, so they cannot change the
+// sign; a corner shared by cells takes the largest of their values), and the surface is
 // extracted by naive surface nets: one vertex per finest cell whose corners change sign, at the
 // mean of its edges' zero crossings; one quad per sign-changing lattice edge, joining the four
 // cells around it, split into two triangles, facing outwards. The mesh is closed.
@@ -115,6 +121,9 @@ struct VisualHull {
   // interior[k] at level k, and the undecided cells of the finest level.
   std::vector<std::vector<uint64_t>> interior;
   std::vector<uint64_t> boundary;
+  // Per cell of `boundary`: the views that did not keep it wholly (bit 15 set: the view rejects
+  // it); the other views see it inside their silhouettes, so phi there is theirs to decide.
+  std::vector<std::vector<uint16_t>> boundary_views;
   std::vector<HullLevelStats> levels;
   double seconds = 0;
 
@@ -154,8 +163,10 @@ struct TriangleMeshF {
 // The hull's surface by surface nets over phi (header comment).
 TriangleMeshF ExtractHullSurface(const VisualHull& hull, const std::vector<SilhouetteView>& views);
 
-// The hull's implicit function phi at p (metres, negative inside).
+// The hull's implicit function phi at p (metres, negative inside), over every view.
 double HullValue(const VisualHull& hull, const std::vector<SilhouetteView>& views,
                  const Eigen::Vector3d& p);
+// max(phi, the table and the cube's walls): positive below floor_z and outside the cube.
+double ClipToCube(const VisualHull& hull, const Eigen::Vector3d& p, double phi);
 
 }  // namespace srf::build

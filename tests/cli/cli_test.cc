@@ -227,3 +227,39 @@ TEST(Cli, SimRenderWithAWarpRendersTheDeformedTruth) {
 
 }  // namespace
 }  // namespace srf
+
+namespace srf {
+namespace {
+
+TEST(Cli, BuildWithoutCalibrationAndVerify) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_build_{}", ::getpid());
+  fs::remove_all(dir);
+  // sim-small cut to 4 table steps.
+  std::string rig = ReadFile(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  const size_t at = rig.find("  steps: 12");
+  ASSERT_NE(at, std::string::npos);
+  rig.replace(at, 11, "  steps: 4");
+  const fs::path rig_file =
+      fs::temp_directory_path() / fmt::format("srf_cli_rig_{}.yaml", ::getpid());
+  WriteFileAtomic(rig_file, rig);
+  Result r = Srf(fmt::format("-q sim scan --rig {} --no-hdr --no-backgrounds --out {}",
+                             rig_file.string(), dir.string()));
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = Srf(fmt::format("verify {}", dir.string()));
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("all intact"), std::string::npos) << r.out;
+  fs::remove(dir / "truth/masks/cam1/s003.png");
+  r = Srf(fmt::format("verify {}", dir.string()));
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("truth/masks/cam1/s003.png: missing"), std::string::npos) << r.out;
+  fs::remove(dir / "calib/rig.json");
+  r = Srf(fmt::format("build {}", dir.string()));
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("srf calibrate"), std::string::npos) << r.out;
+  EXPECT_EQ(Srf(fmt::format("build {} --depth 40", dir.string())).code, 2);
+  fs::remove_all(dir);
+  fs::remove(rig_file);
+}
+
+}  // namespace
+}  // namespace srf
