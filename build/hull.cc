@@ -177,10 +177,10 @@ Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, doub
   std::vector<Eigen::AlignedBox3d> boxes(size_t(NumChunks(int64_t(n) * n * n)));
   ParallelForChunks(int64_t(n) * n * n, [&](int64_t begin, int64_t end, int thread) {
     for (int64_t g = begin; g < end; ++g) {
+      const int64_t gx = g % n, gy = (g / n) % n, gz = g / (int64_t(n) * n);
       const Eigen::Vector3d p =
-          c0 + Eigen::Vector3d(-half + step * (double(g % n) + 0.5),
-                               -half + step * (double((g / n) % n) + 0.5),
-                               -half + step * (double(g / (int64_t(n) * n)) + 0.5));
+          c0 + Eigen::Vector3d(-half + step * (double(gx) + 0.5), -half + step * (double(gy) + 0.5),
+                               -half + step * (double(gz) + 0.5));
       if (p.z() < floor_z) continue;
       bool seen = true;
       for (const SilhouetteView& v : views) {

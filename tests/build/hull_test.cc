@@ -4,6 +4,9 @@
 #include <cmath>
 #include <map>
 
+#include <unistd.h>
+
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "build/mesh_ply.h"
@@ -104,7 +107,7 @@ double OrientationRoundTrip(const SurfelSet& s, const Eigen::Matrix3Xd& normals,
 }
 
 TEST(Hull, SphereContainsTheSurfaceAndSurfelsLieOnIt) {
-  const fs::path dir = fs::temp_directory_path() / "srf_hull_sphere";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_hull_sphere_{}", ::getpid());
   const fs::path scene = testing::WriteSphereScene(dir);
   Carved c = CarveTrueMasks(scene.string(), 12, 128, 7);
   const double cell = c.hull.CellSize();
@@ -173,7 +176,7 @@ TEST(Hull, SphereContainsTheSurfaceAndSurfelsLieOnIt) {
 }
 
 TEST(Hull, MeshIsClosedAndFacesOutwards) {
-  const fs::path dir = fs::temp_directory_path() / "srf_hull_closed";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_hull_closed_{}", ::getpid());
   const fs::path scene = testing::WriteSphereScene(dir);
   Carved c = CarveTrueMasks(scene.string(), 6, 96, 6);
   // Closed: every directed edge is matched by as many faces using it the other way (surface
@@ -260,7 +263,7 @@ TEST(Hull, DollContainsEveryVisibleSurfacePoint) {
 }
 
 TEST(Hull, ToleranceKeepsTheObjectWhenOneMaskIsCut) {
-  const fs::path dir = fs::temp_directory_path() / "srf_hull_tolerance";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_hull_tolerance_{}", ::getpid());
   const fs::path scene = testing::WriteSphereScene(dir);
   const std::string text = testing::SmallRigYaml(6, 1, 96, scene.string());
   auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(text), "small.yaml"));
@@ -299,7 +302,7 @@ TEST(Hull, SignedDistanceOfADisc) {
 }
 
 TEST(Hull, MeshReaderRejectsHostileCounts) {
-  const fs::path dir = fs::temp_directory_path() / "srf_hull_ply";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_hull_ply_{}", ::getpid());
   fs::create_directories(dir);
   WriteFileAtomic(dir / "bad.ply",
                   "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\n"

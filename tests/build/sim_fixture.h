@@ -21,7 +21,7 @@ inline constexpr double kSphereRadius = 0.05;
 
 inline fs::path WriteSphereScene(const fs::path& dir) {
   fs::create_directories(dir);
-  const fs::path path = dir / "sphere.yaml";
+  fs::path path = dir / "sphere.yaml";
   WriteFileAtomic(
       path, fmt::format(R"(scene:
   name: sphere

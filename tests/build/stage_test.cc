@@ -1,5 +1,8 @@
 #include "build/stage.h"
 
+#include <unistd.h>
+
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -43,7 +46,8 @@ TEST(Silhouette, ShadowsOnTheTableAreNotTheObject) {
 }
 
 TEST(Silhouette, MatchesTheTrueMasksOfTheDoll) {
-  const fs::path dir = fs::temp_directory_path() / "srf_silhouette_doll";
+  const fs::path dir =
+      fs::temp_directory_path() / fmt::format("srf_silhouette_doll_{}", ::getpid());
   fs::remove_all(dir);
   const std::string text = testing::SmallRigYaml(2, 2, 96, "doll");
   auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(text), "small.yaml"));
@@ -85,7 +89,7 @@ TEST(Silhouette, MatchesTheTrueMasksOfTheDoll) {
 class BuildStage : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() / "srf_build_stage");
+    dir_ = new fs::path(fs::temp_directory_path() / fmt::format("srf_build_stage_{}", ::getpid()));
     fs::remove_all(*dir_);
     const std::string text = testing::SmallRigYaml(3, 6, 128, "doll");
     auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(text), "small.yaml"));
@@ -158,8 +162,8 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   EXPECT_TRUE(vr.ok()) << vr.Summary();
 }
 
-TEST_F(BuildStage, WithoutCalibrationSaysToRunCalibrate) {
-  const fs::path dir = fs::temp_directory_path() / "srf_build_nocalib";
+TEST(BuildStageInput, WithoutCalibrationSaysToRunCalibrate) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_build_nocalib_{}", ::getpid());
   fs::remove_all(dir);
   ScanFolder::Create(dir);
   try {
