@@ -2,8 +2,9 @@
 add_library(srf_bench harness.cc suites.cc report.cc pareto.cc render_suite.cc)
 add_dependencies(srf_bench srf_version_header)
 target_link_libraries(srf_bench PUBLIC srf_core srf_acquire srf_calibrate srf_build srf_render opencv_imgcodecs)
-# The render suite makes its scan from the simulator (tests/render/sim_scan_fixture.h).
-target_link_libraries(srf_bench PUBLIC srf_sim)
+# The render and build suites make their scans and masks with the simulator (tests/render/
+# sim_scan_fixture.h, the source tree's rig files).
+target_link_libraries(srf_bench PUBLIC srf_sim opencv_imgproc)
 target_compile_definitions(srf_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 if(NOT SRF_BUILD_BENCH)

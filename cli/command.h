@@ -27,5 +27,7 @@ std::vector<Registered> RegisterBench(CLI::App* parent);
 std::vector<Registered> RegisterSim(CLI::App* parent);
 std::vector<Registered> RegisterReport(CLI::App* parent);
 std::vector<Registered> RegisterRender(CLI::App* parent);
+std::vector<Registered> RegisterBuild(CLI::App* parent);
+std::vector<Registered> RegisterVerify(CLI::App* parent);
 
 }  // namespace srf::cli
