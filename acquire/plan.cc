@@ -72,6 +72,12 @@ std::string CaptureOptions::Check() const {
     ++n;
   }
   if (n < 1 || n > 16) return "exposures_us: expected 1 to 16 times";
+  if (!(meter_us > 0)) return "meter_us: expected a positive time";
+  if (!(dynamic_range >= 1)) return "dynamic_range: expected at least 1";
+  if (!(well_weight > 0 && well_weight < 0.9))
+    return "well_weight: expected more than 0, below 0.9";
+  if (camera_retries < 0 || camera_retries > 100) return "camera_retries: expected 0..100";
+  if (queue_depth < 1 || queue_depth > 64) return "queue_depth: expected 1..64";
   return {};
 }
 
@@ -86,6 +92,17 @@ std::vector<double> CaptureOptions::FixedExposures() const {
 int64_t CapturePlan::Count(UnitKind kind) const {
   return std::count_if(units.begin(), units.end(),
                        [&](const CaptureUnit& u) { return u.kind == kind; });
+}
+
+std::vector<double> ResponseExposures(const Rig& rig) {
+  double emin = 1e9, emax = 0;
+  for (const auto& c : rig.cameras) {
+    emin = std::min(emin, c.exposure_min_us * 1e-6);
+    emax = std::max(emax, c.exposure_max_us * 1e-6);
+  }
+  std::vector<double> t;
+  for (double e = emin; e <= emax * 1.0001 && t.size() < 24; e *= 2) t.push_back(e);
+  return t;
 }
 
 double MoveSeconds(const AxisConfig& axis, double degrees) {
@@ -129,6 +146,9 @@ CapturePlan PlanCapture(const Rig& rig, const CaptureOptions& o) {
     const double ratio = per_bracket > 1 ? std::pow(emax / emin, 1.0 / (per_bracket - 1)) : 1;
     for (int j = 0; j < per_bracket; ++j) bracket_s += emin * std::pow(ratio, j) + readout;
   }
+  plan.response_exposures_s = ResponseExposures(rig);
+  plan.response_s = emin + readout;  // the dark frame
+  for (double t : plan.response_exposures_s) plan.response_s += t + readout;
   int64_t frame_bytes = 0, hdr_bytes = 0;
   for (const auto& c : rig.cameras) {
     frame_bytes += int64_t(c.intrinsics.width) * c.intrinsics.height * BytesPerPixel(c);
@@ -172,8 +192,11 @@ std::string DescribePlan(const Rig& rig, const CapturePlan& p, const CaptureOpti
                    o.keep_raw ? " (kept)" : " (merged as it goes, not kept)");
   s += fmt::format("  HDR images     {:>12} (half-float RGB, before compression)\n",
                    Bytes(double(p.hdr_bytes)));
-  s += fmt::format("  device time    {} (exposure and readout {}, motion {})\n",
-                   Duration(p.DeviceSeconds()), Duration(p.exposure_s), Duration(p.motion_s));
+  s += fmt::format("  response       {} exposures per camera (dark frame and a dense bracket)\n",
+                   p.response_exposures_s.size() + 1);
+  s += fmt::format("  device time    {} (exposure and readout {}, motion {}, response {})\n",
+                   Duration(p.DeviceSeconds()), Duration(p.exposure_s), Duration(p.motion_s),
+                   Duration(p.response_s));
   return s;
 }
 

@@ -24,9 +24,14 @@ struct CaptureOptions {
   std::string bracket = "fixed";  // "fixed" (the exposures below) or "adaptive"
   std::string exposures_us = "1000,4000,16000,64000";  // fixed bracket; the paper's four
   int max_exposures = 6;                               // adaptive: most exposures per bracket
-  bool targets = true;      // capture the calibration target and mirror sphere
-  bool backgrounds = true;  // capture background plates
-  bool keep_raw = false;    // keep raw brackets in raw/
+  bool targets = true;         // capture the calibration target and mirror sphere
+  bool backgrounds = true;     // capture background plates
+  bool keep_raw = false;       // keep raw brackets in raw/
+  double meter_us = 1000;      // adaptive: the metering exposure
+  double dynamic_range = 500;  // adaptive: expose well down to the brightest radiance / this
+  double well_weight = 0.5;    // adaptive: merge hat weight that counts as well exposed
+  int camera_retries = 3;      // a camera timeout or dropped frame is retried this often
+  int queue_depth = 2;         // units in flight between capture, merge and write
   template <typename V>
   void Visit(V&& v) {
     v("bracket", bracket, "fixed or adaptive exposure brackets");
@@ -35,6 +40,12 @@ struct CaptureOptions {
     v("targets", targets, "capture the calibration target and mirror sphere");
     v("backgrounds", backgrounds, "capture background plates");
     v("keep_raw", keep_raw, "keep raw exposure brackets");
+    v("meter_us", meter_us, "adaptive: metering exposure time in microseconds");
+    v("dynamic_range", dynamic_range,
+      "adaptive: darkest radiance exposed well, as the brightest over this");
+    v("well_weight", well_weight, "adaptive: merge weight (0..1) that counts as well exposed");
+    v("camera_retries", camera_retries, "retries of a camera timeout or dropped frame");
+    v("queue_depth", queue_depth, "units in flight between capture, merge and write");
   }
   std::string Check() const;
   // The fixed bracket's times in seconds (Check() has validated them).
@@ -58,9 +69,17 @@ struct CapturePlan {
   int64_t hdr_bytes = 0;  // merged half-float RGB images written to hdr/
   double exposure_s = 0;  // device time: exposure and readout
   double motion_s = 0;    // device time: table and arm moves
+  // The response measurement before the first unit (acquire/capture.h): a dark frame and a dense
+  // bracket of the object under every lamp, factors of two over the camera's range.
+  std::vector<double> response_exposures_s;
+  double response_s = 0;  // its device time
   int64_t Count(UnitKind kind) const;
-  double DeviceSeconds() const { return exposure_s + motion_s; }
+  double DeviceSeconds() const { return exposure_s + motion_s + response_s; }
 };
+
+// The dense bracket of the response measurement: from the shortest exposure of the cameras up in
+// factors of two to the longest.
+std::vector<double> ResponseExposures(const Rig& rig);
 
 // Duration of a move of `degrees` for the axis's speed and acceleration (trapezoid).
 double MoveSeconds(const AxisConfig& axis, double degrees);

@@ -1,7 +1,9 @@
 # srf_bench: the `srf bench` harness and its suites (whole stages, run time against error).
-add_library(srf_bench harness.cc suites.cc)
+add_library(srf_bench harness.cc suites.cc acquire_suite.cc)
 add_dependencies(srf_bench srf_version_header)
-target_link_libraries(srf_bench PUBLIC srf_core srf_calibrate srf_build srf_render opencv_imgcodecs)
+target_link_libraries(srf_bench PUBLIC srf_core srf_calibrate srf_build srf_render opencv_imgcodecs
+                      srf_acquire srf_sim srf_sim_devices opencv_photo)
+target_compile_definitions(srf_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 if(NOT SRF_BUILD_BENCH)
   return()

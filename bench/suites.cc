@@ -19,6 +19,9 @@
 #include "tests/build/synthetic_reflectance.h"
 
 namespace srf::bench {
+
+void AcquireSuite(const BenchOptions& o, SuiteReport* rep);  // bench/acquire_suite.cc
+
 namespace {
 
 // Intrinsics on real images no one here made (Debian's opencv-doc chessboards): ours against
@@ -130,8 +133,10 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
 }  // namespace
 
 const std::map<std::string, SuiteFn>& Suites() {
-  static const std::map<std::string, SuiteFn> kSuites = {
-      {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite}};
+  static const std::map<std::string, SuiteFn> kSuites = {{"acquire", AcquireSuite},
+                                                         {"impostor", ImpostorSuite},
+                                                         {"intrinsics", IntrinsicsSuite},
+                                                         {"pca", PcaSuite}};
   return kSuites;
 }
 

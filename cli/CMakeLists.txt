@@ -1,4 +1,4 @@
 add_executable(srf main.cc rig_command.cc scan_command.cc image_command.cc calibrate_command.cc
-               hw_command.cc bench_command.cc sim_command.cc)
+               hw_command.cc bench_command.cc sim_command.cc acquire_command.cc)
 add_dependencies(srf srf_version_header)
-target_link_libraries(srf PRIVATE srf_core srf_calibrate srf_hw srf_sim srf_sim_devices srf_bench)
+target_link_libraries(srf PRIVATE srf_core srf_acquire srf_calibrate srf_hw srf_sim srf_sim_devices srf_bench)

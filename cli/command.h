@@ -25,5 +25,6 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent);
 std::vector<Registered> RegisterHw(CLI::App* parent);
 std::vector<Registered> RegisterBench(CLI::App* parent);
 std::vector<Registered> RegisterSim(CLI::App* parent);
+std::vector<Registered> RegisterAcquire(CLI::App* parent);
 
 }  // namespace srf::cli

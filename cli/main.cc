@@ -33,7 +33,7 @@ int Run(int argc, char** argv) {
   std::vector<srf::cli::Registered> commands;
   for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage,
                    srf::cli::RegisterCalibrate, srf::cli::RegisterHw, srf::cli::RegisterSim,
-                   srf::cli::RegisterBench}) {
+                   srf::cli::RegisterBench, srf::cli::RegisterAcquire}) {
     auto r = reg(&app);
     commands.insert(commands.end(), r.begin(), r.end());
   }

@@ -6,6 +6,7 @@ add_library(srf_hw
   gpio_gpiod.cc
   hw_check.cc
   lamp_bank.cc
+  operator.cc
   tic.cc
   usb_libusb.cc)
 target_link_libraries(srf_hw

@@ -31,7 +31,7 @@ srf_add_test(srf_render_tests
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
 
-srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
+srf_add_test(srf_acquire_tests SOURCES acquire/bracket_test.cc acquire/hdr_test.cc acquire/journal_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
 
 srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc LIBS srf_calibrate opencv_imgcodecs)
 
@@ -50,4 +50,19 @@ srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
           sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
   LIBS srf_sim
+  RESOURCE_LOCK gvcp_loopback)
+
+# The capture on the simulated rig: in process (faults, disk, accuracy) and the real `srf` as a
+# child process (SIGKILL and SIGINT, then --resume).
+srf_add_test(srf_acquire_capture_tests
+  SOURCES acquire/capture_test.cc acquire/resume_e2e_test.cc
+  LIBS srf_acquire srf_sim srf_sim_devices opencv_photo
+  LABEL e2e)
+add_dependencies(srf_acquire_capture_tests srf)
+
+# One capture through the real GigE Vision path (in-process Aravis fakes on loopback).
+srf_add_test(srf_acquire_gige_tests
+  SOURCES acquire/gige_capture_test.cc
+  LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS
+  LABEL e2e
   RESOURCE_LOCK gvcp_loopback)

@@ -1,0 +1,132 @@
+// srf acquire RIG --out SCAN: capture a scan on the rig (acquire/capture.h).
+// srf acquire --resume SCAN: continue an interrupted capture; srf acquire RIG --dry-run: the plan.
+
+#include <fmt/format.h>
+
+#include "acquire/capture.h"
+#include "acquire/plan.h"
+#include "cli/command.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/options.h"
+#include "core/rig.h"
+#include "hw/devices.h"
+#include "hw/lamp_bank.h"
+#include "sim/devices/register.h"
+#include "sim/devices/scaled_clock.h"
+#include "sim/register_cameras.h"
+#include "sim/sim_operator.h"
+#include "sim/sim_world.h"
+
+namespace srf::cli {
+namespace {
+
+struct AcquireArgs {
+  std::string rig, out, resume;
+  bool dry_run = false, no_targets = false, keep_raw = false, yes = false, quiet = false;
+  double sim_speed = 20;
+  acquire::CaptureOptions defaults;
+  OptionFlags flags;
+};
+
+bool UsesSim(const Rig& rig) {
+  bool sim = rig.turntable.backend == "sim" || (rig.lamp_arm && rig.lamp_arm->backend == "sim");
+  for (const auto& c : rig.cameras) sim = sim || c.backend == "sim";
+  for (const auto& l : rig.lamps) sim = sim || l.line.backend == "sim";
+  return sim;
+}
+
+int RunAcquire(const AcquireArgs& a) {
+  // --quiet here as well as before the command (srf -q acquire): errors only, no progress.
+  const bool quiet = a.quiet || IsQuiet();
+  if (a.quiet) spdlog::set_level(spdlog::level::err);
+  if (a.resume.empty() == a.out.empty() && !a.dry_run)
+    throw InputError("<flags>", "--out", "exactly one of --out SCAN and --resume SCAN");
+  acquire::CaptureOptions options = a.defaults;
+  ApplyOptionFlags(a.flags, &options);
+  if (a.no_targets) options.targets = false;
+  if (a.keep_raw) options.keep_raw = true;
+  if (!a.resume.empty() && (!a.flags.given.empty() || a.no_targets || a.keep_raw || !a.rig.empty()))
+    throw InputError("<flags>", "--resume",
+                     "no rig or capture options with --resume (the scan's journal has them)");
+  if (const std::string m = options.Check(); !m.empty()) throw InputError("<flags>", "", m);
+
+  const fs::path rig_path = a.resume.empty() ? fs::path(a.rig) : fs::path(a.resume) / "rig.yaml";
+  if (a.resume.empty() && a.rig.empty())
+    throw InputError("<flags>", "RIG", "a rig file (srf acquire RIG.yaml --out SCAN)");
+  const Rig rig = LoadRig(rig_path.string());
+  if (a.dry_run) {
+    fmt::print("{}", acquire::DescribePlan(rig, acquire::PlanCapture(rig, options), options));
+    return 0;
+  }
+
+  hw::InstallLampSignalHandlers();
+  const std::atomic<bool>* stop = acquire::InstallStopOnInterrupt();
+  hw::DeviceRegistry registry = hw::RealBackends();
+  std::shared_ptr<hw::Clock> clock = hw::SystemClock();
+  std::unique_ptr<hw::Operator> op;
+  if (UsesSim(rig)) {
+    if (!(a.sim_speed >= 1 && a.sim_speed <= 100))
+      throw InputError("<flags>", "--sim-speed", "a speed-up from 1 to 100");
+    auto world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig));
+    // One clock for every simulated device: the Tic driver's keep-alive thread and the cameras
+    // sleep on real threads, so a scaled clock (sim/devices/scaled_clock.h), not a stepped one.
+    if (!world->config().realtime) clock = sim::ScaledClock(a.sim_speed);
+    auto state = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
+    sim::RegisterSimDevices(&registry, rig, state, clock);
+    sim::RegisterSimCameras(&registry, world, state, clock);
+    op = std::make_unique<sim::SimOperator>(state);
+  } else {
+    op = hw::MakeConsoleOperator(a.yes);
+  }
+
+  acquire::CaptureRequest req;
+  req.rig_path = rig_path;
+  req.scan = a.resume.empty() ? fs::path(a.out) : fs::path(a.resume);
+  req.resume = !a.resume.empty();
+  req.options = options;
+  req.registry = &registry;
+  req.clock = clock;
+  req.op = op.get();
+  req.stop = stop;
+  req.show_progress = !quiet;
+  const acquire::CaptureSummary s = acquire::Capture(req);
+  if (!quiet) fmt::print("{}", s.Describe());
+  if (s.interrupted) {
+    fmt::print(stderr, "srf: interrupted; resume with: {}\n", acquire::ResumeCommand(req.scan));
+    return 130;
+  }
+  return 0;
+}
+
+}  // namespace
+
+std::vector<Registered> RegisterAcquire(CLI::App* parent) {
+  auto a = std::make_shared<AcquireArgs>();
+  CLI::App* app = parent->add_subcommand(
+      "acquire", "Capture a scan on a rig: backgrounds, targets, the object's HDR images");
+  app->add_option("rig", a->rig, "rig file (rig.yaml)");
+  app->add_option("--out", a->out, "the new scan folder (absent or empty)");
+  app->add_option("--resume", a->resume, "continue the interrupted capture in this scan folder");
+  app->add_flag("--dry-run", a->dry_run, "print the plan (counts, data, device time) and stop");
+  app->add_flag("--no-targets", a->no_targets, "leave out the calibration target and sphere");
+  app->add_flag("--keep-raw", a->keep_raw, "keep the raw exposure brackets in raw/");
+  app->add_flag("--yes", a->yes, "do not wait for the operator at the console");
+  app->add_flag("--quiet", a->quiet, "errors only, no progress");
+  app->add_option("--sim-speed", a->sim_speed,
+                  "simulated rigs: how many times faster than real time the devices run");
+  // The capture options (acquire/plan.h) as flags; the booleans have the switches above.
+  acquire::CaptureOptions copy = a->defaults;
+  copy.Visit([&](const char* key, auto& field, const char* help) {
+    using T = std::decay_t<decltype(field)>;
+    if constexpr (!std::is_same_v<T, bool>) {
+      const std::string name = key;
+      app->add_option_function<std::string>(
+          FlagName(key), [a, name](const std::string& v) { a->flags.given[name] = v; },
+          fmt::format("{} (default: {})", help, field));
+    }
+  });
+  return {{app, [a] { return RunAcquire(*a); }}};
+}
+
+}  // namespace srf::cli

@@ -1,0 +1,227 @@
+// The capture on the simulated rig, in this process: a complete scan against the simulator's
+// truth and against OpenCV's Debevec, adaptive brackets, camera and stepper faults, a full disk.
+
+#include "acquire/capture.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <opencv2/photo.hpp>
+
+#include "acquire/journal.h"
+#include "capture_fixture.h"
+#include "core/error.h"
+#include "core/image.h"
+
+namespace srf::acquire {
+namespace {
+
+using testing::Accuracy;
+using testing::DataFiles;
+using testing::HdrPath;
+using testing::JournalContent;
+using testing::MeasureAccuracy;
+using testing::OpenCvAccuracy;
+using testing::SimBench;
+using testing::TempDir;
+using testing::TinyRigYaml;
+using testing::WriteText;
+
+CaptureOptions NoTargets() {
+  CaptureOptions o;
+  o.targets = false;
+  return o;
+}
+
+// One uninterrupted capture of the tiny rig (fixed bracket), shared by the tests that compare.
+const fs::path& ReferenceScan() {
+  static TempDir dir;
+  static bool done = false;
+  if (!done) {
+    WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+    SimBench bench(dir.path / "tiny.yaml");
+    Capture(bench.Request(dir.path / "scan", NoTargets(), false));
+    done = true;
+  }
+  static const fs::path scan = dir.path / "scan";
+  return scan;
+}
+
+TEST(Capture, CompleteScanMatchesTheTrueRadianceAndBeatsOpenCv) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  SimBench bench(dir.path / "tiny.yaml");
+  CaptureOptions o = NoTargets();
+  o.keep_raw = true;
+  const fs::path scan = dir.path / "scan";
+  const CaptureSummary s = Capture(bench.Request(scan, o, false));
+  EXPECT_FALSE(s.interrupted);
+  // 2 background + 2 backlit plates, 2 steps x 2 arm positions x 2 lamps.
+  EXPECT_EQ(s.units_total, 12);
+  EXPECT_EQ(s.units_written, 12);
+  EXPECT_EQ(s.exposures_taken, 12 * 2 * 4);
+  for (const char* f :
+       {"rig.yaml", "journal.jsonl", "scan.json", "response/cam0.json", "response/cam1.json",
+        "background/cam0/s001.exr", "background/cam1/s000_backlit.exr", "hdr/cam1/s001_a01_l01.exr",
+        "raw/hdr/cam0/s000_a00_l00_e3.png"})
+    EXPECT_TRUE(fs::exists(scan / f)) << f;
+  // Same bytes as the reference capture: the result depends on nothing but the rig.
+  auto mine = DataFiles(scan), ref = DataFiles(ReferenceScan());
+  EXPECT_EQ(mine.size(), ref.size());
+  EXPECT_TRUE(mine == ref);
+
+  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Accuracy ours = MeasureAccuracy(scan, [&](int c, const nlohmann::json& line) {
+    return ReadExr(scan / (HdrPath(rig, c, line) + ".exr"));
+  });
+  const Accuracy opencv = OpenCvAccuracy(scan);
+  std::printf(
+      "median relative error: ours %.4f on %lld well-exposed samples, %.4f on %lld others;"
+      " OpenCV %.4f / %.4f\n",
+      ours.well, (long long)ours.well_samples, ours.other, (long long)ours.other_samples,
+      opencv.well, opencv.other);
+  EXPECT_GT(ours.well_samples, 1000);
+  EXPECT_LE(ours.well, 0.02);
+  EXPECT_LT(ours.well, opencv.well);
+}
+
+TEST(Capture, AdaptiveBracketsTakeFewerExposuresAndStayAccurate) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  SimBench bench(dir.path / "tiny.yaml");
+  CaptureOptions o = NoTargets();
+  o.bracket = "adaptive";
+  const fs::path scan = dir.path / "scan";
+  const CaptureSummary s = Capture(bench.Request(scan, o, false));
+  std::printf("adaptive: %lld exposures taken, %lld merged, fixed four: %lld\n",
+              (long long)s.exposures_taken, (long long)s.exposures_kept,
+              (long long)s.exposures_fixed);
+  EXPECT_EQ(s.units_written, 12);
+  EXPECT_LT(s.exposures_taken, s.exposures_fixed);
+  EXPECT_LE(s.exposures_kept, s.exposures_taken);
+  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Accuracy a = MeasureAccuracy(scan, [&](int c, const nlohmann::json& line) {
+    return ReadExr(scan / (HdrPath(rig, c, line) + ".exr"));
+  });
+  std::printf("adaptive: median relative error %.4f (%lld samples), others %.4f (%lld)\n", a.well,
+              (long long)a.well_samples, a.other, (long long)a.other_samples);
+  EXPECT_LE(a.well, 0.02);
+}
+
+TEST(Capture, CameraTimeoutsAreRetried) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml",
+            TinyRigYaml("  faults:\n    - {camera: cam1, kind: timeout, frames: [20, 41]}\n"
+                        "    - {camera: cam0, kind: drop, frames: [30]}\n"));
+  SimBench bench(dir.path / "tiny.yaml");
+  const CaptureSummary s = Capture(bench.Request(dir.path / "scan", NoTargets(), false));
+  EXPECT_EQ(s.retries, 3);
+  EXPECT_EQ(s.units_written, 12);
+  // The retried frames are the same frames: the scan equals the fault-free one.
+  EXPECT_TRUE(DataFiles(dir.path / "scan") == DataFiles(ReferenceScan()));
+}
+
+TEST(Capture, CameraThatKeepsTimingOutStopsTheCaptureCleanly) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml",
+            TinyRigYaml("  faults:\n    - {camera: cam0, kind: timeout, frames: [30, 31, 32]}\n"));
+  SimBench bench(dir.path / "tiny.yaml");
+  CaptureOptions o = NoTargets();
+  o.camera_retries = 2;
+  try {
+    Capture(bench.Request(dir.path / "scan", o, false));
+    ADD_FAILURE() << "expected a DeviceError";
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("resume with: srf acquire --resume"), std::string::npos)
+        << e.what();
+  }
+  for (bool on : bench.state->Snapshot().lamps_on) EXPECT_FALSE(on);
+}
+
+TEST(Capture, StalledStepperStopsCleanlyAndTheCaptureResumes) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml",
+            TinyRigYaml("  axis_faults:\n    - {axis: turntable, kind: stall, move: 1}\n"));
+  const fs::path scan = dir.path / "scan";
+  int runs = 0;
+  bool complete = false;
+  size_t last_lines = 0;
+  while (!complete && runs < 12) {
+    SimBench bench(dir.path / "tiny.yaml");
+    try {
+      Capture(bench.Request(scan, NoTargets(), runs > 0));
+      complete = true;
+    } catch (const DeviceError& e) {
+      EXPECT_NE(std::string(e.what()).find("resume with"), std::string::npos) << e.what();
+      for (bool on : bench.state->Snapshot().lamps_on) EXPECT_FALSE(on);
+      EXPECT_FALSE(bench.state->Snapshot().backlight_on);
+      // Every run finishes some units before the stall, and the journal only grows.
+      const size_t lines = Journal::Open(scan / "journal.jsonl").lines().size();
+      EXPECT_GT(lines, last_lines);
+      last_lines = lines;
+    }
+    ++runs;
+  }
+  EXPECT_TRUE(complete);
+  EXPECT_GT(runs, 1);
+  EXPECT_TRUE(DataFiles(scan) == DataFiles(ReferenceScan()));
+}
+
+TEST(Capture, FullDiskStopsCleanlyAndTheCaptureResumes) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  const fs::path scan = dir.path / "scan";
+  {
+    SimBench bench(dir.path / "tiny.yaml");
+    CaptureRequest r = bench.Request(scan, NoTargets(), false);
+    auto calls = std::make_shared<int>(0);
+    r.free_bytes = [calls](const fs::path&) -> uint64_t {
+      return ++*calls <= 6 ? uint64_t(1) << 40 : uint64_t(1) << 20;
+    };
+    EXPECT_THROW(
+        {
+          try {
+            Capture(r);
+          } catch (const RuntimeError& e) {
+            EXPECT_NE(std::string(e.what()).find("almost full"), std::string::npos) << e.what();
+            throw;
+          }
+        },
+        RuntimeError);
+    // Five units were written; every image there is complete and journaled.
+    const auto lines = Journal::Open(scan / "journal.jsonl").lines();
+    std::set<std::string> journaled;
+    int units = 0;
+    for (const auto& l : lines)
+      if (l.value("type", "") == "unit") {
+        ++units;
+        for (const auto& f : l["files"]) journaled.insert(f.get<std::string>());
+      }
+    EXPECT_EQ(units, 5);
+    for (const auto& [path, bytes] : DataFiles(scan))
+      if (path.rfind("response/", 0) != 0) {
+        EXPECT_TRUE(journaled.count(path)) << path;
+      }
+  }
+  SimBench bench(dir.path / "tiny.yaml");
+  const CaptureSummary s = Capture(bench.Request(scan, NoTargets(), true));
+  EXPECT_EQ(s.units_resumed, 5);
+  EXPECT_EQ(s.units_written, 7);
+  EXPECT_TRUE(DataFiles(scan) == DataFiles(ReferenceScan()));
+  EXPECT_EQ(JournalContent(scan), JournalContent(ReferenceScan()));
+}
+
+TEST(Capture, TooLittleSpaceIsRefusedBeforeAnythingIsWritten) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  SimBench bench(dir.path / "tiny.yaml");
+  CaptureRequest r = bench.Request(dir.path / "scan", NoTargets(), false);
+  r.free_bytes = [](const fs::path&) -> uint64_t { return uint64_t(1) << 20; };
+  EXPECT_THROW(Capture(r), RuntimeError);
+  EXPECT_FALSE(fs::exists(dir.path / "scan"));
+}
+
+}  // namespace
+}  // namespace srf::acquire
