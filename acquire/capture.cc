@@ -23,6 +23,7 @@
 #include "core/image.h"
 #include "core/log.h"
 #include "core/options.h"
+#include "core/parallel.h"
 #include "core/progress.h"
 #include "core/scan.h"
 
@@ -436,13 +437,18 @@ void Capturer::MeasureResponse() {
   }
   SetLamps(std::vector<bool>(rig_.lamps.size(), false), false);
   device_model_s_ += model;
-  for (int c = 0; c < C; ++c) {
-    if (have[c]) continue;  // journaled before an interruption; the frames were the same
-    HdrOptions ho;
+  std::vector<HdrOptions> hdr_options(C);
+  ParallelFor(C, [&](int64_t c, int) {
+    if (have[c]) return;  // journaled before an interruption; the frames were the same
+    HdrOptions& ho = hdr_options[c];
     ho.saturation_level = SaturationLevel(rig_.cameras[c]);
     ho.black_level = std::min(MedianLevel(dark[c].image), ho.saturation_level - 8);
     ho.samples = 1000;
     responses_[c] = RecoverResponse({dense[c]}, ho);
+  });
+  for (int c = 0; c < C; ++c) {
+    if (have[c]) continue;
+    const HdrOptions& ho = hdr_options[c];
     const std::string file = fmt::format("response/{}.json", rig_.cameras[c].id);
     WriteFileAtomic(scan_root_ / file, ResponseToJson(responses_[c]));
     std::vector<double> us;
@@ -511,10 +517,11 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
         if (ab[c].Next() > 0) cams.push_back(c), times.push_back(ab[c].Next());
       if (cams.empty()) break;
       const auto shots = Round(cams, times, &g.retries, &g.device_s);
-      for (size_t k = 0; k < cams.size(); ++k) {
+      // Each camera's decision is its own: one thread per camera.
+      ParallelFor(int64_t(cams.size()), [&](int64_t k, int) {
         ++g.taken[cams[k]];
         if (ab[cams[k]].Add(shots[k].image, shots[k].exposure_s)) keep_raw(cams[k], shots[k]);
-      }
+      });
     }
     for (int c = 0; c < C; ++c) {
       g.brackets[c] = ab[c].Kept();

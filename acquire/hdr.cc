@@ -172,6 +172,61 @@ ResponseCurve RecoverResponse(const std::vector<Bracket>& brackets, const HdrOpt
   return curve;
 }
 
+namespace {
+
+// The merge of rows [y0, y1) for sample type T. Per channel and level the tables hold w(z) and
+// w(z) g(z), so a sample costs two loads and a multiply-add: ln E = (sum w g - sum w ln dt) /
+// sum w.
+template <typename T>
+void MergeRows(const Bracket& bracket, const ResponseCurve& response,
+               const std::vector<std::vector<float>>& wt, const std::vector<std::vector<float>>& wg,
+               const std::vector<double>& log_dt, int shortest, int y0, int y1, HdrResult* out,
+               int64_t* saturated, int64_t* black) {
+  const int n = int(bracket.images.size());
+  const int channels = bracket.images[0].channels();
+  const int cols = bracket.images[0].cols;
+  const int sat = response.saturation_level, top = response.levels - 1;
+  std::vector<const T*> rows(n);
+  for (int y = y0; y < y1; ++y) {
+    for (int j = 0; j < n; ++j) rows[j] = bracket.images[j].ptr<T>(y);
+    uint8_t* flags = out->flags.ptr<uint8_t>(y);
+    float* dst = &out->radiance.data[size_t(y) * cols * channels];
+    for (int x = 0; x < cols; ++x) {
+      uint8_t flag = kHdrOk;
+      for (int c = 0; c < channels; ++c) {
+        const float* w = wt[c].data();
+        const float* g = wg[c].data();
+        double num = 0, den = 0;
+        bool any_sat = false;
+        const int k = x * channels + c;
+        for (int j = 0; j < n; ++j) {
+          const int z = std::min(int(rows[j][k]), top);
+          num += double(g[z]) - double(w[z]) * log_dt[j];
+          den += w[z];
+          any_sat |= z >= sat;
+        }
+        double e;
+        if (den > 0) {
+          e = std::exp(num / den);
+        } else if (any_sat) {
+          e = std::exp(response.log_inverse[c][sat - 1] - log_dt[shortest]);
+          flag |= kHdrSaturated;
+        } else {
+          e = 0.0;
+          flag |= kHdrBlack;
+        }
+        // Output RGB from OpenCV's BGR.
+        dst[x * channels + (channels == 3 ? 2 - c : 0)] = float(e);
+      }
+      flags[x] = flag;
+      *saturated += (flag & kHdrSaturated) != 0;
+      *black += (flag & kHdrBlack) != 0;
+    }
+  }
+}
+
+}  // namespace
+
 HdrResult MergeHdr(const Bracket& bracket, const ResponseCurve& response) {
   CheckBracket(bracket, "bracket");
   const cv::Mat& ref = bracket.images[0];
@@ -187,6 +242,12 @@ HdrResult MergeHdr(const Bracket& bracket, const ResponseCurve& response) {
     throw InputError("response", "levels",
                      "expected black < saturation < levels and one value per level");
   const std::vector<double> w = HatWeights(response.levels, black, sat);
+  std::vector<std::vector<float>> wt(channels, std::vector<float>(response.levels)), wg = wt;
+  for (int c = 0; c < channels; ++c)
+    for (int z = 0; z < response.levels; ++z) {
+      wt[c][z] = float(w[z]);
+      wg[c][z] = float(w[z] * response.log_inverse[c][z]);
+    }
   const int n = int(bracket.images.size());
   std::vector<double> log_dt(n);
   for (int j = 0; j < n; ++j) log_dt[j] = std::log(bracket.exposure_s[j]);
@@ -197,38 +258,13 @@ HdrResult MergeHdr(const Bracket& bracket, const ResponseCurve& response) {
   out.radiance = Image(ref.cols, ref.rows, channels);
   out.flags = cv::Mat(ref.rows, ref.cols, CV_8UC1, cv::Scalar(0));
   std::vector<int64_t> sat_count(NumChunks(ref.rows), 0), black_count(NumChunks(ref.rows), 0);
-  ParallelFor(ref.rows, [&](int64_t y, int thread) {
-    for (int x = 0; x < ref.cols; ++x) {
-      uint8_t flag = kHdrOk;
-      for (int c = 0; c < channels; ++c) {
-        const auto& g = response.log_inverse[c];
-        double num = 0, den = 0;
-        bool any_sat = false;
-        for (int j = 0; j < n; ++j) {
-          const int z = std::min(Sample(bracket.images[j], int(y), x, c), response.levels - 1);
-          const double wz = w[z];
-          num += wz * (g[z] - log_dt[j]);
-          den += wz;
-          any_sat |= z >= sat;
-        }
-        double e;
-        if (den > 0) {
-          e = std::exp(num / den);
-        } else if (any_sat) {
-          e = std::exp(g[sat - 1] - log_dt[shortest]);
-          flag |= kHdrSaturated;
-        } else {
-          e = 0.0;
-          flag |= kHdrBlack;
-        }
-        // Output RGB from OpenCV's BGR.
-        const int oc = channels == 3 ? 2 - c : 0;
-        out.radiance.at(x, int(y), oc) = float(e);
-      }
-      out.flags.at<uint8_t>(int(y), x) = flag;
-      if (flag & kHdrSaturated) ++sat_count[thread];
-      if (flag & kHdrBlack) ++black_count[thread];
-    }
+  ParallelForChunks(ref.rows, [&](int64_t y0, int64_t y1, int t) {
+    if (ref.depth() == CV_8U)
+      MergeRows<uint8_t>(bracket, response, wt, wg, log_dt, shortest, int(y0), int(y1), &out,
+                         &sat_count[t], &black_count[t]);
+    else
+      MergeRows<uint16_t>(bracket, response, wt, wg, log_dt, shortest, int(y0), int(y1), &out,
+                          &sat_count[t], &black_count[t]);
   });
   out.saturated_pixels = std::accumulate(sat_count.begin(), sat_count.end(), int64_t(0));
   out.black_pixels = std::accumulate(black_count.begin(), black_count.end(), int64_t(0));

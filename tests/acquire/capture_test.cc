@@ -3,8 +3,12 @@
 
 #include "acquire/capture.h"
 
+#include <sys/mount.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -211,6 +215,44 @@ TEST(Capture, FullDiskStopsCleanlyAndTheCaptureResumes) {
   EXPECT_EQ(s.units_written, 7);
   EXPECT_TRUE(DataFiles(scan) == DataFiles(ReferenceScan()));
   EXPECT_EQ(JournalContent(scan), JournalContent(ReferenceScan()));
+}
+
+// A real ENOSPC: the scan on a 640 KiB tmpfs (the responses fit, not every unit) (needs root to
+// mount; skipped otherwise), with the free-space probe told there is plenty, so the writes
+// themselves run out of space.
+TEST(Capture, DiskFullInsideAWriteLeavesOnlyCompleteFilesAndResumes) {
+  TempDir dir;
+  const fs::path mnt = dir.path / "small";
+  fs::create_directories(mnt);
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=640k") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  struct Unmount {
+    fs::path p;
+    ~Unmount() { ::umount(p.c_str()); }
+  } unmount{mnt};
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  const fs::path scan = mnt / "scan";
+  {
+    SimBench bench(dir.path / "tiny.yaml");
+    CaptureRequest r = bench.Request(scan, NoTargets(), false);
+    r.free_bytes = [](const fs::path&) -> uint64_t { return uint64_t(1) << 40; };
+    EXPECT_THROW(Capture(r), RuntimeError);
+    for (bool on : bench.state->Snapshot().lamps_on) EXPECT_FALSE(on);
+  }
+  // Every file under its real name is complete; no temporary is left.
+  for (const auto& e : fs::recursive_directory_iterator(scan)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+    if (e.path().extension() == ".exr") EXPECT_NO_THROW(ReadExr(e.path())) << e.path();
+  }
+  const size_t lines = Journal::Open(scan / "journal.jsonl").lines().size();
+  EXPECT_LT(lines, 15u);
+  // Moved to a disk with room, the capture resumes to the same scan.
+  const fs::path big = dir.path / "scan";
+  fs::copy(scan, big, fs::copy_options::recursive);
+  SimBench bench(dir.path / "tiny.yaml");
+  Capture(bench.Request(big, NoTargets(), true));
+  EXPECT_TRUE(DataFiles(big) == DataFiles(ReferenceScan()));
+  EXPECT_EQ(JournalContent(big), JournalContent(ReferenceScan()));
 }
 
 TEST(Capture, TooLittleSpaceIsRefusedBeforeAnythingIsWritten) {
