@@ -34,6 +34,7 @@ using nlohmann::json;
 
 constexpr uint64_t kDiskReserve = uint64_t(8) << 20;  // never fill the disk to the last byte
 constexpr const char* kJournalFormat = "srfkit-capture-journal";
+constexpr int kAxisRetries = 2;  // repeats of a failed move
 
 double WallNow() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -338,11 +339,26 @@ void Capturer::MoveAxis(hw::StepperAxis* axis, const AxisConfig& c, double* curr
                         double* device_s) {
   if (!axis || *current == target) return;
   const double t = MoveSeconds(c, target - *current);
-  Device([&] {
-    axis->MoveTo(target, c.speed_deg_s, c.accel_deg_s2);
-    axis->WaitUntilThere(c.tolerance_deg, 2 * t + 5.0);
-    return 0;
-  });
+  // A move that fails is repeated after energizing again (which also leaves safe start, where a
+  // late keep-alive puts a Tic); a stalled or vanished axis fails again and ends the capture.
+  for (int attempt = 0;; ++attempt) {
+    try {
+      Device([&] {
+        axis->MoveTo(target, c.speed_deg_s, c.accel_deg_s2);
+        axis->WaitUntilThere(c.tolerance_deg, 2 * t + 5.0);
+        return 0;
+      });
+      break;
+    } catch (const DeviceError& e) {
+      if (attempt >= kAxisRetries) throw;
+      spdlog::warn("{}; energizing axis {} again and repeating the move ({} of {})", e.what(),
+                   axis->id(), attempt + 1, kAxisRetries);
+      Device([&] {
+        axis->Energize();
+        return 0;
+      });
+    }
+  }
   *current = target;
   *device_s += t;
 }

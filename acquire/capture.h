@@ -17,8 +17,9 @@
 // journaled. A resumed capture reads it back.
 //
 // Faults: a camera that times out or drops a frame is triggered again, up to camera_retries
-// times, with a log line each. Any other device fault (a stepper that stalls or stops
-// answering), a full disk or a stop request ends the capture cleanly: the units already grabbed
+// times, with a log line each; a failed move is repeated twice after energizing the axis again.
+// A fault that persists (a stepper that stalls or stops answering), a full disk or a stop
+// request ends the capture cleanly: the units already grabbed
 // are merged and written, the lamps go off, the axes are de-energized, the cameras stop, and the
 // journal holds exactly the finished units.
 //

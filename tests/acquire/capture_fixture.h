@@ -103,7 +103,7 @@ struct SimBench {
   std::shared_ptr<hw::Clock> clock;
   hw::DeviceRegistry registry;
   std::unique_ptr<sim::SimOperator> op;
-  explicit SimBench(const fs::path& rig_path, bool sim_cameras = true, double speed = 20) {
+  explicit SimBench(const fs::path& rig_path, bool sim_cameras = true, double speed = 10) {
     rig = LoadRig(rig_path.string());
     world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig));
     state = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
