@@ -601,8 +601,8 @@ void Capturer::WriteUnit(const Merged& m) {
     const CameraConfig& cc = rig_.cameras[c];
     const std::string stem = Stem(rig_, u, int(c));
     Image img = m.hdr[c].radiance;
-    std::vector<double> us;
-    for (int k = 0; k < m.g.kept[c]; ++k) us.push_back(m.g.brackets[c].exposure_s[k] * 1e6);
+    std::vector<double> us(m.g.kept[c]);
+    for (int k = 0; k < m.g.kept[c]; ++k) us[k] = m.g.brackets[c].exposure_s[k] * 1e6;
     img.metadata["camera"] = cc.id;
     img.metadata["unit"] = UnitKindName(u.kind);
     img.metadata["exposures_us"] = json(us).dump();
