@@ -29,6 +29,9 @@
 #include "tests/build/synthetic_reflectance.h"
 
 namespace srf::bench {
+
+void AcquireSuite(const BenchOptions& o, SuiteReport* rep);  // bench/acquire_suite.cc
+
 namespace {
 
 // Intrinsics on real images no one here made (Debian's opencv-doc chessboards): ours against
@@ -443,11 +446,9 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
 void RenderSuite(const BenchOptions& o, SuiteReport* rep);
 
 const std::map<std::string, SuiteFn>& Suites() {
-  static const std::map<std::string, SuiteFn> kSuites = {{"impostor", ImpostorSuite},
-                                                         {"intrinsics", IntrinsicsSuite},
-                                                         {"pca", PcaSuite},
-                                                         {"render", RenderSuite},
-                                                         {"build", BuildSuite}};
+  static const std::map<std::string, SuiteFn> kSuites = {
+      {"acquire", AcquireSuite}, {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite},
+      {"pca", PcaSuite},         {"render", RenderSuite},     {"build", BuildSuite}};
   return kSuites;
 }
 

@@ -29,5 +29,6 @@ std::vector<Registered> RegisterReport(CLI::App* parent);
 std::vector<Registered> RegisterRender(CLI::App* parent);
 std::vector<Registered> RegisterBuild(CLI::App* parent);
 std::vector<Registered> RegisterVerify(CLI::App* parent);
+std::vector<Registered> RegisterAcquire(CLI::App* parent);
 
 }  // namespace srf::cli
