@@ -1,5 +1,6 @@
 #include "calibrate/pattern.h"
 
+#include <algorithm>
 #include <map>
 
 #include <fmt/format.h>
@@ -121,8 +122,20 @@ Detection DetectPattern(const cv::Mat& image, const PatternSpec& spec, const std
       d.reason = fmt::format("no complete {}x{} chessboard found", spec.cols, spec.rows);
       return d;
     }
-    cv::cornerSubPix(gray, corners, cv::Size(11, 11), cv::Size(-1, -1),
-                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
+    // The search window must stay inside the squares next to a corner: at most 40% of the
+    // smallest spacing between neighbouring corners (small or oblique boards), at most 11.
+    double spacing = 1e9;
+    for (int r = 0; r < spec.rows; ++r)
+      for (int c = 0; c < spec.cols; ++c) {
+        const cv::Point2f& p = corners[r * spec.cols + c];
+        if (c + 1 < spec.cols)
+          spacing = std::min(spacing, double(cv::norm(corners[r * spec.cols + c + 1] - p)));
+        if (r + 1 < spec.rows)
+          spacing = std::min(spacing, double(cv::norm(corners[(r + 1) * spec.cols + c] - p)));
+      }
+    const int win = std::clamp(int(0.4 * spacing), 2, 11);
+    cv::cornerSubPix(gray, corners, cv::Size(win, win), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 100, 1e-4));
     d.corners = corners;
     for (int i = 0; i < int(corners.size()); ++i) d.ids.push_back(i);
   } else {

@@ -111,6 +111,7 @@ RigBaResult CalibrateRig(const Rig& rig, const PatternSpec& target,
   // Drop views that see the target nearly edge-on: their corners carry almost no information
   // on the pose and make the problem ill-conditioned.
   std::vector<RigObservation> obs;
+  std::vector<std::pair<int, int>> dropped;
   int edge_on = 0;
   for (const auto& ob : all_obs) {
     if (ob.camera < 0 || ob.camera >= nc || ob.step < 0 || ob.step >= ns)
@@ -119,6 +120,7 @@ RigBaResult CalibrateRig(const Rig& rig, const PatternSpec& target,
     if (ob.corners.size() < 6 || ob.corners.size() != ob.ids.size()) continue;
     if (Flatness(ob.corners) < 0.08) {
       ++edge_on;
+      dropped.emplace_back(ob.camera, ob.step);
       continue;
     }
     obs.push_back(ob);
@@ -142,6 +144,7 @@ RigBaResult CalibrateRig(const Rig& rig, const PatternSpec& target,
         steps_seen.size()));
 
   RigBaResult res;
+  res.dropped_edge_on = dropped;
   for (const auto& c : rig.cameras) {
     res.intrinsics.push_back(c.intrinsics);
     res.cam_from_rig.push_back(c.cam_from_rig);

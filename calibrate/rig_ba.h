@@ -69,9 +69,10 @@ struct RigBaResult {
   std::vector<double> camera_rms_px;             // per camera
   std::vector<std::vector<double>> view_rms_px;  // [camera][step], -1 where unseen
   int observations = 0;
-  std::vector<double> position_sigma_m;  // per camera, from the covariance
-  std::vector<double> focal_sigma_rel;   // per camera
-  std::string report;                    // Ceres's full report
+  std::vector<double> position_sigma_m;              // per camera, from the covariance
+  std::vector<double> focal_sigma_rel;               // per camera
+  std::string report;                                // Ceres's full report
+  std::vector<std::pair<int, int>> dropped_edge_on;  // (camera, step) of views seen edge-on
 
   Rigid3d CamFromAcq(int camera, int step) const;
 };

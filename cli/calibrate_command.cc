@@ -1,8 +1,10 @@
+// srf calibrate SCAN [--force] [options]   the scan's rig from its target and sphere captures
 // srf calibrate intrinsics --images DIR --pattern chessboard:9x6:0.025 --out camera.json
 
 #include <fmt/format.h>
 
 #include "calibrate/intrinsics.h"
+#include "calibrate/scan_calibration.h"
 #include "cli/command.h"
 #include "core/fs.h"
 #include "core/options.h"
@@ -37,11 +39,53 @@ int RunIntrinsics(const IntrinsicsArgs& a) {
   return 0;
 }
 
+struct ScanArgs {
+  std::string scan;
+  bool force = false;
+  calibrate::ScanCalibrationOptions defaults;
+  OptionFlags flags;
+};
+
+int RunScan(const ScanArgs& a) {
+  if (a.scan.empty())
+    throw InputError("<command line>", "SCAN", "a scan folder, or the intrinsics subcommand");
+  calibrate::ScanCalibrationOptions options = a.defaults;
+  ApplyOptionFlags(a.flags, &options);
+  CheckOptions(options, "<command line>");
+  const auto r = calibrate::CalibrateScan(a.scan, options, a.force);
+  if (r.skipped) {
+    fmt::print("calibrate: up to date (use --force to rerun)\n");
+    return 0;
+  }
+  fmt::print("target found in {} of {} images; rig BA RMS {:.3f} px over {} corners\n", r.detected,
+             r.images, r.ba.rms_px, r.ba.observations);
+  for (size_t c = 0; c < r.rig.cameras.size(); ++c)
+    fmt::print("  {}: RMS {:.3f} px, fx {:.2f}, position sigma {:.3f} mm\n", r.rig.cameras[c].id,
+               r.ba.camera_rms_px[c], r.ba.intrinsics[c].fx(), 1e3 * r.ba.position_sigma_m[c]);
+  if (r.lamps_calibrated)
+    fmt::print("lamps ({}): {} directions, ray spread {:.3f} deg, sphere rim RMS {:.3f} px{}\n",
+               r.lamps.fit.lamp_model, r.lamps.fit.lamp.size(), r.lamps.fit.spread_deg,
+               r.lamps.rim_rms_px,
+               r.lamps.fit.arm_model_used ? ", arm model" : "; " + r.lamps.fit.arm_note);
+  else
+    fmt::print("lamps: the rig file's (no mirror sphere captures)\n");
+  fmt::print("{} images rejected (calib/report.json says why)\n", r.rejected.size());
+  fmt::print("wrote {}/calib\n", a.scan);
+  return 0;
+}
+
 }  // namespace
 
 std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
-  CLI::App* cal = parent->add_subcommand("calibrate", "Calibrate cameras and the rig");
-  cal->require_subcommand(1);
+  CLI::App* cal = parent->add_subcommand(
+      "calibrate", "Calibrate a scan's rig (srf calibrate SCAN) or one camera (intrinsics)");
+  cal->require_subcommand(0, 1);
+  auto scan_args = std::make_shared<ScanArgs>();
+  cal->add_option("scan", scan_args->scan,
+                  "scan folder: targets/ in, calib/ out (rig.json, report.json, residuals.png, "
+                  "ceres.txt, colmap/)");
+  cal->add_flag("--force", scan_args->force, "rerun even when calib/ is up to date");
+  AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
   CLI::App* intr = cal->add_subcommand(
       "intrinsics", "Intrinsics of one camera from a folder of pattern images (OpenCV + Ceres)");
   auto args = std::make_shared<IntrinsicsArgs>();
@@ -52,7 +96,8 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
       ->required();
   intr->add_option("--out", args->out, "camera.json to write")->required();
   AddOptionFlags(intr, args->defaults, &args->flags);
-  return {{cal, nullptr}, {intr, [args] { return RunIntrinsics(*args); }}};
+  return {{cal, [scan_args] { return RunScan(*scan_args); }},
+          {intr, [args] { return RunIntrinsics(*args); }}};
 }
 
 }  // namespace srf::cli

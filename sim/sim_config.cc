@@ -104,8 +104,28 @@ SimConfig ParseSimConfig(const Rig& rig) {
     ce.lamp_deg = e->Get<double>("lamp_deg", ce.lamp_deg, Check::kNonNegative);
     ce.lamp_distance_rel =
         e->Get<double>("lamp_distance_rel", ce.lamp_distance_rel, Check::kNonNegative);
+    ce.sphere_center_m = e->Get<double>("sphere_center_m", ce.sphere_center_m, Check::kNonNegative);
+    ce.sphere_radius_rel =
+        e->Get<double>("sphere_radius_rel", ce.sphere_radius_rel, Check::kNonNegative);
+    if (ce.sphere_radius_rel >= 0.5) throw e->ErrorAt("sphere_radius_rel", "expected below 0.5");
     e->Finish();
   }
+  if (auto t = m.OptionalMap("target_pose")) {
+    TargetPose& tp = c.target_pose;
+    tp.tilt_deg = t->Get<double>("tilt_deg", tp.tilt_deg);
+    if (tp.tilt_deg < -90 || tp.tilt_deg > 90)
+      throw t->ErrorAt("tilt_deg", "expected -90..90 (degrees above the horizontal)");
+    tp.yaw_deg = t->Get<double>("yaw_deg", tp.yaw_deg);
+    if (t->Has("center_m")) {
+      const auto v = t->GetVector("center_m", 3);
+      tp.center_m = Eigen::Vector3d(v[0], v[1], v[2]);
+    }
+    t->Finish();
+  }
+  c.psf_px = m.Get<double>("psf_px", c.psf_px, Check::kNonNegative);
+  if (c.psf_px > 10) throw m.ErrorAt("psf_px", "expected at most 10 pixels");
+  c.lamp_radius_m = m.Get<double>("lamp_radius_m", c.lamp_radius_m, Check::kNonNegative);
+  c.room_radiance = m.Get<double>("room_radiance", c.room_radiance, Check::kNonNegative);
   std::vector<YamlMap> faults;
   if (m.Has("faults")) faults = m.MapList("faults");
   m.Raw("faults");
@@ -162,6 +182,12 @@ Rig TrueRig(const Rig& nominal, const SimConfig& config) {
     lamp.elevation_deg += e.lamp_deg * draws.Normal();
     lamp.azimuth_deg += e.lamp_deg * draws.Normal();
     lamp.distance_m *= 1 + e.lamp_distance_rel * draws.Normal();
+  }
+  // Drawn after everything else, so the cameras and lamps of a seed stay as they were.
+  if (rig.mirror_sphere) {
+    for (int k = 0; k < 3; ++k)
+      rig.mirror_sphere->center_m[k] += e.sphere_center_m * draws.Normal();
+    rig.mirror_sphere->radius_m *= 1 + e.sphere_radius_rel * draws.Normal();
   }
   return rig;
 }

@@ -11,7 +11,12 @@
 //              response: {type: gamma, gamma: 2.2}}   # or linear, or {type: table, x: [..], y:
 //              [..]}
 //     errors: {rotation_deg: 0.05, translation_m: 0.0005, focal_rel: 0.002, principal_px: 0.5,
-//              k1: 0.002, lamp_deg: 0.3, lamp_distance_rel: 0.01}
+//              k1: 0.002, lamp_deg: 0.3, lamp_distance_rel: 0.01, sphere_center_m: 0.0005,
+//              sphere_radius_rel: 0}
+//     target_pose: {tilt_deg: 30, yaw_deg: 0, center_m: [0, 0, 0.1]}   # the calibration target
+//     psf_px: 0.5                  # Gaussian blur of the target and sphere images (sigma, px)
+//     lamp_radius_m: 0.02          # each lamp a small emitting disc (the sphere's highlights)
+//     room_radiance: 0.1           # what the mirror sphere reflects apart from the lamps
 //     faults:
 //       - {camera: cam1, kind: timeout, frames: [3, 17]}   # kinds: timeout, drop, corrupt
 //     random_faults: {probability: 0.001, seed: 7, kinds: [drop, corrupt]}
@@ -21,6 +26,7 @@
 // The errors are the gap between the nominal rig (what the file says) and the true rig (what
 // the simulator renders): each camera's pose and intrinsics and each lamp's direction and
 // distance are perturbed by a draw of that size, so calibration has something real to find.
+// The mirror sphere's centre (and radius) likewise.
 
 #include <cstdint>
 #include <string>
@@ -39,6 +45,17 @@ struct CalibrationErrors {
   double k1 = 0.002;
   double lamp_deg = 0.3;  // elevation and azimuth, each
   double lamp_distance_rel = 0.01;
+  double sphere_center_m = 0.0005;  // the mirror sphere's centre, per axis
+  double sphere_radius_rel = 0;
+};
+
+// Where the calibration target stands on the table (calib_objects.h renders it): the centre of
+// its inner-corner grid at center_m (acq), its front normal tilt_deg above the horizontal (90:
+// lying face up) and turned yaw_deg about z from the acq x axis.
+struct TargetPose {
+  double tilt_deg = 30;
+  double yaw_deg = 0;
+  Eigen::Vector3d center_m{0, 0, 0.1};
 };
 
 enum class FaultKind { kTimeout, kDrop, kCorrupt };
@@ -64,6 +81,10 @@ struct SimConfig {
   CalibrationErrors errors;
   std::vector<FaultRule> faults;
   RandomFaults random_faults;
+  TargetPose target_pose;
+  double psf_px = 0.5;
+  double lamp_radius_m = 0.02;
+  double room_radiance = 0.1;
 
   // The fault, if any, of exposure `frame` of camera `camera_id`.
   bool FaultAt(const std::string& camera_id, int64_t frame, FaultKind* kind) const;

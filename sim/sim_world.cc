@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "sim/calib_objects.h"
 
 namespace srf::sim {
 namespace {
@@ -71,9 +72,26 @@ Image SimWorld::Render(int camera, const WorldSnapshot& s, Image* alpha) {
   Image img(in.width, in.height, 3);
   const Eigen::Vector3f background =
       s.backlight_on ? scene_->backlight_radiance : scene_->backdrop_radiance;
-  if (s.content == hw::TableContent::kTarget || s.content == hw::TableContent::kMirrorSphere)
-    throw RuntimeError(fmt::format("the simulator cannot render the {} on the table yet",
-                                   hw::TableContentName(s.content)));
+  if (s.content == hw::TableContent::kTarget || s.content == hw::TableContent::kMirrorSphere) {
+    // Lamps in acq (the target and the sphere stand on the table, as the object does).
+    std::vector<LampLight> lamps;
+    for (size_t j = 0; j < s.lamps_on.size() && j < true_.lamps.size(); ++j)
+      if (s.lamps_on[j])
+        lamps.push_back({LampInAcq(int(j), s.arm_deg, s.table_deg), scene_->lamp_intensity});
+    if (alpha) *alpha = Image(in.width, in.height, 1);
+    if (s.content == hw::TableContent::kTarget) {
+      if (!true_.target)
+        throw InputError(true_.source.string(), "target", "a calibration target to render");
+      return RenderTarget(in, CamFromAcq(camera, s.table_deg), *true_.target,
+                          TargetPoseInAcq(*true_.target, config_.target_pose), lamps, background,
+                          config_.psf_px);
+    }
+    if (!true_.mirror_sphere)
+      throw InputError(true_.source.string(), "mirror_sphere", "a mirror sphere to render");
+    return RenderMirrorSphere(in, CamFromAcq(camera, s.table_deg), true_.mirror_sphere->center_m,
+                              true_.mirror_sphere->radius_m, lamps, config_.lamp_radius_m,
+                              config_.room_radiance, background, config_.psf_px);
+  }
   if (s.content == hw::TableContent::kEmpty) {
     for (size_t p = 0; p < img.pixels(); ++p)
       for (int k = 0; k < 3; ++k) img.data[3 * p + k] = background[k];

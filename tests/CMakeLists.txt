@@ -33,7 +33,11 @@ add_dependencies(srf_cli_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/hdr_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
 
-srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc LIBS srf_calibrate opencv_imgcodecs)
+srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intrinsics_test.cc calibrate/rig_ba_test.cc calibrate/lamps_test.cc LIBS srf_calibrate opencv_imgcodecs)
+
+# The calibration stage on simulated target and sphere captures (sim renders, calibrate solves).
+srf_add_test(srf_calibrate_scan_tests SOURCES calibrate/scan_calibration_test.cc
+  LIBS srf_calibrate srf_sim LABEL e2e)
 
 srf_add_test(srf_hw_tests
   SOURCES hw/aravis_camera_test.cc hw/devices_test.cc hw/gpio_test.cc hw/tic_test.cc
@@ -49,6 +53,6 @@ srf_add_test(srf_build_tests
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
           sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
-          sim/truth_scan_test.cc
+          sim/truth_scan_test.cc sim/calib_objects_test.cc
   LIBS srf_sim
   RESOURCE_LOCK gvcp_loopback)

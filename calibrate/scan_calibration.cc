@@ -1,0 +1,415 @@
+#include "calibrate/scan_calibration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "calibrate/colmap.h"
+#include "core/error.h"
+#include "core/log.h"
+#include "core/options.h"
+#include "core/parallel.h"
+#include "core/progress.h"
+#include "core/rig.h"
+#include "core/scan.h"
+
+namespace srf::calibrate {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+// Mean of a 3x3 patch of an 8-bit image around p (clamped to the image), -1 outside.
+double Patch(const cv::Mat& gray, const cv::Point2f& p) {
+  const int x = int(std::lround(p.x)), y = int(std::lround(p.y));
+  if (x < 1 || y < 1 || x >= gray.cols - 1 || y >= gray.rows - 1) return -1;
+  double s = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) s += gray.at<uint8_t>(y + dy, x + dx);
+  return s / 9;
+}
+
+struct Residuals {
+  std::vector<int> camera;
+  std::vector<cv::Point2f> r;
+};
+
+Residuals CornerResiduals(const RigBaResult& ba, const PatternSpec& spec,
+                          const std::vector<RigObservation>& obs) {
+  Residuals out;
+  for (const auto& ob : obs) {
+    if (ba.view_rms_px[ob.camera][ob.step] < 0) continue;
+    const auto X = TargetPoints(spec, ob.ids);
+    const Rigid3d cam_from_target = ba.CamFromAcq(ob.camera, ob.step) * ba.acq_from_target;
+    for (size_t j = 0; j < X.size(); ++j) {
+      Eigen::Vector2d uv;
+      if (!ba.intrinsics[ob.camera].Project(
+              cam_from_target * Eigen::Vector3d(X[j].x, X[j].y, X[j].z), &uv))
+        continue;
+      out.camera.push_back(ob.camera);
+      out.r.emplace_back(float(uv.x() - ob.corners[j].x), float(uv.y() - ob.corners[j].y));
+    }
+  }
+  return out;
+}
+
+// The residual plot: left, every corner residual (colour per camera) with the RMS circle;
+// right, the RMS of every view (bars by view index v = step * C + camera).
+cv::Mat ResidualPlot(const RigBaResult& ba, const Residuals& res, int steps) {
+  const int nc = int(ba.intrinsics.size());
+  cv::Mat img(480, 960, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto colour = [&](int c) {
+    cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(uint8_t(180 * c / std::max(1, nc)), 220, 200)), bgr;
+    cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
+    const auto v = bgr.at<cv::Vec3b>(0, 0);
+    return cv::Scalar(v[0], v[1], v[2]);
+  };
+  const double extent = std::max(0.05, 4 * ba.rms_px);  // pixels at the panel's edge
+  const cv::Point centre(240, 250);
+  const double scale = 200 / extent;
+  cv::rectangle(img, {40, 50}, {440, 450}, cv::Scalar(0, 0, 0));
+  cv::line(img, {40, 250}, {440, 250}, cv::Scalar(200, 200, 200));
+  cv::line(img, {240, 50}, {240, 450}, cv::Scalar(200, 200, 200));
+  for (size_t i = 0; i < res.r.size(); ++i) {
+    const cv::Point p(centre.x + int(std::lround(res.r[i].x * scale)),
+                      centre.y + int(std::lround(res.r[i].y * scale)));
+    if (p.x > 40 && p.x < 440 && p.y > 50 && p.y < 450)
+      cv::circle(img, p, 1, colour(res.camera[i]), cv::FILLED);
+  }
+  cv::circle(img, centre, int(std::lround(ba.rms_px * scale)), cv::Scalar(0, 0, 0), 1);
+  cv::putText(
+      img, fmt::format("corner residuals, +-{:.2f} px; circle: RMS {:.3f} px", extent, ba.rms_px),
+      {40, 35}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+  // Per-view RMS bars.
+  const int views = nc * steps;
+  double top = 0;
+  for (const auto& cam : ba.view_rms_px)
+    for (double v : cam) top = std::max(top, v);
+  top = std::max(top, 1e-3);
+  cv::rectangle(img, {500, 50}, {940, 450}, cv::Scalar(0, 0, 0));
+  for (int s = 0; s < steps; ++s)
+    for (int c = 0; c < nc; ++c) {
+      const double v = ba.view_rms_px[c][s];
+      if (v < 0) continue;
+      const int v_index = s * nc + c;
+      const int x0 = 500 + int(440.0 * v_index / views),
+                x1 = 500 + int(440.0 * (v_index + 1) / views);
+      const int y = 450 - int(std::lround(390 * v / top));
+      cv::rectangle(img, {x0, y}, {std::max(x0, x1 - 1), 450}, colour(c), cv::FILLED);
+    }
+  cv::putText(img, fmt::format("RMS per view (0..{:.2f} px), colour = camera", top), {500, 35},
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+  return img;
+}
+
+}  // namespace
+
+std::string ScanCalibrationOptions::Check() const {
+  if (const std::string e = RigBa().Check(); !e.empty()) return e;
+  return Lamps().Check();
+}
+
+RigBaOptions ScanCalibrationOptions::RigBa() const {
+  RigBaOptions o;
+  o.refine_intrinsics = refine_intrinsics;
+  o.step_prior_deg = step_prior_deg;
+  o.huber_px = huber_px;
+  o.target_height_m = target_height_m;
+  o.max_rms_px = max_rms_px;
+  return o;
+}
+
+LampOptions ScanCalibrationOptions::Lamps() const {
+  LampOptions o;
+  o.lamp_model = lamp_model;
+  o.arm_prior_deg = arm_prior_deg;
+  o.min_highlight_snr = min_highlight_snr;
+  o.refine_sphere = refine_sphere;
+  return o;
+}
+
+cv::Mat ToneMapForDetection(const Image& image) {
+  std::vector<float> g(image.pixels());
+  for (size_t p = 0; p < g.size(); ++p) {
+    float s = 0;
+    for (int c = 0; c < image.channels; ++c) s += image.data[p * image.channels + c];
+    g[p] = s / float(image.channels);
+  }
+  std::vector<float> sorted = g;
+  const size_t k = std::min(sorted.size() - 1, size_t(0.995 * double(sorted.size())));
+  std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
+  const double scale = sorted[k] > 0 ? 0.9 / sorted[k] : 1.0;
+  cv::Mat out(image.height, image.width, CV_8UC1);
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) {
+      const double v = std::clamp(g[size_t(y) * image.width + x] * scale, 0.0, 1.0);
+      const double srgb = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
+      out.at<uint8_t>(y, x) = uint8_t(std::lround(255 * srgb));
+    }
+  return out;
+}
+
+bool OrderChessboardCorners(const cv::Mat& gray, const PatternSpec& spec, Detection* d) {
+  if (spec.type != "chessboard" || (spec.cols + spec.rows) % 2 == 0) return false;
+  const int n = spec.cols * spec.rows;
+  if (int(d->corners.size()) != n || spec.cols < 2 || spec.rows < 2) return false;
+  // The front of a board seen by a camera keeps its handedness: x along a row and y down the
+  // columns turn clockwise in the image (y down). A mirrored order is mended by reversing rows.
+  const cv::Point2f ex = d->corners[spec.cols - 1] - d->corners[0];
+  const cv::Point2f ey = d->corners[n - spec.cols] - d->corners[0];
+  if (ex.x * ey.y - ex.y * ey.x < 0)
+    for (int j = 0; j < spec.rows; ++j)
+      std::reverse(d->corners.begin() + j * spec.cols, d->corners.begin() + (j + 1) * spec.cols);
+  // Centres of the squares diagonally beyond corner 0 and beyond the last corner.
+  const cv::Point2f a = d->corners[0], a1 = d->corners[spec.cols + 1];
+  const cv::Point2f b = d->corners[n - 1], b1 = d->corners[n - 2 - spec.cols];
+  const double va = Patch(gray, a + 0.5f * (a - a1)), vb = Patch(gray, b + 0.5f * (b - b1));
+  if (va < 0 || vb < 0 || std::abs(va - vb) < 20) return false;
+  if (va > vb) std::reverse(d->corners.begin(), d->corners.end());
+  return true;
+}
+
+ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationOptions& o,
+                                    bool force) {
+  if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
+  ScanFolder scan = ScanFolder::Open(root);
+  ScanLock lock(root);
+  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  const std::string rig_file = scan.Path("rig.yaml").string();
+  if (!rig.target)
+    throw InputError(rig_file, "target", "a calibration target (type, cols, rows, square_m)");
+  PatternSpec spec;
+  spec.type = rig.target->type;
+  spec.cols = rig.target->cols;
+  spec.rows = rig.target->rows;
+  spec.square_m = rig.target->square_m;
+  spec.marker_m = rig.target->marker_m;
+  if (!rig.target->dictionary.empty()) spec.dictionary = rig.target->dictionary;
+  if (!fs::is_directory(scan.Path("targets/target")))
+    throw InputError(scan.Path("targets/target").string(), "targets/target",
+                     "the target captures (srf acquire captures them)");
+  std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
+  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
+  if (have_sphere) inputs.push_back("targets/sphere");
+  nlohmann::json opts = OptionsToJson(o);
+  StageRecord rec = scan.BeginStage("calibrate", opts, inputs);
+  ScanCalibrationResult out;
+  if (!force && scan.IsUpToDate(rec)) {
+    out.skipped = true;
+    out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+    return out;
+  }
+
+  // Detection, in parallel over views.
+  const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;
+  std::vector<Detection> det(size_t(nc) * ns);
+  {
+    Progress progress("target detection", int64_t(nc) * ns);
+    ParallelFor(int64_t(nc) * ns, [&](int64_t i, int) {
+      const int c = int(i % nc), s = int(i / nc);
+      const std::string rel = fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s);
+      Detection& d = det[i];
+      d.image = rel;
+      if (!fs::exists(scan.Path(rel))) {
+        d.reason = "missing";
+      } else {
+        const Image img = ReadExr(scan.Path(rel));
+        const auto& K = rig.cameras[c].intrinsics;
+        if (img.width != K.width || img.height != K.height) {
+          d.reason = fmt::format("{}x{} image, the rig says {}x{}", img.width, img.height, K.width,
+                                 K.height);
+        } else {
+          const cv::Mat gray = ToneMapForDetection(img);
+          d = DetectPattern(gray, spec, rel);
+          if (d.ok) {
+            if (spec.type == "chessboard" && !OrderChessboardCorners(gray, spec, &d) &&
+                (spec.cols + spec.rows) % 2 == 1) {
+              d.ok = false;
+              d.reason = "the board's corner squares could not be told apart (orientation)";
+            }
+          }
+        }
+      }
+      progress.Advance();
+    });
+    progress.Finish();
+  }
+  std::vector<RigObservation> obs;
+  for (size_t i = 0; i < det.size(); ++i) {
+    ++out.images;
+    if (!det[i].ok) {
+      out.rejected.emplace_back(det[i].image, det[i].reason);
+      continue;
+    }
+    ++out.detected;
+    RigObservation ob;
+    ob.camera = int(i % nc);
+    ob.step = int(i / nc);
+    ob.corners = det[i].corners;
+    ob.ids = det[i].ids;
+    obs.push_back(std::move(ob));
+  }
+  spdlog::info("target found in {} of {} images", out.detected, out.images);
+
+  out.ba = CalibrateRig(rig, spec, obs, o.RigBa());
+  for (const auto& [c, s] : out.ba.dropped_edge_on)
+    out.rejected.emplace_back(fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s),
+                              "target seen nearly edge-on");
+
+  // The calibrated rig.
+  CalibratedRig& cr = out.rig;
+  for (int c = 0; c < nc; ++c) cr.cameras.push_back({rig.cameras[c].id, out.ba.intrinsics[c]});
+  cr.steps = ns;
+  cr.table_deg = out.ba.step_deg;
+  for (int s = 0; s < ns; ++s)
+    for (int c = 0; c < nc; ++c) cr.cam_from_acq.push_back(out.ba.CamFromAcq(c, s));
+  const int L = int(rig.lamps.size()), A = rig.NumArmPositions();
+  cr.lamps_per_position = L;
+  cr.arm_positions = A;
+  // Lamps in the acq frame of step 0 (the sphere's), then turned into every step's acq frame.
+  std::vector<Eigen::Vector3d> lamp0(size_t(L) * A);
+  const Rigid3d rig_from_acq0 = RotationAboutZ(out.ba.step_deg[0] * kDeg);
+  for (int k = 0; k < A; ++k)
+    for (int j = 0; j < L; ++j)
+      lamp0[k * L + j] = rig_from_acq0.Inverse() * rig.lamps[j].PositionInRig(rig.ArmDeg(k));
+  cr.lamp_model = LampModel::kNear;
+  if (have_sphere && L > 0) {
+    std::vector<SphereCamera> cams(nc);
+    std::vector<SphereImages> imgs(nc);
+    std::vector<std::vector<std::string>> names(nc);
+    Progress progress("mirror sphere images", int64_t(nc) * L * A);
+    for (int c = 0; c < nc; ++c) {
+      cams[c] = {out.ba.intrinsics[c], out.ba.CamFromAcq(c, 0)};
+      imgs[c].by_direction.resize(size_t(L) * A);
+      for (int d = 0; d < L * A; ++d) {
+        const std::string rel =
+            fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
+        names[c].push_back(rel);
+        if (fs::exists(scan.Path(rel))) imgs[c].by_direction[d] = ReadExr(scan.Path(rel));
+        progress.Advance();
+      }
+    }
+    progress.Finish();
+    ArmModelInput arm;
+    arm.lamps = L;
+    for (int k = 0; k < A; ++k) arm.arm_deg.push_back(rig.ArmDeg(k));
+    arm.nominal_lamp = lamp0;
+    const Eigen::Vector3d centre0 = rig_from_acq0.Inverse() * rig.mirror_sphere->center_m;
+    out.lamps =
+        CalibrateLamps(cams, imgs, names, rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
+    out.lamps_calibrated = true;
+    for (const auto& r : out.lamps.rejected) out.rejected.push_back(r);
+    lamp0 = out.lamps.fit.lamp;
+    cr.lamp_model = o.lamp_model == "near" ? LampModel::kNear : LampModel::kDistant;
+  }
+  for (int s = 0; s < ns; ++s) {
+    const Rigid3d acq_from_acq0 =
+        RotationAboutZ(out.ba.step_deg[s] * kDeg).Inverse() * rig_from_acq0;
+    std::vector<Eigen::Vector3d> l;
+    for (const auto& p : lamp0)
+      l.push_back(cr.lamp_model == LampModel::kNear ? Eigen::Vector3d(acq_from_acq0 * p)
+                                                    : Eigen::Vector3d(acq_from_acq0.rotation * p));
+    cr.lamp_in_acq.push_back(std::move(l));
+  }
+  if (const std::string e = cr.Check(); !e.empty())
+    throw RuntimeError("calibration produced an inconsistent rig: " + e);
+
+  // The report.
+  nlohmann::json& rep = out.report;
+  rep["format"] = "srfkit-calibration-report";
+  rep["format_version"] = 1;
+  rep["method"] = "target";
+  rep["rms_px"] = out.ba.rms_px;
+  rep["observations"] = out.ba.observations;
+  rep["images"] = out.images;
+  rep["detected"] = out.detected;
+  const Eigen::Vector3d nominal_axis =
+      rig.cameras[0].cam_from_rig.rotation * Eigen::Vector3d::UnitZ();
+  rep["axis"] = {
+      {"direction_in_cam0",
+       {out.ba.axis_in_cam0.x(), out.ba.axis_in_cam0.y(), out.ba.axis_in_cam0.z()}},
+      {"point_in_cam0",
+       {out.ba.axis_point_in_cam0.x(), out.ba.axis_point_in_cam0.y(),
+        out.ba.axis_point_in_cam0.z()}},
+      {"tilt_from_nominal_deg", std::atan2(nominal_axis.cross(out.ba.axis_in_cam0).norm(),
+                                           nominal_axis.dot(out.ba.axis_in_cam0)) /
+                                    kDeg}};
+  rep["cameras"] = nlohmann::json::array();
+  for (int c = 0; c < nc; ++c) {
+    const auto& K = out.ba.intrinsics[c];
+    int used = 0;
+    for (double v : out.ba.view_rms_px[c]) used += v >= 0;
+    rep["cameras"].push_back(
+        {{"id", rig.cameras[c].id},
+         {"rms_px", out.ba.camera_rms_px[c]},
+         {"views", used},
+         {"fx", K.fx()},
+         {"fy", K.fy()},
+         {"cx", K.cx()},
+         {"cy", K.cy()},
+         {"distortion", std::vector<double>(K.params.begin() + 4, K.params.end())},
+         {"position_sigma_m", out.ba.position_sigma_m[c]},
+         {"focal_sigma_rel", out.ba.focal_sigma_rel[c]}});
+  }
+  rep["views"] = nlohmann::json::array();
+  for (int s = 0; s < ns; ++s)
+    for (int c = 0; c < nc; ++c)
+      if (out.ba.view_rms_px[c][s] >= 0)
+        rep["views"].push_back({{"view", s * nc + c},
+                                {"camera", c},
+                                {"step", s},
+                                {"rms_px", out.ba.view_rms_px[c][s]}});
+  rep["table_deg"] = out.ba.step_deg;
+  if (out.lamps_calibrated) {
+    const LampFit& f = out.lamps.fit;
+    nlohmann::json dirs = nlohmann::json::array();
+    for (int d = 0; d < L * A; ++d) {
+      const Eigen::Vector3d u = f.lamp[d].normalized();
+      dirs.push_back({{"direction", d},
+                      {"rays", f.rays_per_direction[d]},
+                      {"elevation_deg", std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg},
+                      {"azimuth_deg", std::atan2(u.y(), u.x()) / kDeg}});
+    }
+    rep["lamps"] = {
+        {"model", f.lamp_model},
+        {"source", "mirror sphere"},
+        {"sphere_centre_m", {out.lamps.centre.x(), out.lamps.centre.y(), out.lamps.centre.z()}},
+        {"rim_rms_px", out.lamps.rim_rms_px},
+        {"spread_deg", f.spread_deg},
+        {"arm_model_used", f.arm_model_used},
+        {"arm_note", f.arm_note},
+        {"arm_axis", {f.axis.x(), f.axis.y(), f.axis.z()}},
+        {"arm_axis_sigma_deg", f.axis_sigma_deg},
+        {"arm_deg", f.arm_deg},
+        {"directions", dirs}};
+  } else {
+    rep["lamps"] = {
+        {"model", "near"},
+        {"source", have_sphere ? "rig file (no lamps)"
+                               : "rig file (no mirror sphere captures in targets/sphere)"}};
+  }
+  rep["rejected"] = nlohmann::json::array();
+  for (const auto& [img, why] : out.rejected)
+    rep["rejected"].push_back({{"image", img}, {"reason", why}});
+  rep["options"] = opts;
+
+  // Outputs.
+  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
+  WriteFileAtomic(scan.Path("calib/report.json"), rep.dump(2) + "\n");
+  std::string ceres = "# rig bundle adjustment\n" + out.ba.report;
+  WriteFileAtomic(scan.Path("calib/ceres.txt"), ceres);
+  WritePng(scan.Path("calib/residuals.png"),
+           ResidualPlot(out.ba, CornerResiduals(out.ba, spec, obs), ns));
+  std::vector<CameraIntrinsics> intr = out.ba.intrinsics;
+  const ColmapModel model = MakeColmapModel(
+      intr, ns, [&](int c, int s) { return fmt::format("{}/s{:03}.png", rig.cameras[c].id, s); },
+      [&](int c, int s) { return out.ba.CamFromAcq(c, s); });
+  WriteColmapText(model, scan.Path("calib/colmap"));
+  scan.FinishStage(rec, {"calib/rig.json", "calib/report.json", "calib/ceres.txt",
+                         "calib/residuals.png", "calib/colmap"});
+  return out;
+}
+
+}  // namespace srf::calibrate

@@ -1,0 +1,35 @@
+#pragma once
+// The captures of the calibration target and the mirror sphere (docs/FORMATS.md, "The scan
+// folder's files"), made from the simulated world through the sensor model: each image is exposed
+// `exposures` times (the first just below saturation, each next `exposure_ratio` times longer),
+// and every sample takes the longest exposure that is not saturated, converted back to radiance
+// by the sensor's known response. This stands in for acquisition's brackets and HDR merge where a
+// test needs targets/ without running the capture:
+//   targets/target/<cam>/sSSS.exr     the target at every table step, every lamp on (arm at 0)
+//   targets/sphere/<cam>/aAA_lLL.exr  the mirror sphere at table step 0, one lamp at a time
+
+#include <cstdint>
+
+#include "core/fs.h"
+#include "core/image.h"
+#include "sim/sim_world.h"
+
+namespace srf::sim {
+
+struct TargetCaptureOptions {
+  bool target = true;
+  bool sphere = true;
+  int exposures = 3;
+  double exposure_ratio = 16;
+  uint64_t seed = 11;
+};
+
+// A merged capture of what camera `camera` sees in state s.
+Image CaptureMerged(SimWorld& world, int camera, const WorldSnapshot& s, int exposures,
+                    double exposure_ratio, uint64_t seed);
+
+// Writes targets/ into the scan folder at root (which must exist).
+void WriteTargetCaptures(SimWorld& world, const fs::path& root,
+                         const TargetCaptureOptions& options = {});
+
+}  // namespace srf::sim

@@ -1,0 +1,180 @@
+#include "calibrate/scan_calibration.h"
+
+#include <cmath>
+#include <functional>
+
+#include <fmt/format.h>
+#include <numbers>
+
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include "core/error.h"
+#include "core/scan.h"
+#include "sim/calib_objects.h"
+#include "sim/target_captures.h"
+#include "sim/truth_scan.h"
+
+namespace srf::calibrate {
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+struct SimScan {
+  fs::path dir;
+  std::unique_ptr<sim::SimWorld> world;
+  double target_height_m = 0;
+};
+
+// A scan folder with rig.yaml and the simulated target and sphere captures (through the sensor
+// model), from sim-small with `steps` table steps and `edit` applied to the rig file.
+SimScan MakeScan(const std::string& name, int steps,
+                 const std::function<void(YAML::Node&)>& edit = {}) {
+  YAML::Node root = YAML::LoadFile(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  root["turntable"]["steps"] = steps;
+  root["sim"]["samples_per_pixel"] = 1;
+  if (edit) edit(root);
+  const std::string text = YAML::Dump(root);
+  SimScan s;
+  s.dir = fs::temp_directory_path() / name;
+  fs::remove_all(s.dir);
+  fs::create_directories(s.dir);
+  const fs::path rig_file = s.dir.parent_path() / (name + ".yaml");
+  WriteFileAtomic(rig_file, text);
+  fs::remove_all(s.dir);
+  s.world = sim::SimWorld::FromRig(LoadRig(rig_file));
+  sim::TruthScanOptions none;
+  none.hdr = none.backgrounds = none.calibration = none.masks = false;
+  sim::WriteTruthScan(*s.world, text, s.dir, none);
+  sim::WriteTargetCaptures(*s.world, s.dir);
+  const Rig& rig = s.world->true_rig();
+  s.target_height_m =
+      sim::TargetPoseInAcq(*rig.target, s.world->config().target_pose).translation.z();
+  return s;
+}
+
+struct Errors {
+  double rot_deg = 0, centre_mm = 0, focal_rel = 0, lamp_deg = 0;
+};
+
+// Against the simulator's truth, after the yaw of the acq frame (our gauge puts camera 0's
+// centre in the x-z plane; the simulator's perturbed camera 0 is slightly off it).
+Errors Compare(sim::SimWorld& world, const CalibratedRig& est) {
+  const Rig& truth = world.true_rig();
+  const int nc = est.NumCameras();
+  double sn = 0, cs = 0;
+  for (int c = 0; c < nc; ++c) {
+    const Eigen::Vector3d a = world.CamFromAcq(c, truth.turntable.AngleDeg(0)).Center();
+    const Eigen::Vector3d b = est.cam_from_acq[est.ViewIndex(c, 0)].Center();
+    sn += a.x() * b.y() - a.y() * b.x();
+    cs += a.x() * b.x() + a.y() * b.y();
+  }
+  const Rigid3d est_from_true = RotationAboutZ(std::atan2(sn, cs));
+  Errors e;
+  for (int s = 0; s < est.steps; ++s)
+    for (int c = 0; c < nc; ++c) {
+      const Rigid3d t = world.CamFromAcq(c, truth.turntable.AngleDeg(s));
+      const Rigid3d m = est.cam_from_acq[est.ViewIndex(c, s)] * est_from_true;
+      e.rot_deg = std::max(e.rot_deg, RotationAngleBetween(m.rotation, t.rotation) / kDeg);
+      e.centre_mm = std::max(e.centre_mm, 1e3 * (m.Center() - t.Center()).norm());
+    }
+  for (int c = 0; c < nc; ++c)
+    e.focal_rel =
+        std::max(e.focal_rel,
+                 std::abs(est.cameras[c].intrinsics.fx() / truth.cameras[c].intrinsics.fx() - 1));
+  const int L = est.lamps_per_position;
+  for (int s = 0; s < est.steps; s += std::max(1, est.steps / 3))
+    for (int d = 0; d < est.NumLampDirections(); ++d) {
+      const Eigen::Vector3d t =
+          world.LampInAcq(d % L, truth.ArmDeg(d / L), truth.turntable.AngleDeg(s)).normalized();
+      const Eigen::Vector3d m = (est_from_true.Inverse() * est.LampDirection(s, d)).normalized();
+      e.lamp_deg = std::max(e.lamp_deg, std::atan2(t.cross(m).norm(), t.dot(m)) / kDeg);
+    }
+  return e;
+}
+
+TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
+  SimScan scan = MakeScan("srf_scan_calibration_test", 36);
+  ScanCalibrationOptions o;
+  o.target_height_m = scan.target_height_m;
+  const ScanCalibrationResult r = CalibrateScan(scan.dir, o, false);
+  ASSERT_FALSE(r.skipped);
+  ASSERT_TRUE(r.lamps_calibrated);
+  const Errors e = Compare(*scan.world, r.rig);
+  RecordProperty("rot_deg", std::to_string(e.rot_deg));
+  RecordProperty("centre_mm", std::to_string(e.centre_mm));
+  RecordProperty("lamp_deg", std::to_string(e.lamp_deg));
+  RecordProperty("rms_px", std::to_string(r.ba.rms_px));
+  std::printf(
+      "rig from images: rot %.4f deg, centre %.3f mm, lamp %.3f deg, RMS %.3f px, "
+      "sphere rim RMS %.3f px, %d/%d targets found\n",
+      e.rot_deg, e.centre_mm, e.lamp_deg, r.ba.rms_px, r.lamps.rim_rms_px, r.detected, r.images);
+  EXPECT_GT(r.detected, 60);
+  EXPECT_LT(r.ba.rms_px, 0.3);
+  EXPECT_LT(e.rot_deg, 0.05);
+  EXPECT_LT(e.centre_mm, 1.0);
+  EXPECT_LT(e.lamp_deg, 0.5);
+  // The sphere's centre from its silhouette, against the simulator's perturbed one.
+  const Eigen::Vector3d true_centre = scan.world->true_rig().mirror_sphere->center_m;
+  EXPECT_LT((r.lamps.centre - true_centre).norm(), 3e-4);
+
+  // What the stage wrote, and that it is skipped when nothing changed.
+  const CalibratedRig back = LoadCalibratedRig(scan.dir / "calib/rig.json");
+  EXPECT_EQ(back.NumViews(), r.rig.NumViews());
+  const auto report = nlohmann::json::parse(ReadFile(scan.dir / "calib/report.json"));
+  EXPECT_EQ(report["cameras"].size(), r.rig.cameras.size());
+  EXPECT_TRUE(report["lamps"]["arm_model_used"].get<bool>());
+  EXPECT_GE(report["rejected"].size(), 1u);  // steps where the board faces away
+  EXPECT_FALSE(ReadPng(scan.dir / "calib/residuals.png").empty());
+  EXPECT_TRUE(fs::exists(scan.dir / "calib/colmap/images.txt"));
+  EXPECT_NE(ReadFile(scan.dir / "calib/ceres.txt").find("Solver Summary"), std::string::npos);
+  EXPECT_TRUE(CalibrateScan(scan.dir, o, false).skipped);
+  fs::remove_all(scan.dir);
+}
+
+TEST(ScanCalibration, TooFewStepsFailWithAReason) {
+  SimScan scan = MakeScan("srf_scan_calibration_few", 3,
+                          [](YAML::Node& root) { root["lamp_arm"]["positions"] = 1; });
+  ScanCalibrationOptions o;
+  o.target_height_m = scan.target_height_m;
+  try {
+    CalibrateScan(scan.dir, o, false);
+    FAIL() << "expected a degeneracy error";
+  } catch (const RuntimeError& e) {
+    EXPECT_NE(std::string(e.what()).find("degenerate"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(scan.dir / "calib/rig.json"));
+  fs::remove_all(scan.dir);
+}
+
+TEST(ScanCalibration, DetectionOrdersTheBoardByItsColours) {
+  // A board image and the same image turned by 180 degrees give the same corner 0.
+  SimScan scan = MakeScan("srf_scan_calibration_order", 1,
+                          [](YAML::Node& root) { root["lamp_arm"]["positions"] = 1; });
+  const Image img = ReadExr(scan.dir / "targets/target/cam1/s000.exr");
+  const cv::Mat gray = ToneMapForDetection(img);
+  const PatternSpec spec = PatternSpec::Parse("chessboard:9x6:0.02", "t");
+  Detection a = DetectPattern(gray, spec, "a");
+  ASSERT_TRUE(a.ok) << a.reason;
+  ASSERT_TRUE(OrderChessboardCorners(gray, spec, &a));
+  cv::Mat turned;
+  cv::rotate(gray, turned, cv::ROTATE_180);
+  Detection b = DetectPattern(turned, spec, "b");
+  ASSERT_TRUE(b.ok) << b.reason;
+  ASSERT_TRUE(OrderChessboardCorners(turned, spec, &b));
+  const cv::Point2f b0(float(gray.cols - 1) - b.corners[0].x,
+                       float(gray.rows - 1) - b.corners[0].y);
+  EXPECT_LT(cv::norm(a.corners[0] - b0), 0.5);
+  // And corner 0 is where the simulator put the target's origin.
+  const Rig& rig = scan.world->true_rig();
+  const Rigid3d cam_from_target =
+      scan.world->CamFromAcq(1, 0) *
+      sim::TargetPoseInAcq(*rig.target, scan.world->config().target_pose);
+  Eigen::Vector2d uv;
+  ASSERT_TRUE(rig.cameras[1].intrinsics.Project(cam_from_target * Eigen::Vector3d::Zero(), &uv));
+  EXPECT_LT((uv - Eigen::Vector2d(a.corners[0].x, a.corners[0].y)).norm(), 0.5);
+  fs::remove_all(scan.dir);
+}
+
+}  // namespace
+}  // namespace srf::calibrate
