@@ -300,4 +300,38 @@ std::string IntrinsicsToJson(const IntrinsicsResult& r) {
   return j.dump(2) + "\n";
 }
 
+CameraIntrinsics LoadCameraJson(const fs::path& path) {
+  const std::string file = path.string();
+  if (!fs::exists(path))
+    throw InputError(file, "", "a camera.json (srf calibrate intrinsics --out writes one)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file, "", fmt::format("JSON ({})", e.what()));
+  }
+  if (!j.is_object() || j.value("format", "") != "srfkit-camera")
+    throw InputError(file, "format", "\"srfkit-camera\"");
+  if (!j.contains("format_version") || !j["format_version"].is_number_integer() ||
+      j["format_version"].get<int>() != 1)
+    throw InputError(file, "format_version", "1");
+  CameraIntrinsics k;
+  for (const char* key : {"width", "height"}) {
+    if (!j.contains(key) || !j[key].is_number_integer() || j[key].get<int64_t>() < 1 ||
+        j[key].get<int64_t>() > 65536)
+      throw InputError(file, key, "an image size of 1..65536 pixels");
+  }
+  k.width = j["width"].get<int>();
+  k.height = j["height"].get<int>();
+  const char* names[kCameraNumParams] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  for (int i = 0; i < kCameraNumParams; ++i) {
+    if (!j.contains(names[i]) || !j[names[i]].is_number() ||
+        !std::isfinite(j[names[i]].get<double>()))
+      throw InputError(file, names[i], "a finite number");
+    k.params[i] = j[names[i]].get<double>();
+  }
+  if (!(k.fx() > 0) || !(k.fy() > 0)) throw InputError(file, "fx", "positive focal lengths");
+  return k;
+}
+
 }  // namespace srf::calibrate

@@ -16,6 +16,7 @@
 
 #include "calibrate/pattern.h"
 #include "core/camera.h"
+#include "core/fs.h"
 #include "core/geometry.h"
 
 namespace srf::calibrate {
@@ -67,5 +68,8 @@ IntrinsicsResult CalibrateIntrinsicsFromFolder(const std::string& folder, const 
 
 // camera.json: fx, fy, cx, cy, k1, k2, p1, p2, k3, distortion, rms, and the report fields.
 std::string IntrinsicsToJson(const IntrinsicsResult& r);
+// Reads a camera.json back (format, version, size and the nine parameters, every one finite);
+// InputError naming the file and field.
+CameraIntrinsics LoadCameraJson(const fs::path& path);
 
 }  // namespace srf::calibrate

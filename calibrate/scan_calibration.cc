@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibrate/colmap.h"
+#include "calibrate/intrinsics.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
@@ -176,7 +177,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
-  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  Rig rig = LoadRig(scan.Path("rig.yaml"));
   const std::string rig_file = scan.Path("rig.yaml").string();
   if (!rig.target)
     throw InputError(rig_file, "target", "a calibration target (type, cols, rows, square_m)");
@@ -191,9 +192,24 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     throw InputError(scan.Path("targets/target").string(), "targets/target",
                      "the target captures (srf acquire captures them)");
   std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
+  // Intrinsics from a separate calibration per camera, held fixed (or refined) by the rig BA.
+  std::string intrinsics_digest;
+  if (!o.intrinsics_dir.empty())
+    for (auto& cam : rig.cameras) {
+      const fs::path p = fs::path(o.intrinsics_dir) / (cam.id + ".json");
+      const CameraIntrinsics k = LoadCameraJson(p);
+      if (k.width != cam.intrinsics.width || k.height != cam.intrinsics.height)
+        throw InputError(p.string(), "width",
+                         fmt::format("the rig's {}x{} for camera {}", cam.intrinsics.width,
+                                     cam.intrinsics.height, cam.id));
+      cam.intrinsics = k;
+      intrinsics_digest += Sha256File(p);
+    }
   const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
   if (have_sphere) inputs.push_back("targets/sphere");
   nlohmann::json opts = OptionsToJson(o);
+  // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
+  if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
   StageRecord rec = scan.BeginStage("calibrate", opts, inputs);
   ScanCalibrationResult out;
   if (!force && scan.IsUpToDate(rec)) {

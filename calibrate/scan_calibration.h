@@ -38,6 +38,7 @@ namespace srf::calibrate {
 
 struct ScanCalibrationOptions {
   bool refine_intrinsics = false;  // see rig_ba.h: undetermined from one small target
+  std::string intrinsics_dir;      // <camera id>.json per camera (camera.json); "": rig file's
   double step_prior_deg = 0.5;
   double huber_px = 1.5;
   double target_height_m = 0;  // height of the target's corner 0 above the table top
@@ -49,6 +50,8 @@ struct ScanCalibrationOptions {
   template <typename V>
   void Visit(V&& v) {
     v("refine_intrinsics", refine_intrinsics, "refine every camera's intrinsics in the rig BA");
+    v("intrinsics_dir", intrinsics_dir,
+      "folder of <camera id>.json from srf calibrate intrinsics (empty: the rig file's)");
     v("step_prior_deg", step_prior_deg, "sigma of the table stepper's angle reading");
     v("huber_px", huber_px, "Huber loss threshold on corner residuals in pixels");
     v("target_height_m", target_height_m, "height of the target's corner 0 above the table");

@@ -210,6 +210,10 @@ Image RenderMirrorSphere(const CameraIntrinsics& camera, const Rigid3d& cam_from
       for (int k = 0; k < 3; ++k) img.at(x, int(y), k) = v[k];
     }
   });
+  // The lens blurs before the pixels integrate: the rim is blurred here, each highlight is
+  // splatted below as the blurred disc integrated over each pixel (blurring after binning would
+  // keep the binned spot's pull towards the pixel centre).
+  Blur(&img, psf_px);
   const Eigen::Vector3d viewer = cam_from_frame.Inverse().translation;
   for (const LampLight& l : lamps) {
     Eigen::Vector3d n;
@@ -221,7 +225,7 @@ Image RenderMirrorSphere(const CameraIntrinsics& camera, const Rigid3d& cam_from
     const double energy =
         kMirrorReflectance * radius * radius * camera.fx() * camera.fy() / (4 * dl * dl * dc * dc);
     const double disc_px = radius * lamp_radius_m / (2 * dl * dc) * camera.fx();
-    const double sigma = std::max(0.25, disc_px / 2);
+    const double sigma = std::sqrt(std::pow(std::max(0.1, disc_px / 2), 2) + psf_px * psf_px);
     const int x0 = int(std::floor(uv.x() - 4 * sigma)), x1 = int(std::ceil(uv.x() + 4 * sigma));
     const int y0 = int(std::floor(uv.y() - 4 * sigma)), y1 = int(std::ceil(uv.y() + 4 * sigma));
     // Each pixel gets the Gaussian's integral over its square (erf differences), so the
@@ -236,7 +240,6 @@ Image RenderMirrorSphere(const CameraIntrinsics& camera, const Rigid3d& cam_from
         for (int k = 0; k < 3; ++k) img.at(xx, yy, k) += wgt * l.intensity[k];
       }
   }
-  Blur(&img, psf_px);
   return img;
 }
 

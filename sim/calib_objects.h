@@ -23,7 +23,9 @@
 // convex mirror gives it: integral over the image = 0.9 I R^2 fx fy / (4 d_lamp^2 d_cam^2)
 // (the reflected solid angle of a sphere, dOmega_cam = R^2 dOmega_refl / (4 d_cam^2)).
 //
-// Both images are then blurred by the lens's point spread (Gaussian, psf_px).
+// Both are blurred by the lens's point spread (Gaussian, psf_px); a highlight is splatted as
+// that blur of the lamp's disc integrated over each pixel, since blurring after the pixels'
+// integration would keep a sub-pixel spot's pull towards the pixel centre.
 
 #include <vector>
 

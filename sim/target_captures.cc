@@ -1,11 +1,14 @@
 #include "sim/target_captures.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include <fmt/format.h>
 
 #include "core/check.h"
+#include "core/error.h"
 #include "core/progress.h"
+#include "sim/calib_objects.h"
 
 namespace srf::sim {
 
@@ -43,6 +46,70 @@ Image CaptureMerged(SimWorld& world, int camera, const WorldSnapshot& s, int exp
   }
   out.metadata["srf.source"] = fmt::format("simulated capture, {} exposures", exposures);
   return out;
+}
+
+std::vector<Rigid3d> WriteIntrinsicsCaptures(SimWorld& world, int camera, const fs::path& dir,
+                                             int views, uint64_t seed) {
+  const Rig& rig = world.true_rig();
+  if (!rig.target) throw InputError(rig.source.string(), "target", "a calibration target");
+  const TargetConfig& t = *rig.target;
+  const CameraIntrinsics& k = rig.cameras.at(camera).intrinsics;
+  const Sensor sensor = world.MakeSensor(camera);
+  PixelFormatInfo format;
+  format.layout = SampleLayout::kRgb;
+  format.container_bits = 16;
+  const Eigen::Vector3d centre_in_target((t.cols - 1) * t.square_m / 2,
+                                         (t.rows - 1) * t.square_m / 2, 0);
+  uint64_t draw = 0;
+  auto uniform = [&](double lo, double hi) {
+    return lo + (hi - lo) * double(MixSeed(seed, ++draw) >> 11) * 0x1.0p-53;
+  };
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  std::vector<Rigid3d> poses;
+  for (int v = 0; v < views; ++v) {
+    Rigid3d cam_from_target;
+    for (int attempt = 0;; ++attempt) {
+      if (attempt > 1000)
+        throw RuntimeError("intrinsics captures: the target does not fit in the image");
+      const Eigen::Matrix3d R =
+          (Eigen::AngleAxisd(uniform(-30, 30) * kDeg, Eigen::Vector3d::UnitZ()) *
+           Eigen::AngleAxisd(uniform(-40, 40) * kDeg, Eigen::Vector3d::UnitY()) *
+           Eigen::AngleAxisd(uniform(-40, 40) * kDeg, Eigen::Vector3d::UnitX()))
+              .toRotationMatrix();
+      const double d = uniform(0.7, 1.2);
+      const Eigen::Vector3d c(uniform(-0.12, 0.12) * d, uniform(-0.12, 0.12) * d, d);
+      cam_from_target = Rigid3d::FromMatrix(R, c - R * centre_in_target);
+      bool inside = true;
+      for (int j = -1; j <= t.rows && inside; ++j)
+        for (int i = -1; i <= t.cols && inside; ++i) {
+          Eigen::Vector2d uv;
+          inside = k.Project(cam_from_target * Eigen::Vector3d(i * t.square_m, j * t.square_m, 0),
+                             &uv) &&
+                   uv.x() > 4 && uv.y() > 4 && uv.x() < k.width - 5 && uv.y() < k.height - 5;
+        }
+      if (inside) break;
+    }
+    const std::vector<LampLight> lamps = {
+        {Eigen::Vector3d(0.3, -0.3, 0), world.scene().lamp_intensity}};
+    const Image radiance = RenderTarget(k, Rigid3d(), t, cam_from_target, lamps,
+                                        world.scene().backdrop_radiance, world.config().psf_px);
+    float peak = 0;
+    for (float x : radiance.data) peak = std::max(peak, x);
+    const SensorConfig& sc = sensor.config();
+    const double exposure =
+        0.8 * sc.full_well_e / (sc.electrons_per_radiance_s * std::max(peak, 1e-6f));
+    const cv::Mat dn = sensor.Expose(radiance, exposure, 0, format, MixSeed(seed ^ 0x1ull, v));
+    Image back(radiance.width, radiance.height, 3);
+    for (int y = 0; y < back.height; ++y)
+      for (int x = 0; x < back.width; ++x)
+        for (int c = 0; c < 3; ++c)
+          back.at(x, y, c) =
+              float(sensor.RadianceFromDn(dn.at<cv::Vec3w>(y, x)[2 - c], exposure, 0));
+    WritePng(dir / fmt::format("view_{:02}.png", v),
+             TonemapToSrgb8(back, std::log2(0.9 / std::max(1e-6f, peak))));
+    poses.push_back(cam_from_target);
+  }
+  return poses;
 }
 
 void WriteTargetCaptures(SimWorld& world, const fs::path& root,

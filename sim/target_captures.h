@@ -9,6 +9,7 @@
 //   targets/sphere/<cam>/aAA_lLL.exr  the mirror sphere at table step 0, one lamp at a time
 
 #include <cstdint>
+#include <vector>
 
 #include "core/fs.h"
 #include "core/image.h"
@@ -27,6 +28,14 @@ struct TargetCaptureOptions {
 // A merged capture of what camera `camera` sees in state s.
 Image CaptureMerged(SimWorld& world, int camera, const WorldSnapshot& s, int exposures,
                     double exposure_ratio, uint64_t seed);
+
+// A folder of 8-bit PNGs for `srf calibrate intrinsics`: the rig's target held in front of camera
+// `camera` at `views` random poses (0.7 to 1.2 m away, tilted up to 40 degrees about each axis,
+// rolled up to 30, every corner inside the image), lit from beside the camera, exposed through
+// the sensor model and tone-mapped (peak to 90% white, sRGB). Returns the boards' poses
+// (cam_from_target) in file order, view_NN.png.
+std::vector<Rigid3d> WriteIntrinsicsCaptures(SimWorld& world, int camera, const fs::path& dir,
+                                             int views, uint64_t seed);
 
 // Writes targets/ into the scan folder at root (which must exist).
 void WriteTargetCaptures(SimWorld& world, const fs::path& root,

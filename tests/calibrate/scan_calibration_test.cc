@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include "calibrate/intrinsics.h"
 #include "core/error.h"
 #include "core/scan.h"
 #include "sim/calib_objects.h"
@@ -53,6 +54,39 @@ SimScan MakeScan(const std::string& name, int steps,
   return s;
 }
 
+// Per camera, `srf calibrate intrinsics` on simulated hand-held views of the target: writes
+// DIR/<camera id>.json, the separate intrinsic calibration the rig adjustment starts from.
+fs::path CalibrateCameras(SimScan& scan, int cameras, int views) {
+  const fs::path dir = scan.dir.string() + "_intrinsics";
+  fs::remove_all(dir);
+  const Rig& rig = scan.world->true_rig();
+  const PatternSpec spec = PatternSpec::Parse(
+      fmt::format("chessboard:{}x{}:{}", rig.target->cols, rig.target->rows, rig.target->square_m),
+      "test");
+  IntrinsicsOptions io;
+  io.fix_k3 = true;
+  for (int c = 0; c < cameras; ++c) {
+    const fs::path images = dir / ("images_" + rig.cameras[c].id);
+    sim::WriteIntrinsicsCaptures(*scan.world, c, images, views, 100 + c);
+    const IntrinsicsResult r = CalibrateIntrinsicsFromFolder(images.string(), spec, io);
+    WriteFileAtomic(dir / (rig.cameras[c].id + ".json"), IntrinsicsToJson(r));
+  }
+  return dir;
+}
+
+// The simulator's true intrinsics as camera.json files: the rig stage measured on its own, as
+// if every camera's intrinsics had come from an exact separate calibration.
+fs::path TrueIntrinsics(SimScan& scan) {
+  const fs::path dir = scan.dir.string() + "_intrinsics";
+  fs::remove_all(dir);
+  for (const auto& cam : scan.world->true_rig().cameras) {
+    IntrinsicsResult r;
+    r.camera = cam.intrinsics;
+    WriteFileAtomic(dir / (cam.id + ".json"), IntrinsicsToJson(r));
+  }
+  return dir;
+}
+
 struct Errors {
   double rot_deg = 0, centre_mm = 0, focal_rel = 0, lamp_deg = 0;
 };
@@ -94,9 +128,11 @@ Errors Compare(sim::SimWorld& world, const CalibratedRig& est) {
 }
 
 TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
-  SimScan scan = MakeScan("srf_scan_calibration_test", 36);
+  SimScan scan = MakeScan("srf_scan_calibration_test", 24,
+                          [](YAML::Node& root) { root["lamp_arm"]["positions"] = 3; });
   ScanCalibrationOptions o;
   o.target_height_m = scan.target_height_m;
+  o.intrinsics_dir = TrueIntrinsics(scan).string();
   const ScanCalibrationResult r = CalibrateScan(scan.dir, o, false);
   ASSERT_FALSE(r.skipped);
   ASSERT_TRUE(r.lamps_calibrated);
@@ -105,14 +141,17 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   RecordProperty("centre_mm", std::to_string(e.centre_mm));
   RecordProperty("lamp_deg", std::to_string(e.lamp_deg));
   RecordProperty("rms_px", std::to_string(r.ba.rms_px));
+  RecordProperty("focal_rel", std::to_string(e.focal_rel));
   std::printf(
-      "rig from images: rot %.4f deg, centre %.3f mm, lamp %.3f deg, RMS %.3f px, "
-      "sphere rim RMS %.3f px, %d/%d targets found\n",
-      e.rot_deg, e.centre_mm, e.lamp_deg, r.ba.rms_px, r.lamps.rim_rms_px, r.detected, r.images);
-  EXPECT_GT(r.detected, 60);
+      "rig from images: rot %.4f deg, centre %.3f mm, focal %.4f%%, lamp %.3f deg, RMS "
+      "%.3f px, sphere rim RMS %.3f px, %d/%d targets found\n",
+      e.rot_deg, e.centre_mm, 100 * e.focal_rel, e.lamp_deg, r.ba.rms_px, r.lamps.rim_rms_px,
+      r.detected, r.images);
+  EXPECT_LT(e.focal_rel, 1e-12);  // held at the given intrinsics
+  EXPECT_GT(r.detected, 36);
   EXPECT_LT(r.ba.rms_px, 0.3);
   EXPECT_LT(e.rot_deg, 0.05);
-  EXPECT_LT(e.centre_mm, 1.0);
+  EXPECT_LT(e.centre_mm, 0.5);
   EXPECT_LT(e.lamp_deg, 0.5);
   // The sphere's centre from its silhouette, against the simulator's perturbed one.
   const Eigen::Vector3d true_centre = scan.world->true_rig().mirror_sphere->center_m;
@@ -129,6 +168,31 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   EXPECT_TRUE(fs::exists(scan.dir / "calib/colmap/images.txt"));
   EXPECT_NE(ReadFile(scan.dir / "calib/ceres.txt").find("Solver Summary"), std::string::npos);
   EXPECT_TRUE(CalibrateScan(scan.dir, o, false).skipped);
+  fs::remove_all(scan.dir);
+  fs::remove_all(o.intrinsics_dir);
+}
+
+// The intrinsics path: srf calibrate intrinsics on simulated hand-held views per camera, read
+// back through --intrinsics-dir. At 256 x 256 pixels and an 18 degree field of view the focal
+// length is the weak part (it trades against the board's distance).
+TEST(ScanCalibration, IntrinsicsFromHandHeldViewsOfTheTarget) {
+  SimScan scan = MakeScan("srf_scan_calibration_intr", 1,
+                          [](YAML::Node& root) { root["lamp_arm"]["positions"] = 1; });
+  const fs::path dir = CalibrateCameras(scan, 2, 20);
+  for (int c = 0; c < 2; ++c) {
+    const auto& cam = scan.world->true_rig().cameras[c];
+    const CameraIntrinsics k = LoadCameraJson(dir / (cam.id + ".json"));
+    const double focal = std::abs(k.fx() / cam.intrinsics.fx() - 1);
+    RecordProperty("focal_rel_" + cam.id, std::to_string(focal));
+    std::printf("%s: focal %.4f%%, cx %.3f px, cy %.3f px off\n", cam.id.c_str(), 100 * focal,
+                k.cx() - cam.intrinsics.cx(), k.cy() - cam.intrinsics.cy());
+    EXPECT_LT(focal, 0.006);
+    EXPECT_LT(std::abs(k.cx() - cam.intrinsics.cx()), 3.0);
+  }
+  EXPECT_THROW(LoadCameraJson(dir / "nope.json"), InputError);
+  WriteFileAtomic(dir / "bad.json", "{\"format\": \"srfkit-camera\", \"format_version\": 1}");
+  EXPECT_THROW(LoadCameraJson(dir / "bad.json"), InputError);
+  fs::remove_all(dir);
   fs::remove_all(scan.dir);
 }
 

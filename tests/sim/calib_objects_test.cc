@@ -31,7 +31,7 @@ TEST(CalibObjects, SpecularNormalBisectsViewerAndLight) {
 
 // The highlight's centroid is the projection of the specular point, to a small fraction of a
 // pixel; the sphere's disc has the true radius. (A wide point spread here: the centroid of a
-// highlight narrower than a pixel is pulled towards the pixel's centre, which the calibration's
+// spot narrower than a pixel is pulled towards the pixel's centre, which the calibration's
 // detector avoids by fitting the pixel-integrated Gaussian instead.)
 TEST(CalibObjects, MirrorSphereHighlightSitsAtTheSpecularPoint) {
   auto world = SmallWorld({}, 1.5);
