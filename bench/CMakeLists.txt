@@ -2,6 +2,9 @@
 add_library(srf_bench harness.cc suites.cc)
 add_dependencies(srf_bench srf_version_header)
 target_link_libraries(srf_bench PUBLIC srf_core srf_calibrate srf_build srf_render opencv_imgcodecs)
+# The calibrate suite renders its captures with the simulator.
+target_link_libraries(srf_bench PUBLIC srf_sim)
+target_compile_definitions(srf_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 if(NOT SRF_BUILD_BENCH)
   return()

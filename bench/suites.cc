@@ -1,9 +1,12 @@
 // The suites of `srf bench`. Each measures its stage on data with a known answer and compares with
 // the baseline the stage replaces, side by side in this process.
 
+#include <chrono>
 #include <cmath>
+#include <functional>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -11,11 +14,15 @@
 #include "bench/harness.h"
 #include "build/pca.h"
 #include "calibrate/intrinsics.h"
+#include "calibrate/scan_calibration.h"
 #include "core/error.h"
 #include "core/geometry.h"
 #include "core/parallel.h"
 #include "core/warp.h"
 #include "render/impostor.h"
+#include "sim/calib_objects.h"
+#include "sim/target_captures.h"
+#include "sim/truth_scan.h"
 #include "tests/build/synthetic_reflectance.h"
 
 namespace srf::bench {
@@ -127,11 +134,116 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
                  "issue 8 (never a NaN)");
 }
 
+// The calibration stage on the simulated rig: target and sphere captures rendered through the
+// sensor, `srf calibrate SCAN` on them, errors against the simulator's truth, and the time of
+// detection, rig BA and lamps; intrinsics of one camera from simulated hand-held views, ours
+// against cv::calibrateCamera on the same detections.
+void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
+  // Whole-stage runs are timed once: they write files and take long.
+  auto once = [](const std::function<void()>& fn) {
+    const auto a = std::chrono::steady_clock::now();
+    fn();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+  };
+  const std::string tag = doll ? "doll" : "small";
+  YAML::Node root =
+      YAML::LoadFile(std::string(SRF_SOURCE_DIR) + "/configs/rigs/sim-" + tag + ".yaml");
+  root["turntable"]["steps"] = doll ? 72 : 36;
+  const std::string text = YAML::Dump(root);
+  const fs::path base = fs::temp_directory_path() / fmt::format("srf_bench_calibrate_{}", tag);
+  fs::remove_all(base);
+  fs::create_directories(base);
+  WriteFileAtomic(base / "rig.yaml", text);
+  auto world = sim::SimWorld::FromRig(LoadRig(base / "rig.yaml"));
+  const fs::path scan_dir = base / "scan";
+  sim::TruthScanOptions none;
+  none.hdr = none.backgrounds = none.calibration = none.masks = false;
+  sim::WriteTruthScan(*world, text, scan_dir, none);
+  const double t_capture = once([&] { sim::WriteTargetCaptures(*world, scan_dir); });
+  rep->AddFigure(tag + ": simulated target and sphere captures", t_capture, "s");
+
+  // Intrinsics of camera 2 from 20 hand-held views: detection, ours, OpenCV.
+  const auto spec = calibrate::PatternSpec::Parse(
+      fmt::format("chessboard:{}x{}:{}", root["target"]["cols"].as<int>(),
+                  root["target"]["rows"].as<int>(), root["target"]["square_m"].as<double>()),
+      "bench");
+  const fs::path views = base / "intrinsics";
+  sim::WriteIntrinsicsCaptures(*world, 2, views, 20, 7);
+  std::vector<cv::Mat> images;
+  for (int v = 0; v < 20; ++v)
+    images.push_back(
+        cv::imread((views / fmt::format("view_{:02}.png", v)).string(), cv::IMREAD_GRAYSCALE));
+  std::vector<calibrate::Detection> dets(images.size());
+  const double t_detect = MedianSeconds(o.repeats, [&] {
+    ParallelFor(int64_t(images.size()), [&](int64_t i, int) {
+      dets[i] = calibrate::DetectPattern(images[i], spec, fmt::format("view {}", i));
+    });
+  });
+  std::vector<std::vector<cv::Point3f>> obj;
+  std::vector<std::vector<cv::Point2f>> img;
+  for (const auto& d : dets)
+    if (d.ok) {
+      obj.push_back(calibrate::TargetPoints(spec, d.ids));
+      img.push_back(d.corners);
+    }
+  const CameraIntrinsics& truth2 = world->true_rig().cameras[2].intrinsics;
+  calibrate::IntrinsicsOptions io;
+  io.outlier_factor = 1e9;
+  io.fix_k3 = true;
+  calibrate::IntrinsicsResult ours;
+  const double t_ours = MedianSeconds(o.repeats, [&] {
+    ours = calibrate::CalibrateIntrinsics(dets, spec, truth2.width, truth2.height, io);
+  });
+  cv::Mat K, dist;
+  const double t_cv = MedianSeconds(o.repeats, [&] {
+    std::vector<cv::Mat> rv, tv;
+    cv::calibrateCamera(obj, img, cv::Size(truth2.width, truth2.height), K, dist, rv, tv,
+                        cv::CALIB_FIX_K3);
+  });
+  rep->AddFigure(tag + ": pattern detection, 20 images", t_detect, "s");
+  rep->AddFigure(tag + ": intrinsics time ratio ours / cv::calibrateCamera", t_ours / t_cv, "x");
+  rep->AddFigure(tag + ": intrinsics RMS", ours.rms_px, "px");
+  rep->AddTarget(tag + ": intrinsics focal error (20 hand-held views)",
+                 std::abs(ours.camera.fx() / truth2.fx() - 1), "", "<=", 0.001, "issue 6");
+
+  // The rig stage with every camera's intrinsics known (the rig BA measured on its own).
+  const fs::path intr = base / "true_intrinsics";
+  for (const auto& cam : world->true_rig().cameras) {
+    calibrate::IntrinsicsResult r;
+    r.camera = cam.intrinsics;
+    WriteFileAtomic(intr / (cam.id + ".json"), calibrate::IntrinsicsToJson(r));
+  }
+  calibrate::ScanCalibrationOptions so;
+  so.intrinsics_dir = intr.string();
+  so.target_height_m =
+      sim::TargetPoseInAcq(*world->true_rig().target, world->config().target_pose).translation.z();
+  calibrate::ScanCalibrationResult res;
+  const double t_stage = once([&] { res = calibrate::CalibrateScan(scan_dir, so, true); });
+  const sim::TruthComparison e = sim::CompareWithTruth(*world, res.rig);
+  rep->AddFigure(tag + ": srf calibrate SCAN, whole stage", t_stage, "s");
+  rep->AddFigure(tag + ": target detection", res.detection_s, "s");
+  rep->AddFigure(tag + ": rig bundle adjustment", res.rig_ba_s, "s");
+  rep->AddFigure(tag + ": lamps (sphere, highlights, arm model)", res.lamps_s, "s");
+  rep->AddFigure(tag + ": target views used", double(res.detected), "views");
+  rep->AddFigure(tag + ": reprojection RMS", res.ba.rms_px, "px");
+  rep->AddTarget(tag + ": camera rotation error", e.rotation_deg, "deg", "<=", 0.05, "issue 6");
+  rep->AddTarget(tag + ": camera centre error", 1e3 * e.centre_m, "mm", "<=", 0.5, "issue 6");
+  rep->AddTarget(tag + ": lamp direction error", e.lamp_deg, "deg", "<=", 0.5, "issue 6");
+  fs::remove_all(base);
+}
+
+void CalibrateSuite(const BenchOptions& o, SuiteReport* rep) {
+  CalibrateScale(o, false, rep);
+  if (o.doll) CalibrateScale(o, true, rep);
+}
+
 }  // namespace
 
 const std::map<std::string, SuiteFn>& Suites() {
-  static const std::map<std::string, SuiteFn> kSuites = {
-      {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite}};
+  static const std::map<std::string, SuiteFn> kSuites = {{"impostor", ImpostorSuite},
+                                                         {"intrinsics", IntrinsicsSuite},
+                                                         {"pca", PcaSuite},
+                                                         {"calibrate", CalibrateSuite}};
   return kSuites;
 }
 

@@ -1,6 +1,7 @@
 #include "calibrate/scan_calibration.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 
@@ -218,6 +219,11 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     return out;
   }
 
+  auto now = [] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  };
+  double t0 = now();
   // Detection, in parallel over views.
   const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;
   std::vector<Detection> det(size_t(nc) * ns);
@@ -269,7 +275,34 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   }
   spdlog::info("target found in {} of {} images", out.detected, out.images);
 
+  out.detection_s = now() - t0;
+  t0 = now();
   out.ba = CalibrateRig(rig, spec, obs, o.RigBa());
+  // Views far worse than the rest (a corner pulled by an oblique view or a neighbouring square)
+  // are rejected and the adjustment repeated once without them.
+  {
+    std::vector<double> rms;
+    for (const auto& ob : obs)
+      if (out.ba.view_rms_px[ob.camera][ob.step] >= 0)
+        rms.push_back(out.ba.view_rms_px[ob.camera][ob.step]);
+    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+    const double limit = std::max(3 * rms[rms.size() / 2], 0.05);
+    std::vector<RigObservation> kept;
+    for (const auto& ob : obs) {
+      const double v = out.ba.view_rms_px[ob.camera][ob.step];
+      if (v > limit)
+        out.rejected.emplace_back(
+            fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[ob.camera].id, ob.step),
+            fmt::format("reprojection RMS {:.3f} px, above 3x the median", v));
+      else
+        kept.push_back(ob);
+    }
+    if (kept.size() < obs.size()) {
+      obs = std::move(kept);
+      out.ba = CalibrateRig(rig, spec, obs, o.RigBa());
+    }
+  }
+  out.rig_ba_s = now() - t0;
   for (const auto& [c, s] : out.ba.dropped_edge_on)
     out.rejected.emplace_back(fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s),
                               "target seen nearly edge-on");
@@ -313,9 +346,11 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     for (int k = 0; k < A; ++k) arm.arm_deg.push_back(rig.ArmDeg(k));
     arm.nominal_lamp = lamp0;
     const Eigen::Vector3d centre0 = rig_from_acq0.Inverse() * rig.mirror_sphere->center_m;
+    t0 = now();
     out.lamps =
         CalibrateLamps(cams, imgs, names, rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
     out.lamps_calibrated = true;
+    out.lamps_s = now() - t0;
     for (const auto& r : out.lamps.rejected) out.rejected.push_back(r);
     lamp0 = out.lamps.fit.lamp;
     cr.lamp_model = o.lamp_model == "near" ? LampModel::kNear : LampModel::kDistant;

@@ -80,6 +80,7 @@ struct ScanCalibrationResult {
   int detected = 0, images = 0;
   std::vector<std::pair<std::string, std::string>> rejected;  // image, reason
   nlohmann::json report;
+  double detection_s = 0, rig_ba_s = 0, lamps_s = 0;  // wall time of each part
 };
 
 ScanCalibrationResult CalibrateScan(const fs::path& scan_root,

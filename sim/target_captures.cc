@@ -112,6 +112,45 @@ std::vector<Rigid3d> WriteIntrinsicsCaptures(SimWorld& world, int camera, const 
   return poses;
 }
 
+TruthComparison CompareWithTruth(const SimWorld& world, const CalibratedRig& est) {
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  const Rig& truth = world.true_rig();
+  const int nc = est.NumCameras();
+  if (nc != int(truth.cameras.size()) || est.steps != truth.turntable.steps ||
+      est.NumLampDirections() != truth.NumLampDirections())
+    throw InputError("<calibrated rig>", "cameras, steps and lamps", "the simulated rig's counts");
+  double sn = 0, cs = 0;
+  for (int c = 0; c < nc; ++c) {
+    const Eigen::Vector3d a = world.CamFromAcq(c, truth.turntable.AngleDeg(0)).Center();
+    const Eigen::Vector3d b = est.cam_from_acq[est.ViewIndex(c, 0)].Center();
+    sn += a.x() * b.y() - a.y() * b.x();
+    cs += a.x() * b.x() + a.y() * b.y();
+  }
+  const Rigid3d est_from_true = RotationAboutZ(std::atan2(sn, cs));
+  TruthComparison e;
+  for (int s = 0; s < est.steps; ++s)
+    for (int c = 0; c < nc; ++c) {
+      const Rigid3d t = world.CamFromAcq(c, truth.turntable.AngleDeg(s));
+      const Rigid3d m = est.cam_from_acq[est.ViewIndex(c, s)] * est_from_true;
+      e.rotation_deg =
+          std::max(e.rotation_deg, RotationAngleBetween(m.rotation, t.rotation) / kDeg);
+      e.centre_m = std::max(e.centre_m, (m.Center() - t.Center()).norm());
+    }
+  for (int c = 0; c < nc; ++c)
+    e.focal_rel =
+        std::max(e.focal_rel,
+                 std::abs(est.cameras[c].intrinsics.fx() / truth.cameras[c].intrinsics.fx() - 1));
+  const int L = est.lamps_per_position;
+  for (int s = 0; s < est.steps; s += std::max(1, est.steps / 3))
+    for (int d = 0; d < est.NumLampDirections(); ++d) {
+      const Eigen::Vector3d t =
+          world.LampInAcq(d % L, truth.ArmDeg(d / L), truth.turntable.AngleDeg(s)).normalized();
+      const Eigen::Vector3d m = (est_from_true.Inverse() * est.LampDirection(s, d)).normalized();
+      e.lamp_deg = std::max(e.lamp_deg, std::atan2(t.cross(m).norm(), t.dot(m)) / kDeg);
+    }
+  return e;
+}
+
 void WriteTargetCaptures(SimWorld& world, const fs::path& root,
                          const TargetCaptureOptions& options) {
   const Rig& rig = world.true_rig();

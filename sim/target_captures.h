@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/calibrated_rig.h"
 #include "core/fs.h"
 #include "core/image.h"
 #include "sim/sim_world.h"
@@ -36,6 +37,15 @@ Image CaptureMerged(SimWorld& world, int camera, const WorldSnapshot& s, int exp
 // (cam_from_target) in file order, view_NN.png.
 std::vector<Rigid3d> WriteIntrinsicsCaptures(SimWorld& world, int camera, const fs::path& dir,
                                              int views, uint64_t seed);
+
+// A calibrated rig against the simulator's truth, after removing the yaw of the acq frame about
+// the table axis (a calibration's gauge, e.g. camera 0's centre in the x-z plane, need not be
+// the simulator's): the largest errors over every view and, at a few steps, every lamp direction
+// (seen from the acq origin).
+struct TruthComparison {
+  double rotation_deg = 0, centre_m = 0, focal_rel = 0, lamp_deg = 0;
+};
+TruthComparison CompareWithTruth(const SimWorld& world, const CalibratedRig& rig);
 
 // Writes targets/ into the scan folder at root (which must exist).
 void WriteTargetCaptures(SimWorld& world, const fs::path& root,

@@ -122,7 +122,9 @@ TEST(Lamps, NearlyCollinearLampsOnTheArmAxisStillGiveTheirDirections) {
     LampOptions o;
     o.lamp_model = model;
     const LampFit f = FitLamps(w.rays, w.arm, o);
-    if (!f.arm_model_used) EXPECT_NE(f.arm_note.find("undetermined"), std::string::npos);
+    if (!f.arm_model_used) {
+      EXPECT_NE(f.arm_note.find("undetermined"), std::string::npos);
+    }
     for (const auto& l : f.lamp) ASSERT_TRUE(l.allFinite());
     // Distant directions from the sphere differ from those from the origin by up to R / d.
     EXPECT_LT(MaxDirectionErrorDeg(w, f), std::string(model) == "near" ? 0.3 : 1.5) << model;

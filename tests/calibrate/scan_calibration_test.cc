@@ -19,8 +19,6 @@
 namespace srf::calibrate {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
-
 struct SimScan {
   fs::path dir;
   std::unique_ptr<sim::SimWorld> world;
@@ -87,46 +85,6 @@ fs::path TrueIntrinsics(SimScan& scan) {
   return dir;
 }
 
-struct Errors {
-  double rot_deg = 0, centre_mm = 0, focal_rel = 0, lamp_deg = 0;
-};
-
-// Against the simulator's truth, after the yaw of the acq frame (our gauge puts camera 0's
-// centre in the x-z plane; the simulator's perturbed camera 0 is slightly off it).
-Errors Compare(sim::SimWorld& world, const CalibratedRig& est) {
-  const Rig& truth = world.true_rig();
-  const int nc = est.NumCameras();
-  double sn = 0, cs = 0;
-  for (int c = 0; c < nc; ++c) {
-    const Eigen::Vector3d a = world.CamFromAcq(c, truth.turntable.AngleDeg(0)).Center();
-    const Eigen::Vector3d b = est.cam_from_acq[est.ViewIndex(c, 0)].Center();
-    sn += a.x() * b.y() - a.y() * b.x();
-    cs += a.x() * b.x() + a.y() * b.y();
-  }
-  const Rigid3d est_from_true = RotationAboutZ(std::atan2(sn, cs));
-  Errors e;
-  for (int s = 0; s < est.steps; ++s)
-    for (int c = 0; c < nc; ++c) {
-      const Rigid3d t = world.CamFromAcq(c, truth.turntable.AngleDeg(s));
-      const Rigid3d m = est.cam_from_acq[est.ViewIndex(c, s)] * est_from_true;
-      e.rot_deg = std::max(e.rot_deg, RotationAngleBetween(m.rotation, t.rotation) / kDeg);
-      e.centre_mm = std::max(e.centre_mm, 1e3 * (m.Center() - t.Center()).norm());
-    }
-  for (int c = 0; c < nc; ++c)
-    e.focal_rel =
-        std::max(e.focal_rel,
-                 std::abs(est.cameras[c].intrinsics.fx() / truth.cameras[c].intrinsics.fx() - 1));
-  const int L = est.lamps_per_position;
-  for (int s = 0; s < est.steps; s += std::max(1, est.steps / 3))
-    for (int d = 0; d < est.NumLampDirections(); ++d) {
-      const Eigen::Vector3d t =
-          world.LampInAcq(d % L, truth.ArmDeg(d / L), truth.turntable.AngleDeg(s)).normalized();
-      const Eigen::Vector3d m = (est_from_true.Inverse() * est.LampDirection(s, d)).normalized();
-      e.lamp_deg = std::max(e.lamp_deg, std::atan2(t.cross(m).norm(), t.dot(m)) / kDeg);
-    }
-  return e;
-}
-
 TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   SimScan scan = MakeScan("srf_scan_calibration_test", 24,
                           [](YAML::Node& root) { root["lamp_arm"]["positions"] = 3; });
@@ -136,22 +94,22 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   const ScanCalibrationResult r = CalibrateScan(scan.dir, o, false);
   ASSERT_FALSE(r.skipped);
   ASSERT_TRUE(r.lamps_calibrated);
-  const Errors e = Compare(*scan.world, r.rig);
-  RecordProperty("rot_deg", std::to_string(e.rot_deg));
-  RecordProperty("centre_mm", std::to_string(e.centre_mm));
+  const sim::TruthComparison e = sim::CompareWithTruth(*scan.world, r.rig);
+  RecordProperty("rot_deg", std::to_string(e.rotation_deg));
+  RecordProperty("centre_mm", std::to_string(1e3 * e.centre_m));
   RecordProperty("lamp_deg", std::to_string(e.lamp_deg));
   RecordProperty("rms_px", std::to_string(r.ba.rms_px));
   RecordProperty("focal_rel", std::to_string(e.focal_rel));
   std::printf(
       "rig from images: rot %.4f deg, centre %.3f mm, focal %.4f%%, lamp %.3f deg, RMS "
       "%.3f px, sphere rim RMS %.3f px, %d/%d targets found\n",
-      e.rot_deg, e.centre_mm, 100 * e.focal_rel, e.lamp_deg, r.ba.rms_px, r.lamps.rim_rms_px,
-      r.detected, r.images);
+      e.rotation_deg, 1e3 * e.centre_m, 100 * e.focal_rel, e.lamp_deg, r.ba.rms_px,
+      r.lamps.rim_rms_px, r.detected, r.images);
   EXPECT_LT(e.focal_rel, 1e-12);  // held at the given intrinsics
   EXPECT_GT(r.detected, 36);
   EXPECT_LT(r.ba.rms_px, 0.3);
-  EXPECT_LT(e.rot_deg, 0.05);
-  EXPECT_LT(e.centre_mm, 0.5);
+  EXPECT_LT(e.rotation_deg, 0.05);
+  EXPECT_LT(e.centre_m, 0.5e-3);
   EXPECT_LT(e.lamp_deg, 0.5);
   // The sphere's centre from its silhouette, against the simulator's perturbed one.
   const Eigen::Vector3d true_centre = scan.world->true_rig().mirror_sphere->center_m;

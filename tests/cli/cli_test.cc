@@ -225,5 +225,29 @@ TEST(Cli, SimRenderWithAWarpRendersTheDeformedTruth) {
   fs::remove_all(dir);
 }
 
+// srf calibrate SCAN: a folder that is not a scan, or a scan without target captures, is bad
+// input (exit 2) with a message naming what is missing.
+TEST(Cli, CalibrateScanNamesWhatIsMissing) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_calib_{}", ::getpid());
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const Result none = Srf(fmt::format("calibrate {}", dir.string()));
+  EXPECT_EQ(none.code, 2) << none.out;
+  EXPECT_NE(none.out.find("scan.json"), std::string::npos) << none.out;
+  const fs::path scan = dir / "scan";
+  const Result made =
+      Srf(fmt::format("-q sim scan --rig {}/configs/rigs/sim-small.yaml --out {} "
+                      "--no-hdr --no-backgrounds",
+                      SRF_SOURCE_DIR, scan.string()));
+  ASSERT_EQ(made.code, 0) << made.out;
+  const Result no_targets = Srf(fmt::format("calibrate {}", scan.string()));
+  EXPECT_EQ(no_targets.code, 2) << no_targets.out;
+  EXPECT_NE(no_targets.out.find("targets/target"), std::string::npos) << no_targets.out;
+  const Result bad = Srf(fmt::format("calibrate {} --lamp-model far", dir.string()));
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("lamp_model"), std::string::npos) << bad.out;
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace srf
