@@ -170,6 +170,7 @@ void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
   const fs::path views = base / "intrinsics";
   sim::WriteIntrinsicsCaptures(*world, 2, views, 20, 7);
   std::vector<cv::Mat> images;
+  images.reserve(20);
   for (int v = 0; v < 20; ++v)
     images.push_back(
         cv::imread((views / fmt::format("view_{:02}.png", v)).string(), cv::IMREAD_GRAYSCALE));

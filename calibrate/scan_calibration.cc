@@ -109,7 +109,7 @@ cv::Mat ResidualPlot(const RigBaResult& ba, const Residuals& res, int steps) {
 }  // namespace
 
 std::string ScanCalibrationOptions::Check() const {
-  if (const std::string e = RigBa().Check(); !e.empty()) return e;
+  if (std::string e = RigBa().Check(); !e.empty()) return e;
   return Lamps().Check();
 }
 
@@ -207,7 +207,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
       intrinsics_digest += Sha256File(p);
     }
   const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
-  if (have_sphere) inputs.push_back("targets/sphere");
+  if (have_sphere) inputs.emplace_back("targets/sphere");
   nlohmann::json opts = OptionsToJson(o);
   // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
   if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
@@ -359,6 +359,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     const Rigid3d acq_from_acq0 =
         RotationAboutZ(out.ba.step_deg[s] * kDeg).Inverse() * rig_from_acq0;
     std::vector<Eigen::Vector3d> l;
+    l.reserve(lamp0.size());
     for (const auto& p : lamp0)
       l.push_back(cr.lamp_model == LampModel::kNear ? Eigen::Vector3d(acq_from_acq0 * p)
                                                     : Eigen::Vector3d(acq_from_acq0.rotation * p));

@@ -236,7 +236,7 @@ Image RenderMirrorSphere(const CameraIntrinsics& camera, const Rigid3d& cam_from
     };
     for (int yy = std::max(0, y0); yy <= std::min(h - 1, y1); ++yy)
       for (int xx = std::max(0, x0); xx <= std::min(w - 1, x1); ++xx) {
-        const float wgt = float(energy * weight(xx, uv.x()) * weight(yy, uv.y()));
+        const auto wgt = float(energy * weight(xx, uv.x()) * weight(yy, uv.y()));
         for (int k = 0; k < 3; ++k) img.at(xx, yy, k) += wgt * l.intensity[k];
       }
   }

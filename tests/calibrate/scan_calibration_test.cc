@@ -55,7 +55,7 @@ SimScan MakeScan(const std::string& name, int steps,
 // Per camera, `srf calibrate intrinsics` on simulated hand-held views of the target: writes
 // DIR/<camera id>.json, the separate intrinsic calibration the rig adjustment starts from.
 fs::path CalibrateCameras(SimScan& scan, int cameras, int views) {
-  const fs::path dir = scan.dir.string() + "_intrinsics";
+  fs::path dir = scan.dir.string() + "_intrinsics";
   fs::remove_all(dir);
   const Rig& rig = scan.world->true_rig();
   const PatternSpec spec = PatternSpec::Parse(
@@ -75,7 +75,7 @@ fs::path CalibrateCameras(SimScan& scan, int cameras, int views) {
 // The simulator's true intrinsics as camera.json files: the rig stage measured on its own, as
 // if every camera's intrinsics had come from an exact separate calibration.
 fs::path TrueIntrinsics(SimScan& scan) {
-  const fs::path dir = scan.dir.string() + "_intrinsics";
+  fs::path dir = scan.dir.string() + "_intrinsics";
   fs::remove_all(dir);
   for (const auto& cam : scan.world->true_rig().cameras) {
     IntrinsicsResult r;
@@ -148,7 +148,7 @@ TEST(ScanCalibration, IntrinsicsFromHandHeldViewsOfTheTarget) {
     EXPECT_LT(std::abs(k.cx() - cam.intrinsics.cx()), 3.0);
   }
   EXPECT_THROW(LoadCameraJson(dir / "nope.json"), InputError);
-  WriteFileAtomic(dir / "bad.json", "{\"format\": \"srfkit-camera\", \"format_version\": 1}");
+  WriteFileAtomic(dir / "bad.json", R"({"format": "srfkit-camera", "format_version": 1})");
   EXPECT_THROW(LoadCameraJson(dir / "bad.json"), InputError);
   fs::remove_all(dir);
   fs::remove_all(scan.dir);
