@@ -3,7 +3,7 @@ add_library(srf_bench harness.cc suites.cc report.cc pareto.cc render_suite.cc a
 add_dependencies(srf_bench srf_version_header)
 target_link_libraries(srf_bench PUBLIC srf_core srf_acquire srf_calibrate srf_build srf_render
                       opencv_imgcodecs)
-# The acquire, render and build suites capture or make their scans and masks with the simulator
+# The acquire, calibrate, render and build suites capture or make their scans and masks with the simulator
 # (its devices, tests/render/sim_scan_fixture.h, the source tree's rig files).
 target_link_libraries(srf_bench PUBLIC srf_sim srf_sim_devices opencv_imgproc opencv_photo)
 target_compile_definitions(srf_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
