@@ -1,6 +1,7 @@
 // The suites of `srf bench`. Each measures its stage on data with a known answer and compares with
 // the baseline the stage replaces, side by side in this process.
 
+#include <yaml-cpp/yaml.h>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -8,7 +9,6 @@
 #include <map>
 
 #include <fmt/format.h>
-#include <yaml-cpp/yaml.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -145,359 +145,408 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
                  "issue 8 (never a NaN)");
 }
 
-                                             const std::vector<cv::Mat>& masks, int every = 1) {
-                                   const std::vector<Eigen::Vector3d>& points) {
-                                   const std::vector<build::SilhouetteView>& views,
-                                   t.world->true_rig().turntable.AngleDeg(t.rig.StepOfView(v)));
-                                 1 << depth),
-                                int(std::floor(p.z() / g))
-                                   };
-                        cv::CALIB_FIX_K3);
-                      build::testing::kSphereRadius);
-                     double(n) / double(points.size()), "fraction");
-                     fmt::format("x at {:.2f} dB", report.views[v].Psnr()));
-                     t, "s");
-                     worst * 1e3, "mm");
-                   "<=", 0, "issue 7");
-                   "<=", 1, "issue 7");
-                   "MB/s (float RGB)");
-                   "lookups/s");
-                   "s");
-                   (double(lookups) / t_block) / (double(lookups2) / t_pixel), "x");
-                   1e3 * sum / double(std::max<int64_t>(counted, 1)), "mm");
-                   double(report.total.target_missed_blocks), "blocks", "<=", 0, "issue 7");
-                   report.total.Ratio(), "x", ">=", 10, "issue 7 (paper: at least 10x)");
-                  const std::vector<cv::Mat>& masks, const std::vector<int>& everys,
-                  const std::vector<int>& depths, SuiteReport* rep, double* full_time) {
-                  root["target"]["rows"].as<int>(), root["target"]["square_m"].as<double>()),
-                 "issue 7 (2 cores)");
-                 "points", "<=", 0, "issue 7 (a visual hull contains the object)");
-                 "s");
-                 std::abs(ours.camera.fx() / truth2.fx() - 1), "", "<=", 0.001, "issue 6");
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
-                     std::chrono::duration<double>(std::chrono::steady_clock::now() - start_dt)
-                         .count(),
-                     ++lookups2;
-                 ++lookups;
-              Eigen::Vector3d(r * std::cos(golden * i), r * std::sin(golden * i), z));
-              build::EvalPixel(b, mf, a, p, rgb);
-              sink += rgb[0];
-              view.Lookup(x, y, w, rgb);
-              auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
-              const build::PcaBlock b = view.Block(slot);
-              const double mf = build::FoldWeights(b, w, a);
-              const int32_t slot = view.Slot(bx, by);
-              for (int p = 0; p < view.block_size() * view.block_size(); ++p) {
-                for (int q : it->second) best = std::min(best, (points[q] - p).squaredNorm());
-                if (it == grid.end()) continue;
-                if (slot < 0) continue;
-                if (view.Slot(x / view.block_size(), y / view.block_size()) >= 0) {
-                  return build::ReflectanceViewInput{data[i].lamps, data[i].mask};
-                }
-                MedianSeconds(std::max(1, o.repeats / 2),
-                              [&] { hull = build::CarveHull(views, ho); });
-                [&](int i) {
-          b.AddLamp(d.lamps.back(), "bench");
-          build::PcaOptions{});
-          build::testing::kSphereCentre +
-          build::testing::kSphereRadius *
-          d.lamps.push_back(small.world->RenderView(c, s, l));
-          file, int(data.size()),
-          for (int bx = 0; bx < view.blocks_x(); ++bx) {
-          for (int dz = -1; dz <= 1; ++dz) {
-          for (int x = 0; x < view.width(); ++x)
-          }
-          },
-        "cannot carve)",
-        "doll: surfels farther than 4 mm from any true sample (concavities the hull "
-        ++far;
-        ViewData d;
-        build::SilhouetteBuilder b(plate, {});
-        build::testing::TrueMask(*t.world, t.rig.CameraOfView(v), t.rig.StepOfView(v)));
-        const Image plate = small.world->Render(c, w);
-        const build::ReflectanceView& view = rf.View(v);
-        cv::imread((views / fmt::format("view_{:02}.png", v)).string(), cv::IMREAD_GRAYSCALE));
-        d.mask = b.Finish();
-        data.push_back(std::move(d));
-        double(far) / double(surfels.size()), "fraction");
-        for (int by = 0; by < view.blocks_y(); ++by)
-        for (int dy = -1; dy <= 1; ++dy)
-        for (int l = 0; l < dirs; ++l) {
-        for (int y = 0; y < view.height(); ++y)
-        sim::WorldSnapshot w = small.world->ViewSnapshot(c, s, -1);
-        sum += std::sqrt(best), ++counted;
-        w.content = hw::TableContent::kEmpty;
-        w.lamps_on.assign(small.world->true_rig().lamps.size(), true);
-        }
-      "bench");
-      YAML::LoadFile(std::string(SRF_SOURCE_DIR) + "/configs/rigs/sim-" + tag + ".yaml");
-      build::HullOptions ho;
-      build::VisualHull hull;
-      const Eigen::Vector3d p = surfels.p0.col(i);
-      const auto [n, worst] = Outside(nhull, nviews, points);
-      const auto c = cell_of(p);
-      const build::VisualHull nhull = build::CarveHull(nviews, nho);
-      const double t =
-      const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
-      cv::Mat mask;
-      dets[i] = calibrate::DetectPattern(images[i], spec, fmt::format("view {}", i));
-      double a[build::kMaxLamps];
-      double best = 1e300;
-      else
-      float rgb[3];
-      fmt::format("chessboard:{}x{}:{}", root["target"]["cols"].as<int>(),
-      for (int c = 0; c < cams; ++c) {
-      for (int dx = -1; dx <= 1; ++dx)
-      for (int v = 0; v < rf.num_views(); ++v) {
-      ho.depth = depth;
-      if (best < g * g)
-      if (every == 1 && depth == depths.back()) *full_time = t;
-      if (geo->material[i] >= 0) points.emplace_back(geo->px[i], geo->py[i], geo->pz[i]);
-      img.push_back(d.corners);
-      lookups = 0;
-      lookups2 = 0;
-      obj.push_back(calibrate::TargetPoints(spec, d.ids));
-      outside += !shull.Contains(
-      rep->AddFigure("doll, nominal calibration: hull carved away entirely", 1, "flag");
-      rep->AddFigure("doll, nominal calibration: largest distance outside (silhouette measure)",
-      rep->AddFigure("doll, nominal calibration: true surface points outside the hull",
-      rep->AddFigure(fmt::format("small scan view {}: ratio / PSNR", v), report.views[v].Ratio(),
-      rep->AddFigure(fmt::format("{}: carve {} views at depth {} ({}^3)", tag, views.size(), depth,
-      report = build::CompressReflectance(
-      return std::array<int, 3>{int(std::floor(p.x() / g)), int(std::floor(p.y() / g)),
-      sim::TargetPoseInAcq(*world->true_rig().target, world->config().target_pose).translation.z();
-      std::vector<Image> lamps;
-      sum += std::abs((ss.p0.col(i) - build::testing::kSphereCentre).norm() -
-      }
-    // Decoding, the renderer's access pattern: a block's lamp weights folded once, then every
-    // Surfel to the nearest true surface sample (a bound on the distance to the surface).
-    // pixel of the block; against folding per pixel (Lookup), side by side.
-    ParallelFor(int64_t(images.size()), [&](int64_t i, int) {
-    TrueMasks sphere = RenderTrueMasks(YAML::Dump(root));
-    WriteFileAtomic(intr / (cam.id + ".json"), calibrate::IntrinsicsToJson(r));
-    YAML::Node root = YAML::Load(small_text);
-    auto cell_of = [&](const Eigen::Vector3d& p) {
-    build::HullOptions nho;
-    build::PcaReport report;
-    calibrate::IntrinsicsResult r;
-    const CalibratedRig nominal = CalibratedRig::FromRig(small.world->nominal_rig());
-    const SurfelSet ss = build::SampleSurfels(smesh, shull.CellSize());
-    const auto a = std::chrono::steady_clock::now();
-    const auto geo = t.world->View(t.rig.CameraOfView(v),
-    const build::LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
-    const build::ReflectanceFile rf(file);
-    const build::TriangleMeshF smesh = build::ExtractHullSurface(shull, sviews);
-    const build::VisualHull shull = build::CarveHull(sviews, ho);
-    const double cells = sum / double(ss.size()) / shull.CellSize();
-    const double g = 0.004;
-    const double golden = M_PI * (3 - std::sqrt(5.0));
-    const double t = MedianSeconds(o.repeats, [&] { views = MakeViews(small.rig, small.masks); });
-    const double t = MedianSeconds(std::max(1, o.repeats / 2), [&] {
-    const double t_block = MedianSeconds(o.repeats, [&] {
-    const double t_pixel = MedianSeconds(o.repeats, [&] {
-    const fs::path dir = fs::temp_directory_path() / "srf_bench_sphere";
-    const fs::path file = fs::temp_directory_path() / "srf_bench_reflectance.srfr";
-    const fs::path scene = build::testing::WriteSphereScene(dir);
-    const int cams = small.rig.NumCameras(), dirs = small.rig.NumLampDirections();
-    const int n = 20000;
-    const int steps[] = {0, 6};
-    const std::vector<build::SilhouetteView> nviews = MakeViews(nominal, small.masks);
-    const std::vector<build::SilhouetteView> sviews = MakeViews(sphere.rig, sphere.masks);
-    const std::vector<build::SilhouetteView> views = MakeViews(rig, masks, every);
-    cv::calibrateCamera(obj, img, cv::Size(truth2.width, truth2.height), K, dist, rv, tv,
-    double sink = 0;
-    double sum = 0;
-    fn();
-    for (int depth : depths) {
-    for (int i = 0; i < n; ++i) {
-    for (int s : steps)
-    for (int64_t i = 0; i < ss.size(); ++i)
-    for (int64_t i = 0; i < surfels.size(); ++i) {
-    for (size_t i = 0; i < geo->NumSamples(); i += stride)
-    for (size_t k = 0; k < points.size(); ++k) grid[cell_of(points[k])].push_back(int(k));
-    for (size_t v = 0; v < report.views.size(); ++v)
-    fs::remove(file);
-    fs::remove_all(dir);
-    if (!hull.Contains(p)) ++n, worst = std::max(worst, build::HullValue(hull, views, p));
-    if (d.ok) {
-    if (sink == 12345.678) rep->AddFigure("sink", sink, "");
-    images.push_back(
-    int outside = 0;
-    int64_t counted = 0, far = 0;
-    int64_t lookups = 0;
-    int64_t lookups2 = 0;
-    ours = calibrate::CalibrateIntrinsics(dets, spec, truth2.width, truth2.height, io);
-    r.camera = cam.intrinsics;
-    rep->AddFigure(
-    rep->AddFigure("decode, weights folded per block", double(lookups) / t_block, "lookups/s");
-    rep->AddFigure("decode, weights folded per pixel (Lookup)", double(lookups2) / t_pixel,
-    rep->AddFigure("decode: per-block folding speed-up",
-    rep->AddFigure("doll: finest cell", hull.CellSize() * 1e3, "mm");
-    rep->AddFigure("doll: mean surfel distance to the nearest true surface sample (within 4 mm)",
-    rep->AddFigure("doll: surfels", double(surfels.size()), "surfels");
-    rep->AddFigure("small scan: PSNR over all views' mask pixels", report.total.Psnr(), "dB");
-    rep->AddFigure("small scan: compression input rate", report.total.raw_bytes / t / 1e6,
-    rep->AddFigure("small scan: compression throughput", double(data.size()) / t, "views/s");
-    rep->AddFigure("small: silhouette distance transforms, per view", t / small.rig.NumViews(),
-    rep->AddFigure("sphere: finest cell", shull.CellSize() * 1e3, "mm");
-    rep->AddTarget("small scan: blocks missing the error target",
-    rep->AddTarget("small scan: compression ratio at the default error target",
-    rep->AddTarget("sphere, true calibration: surface points outside the hull", outside, "points",
-    rep->AddTarget("sphere: mean surfel distance to the true surface", cells, "finest cells",
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
-    root["sim"]["scene"] = scene.string();
-    std::map<std::array<int, 3>, std::vector<int>> grid;
-    std::vector<ViewData> data;
-    std::vector<build::SilhouetteView> views;
-    std::vector<cv::Mat> rv, tv;
-    struct ViewData {
-    t.masks.push_back(
-    try {
-    views.emplace_back(rig.Intrinsics(v), rig.cam_from_acq[v], masks[v]);
-    }
-    } catch (const Error&) {
-    });
-    };
-  // Carving time on the small rig (72 views, 256 px), true masks of the doll.
-  // Compression of a simulated small scan: two table steps (12 views), 24 lamps, 256 px, masks
-  // Doll scale: 432 views of 1360 x 1032 (masks from the tracer's alpha at one sample a pixel).
-  // Hull accuracy, doll, true calibration.
-  // Intrinsics of camera 2 from 20 hand-held views: detection, ours, OpenCV.
-  // Sphere: mean surfel distance against the finest cell.
-  // The nominal calibration (what the rig file says, before calibration) in place of an
-  // The rig stage with every camera's intrinsics known (the rig BA measured on its own).
-  // Whole-stage runs are timed once: they write files and take long.
-  // estimated one: how much of the object falls outside.
-  // from the silhouettes against the rendered plates.
-  BenchOptions once = o;
-  CalibrateScale(o, false, rep);
-  CalibratedRig rig;
-  CarvingTimes(o, "small", small.rig, small.masks, {4, 2, 1}, {6, 7, 8}, rep, &small_time);
-  CarvingTimes(once, "doll scale", doll.rig, doll.masks, {4, 1}, {6, 7, 8}, rep, &doll_time);
-  TrueMasks doll = RenderTrueMasks(YAML::Dump(doll_root));
-  TrueMasks small = RenderTrueMasks(YAML::Dump(small_root));
-  TrueMasks t;
-  WriteFileAtomic(base / "rig.yaml", text);
-  YAML::Node doll_root = YAML::LoadFile(SRF_SOURCE_DIR "/configs/rigs/sim-doll.yaml");
-  YAML::Node root =
-  YAML::Node small_root = YAML::Load(small_text);
-  auto once = [](const std::function<void()>& fn) {
-  auto world = sim::SimWorld::FromRig(LoadRig(base / "rig.yaml"));
-  build::HullOptions ho;
-  calibrate::IntrinsicsOptions io;
-  calibrate::IntrinsicsResult ours;
-  calibrate::ScanCalibrationOptions so;
-  calibrate::ScanCalibrationResult res;
-  const CameraIntrinsics& truth2 = world->true_rig().cameras[2].intrinsics;
-  const SurfelSet surfels = build::SampleSurfels(mesh, hull.CellSize());
-  const auto [out_true, worst_true] = Outside(hull, views, points);
-  const auto spec = calibrate::PatternSpec::Parse(
-  const auto start = std::chrono::steady_clock::now();
-  const auto start_dt = std::chrono::steady_clock::now();
-  const build::TriangleMeshF mesh = build::ExtractHullSurface(hull, views);
-  const build::VisualHull hull = build::CarveHull(views, ho);
-  const double t_capture = once([&] { sim::WriteTargetCaptures(*world, scan_dir); });
-  const double t_cv = MedianSeconds(o.repeats, [&] {
-  const double t_detect = MedianSeconds(o.repeats, [&] {
-  const double t_ours = MedianSeconds(o.repeats, [&] {
-  const double t_stage = once([&] { res = calibrate::CalibrateScan(scan_dir, so, true); });
-  const fs::path base = fs::temp_directory_path() / fmt::format("srf_bench_calibrate_{}", tag);
-  const fs::path intr = base / "true_intrinsics";
-  const fs::path scan_dir = base / "scan";
-  const fs::path views = base / "intrinsics";
-  const sim::TruthComparison e = sim::CompareWithTruth(*world, res.rig);
-  const std::string small_text = ReadFile(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
-  const std::string tag = doll ? "doll" : "small";
-  const std::string text = YAML::Dump(root);
-  const std::vector<Eigen::Vector3d> points = TrueSurfacePoints(small, 2);
-  const std::vector<build::SilhouetteView> doll_views = MakeViews(doll.rig, doll.masks);
-  const std::vector<build::SilhouetteView> views = MakeViews(small.rig, small.masks);
-  cv::Mat K, dist;
-  doll_root["sim"]["samples_per_pixel"] = 1;
-  double doll_time = 0;
-  double small_time = 0;
-  double worst = 0;
-  for (const auto& cam : world->true_rig().cameras) {
-  for (const auto& d : dets)
-  for (const auto& p : points)
-  for (int every : everys) {
-  for (int v = 0; v < 20; ++v)
-  for (int v = 0; v < rig.NumViews(); v += every)
-  for (int v = 0; v < t.rig.NumViews(); ++v)
-  for (int v = 0; v < t.rig.NumViews(); ++v) {
-  fs::create_directories(base);
-  fs::remove_all(base);
-  if (!o.doll) return;
-  if (o.doll) CalibrateScale(o, true, rep);
-  images.reserve(20);
-  int64_t n = 0;
-  io.fix_k3 = true;
-  io.outlier_factor = 1e9;
-  none.hdr = none.backgrounds = none.calibration = none.masks = false;
-  once.repeats = 1;
-  rep->AddFigure("doll scale: rendering the true masks (not part of carving)",
-  rep->AddFigure("doll scale: silhouette distance transforms, all views",
-  rep->AddFigure("doll: true surface points tested", double(points.size()), "points");
-  rep->AddFigure(tag + ": intrinsics RMS", ours.rms_px, "px");
-  rep->AddFigure(tag + ": intrinsics time ratio ours / cv::calibrateCamera", t_ours / t_cv, "x");
-  rep->AddFigure(tag + ": lamps (sphere, highlights, arm model)", res.lamps_s, "s");
-  rep->AddFigure(tag + ": pattern detection, 20 images", t_detect, "s");
-  rep->AddFigure(tag + ": reprojection RMS", res.ba.rms_px, "px");
-  rep->AddFigure(tag + ": rig bundle adjustment", res.rig_ba_s, "s");
-  rep->AddFigure(tag + ": simulated target and sphere captures", t_capture, "s");
-  rep->AddFigure(tag + ": srf calibrate SCAN, whole stage", t_stage, "s");
-  rep->AddFigure(tag + ": target detection", res.detection_s, "s");
-  rep->AddFigure(tag + ": target views used", double(res.detected), "views");
-  rep->AddTarget("doll scale: carving 432 views at 256^3", doll_time, "s", "<=", 20,
-  rep->AddTarget("doll, true calibration: true surface points outside the hull", double(out_true),
-  rep->AddTarget(tag + ": camera centre error", 1e3 * e.centre_m, "mm", "<=", 0.5, "issue 6");
-  rep->AddTarget(tag + ": camera rotation error", e.rotation_deg, "deg", "<=", 0.05, "issue 6");
-  rep->AddTarget(tag + ": intrinsics focal error (20 hand-held views)",
-  rep->AddTarget(tag + ": lamp direction error", e.lamp_deg, "deg", "<=", 0.5, "issue 6");
-  return points;
-  return t;
-  return views;
-  return {n, worst};
-  root["turntable"]["steps"] = doll ? 72 : 36;
-  sim::TruthScanOptions none;
-  sim::WriteIntrinsicsCaptures(*world, 2, views, 20, 7);
-  sim::WriteTruthScan(*world, text, scan_dir, none);
-  so.intrinsics_dir = intr.string();
-  so.target_height_m =
-  std::unique_ptr<sim::SimWorld> world;
-  std::vector<Eigen::Vector3d> points;
-  std::vector<build::SilhouetteView> views;
-  std::vector<calibrate::Detection> dets(images.size());
-  std::vector<cv::Mat> images;
-  std::vector<cv::Mat> masks;
-  std::vector<std::vector<cv::Point2f>> img;
-  std::vector<std::vector<cv::Point3f>> obj;
-  t.rig = sim::TrueCalibration(*t.world);
-  t.world = sim::SimWorld::FromRig(ParseRig(YAML::Load(rig_text), "bench rig"));
-  {
-  }
-  });
-  };
-// Points outside the hull and the largest hull value (metres) among them.
 // The build stage on simulated rigs (issue 7): carving time against views x depth on the small
-// The calibration stage on the simulated rig: target and sphere captures rendered through the
-// True surface points (primary hits of every view, every `stride`-th sample).
-// against cv::calibrateCamera on the same detections.
 // and the doll-scale rig, hull accuracy against the simulator's truth, and the compression and
 // decoding of a simulated small scan.
-// detection, rig BA and lamps; intrinsics of one camera from simulated hand-held views, ours
-// sensor, `srf calibrate SCAN` on them, errors against the simulator's truth, and the time of
-TrueMasks RenderTrueMasks(const std::string& rig_text) {
-std::pair<int64_t, double> Outside(const build::VisualHull& hull,
-std::vector<Eigen::Vector3d> TrueSurfacePoints(TrueMasks& t, int stride) {
-std::vector<build::SilhouetteView> MakeViews(const CalibratedRig& rig,
 struct TrueMasks {
-void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
-void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
-void CalibrateSuite(const BenchOptions& o, SuiteReport* rep) {
-void CarvingTimes(const BenchOptions& o, const std::string& tag, const CalibratedRig& rig,
-}
+  std::unique_ptr<sim::SimWorld> world;
+  CalibratedRig rig;
+  std::vector<cv::Mat> masks;
 };
+
+TrueMasks RenderTrueMasks(const std::string& rig_text) {
+  TrueMasks t;
+  t.world = sim::SimWorld::FromRig(ParseRig(YAML::Load(rig_text), "bench rig"));
+  t.rig = sim::TrueCalibration(*t.world);
+  for (int v = 0; v < t.rig.NumViews(); ++v)
+    t.masks.push_back(
+        build::testing::TrueMask(*t.world, t.rig.CameraOfView(v), t.rig.StepOfView(v)));
+  return t;
+}
+
+std::vector<build::SilhouetteView> MakeViews(const CalibratedRig& rig,
+                                             const std::vector<cv::Mat>& masks, int every = 1) {
+  std::vector<build::SilhouetteView> views;
+  for (int v = 0; v < rig.NumViews(); v += every)
+    views.emplace_back(rig.Intrinsics(v), rig.cam_from_acq[v], masks[v]);
+  return views;
+}
+
+// True surface points (primary hits of every view, every `stride`-th sample).
+std::vector<Eigen::Vector3d> TrueSurfacePoints(TrueMasks& t, int stride) {
+  std::vector<Eigen::Vector3d> points;
+  for (int v = 0; v < t.rig.NumViews(); ++v) {
+    const auto geo = t.world->View(t.rig.CameraOfView(v),
+                                   t.world->true_rig().turntable.AngleDeg(t.rig.StepOfView(v)));
+    for (size_t i = 0; i < geo->NumSamples(); i += stride)
+      if (geo->material[i] >= 0) points.emplace_back(geo->px[i], geo->py[i], geo->pz[i]);
+  }
+  return points;
+}
+
+// Points outside the hull and the largest hull value (metres) among them.
+std::pair<int64_t, double> Outside(const build::VisualHull& hull,
+                                   const std::vector<build::SilhouetteView>& views,
+                                   const std::vector<Eigen::Vector3d>& points) {
+  int64_t n = 0;
+  double worst = 0;
+  for (const auto& p : points)
+    if (!hull.Contains(p)) ++n, worst = std::max(worst, build::HullValue(hull, views, p));
+  return {n, worst};
+}
+
+void CarvingTimes(const BenchOptions& o, const std::string& tag, const CalibratedRig& rig,
+                  const std::vector<cv::Mat>& masks, const std::vector<int>& everys,
+                  const std::vector<int>& depths, SuiteReport* rep, double* full_time) {
+  for (int every : everys) {
+    const std::vector<build::SilhouetteView> views = MakeViews(rig, masks, every);
+    for (int depth : depths) {
+      build::HullOptions ho;
+      ho.depth = depth;
+      build::VisualHull hull;
+      const double t =
+          MedianSeconds(std::max(1, o.repeats / 2), [&] { hull = build::CarveHull(views, ho); });
+      rep->AddFigure(fmt::format("{}: carve {} views at depth {} ({}^3)", tag, views.size(), depth,
+                                 1 << depth),
+                     t, "s");
+      if (every == 1 && depth == depths.back()) *full_time = t;
+    }
+  }
+}
+
+void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
+  const std::string small_text = ReadFile(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
+  YAML::Node small_root = YAML::Load(small_text);
+  // Carving time on the small rig (72 views, 256 px), true masks of the doll.
+  TrueMasks small = RenderTrueMasks(YAML::Dump(small_root));
+  {
+    std::vector<build::SilhouetteView> views;
+    const double t = MedianSeconds(o.repeats, [&] { views = MakeViews(small.rig, small.masks); });
+    rep->AddFigure("small: silhouette distance transforms, per view", t / small.rig.NumViews(),
+                   "s");
+  }
+  double small_time = 0;
+  CarvingTimes(o, "small", small.rig, small.masks, {4, 2, 1}, {6, 7, 8}, rep, &small_time);
+
+  // Hull accuracy, doll, true calibration.
+  const std::vector<build::SilhouetteView> views = MakeViews(small.rig, small.masks);
+  build::HullOptions ho;
+  const build::VisualHull hull = build::CarveHull(views, ho);
+  const std::vector<Eigen::Vector3d> points = TrueSurfacePoints(small, 2);
+  const auto [out_true, worst_true] = Outside(hull, views, points);
+  rep->AddFigure("doll: true surface points tested", double(points.size()), "points");
+  rep->AddTarget("doll, true calibration: true surface points outside the hull", double(out_true),
+                 "points", "<=", 0, "issue 7 (a visual hull contains the object)");
+  const build::TriangleMeshF mesh = build::ExtractHullSurface(hull, views);
+  const SurfelSet surfels = build::SampleSurfels(mesh, hull.CellSize());
+  {
+    // Surfel to the nearest true surface sample (a bound on the distance to the surface).
+    const double g = 0.004;
+    std::map<std::array<int, 3>, std::vector<int>> grid;
+    auto cell_of = [&](const Eigen::Vector3d& p) {
+      return std::array<int, 3>{int(std::floor(p.x() / g)), int(std::floor(p.y() / g)),
+                                int(std::floor(p.z() / g))};
+    };
+    for (size_t k = 0; k < points.size(); ++k) grid[cell_of(points[k])].push_back(int(k));
+    double sum = 0;
+    int64_t counted = 0, far = 0;
+    for (int64_t i = 0; i < surfels.size(); ++i) {
+      const Eigen::Vector3d p = surfels.p0.col(i);
+      const auto c = cell_of(p);
+      double best = 1e300;
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
+            if (it == grid.end()) continue;
+            for (int q : it->second) best = std::min(best, (points[q] - p).squaredNorm());
+          }
+      if (best < g * g)
+        sum += std::sqrt(best), ++counted;
+      else
+        ++far;
+    }
+    rep->AddFigure("doll: finest cell", hull.CellSize() * 1e3, "mm");
+    rep->AddFigure("doll: surfels", double(surfels.size()), "surfels");
+    rep->AddFigure("doll: mean surfel distance to the nearest true surface sample (within 4 mm)",
+                   1e3 * sum / double(std::max<int64_t>(counted, 1)), "mm");
+    rep->AddFigure(
+        "doll: surfels farther than 4 mm from any true sample (concavities the hull "
+        "cannot carve)",
+        double(far) / double(surfels.size()), "fraction");
+  }
+  // The nominal calibration (what the rig file says, before calibration) in place of an
+  // estimated one: how much of the object falls outside.
+  {
+    const CalibratedRig nominal = CalibratedRig::FromRig(small.world->nominal_rig());
+    const std::vector<build::SilhouetteView> nviews = MakeViews(nominal, small.masks);
+    build::HullOptions nho;
+    try {
+      const build::VisualHull nhull = build::CarveHull(nviews, nho);
+      const auto [n, worst] = Outside(nhull, nviews, points);
+      rep->AddFigure("doll, nominal calibration: true surface points outside the hull",
+                     double(n) / double(points.size()), "fraction");
+      rep->AddFigure("doll, nominal calibration: largest distance outside (silhouette measure)",
+                     worst * 1e3, "mm");
+    } catch (const Error&) {
+      rep->AddFigure("doll, nominal calibration: hull carved away entirely", 1, "flag");
+    }
+  }
+
+  // Sphere: mean surfel distance against the finest cell.
+  {
+    const fs::path dir = fs::temp_directory_path() / "srf_bench_sphere";
+    const fs::path scene = build::testing::WriteSphereScene(dir);
+    YAML::Node root = YAML::Load(small_text);
+    root["sim"]["scene"] = scene.string();
+    TrueMasks sphere = RenderTrueMasks(YAML::Dump(root));
+    const std::vector<build::SilhouetteView> sviews = MakeViews(sphere.rig, sphere.masks);
+    const build::VisualHull shull = build::CarveHull(sviews, ho);
+    const build::TriangleMeshF smesh = build::ExtractHullSurface(shull, sviews);
+    const SurfelSet ss = build::SampleSurfels(smesh, shull.CellSize());
+    double sum = 0;
+    for (int64_t i = 0; i < ss.size(); ++i)
+      sum += std::abs((ss.p0.col(i) - build::testing::kSphereCentre).norm() -
+                      build::testing::kSphereRadius);
+    const double cells = sum / double(ss.size()) / shull.CellSize();
+    rep->AddFigure("sphere: finest cell", shull.CellSize() * 1e3, "mm");
+    rep->AddTarget("sphere: mean surfel distance to the true surface", cells, "finest cells",
+                   "<=", 1, "issue 7");
+    int outside = 0;
+    const int n = 20000;
+    const double golden = M_PI * (3 - std::sqrt(5.0));
+    for (int i = 0; i < n; ++i) {
+      const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
+      outside += !shull.Contains(
+          build::testing::kSphereCentre +
+          build::testing::kSphereRadius *
+              Eigen::Vector3d(r * std::cos(golden * i), r * std::sin(golden * i), z));
+    }
+    rep->AddTarget("sphere, true calibration: surface points outside the hull", outside, "points",
+                   "<=", 0, "issue 7");
+    fs::remove_all(dir);
+  }
+
+  // Compression of a simulated small scan: two table steps (12 views), 24 lamps, 256 px, masks
+  // from the silhouettes against the rendered plates.
+  {
+    const int steps[] = {0, 6};
+    struct ViewData {
+      std::vector<Image> lamps;
+      cv::Mat mask;
+    };
+    std::vector<ViewData> data;
+    const int cams = small.rig.NumCameras(), dirs = small.rig.NumLampDirections();
+    for (int s : steps)
+      for (int c = 0; c < cams; ++c) {
+        ViewData d;
+        sim::WorldSnapshot w = small.world->ViewSnapshot(c, s, -1);
+        w.content = hw::TableContent::kEmpty;
+        w.lamps_on.assign(small.world->true_rig().lamps.size(), true);
+        const Image plate = small.world->Render(c, w);
+        build::SilhouetteBuilder b(plate, {});
+        for (int l = 0; l < dirs; ++l) {
+          d.lamps.push_back(small.world->RenderView(c, s, l));
+          b.AddLamp(d.lamps.back(), "bench");
+        }
+        d.mask = b.Finish();
+        data.push_back(std::move(d));
+      }
+    const fs::path file = fs::temp_directory_path() / "srf_bench_reflectance.srfr";
+    build::PcaReport report;
+    const double t = MedianSeconds(std::max(1, o.repeats / 2), [&] {
+      report = build::CompressReflectance(
+          file, int(data.size()),
+          [&](int i) {
+            return build::ReflectanceViewInput{data[i].lamps, data[i].mask};
+          },
+          build::PcaOptions{});
+    });
+    for (size_t v = 0; v < report.views.size(); ++v)
+      rep->AddFigure(fmt::format("small scan view {}: ratio / PSNR", v), report.views[v].Ratio(),
+                     fmt::format("x at {:.2f} dB", report.views[v].Psnr()));
+    rep->AddFigure("small scan: PSNR over all views' mask pixels", report.total.Psnr(), "dB");
+    rep->AddTarget("small scan: compression ratio at the default error target",
+                   report.total.Ratio(), "x", ">=", 10, "issue 7 (paper: at least 10x)");
+    rep->AddTarget("small scan: blocks missing the error target",
+                   double(report.total.target_missed_blocks), "blocks", "<=", 0, "issue 7");
+    rep->AddFigure("small scan: compression throughput", double(data.size()) / t, "views/s");
+    rep->AddFigure("small scan: compression input rate", report.total.raw_bytes / t / 1e6,
+                   "MB/s (float RGB)");
+    // Decoding, the renderer's access pattern: a block's lamp weights folded once, then every
+    // pixel of the block; against folding per pixel (Lookup), side by side.
+    const build::ReflectanceFile rf(file);
+    const build::LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
+    int64_t lookups = 0;
+    double sink = 0;
+    const double t_block = MedianSeconds(o.repeats, [&] {
+      lookups = 0;
+      double a[build::kMaxLamps];
+      float rgb[3];
+      for (int v = 0; v < rf.num_views(); ++v) {
+        const build::ReflectanceView& view = rf.View(v);
+        for (int by = 0; by < view.blocks_y(); ++by)
+          for (int bx = 0; bx < view.blocks_x(); ++bx) {
+            const int32_t slot = view.Slot(bx, by);
+            if (slot < 0) continue;
+            const build::PcaBlock b = view.Block(slot);
+            const double mf = build::FoldWeights(b, w, a);
+            for (int p = 0; p < view.block_size() * view.block_size(); ++p) {
+              build::EvalPixel(b, mf, a, p, rgb);
+              sink += rgb[0];
+              ++lookups;
+            }
+          }
+      }
+    });
+    int64_t lookups2 = 0;
+    const double t_pixel = MedianSeconds(o.repeats, [&] {
+      lookups2 = 0;
+      float rgb[3];
+      for (int v = 0; v < rf.num_views(); ++v) {
+        const build::ReflectanceView& view = rf.View(v);
+        for (int y = 0; y < view.height(); ++y)
+          for (int x = 0; x < view.width(); ++x)
+            if (view.Slot(x / view.block_size(), y / view.block_size()) >= 0) {
+              view.Lookup(x, y, w, rgb);
+              sink += rgb[0];
+              ++lookups2;
+            }
+      }
+    });
+    rep->AddFigure("decode, weights folded per block", double(lookups) / t_block, "lookups/s");
+    rep->AddFigure("decode, weights folded per pixel (Lookup)", double(lookups2) / t_pixel,
+                   "lookups/s");
+    rep->AddFigure("decode: per-block folding speed-up",
+                   (double(lookups) / t_block) / (double(lookups2) / t_pixel), "x");
+    if (sink == 12345.678) rep->AddFigure("sink", sink, "");
+    fs::remove(file);
+  }
+
+  if (!o.doll) return;
+  // Doll scale: 432 views of 1360 x 1032 (masks from the tracer's alpha at one sample a pixel).
+  YAML::Node doll_root = YAML::LoadFile(SRF_SOURCE_DIR "/configs/rigs/sim-doll.yaml");
+  doll_root["sim"]["samples_per_pixel"] = 1;
+  const auto start = std::chrono::steady_clock::now();
+  TrueMasks doll = RenderTrueMasks(YAML::Dump(doll_root));
+  rep->AddFigure("doll scale: rendering the true masks (not part of carving)",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+                 "s");
+  const auto start_dt = std::chrono::steady_clock::now();
+  const std::vector<build::SilhouetteView> doll_views = MakeViews(doll.rig, doll.masks);
+  rep->AddFigure("doll scale: silhouette distance transforms, all views",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start_dt).count(),
+                 "s");
+  BenchOptions once = o;
+  once.repeats = 1;
+  double doll_time = 0;
+  CarvingTimes(once, "doll scale", doll.rig, doll.masks, {4, 1}, {6, 7, 8}, rep, &doll_time);
+  rep->AddTarget("doll scale: carving 432 views at 256^3", doll_time, "s", "<=", 20,
+                 "issue 7 (2 cores)");
+}
+
+// The calibration stage on the simulated rig: target and sphere captures rendered through the
+// sensor, `srf calibrate SCAN` on them, errors against the simulator's truth, and the time of
+// detection, rig BA and lamps; intrinsics of one camera from simulated hand-held views, ours
+// against cv::calibrateCamera on the same detections.
+void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
+  // Whole-stage runs are timed once: they write files and take long.
+  auto once = [](const std::function<void()>& fn) {
+    const auto a = std::chrono::steady_clock::now();
+    fn();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+  };
+  const std::string tag = doll ? "doll" : "small";
+  YAML::Node root =
+      YAML::LoadFile(std::string(SRF_SOURCE_DIR) + "/configs/rigs/sim-" + tag + ".yaml");
+  root["turntable"]["steps"] = doll ? 72 : 36;
+  const std::string text = YAML::Dump(root);
+  const fs::path base = fs::temp_directory_path() / fmt::format("srf_bench_calibrate_{}", tag);
+  fs::remove_all(base);
+  fs::create_directories(base);
+  WriteFileAtomic(base / "rig.yaml", text);
+  auto world = sim::SimWorld::FromRig(LoadRig(base / "rig.yaml"));
+  const fs::path scan_dir = base / "scan";
+  sim::TruthScanOptions none;
+  none.hdr = none.backgrounds = none.calibration = none.masks = false;
+  sim::WriteTruthScan(*world, text, scan_dir, none);
+  const double t_capture = once([&] { sim::WriteTargetCaptures(*world, scan_dir); });
+  rep->AddFigure(tag + ": simulated target and sphere captures", t_capture, "s");
+
+  // Intrinsics of camera 2 from 20 hand-held views: detection, ours, OpenCV.
+  const auto spec = calibrate::PatternSpec::Parse(
+      fmt::format("chessboard:{}x{}:{}", root["target"]["cols"].as<int>(),
+                  root["target"]["rows"].as<int>(), root["target"]["square_m"].as<double>()),
+      "bench");
+  const fs::path views = base / "intrinsics";
+  sim::WriteIntrinsicsCaptures(*world, 2, views, 20, 7);
+  std::vector<cv::Mat> images;
+  images.reserve(20);
+  for (int v = 0; v < 20; ++v)
+    images.push_back(
+        cv::imread((views / fmt::format("view_{:02}.png", v)).string(), cv::IMREAD_GRAYSCALE));
+  std::vector<calibrate::Detection> dets(images.size());
+  const double t_detect = MedianSeconds(o.repeats, [&] {
+    ParallelFor(int64_t(images.size()), [&](int64_t i, int) {
+      dets[i] = calibrate::DetectPattern(images[i], spec, fmt::format("view {}", i));
+    });
+  });
+  std::vector<std::vector<cv::Point3f>> obj;
+  std::vector<std::vector<cv::Point2f>> img;
+  for (const auto& d : dets)
+    if (d.ok) {
+      obj.push_back(calibrate::TargetPoints(spec, d.ids));
+      img.push_back(d.corners);
+    }
+  const CameraIntrinsics& truth2 = world->true_rig().cameras[2].intrinsics;
+  calibrate::IntrinsicsOptions io;
+  io.outlier_factor = 1e9;
+  io.fix_k3 = true;
+  calibrate::IntrinsicsResult ours;
+  const double t_ours = MedianSeconds(o.repeats, [&] {
+    ours = calibrate::CalibrateIntrinsics(dets, spec, truth2.width, truth2.height, io);
+  });
+  cv::Mat K, dist;
+  const double t_cv = MedianSeconds(o.repeats, [&] {
+    std::vector<cv::Mat> rv, tv;
+    cv::calibrateCamera(obj, img, cv::Size(truth2.width, truth2.height), K, dist, rv, tv,
+                        cv::CALIB_FIX_K3);
+  });
+  rep->AddFigure(tag + ": pattern detection, 20 images", t_detect, "s");
+  rep->AddFigure(tag + ": intrinsics time ratio ours / cv::calibrateCamera", t_ours / t_cv, "x");
+  rep->AddFigure(tag + ": intrinsics RMS", ours.rms_px, "px");
+  rep->AddTarget(tag + ": intrinsics focal error (20 hand-held views)",
+                 std::abs(ours.camera.fx() / truth2.fx() - 1), "", "<=", 0.001, "issue 6");
+
+  // The rig stage with every camera's intrinsics known (the rig BA measured on its own).
+  const fs::path intr = base / "true_intrinsics";
+  for (const auto& cam : world->true_rig().cameras) {
+    calibrate::IntrinsicsResult r;
+    r.camera = cam.intrinsics;
+    WriteFileAtomic(intr / (cam.id + ".json"), calibrate::IntrinsicsToJson(r));
+  }
+  calibrate::ScanCalibrationOptions so;
+  so.intrinsics_dir = intr.string();
+  so.target_height_m =
+      sim::TargetPoseInAcq(*world->true_rig().target, world->config().target_pose).translation.z();
+  calibrate::ScanCalibrationResult res;
+  const double t_stage = once([&] { res = calibrate::CalibrateScan(scan_dir, so, true); });
+  const sim::TruthComparison e = sim::CompareWithTruth(*world, res.rig);
+  rep->AddFigure(tag + ": srf calibrate SCAN, whole stage", t_stage, "s");
+  rep->AddFigure(tag + ": target detection", res.detection_s, "s");
+  rep->AddFigure(tag + ": rig bundle adjustment", res.rig_ba_s, "s");
+  rep->AddFigure(tag + ": lamps (sphere, highlights, arm model)", res.lamps_s, "s");
+  rep->AddFigure(tag + ": target views used", double(res.detected), "views");
+  rep->AddFigure(tag + ": reprojection RMS", res.ba.rms_px, "px");
+  rep->AddTarget(tag + ": camera rotation error", e.rotation_deg, "deg", "<=", 0.05, "issue 6");
+  rep->AddTarget(tag + ": camera centre error", 1e3 * e.centre_m, "mm", "<=", 0.5, "issue 6");
+  rep->AddTarget(tag + ": lamp direction error", e.lamp_deg, "deg", "<=", 0.5, "issue 6");
+  fs::remove_all(base);
+}
+
+void CalibrateSuite(const BenchOptions& o, SuiteReport* rep) {
+  CalibrateScale(o, false, rep);
+  if (o.doll) CalibrateScale(o, true, rep);
 }
 
 }  // namespace
@@ -507,7 +556,7 @@ void RenderSuite(const BenchOptions& o, SuiteReport* rep);
 
 const std::map<std::string, SuiteFn>& Suites() {
   static const std::map<std::string, SuiteFn> kSuites = {
-      {"acquire", AcquireSuite}, {"build", BuildSuite},       {"calibrate", CalibrateSuite},
+      {"acquire", AcquireSuite},   {"build", BuildSuite},           {"calibrate", CalibrateSuite},
       {"impostor", ImpostorSuite}, {"intrinsics", IntrinsicsSuite}, {"pca", PcaSuite},
       {"render", RenderSuite}};
   return kSuites;
