@@ -81,7 +81,9 @@ std::string Summary(const nlohmann::json& r) {
 }  // namespace
 
 nlohmann::json RunBench(const std::string& suite, const std::string& out_dir,
-                        const BenchOptions& o) {
+                        const BenchOptions& options) {
+  BenchOptions o = options;
+  o.out_dir = out_dir;
   const auto& suites = Suites();
   if (suite != "all" && !suites.count(suite)) {
     std::string names;

@@ -20,8 +20,9 @@
 namespace srf::bench {
 
 struct BenchOptions {
-  int repeats = 5;    // timed repetitions per measurement (the median is reported)
-  bool doll = false;  // also run the doll-scale workloads
+  int repeats = 5;      // timed repetitions per measurement (the median is reported)
+  bool doll = false;    // also run the doll-scale workloads
+  std::string out_dir;  // where suites write pictures (plots); set by RunBench, not a flag
   template <typename V>
   void Visit(V&& v) {
     v("repeats", repeats, "timed repetitions per measurement (median reported)");

@@ -4,17 +4,21 @@
 
 #include <malloc.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <random>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
 #include "bench/fixtures.h"
 #include "bench/harness.h"
+#include "bench/pareto.h"
 #include "build/half.h"
 #include "core/error.h"
+#include "core/image.h"
 #include "core/parallel.h"
 #include "render/frame_renderer.h"
 #include "sim/sim_world.h"
@@ -65,6 +69,76 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
   else
     rep->AddFigure(name + ": PSNR on object pixels", psnr, "dB");
   rep->AddFigure(name + ": SSIM on object pixels", ssim, "");
+}
+
+// Issue 9 item 3: run time against error over the settings that cost time (views and lamps
+// blended, the splat cut-off, the low-pass filter), on the novel view under the novel light; the
+// Pareto front, the presets it suggests (its ends and its knee), whether the shipped presets lie
+// on it, and the plot (DIR/render_tradeoff.png).
+void TradeOffSweep(const BenchOptions& o, const RenderScene& scene, const FrameSpec& f,
+                   const Image& truth, const std::vector<uint8_t>& mask, SuiteReport* rep) {
+  std::vector<TradeOffPoint> points;
+  std::vector<RenderOptions> settings;
+  for (int kv : {1, 2, 3, 4, 6})
+    for (int kl : {1, 2, 3, 4})
+      for (double cutoff : {1.5, 2.0, 2.5}) {
+        RenderOptions ro;
+        ro.k_views = kv;
+        ro.k_lamps = kl;
+        ro.cutoff_sigmas = cutoff;
+        settings.push_back(ro);
+      }
+  const int repeats = std::max(1, std::min(3, o.repeats));
+  for (const RenderOptions& ro : settings) {
+    Image img;
+    // Every repetition shades again: a fresh renderer per run, so nothing is reused.
+    const double seconds = MedianSeconds(repeats, [&] {
+      FrameRenderer fresh(scene, ro);
+      fresh.Render(f, &img);
+    });
+    const double psnr = render::testing::ObjectPsnr(img, truth, mask);
+    TradeOffPoint p;
+    p.label =
+        fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
+    p.seconds = seconds;
+    p.error = std::pow(10.0, -psnr / 20);  // RMS error over the peak
+    for (const char* name : {"fast", "balanced", "best"}) {
+      RenderOptions preset;
+      RenderOptions::FromPreset(name, &preset);
+      if (preset.k_views == ro.k_views && preset.k_lamps == ro.k_lamps &&
+          preset.cutoff_sigmas == ro.cutoff_sigmas && preset.low_pass == ro.low_pass)
+        p.preset = name;
+    }
+    points.push_back(p);
+  }
+  const std::vector<int> front = ParetoFront(points);
+  rep->AddFigure("trade-off: settings measured", double(points.size()), "settings");
+  rep->AddFigure("trade-off: settings on the Pareto front", double(front.size()), "settings");
+  const std::vector<int> suggested = ChoosePresets(points, front);
+  const char* names[3] = {"fast", "balanced", "best"};
+  for (size_t i = 0; i < suggested.size(); ++i) {
+    const TradeOffPoint& p = points[suggested[i]];
+    spdlog::info("bench: the front suggests {} = {} ({:.3f} s, {:.2f} dB)", names[i], p.label,
+                 p.seconds, -20 * std::log10(p.error));
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): time", names[i], p.label), p.seconds,
+                   "s");
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): PSNR", names[i], p.label),
+                   -20 * std::log10(p.error), "dB");
+  }
+  for (const char* name : names) {
+    bool found = false, on_front = false;
+    for (size_t i = 0; i < points.size(); ++i)
+      if (points[i].preset == name) {
+        found = true;
+        on_front = std::find(front.begin(), front.end(), int(i)) != front.end();
+      }
+    rep->AddTarget(fmt::format("trade-off: preset {} lies on the Pareto front", name),
+                   found && on_front ? 1 : 0, "", ">=", 1, "issue 9");
+  }
+  if (!o.out_dir.empty())
+    WritePng(
+        fs::path(o.out_dir) / "render_tradeoff.png",
+        PlotTradeOff(points, front, "novel view, novel light (small rig)", "RMS error / peak"));
 }
 
 void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
@@ -133,6 +207,7 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
       AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
                   render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "issue 8");
     }
+    TradeOffSweep(o, scene, f, truth, render::testing::ObjectMask(alpha), rep);
   }
   // 3. The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
   {
