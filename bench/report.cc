@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <regex>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -154,11 +153,13 @@ double SheetExposureStops(const std::vector<Image>& images) {
   return white > 0 ? -std::log2(white) : 0;
 }
 
+// `listed`: the folder's files (ScanFolder::ListFiles), walked once by the caller.
 void ExrSheet(Page& page, const ScanFolder& scan, const std::string& folder,
-              const std::string& name, const std::string& caption, const ReportOptions& o,
+              const std::vector<std::string>& listed, const std::string& name,
+              const std::string& caption, const ReportOptions& o,
               const std::function<bool(const std::string&)>& keep) {
   std::vector<std::string> files;
-  for (const std::string& f : scan.ListFiles(folder))
+  for (const std::string& f : listed)
     if (f.ends_with(".exr") && keep(f)) files.push_back(f);
   files = Spread(files, o.max_thumbnails);
   std::vector<Image> images;
@@ -172,7 +173,7 @@ void ExrSheet(Page& page, const ScanFolder& scan, const std::string& folder,
   }
   page.Picture(name, ContactSheet(items, o.thumbnail_px),
                fmt::format("{} ({} of {} shown, one exposure for all)", caption, items.size(),
-                           scan.ListFiles(folder).size()));
+                           listed.size()));
 }
 
 // g(z) per channel against z, one colour per camera.
@@ -344,23 +345,25 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   page.EndSection();
 
   page.Section("Captured views");
-  if (!scan.ListFiles("hdr").empty()) {
+  const std::vector<std::string> hdr = scan.ListFiles("hdr");
+  const std::vector<std::string> plates = scan.ListFiles("background");
+  if (!hdr.empty()) {
     // One picture per view: its first lamp direction.
     std::map<std::string, bool> seen;
-    ExrSheet(page, scan, "hdr", "views", "Every view under its first lamp", o,
+    ExrSheet(page, scan, "hdr", hdr, "views", "Every view under its first lamp", o,
              [&](const std::string& f) {
                const std::string view = f.substr(0, f.rfind("_a"));
                return seen.emplace(view, true).second;
              });
-    const std::string first = scan.ListFiles("hdr").front();
+    const std::string first = hdr.front();
     const std::string view = first.substr(0, first.rfind("_a"));
-    ExrSheet(page, scan, "hdr", "lamps", "One view under every lamp", o,
+    ExrSheet(page, scan, "hdr", hdr, "lamps", "One view under every lamp", o,
              [&](const std::string& f) { return f.rfind(view + "_a", 0) == 0; });
   } else {
     page.Missing("HDR images", "srf acquire RIG --out " + name);
   }
-  if (!scan.ListFiles("background").empty())
-    ExrSheet(page, scan, "background", "backgrounds", "Background plates", o,
+  if (!plates.empty())
+    ExrSheet(page, scan, "background", plates, "backgrounds", "Background plates", o,
              [](const std::string&) { return true; });
   std::vector<std::pair<std::string, acquire::ResponseCurve>> curves;
   for (const std::string& f : scan.ListFiles("response"))
