@@ -156,6 +156,54 @@ std::string LampOptions::Check() const {
   return {};
 }
 
+Image MedianOverLamps(const SphereImages& images) {
+  std::vector<const Image*> have;
+  for (const auto& im : images.by_direction)
+    if (im.width > 0) have.push_back(&im);
+  if (have.empty()) return {};
+  Image med(have[0]->width, have[0]->height, have[0]->channels);
+  std::vector<float> v(have.size());
+  for (size_t i = 0; i < med.data.size(); ++i) {
+    for (size_t k = 0; k < have.size(); ++k) v[k] = have[k]->data[i];
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    med.data[i] = v[v.size() / 2];
+  }
+  return med;
+}
+
+Eigen::Vector3d SphereCentreFromRimCentroids(
+    const std::vector<SphereCamera>& cameras,
+    const std::vector<std::vector<Eigen::Vector2d>>& rims) {
+  // Minimise sum |(I - d d^T)(X - o)|^2 over the rays (o, d): sum (I - d d^T) X = sum (I - d d^T)
+  // o.
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  int rays = 0;
+  for (size_t k = 0; k < cameras.size(); ++k) {
+    if (rims[k].size() < 8) continue;
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const auto& p : rims[k]) mean += p;
+    mean /= double(rims[k].size());
+    const Rigid3d frame_from_cam = cameras[k].cam_from_frame.Inverse();
+    const Eigen::Vector3d d =
+        (frame_from_cam.rotation * cameras[k].intrinsics.Unproject(mean)).normalized();
+    const Eigen::Vector3d o = frame_from_cam.translation;
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - d * d.transpose();
+    A += P;
+    b += P * o;
+    ++rays;
+  }
+  if (rays < 2)
+    throw RuntimeError(fmt::format(
+        "mirror sphere: its outline was found in {} camera(s) (need 2): the sphere is not "
+        "visible against the backdrop",
+        rays));
+  const Eigen::Vector3d x = A.colPivHouseholderQr().solve(b);
+  if (!x.allFinite())
+    throw RuntimeError("mirror sphere: the rays through its outlines are parallel");
+  return x;
+}
+
 std::vector<Eigen::Vector2d> SphereRim(const Image& median) {
   const int w = median.width, h = median.height;
   const auto g = Gray(median);
@@ -518,19 +566,8 @@ SphereCalibration CalibrateLamps(const std::vector<SphereCamera>& cameras,
   std::vector<Image> medians(C);
   std::vector<std::vector<Eigen::Vector2d>> rims(C);
   for (int c = 0; c < C; ++c) {
-    std::vector<const Image*> have;
-    for (const auto& im : images[c].by_direction)
-      if (im.width > 0) have.push_back(&im);
-    if (have.empty()) continue;
-    Image med(have[0]->width, have[0]->height, have[0]->channels);
-    std::vector<float> v(have.size());
-    for (size_t i = 0; i < med.data.size(); ++i) {
-      for (size_t k = 0; k < have.size(); ++k) v[k] = have[k]->data[i];
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      med.data[i] = v[v.size() / 2];
-    }
-    rims[c] = SphereRim(med);
-    medians[c] = std::move(med);
+    medians[c] = MedianOverLamps(images[c]);
+    if (medians[c].width > 0) rims[c] = SphereRim(medians[c]);
   }
   out.centre = nominal_centre;
   if (o.refine_sphere)

@@ -67,8 +67,19 @@ struct SphereImages {
   std::vector<Image> by_direction;
 };
 
+// The per-pixel median over one camera's sphere images, which removes the highlights (an empty
+// image when the camera has none).
+Image MedianOverLamps(const SphereImages& images);
+
 // Sub-pixel rim points of the sphere in a highlight-free image (the median over lamps).
 std::vector<Eigen::Vector2d> SphereRim(const Image& median);
+
+// A start for RefineSphereCentre that needs no nominal centre: the point nearest, in least
+// squares, to the rays through each camera's rim centroid (the centroid of a sphere's outline
+// lies within a small fraction of its radius of the centre's projection). Throws when fewer
+// than two cameras see the rim.
+Eigen::Vector3d SphereCentreFromRimCentroids(const std::vector<SphereCamera>& cameras,
+                                             const std::vector<std::vector<Eigen::Vector2d>>& rims);
 
 // The sphere's centre from the rim points of every camera (rims[c] for cameras[c]).
 Eigen::Vector3d RefineSphereCentre(const std::vector<SphereCamera>& cameras,

@@ -105,6 +105,13 @@ Rigid3d RigBaResult::CamFromAcq(int camera, int step) const {
   return cam_from_rig.at(camera) * RotationAboutZ(step_deg.at(step) * kDeg);
 }
 
+void MoveOriginAlongAxis(double dz, RigBaResult* r) {
+  // p_old = p_new + dz z, and rotations about z commute with it, so every view moves alike.
+  const Rigid3d old_from_new(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, dz));
+  for (Rigid3d& t : r->cam_from_rig) t = t * old_from_new;
+  r->acq_from_target = old_from_new.Inverse() * r->acq_from_target;
+}
+
 RigBaResult CalibrateRig(const Rig& rig, const PatternSpec& target,
                          const std::vector<RigObservation>& all_obs, const RigBaOptions& o) {
   const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;

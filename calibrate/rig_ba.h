@@ -77,6 +77,11 @@ struct RigBaResult {
   Rigid3d CamFromAcq(int camera, int step) const;
 };
 
+// Moves the acq frame's origin by dz along the table axis (a point's new z is its old z - dz),
+// e.g. onto the table top once the mirror sphere resting on it has been found. A change of gauge
+// only: every projection, residual and table angle stays the same.
+void MoveOriginAlongAxis(double dz, RigBaResult* result);
+
 // rig: the nominal rig (initial intrinsics and poses, step readings from turntable.AngleDeg).
 RigBaResult CalibrateRig(const Rig& rig, const PatternSpec& target,
                          const std::vector<RigObservation>& observations,

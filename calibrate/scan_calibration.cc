@@ -109,6 +109,8 @@ cv::Mat ResidualPlot(const RigBaResult& ba, const Residuals& res, int steps) {
 }  // namespace
 
 std::string ScanCalibrationOptions::Check() const {
+  if (!(target_height_m >= 0 || target_height_m == -1))
+    return "target_height_m: expected a height >= 0, or -1 (from the mirror sphere)";
   if (std::string e = RigBa().Check(); !e.empty()) return e;
   return Lamps().Check();
 }
@@ -118,7 +120,7 @@ RigBaOptions ScanCalibrationOptions::RigBa() const {
   o.refine_intrinsics = refine_intrinsics;
   o.step_prior_deg = step_prior_deg;
   o.huber_px = huber_px;
-  o.target_height_m = target_height_m;
+  o.target_height_m = std::max(0.0, target_height_m);
   o.max_rms_px = max_rms_px;
   return o;
 }
@@ -303,6 +305,56 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     }
   }
   out.rig_ba_s = now() - t0;
+
+  // The mirror sphere's images, once: they set the table top (below) and the lamps.
+  const int L = int(rig.lamps.size()), A = rig.NumArmPositions();
+  std::vector<SphereImages> sphere_images(have_sphere && L > 0 ? nc : 0);
+  std::vector<std::vector<std::string>> sphere_names(sphere_images.size());
+  if (!sphere_images.empty()) {
+    Progress progress("mirror sphere images", int64_t(nc) * L * A);
+    for (int c = 0; c < nc; ++c) {
+      sphere_images[c].by_direction.resize(size_t(L) * A);
+      for (int d = 0; d < L * A; ++d) {
+        const std::string rel =
+            fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
+        sphere_names[c].push_back(rel);
+        if (fs::exists(scan.Path(rel))) sphere_images[c].by_direction[d] = ReadExr(scan.Path(rel));
+        progress.Advance();
+      }
+    }
+    progress.Finish();
+  }
+  auto sphere_cameras = [&] {
+    std::vector<SphereCamera> cams(nc);
+    for (int c = 0; c < nc; ++c) cams[c] = {out.ba.intrinsics[c], out.ba.CamFromAcq(c, 0)};
+    return cams;
+  };
+  // The table top. The adjustment put the origin at the height of the target's corner 0; where
+  // that height was not given, the sphere, which rests on the table top, gives it: its centre is
+  // one radius above the table.
+  out.target_height_m = std::max(0.0, o.target_height_m);
+  out.table_top_source = o.target_height_m >= 0 ? "target_height_m option" : "target corner 0";
+  if (o.target_height_m < 0 && !sphere_images.empty()) {
+    const auto cams = sphere_cameras();
+    std::vector<std::vector<Eigen::Vector2d>> rims(nc);
+    for (int c = 0; c < nc; ++c) {
+      const Image med = MedianOverLamps(sphere_images[c]);
+      if (med.width > 0) rims[c] = SphereRim(med);
+    }
+    double rms_px = 0;
+    const Eigen::Vector3d centre = RefineSphereCentre(
+        cams, rims, rig.mirror_sphere->radius_m, SphereCentreFromRimCentroids(cams, rims), &rms_px);
+    const double dz = centre.z() - rig.mirror_sphere->radius_m;
+    MoveOriginAlongAxis(dz, &out.ba);
+    out.target_height_m = -dz;
+    out.table_top_source = "mirror sphere";
+    spdlog::info("table top from the mirror sphere: the target's corner 0 is {:.1f} mm above it",
+                 -1e3 * dz);
+  } else if (o.target_height_m < 0) {
+    spdlog::warn(
+        "no mirror sphere captures: the origin is at the target's corner 0, taken to lie on the "
+        "table top (give --target-height-m to place it)");
+  }
   for (const auto& [c, s] : out.ba.dropped_edge_on)
     out.rejected.emplace_back(fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s),
                               "target seen nearly edge-on");
@@ -314,7 +366,6 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   cr.table_deg = out.ba.step_deg;
   for (int s = 0; s < ns; ++s)
     for (int c = 0; c < nc; ++c) cr.cam_from_acq.push_back(out.ba.CamFromAcq(c, s));
-  const int L = int(rig.lamps.size()), A = rig.NumArmPositions();
   cr.lamps_per_position = L;
   cr.arm_positions = A;
   // Lamps in the acq frame of step 0 (the sphere's), then turned into every step's acq frame.
@@ -324,31 +375,15 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     for (int j = 0; j < L; ++j)
       lamp0[k * L + j] = rig_from_acq0.Inverse() * rig.lamps[j].PositionInRig(rig.ArmDeg(k));
   cr.lamp_model = LampModel::kNear;
-  if (have_sphere && L > 0) {
-    std::vector<SphereCamera> cams(nc);
-    std::vector<SphereImages> imgs(nc);
-    std::vector<std::vector<std::string>> names(nc);
-    Progress progress("mirror sphere images", int64_t(nc) * L * A);
-    for (int c = 0; c < nc; ++c) {
-      cams[c] = {out.ba.intrinsics[c], out.ba.CamFromAcq(c, 0)};
-      imgs[c].by_direction.resize(size_t(L) * A);
-      for (int d = 0; d < L * A; ++d) {
-        const std::string rel =
-            fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
-        names[c].push_back(rel);
-        if (fs::exists(scan.Path(rel))) imgs[c].by_direction[d] = ReadExr(scan.Path(rel));
-        progress.Advance();
-      }
-    }
-    progress.Finish();
+  if (!sphere_images.empty()) {
     ArmModelInput arm;
     arm.lamps = L;
     for (int k = 0; k < A; ++k) arm.arm_deg.push_back(rig.ArmDeg(k));
     arm.nominal_lamp = lamp0;
     const Eigen::Vector3d centre0 = rig_from_acq0.Inverse() * rig.mirror_sphere->center_m;
     t0 = now();
-    out.lamps =
-        CalibrateLamps(cams, imgs, names, rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
+    out.lamps = CalibrateLamps(sphere_cameras(), sphere_images, sphere_names,
+                               rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
     out.lamps_calibrated = true;
     out.lamps_s = now() - t0;
     for (const auto& r : out.lamps.rejected) out.rejected.push_back(r);
@@ -414,6 +449,8 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
                                 {"step", s},
                                 {"rms_px", out.ba.view_rms_px[c][s]}});
   rep["table_deg"] = out.ba.step_deg;
+  rep["table_top"] = {{"source", out.table_top_source},
+                      {"target_corner0_height_m", out.target_height_m}};
   if (out.lamps_calibrated) {
     const LampFit& f = out.lamps.fit;
     nlohmann::json dirs = nlohmann::json::array();

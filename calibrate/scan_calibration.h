@@ -41,7 +41,7 @@ struct ScanCalibrationOptions {
   std::string intrinsics_dir;      // <camera id>.json per camera (camera.json); "": rig file's
   double step_prior_deg = 0.5;
   double huber_px = 1.5;
-  double target_height_m = 0;  // height of the target's corner 0 above the table top
+  double target_height_m = -1;  // corner 0's height above the table top; -1: from the sphere
   double max_rms_px = 3.0;
   std::string lamp_model = "near";
   double arm_prior_deg = 0.5;
@@ -54,7 +54,8 @@ struct ScanCalibrationOptions {
       "folder of <camera id>.json from srf calibrate intrinsics (empty: the rig file's)");
     v("step_prior_deg", step_prior_deg, "sigma of the table stepper's angle reading");
     v("huber_px", huber_px, "Huber loss threshold on corner residuals in pixels");
-    v("target_height_m", target_height_m, "height of the target's corner 0 above the table");
+    v("target_height_m", target_height_m,
+      "height of the target's corner 0 above the table (-1: from the mirror sphere resting on it)");
     v("max_rms_px", max_rms_px, "largest plausible reprojection RMS of the rig BA");
     v("lamp_model", lamp_model, "near (lamp positions) or distant (lamp directions)");
     v("arm_prior_deg", arm_prior_deg, "sigma of the lamp arm stepper's angle reading");
@@ -81,6 +82,8 @@ struct ScanCalibrationResult {
   std::vector<std::pair<std::string, std::string>> rejected;  // image, reason
   nlohmann::json report;
   double detection_s = 0, rig_ba_s = 0, lamps_s = 0;  // wall time of each part
+  double target_height_m = 0;    // the target's corner 0 above the table top, as used
+  std::string table_top_source;  // where that came from: the option, the sphere, or assumed 0
 };
 
 ScanCalibrationResult CalibrateScan(const fs::path& scan_root,

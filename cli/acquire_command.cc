@@ -6,6 +6,7 @@
 #include "acquire/capture.h"
 #include "acquire/plan.h"
 #include "cli/command.h"
+#include "cli/stages.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
@@ -60,37 +61,13 @@ int RunAcquire(const AcquireArgs& a) {
     return 0;
   }
 
-  hw::InstallLampSignalHandlers();
-  const std::atomic<bool>* stop = acquire::InstallStopOnInterrupt();
-  hw::DeviceRegistry registry = hw::RealBackends();
-  std::shared_ptr<hw::Clock> clock = hw::SystemClock();
-  std::unique_ptr<hw::Operator> op;
-  if (UsesSim(rig)) {
-    if (!(a.sim_speed >= 1 && a.sim_speed <= 100))
-      throw InputError("<flags>", "--sim-speed", "a speed-up from 1 to 100");
-    auto world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig));
-    // One clock for every simulated device: the Tic driver's keep-alive thread and the cameras
-    // sleep on real threads, so a scaled clock (sim/devices/scaled_clock.h), not a stepped one.
-    if (!world->config().realtime) clock = sim::ScaledClock(a.sim_speed);
-    auto state = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
-    sim::RegisterSimDevices(&registry, rig, state, clock);
-    sim::RegisterSimCameras(&registry, world, state, clock);
-    op = std::make_unique<sim::SimOperator>(state);
-  } else {
-    op = hw::MakeConsoleOperator(a.yes);
-  }
-
   acquire::CaptureRequest req;
   req.rig_path = rig_path;
   req.scan = a.resume.empty() ? fs::path(a.out) : fs::path(a.resume);
   req.resume = !a.resume.empty();
   req.options = options;
-  req.registry = &registry;
-  req.clock = clock;
-  req.op = op.get();
-  req.stop = stop;
   req.show_progress = !quiet;
-  const acquire::CaptureSummary s = acquire::Capture(req);
+  const acquire::CaptureSummary s = CaptureOnRig(rig, req, {a.sim_speed, a.yes});
   if (!quiet) fmt::print("{}", s.Describe());
   if (s.interrupted) {
     fmt::print(stderr, "srf: interrupted; resume with: {}\n", acquire::ResumeCommand(req.scan));
@@ -100,6 +77,34 @@ int RunAcquire(const AcquireArgs& a) {
 }
 
 }  // namespace
+
+acquire::CaptureSummary CaptureOnRig(const Rig& rig, acquire::CaptureRequest req,
+                                     const DeviceSetup& setup) {
+  hw::InstallLampSignalHandlers();
+  const std::atomic<bool>* stop = acquire::InstallStopOnInterrupt();
+  hw::DeviceRegistry registry = hw::RealBackends();
+  std::shared_ptr<hw::Clock> clock = hw::SystemClock();
+  std::unique_ptr<hw::Operator> op;
+  if (UsesSim(rig)) {
+    if (!(setup.sim_speed >= 1 && setup.sim_speed <= 100))
+      throw InputError("<flags>", "--sim-speed", "a speed-up from 1 to 100");
+    auto world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig));
+    // One clock for every simulated device: the Tic driver's keep-alive thread and the cameras
+    // sleep on real threads, so a scaled clock (sim/devices/scaled_clock.h), not a stepped one.
+    if (!world->config().realtime) clock = sim::ScaledClock(setup.sim_speed);
+    auto state = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
+    sim::RegisterSimDevices(&registry, rig, state, clock);
+    sim::RegisterSimCameras(&registry, world, state, clock);
+    op = std::make_unique<sim::SimOperator>(state);
+  } else {
+    op = hw::MakeConsoleOperator(setup.yes);
+  }
+  req.registry = &registry;
+  req.clock = clock;
+  req.op = op.get();
+  req.stop = stop;
+  return acquire::Capture(req);
+}
 
 std::vector<Registered> RegisterAcquire(CLI::App* parent) {
   auto a = std::make_shared<AcquireArgs>();

@@ -31,10 +31,12 @@ int Run(int argc, char** argv) {
   app.require_subcommand(1);
 
   std::vector<srf::cli::Registered> commands;
-  for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage,
-                   srf::cli::RegisterCalibrate, srf::cli::RegisterHw, srf::cli::RegisterSim,
-                   srf::cli::RegisterBench, srf::cli::RegisterReport, srf::cli::RegisterRender,
-                   srf::cli::RegisterBuild, srf::cli::RegisterVerify, srf::cli::RegisterAcquire}) {
+  // In the order a user meets them: the whole chain, the rig, the stages, then the tools.
+  for (auto reg : {srf::cli::RegisterRun, srf::cli::RegisterRig, srf::cli::RegisterHw,
+                   srf::cli::RegisterAcquire, srf::cli::RegisterCalibrate, srf::cli::RegisterBuild,
+                   srf::cli::RegisterRender, srf::cli::RegisterVerify, srf::cli::RegisterReport,
+                   srf::cli::RegisterBench, srf::cli::RegisterSim, srf::cli::RegisterScan,
+                   srf::cli::RegisterImage}) {
     auto r = reg(&app);
     commands.insert(commands.end(), r.begin(), r.end());
   }

@@ -5,14 +5,22 @@
 #include <chrono>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
+#include "build/stage.h"
 #include "cli/command.h"
+#include "cli/stages.h"
+#include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
+#include "core/surfels.h"
 #include "core/warp.h"
 #include "sim/sim_world.h"
+#include "sim/target_captures.h"
+#include "sim/truth_compare.h"
 #include "sim/truth_scan.h"
 #include "sim/warped_truth.h"
 
@@ -116,7 +124,80 @@ int SimScan(const ScanArgs& a) {
   return 0;
 }
 
+struct CompareArgs {
+  std::string scan;
+  int stride = 4;
+};
+
+// The scan's calibration and hull against the truth of the simulated rig it was captured on.
+int SimCompare(const CompareArgs& a) {
+  const fs::path root(a.scan);
+  const fs::path rig_file = root / "rig.yaml";
+  if (!fs::exists(rig_file))
+    throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
+  const Rig rig = LoadRig(rig_file);
+  if (!rig.sim.IsDefined())
+    throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to compare");
+  const fs::path calib = root / "calib/rig.json";
+  if (!fs::exists(calib))
+    throw InputError(calib.string(), "", "a calibrated rig: run `srf calibrate SCAN` first");
+  auto world = sim::SimWorld::FromRig(rig);
+  const CalibratedRig est = LoadCalibratedRig(calib);
+  const sim::TruthComparison e = sim::CompareWithTruth(*world, est);
+  nlohmann::json j;
+  j["calibration"] = {{"camera_rotation_error_deg", e.rotation_deg},
+                      {"camera_centre_error_m", e.centre_m},
+                      {"focal_error_rel", e.focal_rel},
+                      {"lamp_direction_error_deg", e.lamp_deg}};
+  fmt::print("calibration against the truth (largest over every view and lamp):\n");
+  fmt::print(
+      "  camera rotation {:.4f} deg, camera centre {:.3f} mm, focal {:.4f} %, lamp "
+      "direction {:.3f} deg\n",
+      e.rotation_deg, 1e3 * e.centre_m, 100 * e.focal_rel, e.lamp_deg);
+  if (fs::exists(root / "hull/surfels.ply")) {
+    const sim::HullTruthComparison h =
+        CompareScanHull(root, *world, est, e.est_from_true, a.stride);
+    j["hull"] = {{"true_points", h.points},
+                 {"outside", h.outside},
+                 {"outside_fraction", h.Fraction()},
+                 {"outside_p99_m", h.outside_p99_m},
+                 {"outside_max_m", h.outside_max_m},
+                 {"surfels", h.surfels},
+                 {"surfel_mean_distance_m", h.surfel_mean_m},
+                 {"surfels_far", h.surfels_far},
+                 {"reach_m", h.reach_m}};
+    fmt::print("hull against the true surface ({} true points, {} surfels):\n", h.points,
+               h.surfels);
+    fmt::print(
+        "  outside the hull (over 1.5 px outside a silhouette): {} ({:.3f} %), 99th "
+        "percentile {:.2f} mm, largest {:.2f} mm\n",
+        h.outside, 100 * h.Fraction(), 1e3 * h.outside_p99_m, 1e3 * h.outside_max_m);
+    fmt::print(
+        "  surfels to the true surface: mean {:.3f} mm; {} surfels farther than {:.1f} mm "
+        "(concavities)\n",
+        1e3 * h.surfel_mean_m, h.surfels_far, 1e3 * h.reach_m);
+  }
+  WriteFileAtomic(root / "report/truth.json", j.dump(2) + "\n");
+  fmt::print("wrote {}\n", (root / "report/truth.json").string());
+  return 0;
+}
+
 }  // namespace
+
+sim::HullTruthComparison CompareScanHull(const fs::path& scan, sim::SimWorld& world,
+                                         const CalibratedRig& rig, const Rigid3d& est_from_true,
+                                         int stride) {
+  std::vector<cv::Mat> masks;
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    const fs::path p =
+        scan / build::MaskPath(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
+    cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
+    if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
+    masks.push_back(m);
+  }
+  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / "hull/surfels.ply"),
+                                   est_from_true, stride);
+}
 
 std::vector<Registered> RegisterSim(CLI::App* parent) {
   CLI::App* sim = parent->add_subcommand("sim", "The simulated rig: render ground truth");
@@ -150,8 +231,18 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   scan->add_flag("--no-hdr", b->no_hdr, "leave out the object's images");
   scan->add_flag("--no-backgrounds", b->no_backgrounds, "leave out the empty-table plates");
   scan->add_flag("--no-calibration", b->no_calibration, "leave out calib/rig.json");
-  return {
-      {sim, nullptr}, {render, [a] { return SimRender(*a); }}, {scan, [b] { return SimScan(*b); }}};
+  CLI::App* compare = sim->add_subcommand(
+      "compare",
+      "Compare a scan's calibration (calib/rig.json) and hull (hull/surfels.ply) with the truth "
+      "of the simulated rig it was captured on; writes report/truth.json");
+  auto c = std::make_shared<CompareArgs>();
+  compare->add_option("scan", c->scan, "the scan folder")->required();
+  compare->add_option("--stride", c->stride, "test every N-th true surface sample (default 4)")
+      ->check(CLI::Range(1, 1024));
+  return {{sim, nullptr},
+          {render, [a] { return SimRender(*a); }},
+          {scan, [b] { return SimScan(*b); }},
+          {compare, [c] { return SimCompare(*c); }}};
 }
 
 }  // namespace srf::cli

@@ -126,11 +126,15 @@ const nlohmann::json* ScanFolder::LastRecord(const std::string& stage) const {
   return nullptr;
 }
 
-bool ScanFolder::IsUpToDate(const StageRecord& begun) const {
+bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
   const nlohmann::json* last = LastRecord(begun.stage);
   if (!last || last->value("status", "") != "ok") return false;
   if ((*last)["options"] != begun.options) return false;
   if ((*last)["inputs"] != nlohmann::json(begun.inputs)) return false;
+  // Another build of srf may compute a stage differently.
+  if (same_tool &&
+      last->value("tool_version", "") != fmt::format("{} ({})", kVersion, kGitRevision))
+    return false;
   for (const auto& [rel, digest] : (*last)["outputs"].items()) {
     const fs::path p = root_ / rel;
     if (!fs::is_regular_file(p) || Sha256File(p) != digest.get<std::string>()) return false;

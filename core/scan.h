@@ -49,9 +49,10 @@ class ScanFolder {
   // Digests the given inputs now and stamps the start time.
   StageRecord BeginStage(const std::string& stage, const nlohmann::json& options,
                          const std::vector<std::string>& inputs) const;
-  // True when the last run of this stage succeeded with the same options and input digests, and
+  // True when the last run of this stage succeeded with the same options, input digests and tool
+  // version (unless `same_tool` is false: a capture stays valid whichever srf made it), and
   // every output it recorded still has its recorded digest.
-  bool IsUpToDate(const StageRecord& begun) const;
+  bool IsUpToDate(const StageRecord& begun, bool same_tool = true) const;
   // Digests the outputs and writes scan.json atomically with the record in place of the old one.
   void FinishStage(StageRecord record, const std::vector<std::string>& outputs,
                    const std::string& status = "ok");

@@ -128,6 +128,7 @@ TruthComparison CompareWithTruth(const SimWorld& world, const CalibratedRig& est
   }
   const Rigid3d est_from_true = RotationAboutZ(std::atan2(sn, cs));
   TruthComparison e;
+  e.est_from_true = est_from_true;
   for (int s = 0; s < est.steps; ++s)
     for (int c = 0; c < nc; ++c) {
       const Rigid3d t = world.CamFromAcq(c, truth.turntable.AngleDeg(s));

@@ -44,6 +44,7 @@ std::vector<Rigid3d> WriteIntrinsicsCaptures(SimWorld& world, int camera, const 
 // (seen from the acq origin).
 struct TruthComparison {
   double rotation_deg = 0, centre_m = 0, focal_rel = 0, lamp_deg = 0;
+  Rigid3d est_from_true;  // the gauge yaw removed: true acq points to the calibration's acq
 };
 TruthComparison CompareWithTruth(const SimWorld& world, const CalibratedRig& rig);
 

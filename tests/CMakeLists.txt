@@ -30,6 +30,9 @@ srf_add_test(srf_render_tests
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
+# srf run end to end on a three-camera copy of the small rig (about a minute and a half).
+srf_add_test(srf_run_tests SOURCES cli/run_test.cc LIBS srf_core LABEL e2e)
+add_dependencies(srf_run_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/bracket_test.cc acquire/hdr_test.cc acquire/journal_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
 
@@ -58,7 +61,7 @@ srf_add_test(srf_build_stage_tests
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
           sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
-          sim/truth_scan_test.cc sim/calib_objects_test.cc
+          sim/truth_scan_test.cc sim/calib_objects_test.cc sim/truth_compare_test.cc
   LIBS srf_sim
   RESOURCE_LOCK gvcp_loopback)
 

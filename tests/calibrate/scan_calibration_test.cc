@@ -126,6 +126,21 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   EXPECT_TRUE(fs::exists(scan.dir / "calib/colmap/images.txt"));
   EXPECT_NE(ReadFile(scan.dir / "calib/ceres.txt").find("Solver Summary"), std::string::npos);
   EXPECT_TRUE(CalibrateScan(scan.dir, o, false).skipped);
+
+  // Without the target's height the table top comes from the sphere resting on it (its centre
+  // one radius above): the same rig, origin included, as with the true height given.
+  ScanCalibrationOptions from_sphere = o;
+  from_sphere.target_height_m = -1;
+  const ScanCalibrationResult a = CalibrateScan(scan.dir, from_sphere, false);
+  ASSERT_FALSE(a.skipped);  // an option changed
+  EXPECT_EQ(a.table_top_source, "mirror sphere");
+  EXPECT_NEAR(a.target_height_m, scan.target_height_m, 3e-4);
+  const sim::TruthComparison ea = sim::CompareWithTruth(*scan.world, a.rig);
+  std::printf("table top from the sphere: corner 0 at %.2f mm (true %.2f), centre %.3f mm\n",
+              1e3 * a.target_height_m, 1e3 * scan.target_height_m, 1e3 * ea.centre_m);
+  EXPECT_LT(ea.rotation_deg, 0.05);
+  EXPECT_LT(ea.centre_m, 0.5e-3);
+  EXPECT_LT(ea.lamp_deg, 0.5);
   fs::remove_all(scan.dir);
   fs::remove_all(o.intrinsics_dir);
 }

@@ -14,25 +14,13 @@
 
 #include "core/fs.h"
 #include "core/image.h"
+#include "tests/cli/run_srf.h"
 
 namespace srf {
 namespace {
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result Srf(const std::string& args) {
-  const std::string cmd = fmt::format("{}/cli/srf {} 2>&1", SRF_BINARY_DIR, args);
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = ::pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = testing::SrfResult;
+using testing::Srf;
 
 TEST(Cli, HelpListsWorkingCommandsOnly) {
   const Result r = Srf("--help");

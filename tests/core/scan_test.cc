@@ -42,6 +42,15 @@ TEST_F(ScanTest, CreateOpenAndStageUpToDate) {
   EXPECT_FALSE(again.IsUpToDate(again.BeginStage("build", opts, {"calib"})));
   EXPECT_EQ(again.manifest()["stages"].size(), 1u);
   EXPECT_EQ(again.manifest()["stages"][0]["outputs"].begin().key(), "hull/surfels.ply");
+
+  // A record made by another version of srf is stale, unless the caller accepts any tool.
+  WriteFileAtomic(scan.Path("calib/rig.json"), "{}");
+  auto m = nlohmann::json::parse(ReadFile(scan.Path("scan.json")));
+  m["stages"][0]["tool_version"] = "0.0.0 (git 0000000)";
+  WriteFileAtomic(scan.Path("scan.json"), m.dump());
+  ScanFolder older = ScanFolder::Open(dir_);
+  EXPECT_FALSE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"})));
+  EXPECT_TRUE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"}), /*same_tool=*/false));
 }
 
 TEST_F(ScanTest, CreateRefusesNonEmptyAndOpenRejectsBadManifest) {

@@ -1,0 +1,47 @@
+#pragma once
+// A scan's results against the simulator's truth (`srf sim compare SCAN`): the calibrated rig
+// (CompareWithTruth, target_captures.h) and the hull's surfels.
+//
+// Hull. The true surface points are every `stride`-th primary hit of every view of the true rig
+// (the points some camera sees), mapped into the scan's acq frame by the calibration's gauge yaw
+// (est_from_true; no other correction, so an error of the table top or of a camera shows). A
+// visual hull is the set of points that project inside every silhouette, so a true point lies
+// outside the hull when, with the scan's calibration, it projects outside some view's mask (or
+// outside its image): by how much is the largest over views of its distance outside that mask,
+// in pixels (exact Euclidean distance transform) times depth over focal length, in metres.
+// Points within 1.5 pixels of a mask count as inside (the mask's and the sample's quantisation).
+// Also the mean distance from each surfel to the nearest true point within four median surfel
+// radii, and the surfels with none that near (concavities a visual hull cannot carve).
+
+#include <cstdint>
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/calibrated_rig.h"
+#include "core/geometry.h"
+#include "core/surfels.h"
+#include "sim/sim_world.h"
+
+namespace srf::sim {
+
+struct HullTruthComparison {
+  int64_t points = 0;        // true surface points tested
+  int64_t outside = 0;       // of them, over 1.5 pixels outside some view's silhouette
+  double outside_p99_m = 0;  // 99th percentile of the outside distances (0 when none)
+  double outside_max_m = 0;  // the largest
+  int64_t surfels = 0;       // surfels compared
+  double reach_m = 0;        // four median surfel radii
+  double surfel_mean_m = 0;  // mean surfel distance to the nearest true point (those in reach)
+  int64_t surfels_far = 0;   // surfels with no true point within reach
+  double Fraction() const { return points ? double(outside) / double(points) : 0; }
+};
+
+// masks[v]: view v's silhouette (CV_8UC1, non-zero inside) in `rig`'s view order.
+HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
+                                         const std::vector<cv::Mat>& masks,
+                                         const SurfelSet& surfels, const Rigid3d& est_from_true,
+                                         int stride = 4);
+
+}  // namespace srf::sim
