@@ -488,7 +488,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
   g.taken.assign(C, 0);
   g.kept.assign(C, 0);
   Place(ContentOf(u.kind));
-  MoveAxis(dev_.turntable.get(), rig_.turntable, &table_deg_, 360.0 * u.step / rig_.turntable.steps,
+  MoveAxis(dev_.turntable.get(), rig_.turntable, &table_deg_, rig_.turntable.AngleDeg(u.step),
            &g.device_s);
   if (rig_.lamp_arm && u.arm_position >= 0)
     MoveAxis(dev_.lamp_arm.get(), *rig_.lamp_arm, &arm_deg_, rig_.ArmDeg(u.arm_position),
