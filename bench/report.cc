@@ -161,6 +161,7 @@ void ExrSheet(Page& page, const ScanFolder& scan, const std::string& folder,
   std::vector<std::string> files;
   for (const std::string& f : listed)
     if (f.ends_with(".exr") && keep(f)) files.push_back(f);
+  const size_t candidates = files.size();
   files = Spread(files, o.max_thumbnails);
   std::vector<Image> images;
   for (const std::string& f : files) images.push_back(ReadExr(scan.Path(f)));
@@ -171,9 +172,9 @@ void ExrSheet(Page& page, const ScanFolder& scan, const std::string& folder,
     label = label.substr(0, label.size() - 4);
     items.emplace_back(label, TonemapToSrgb8(images[i], stops));
   }
-  page.Picture(name, ContactSheet(items, o.thumbnail_px),
-               fmt::format("{} ({} of {} shown, one exposure for all)", caption, items.size(),
-                           listed.size()));
+  page.Picture(
+      name, ContactSheet(items, o.thumbnail_px),
+      fmt::format("{} ({} of {} shown, one exposure for all)", caption, items.size(), candidates));
 }
 
 // g(z) per channel against z, one colour per camera.

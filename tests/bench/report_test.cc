@@ -56,6 +56,8 @@ fs::path MakeScan(const std::string& name) {
 
 TEST(Report, EveryPictureOnThePageIsAFileAndMissingStagesAreNamed) {
   const fs::path scan = MakeScan("srf_report_files");
+  // A flags picture beside an image (acquire writes them) is not one of the images shown.
+  WriteFileAtomic(scan / "hdr/cam0/s000_a00_l00.flags.png", ReadFile(scan / "hull/surfels.ply"));
   const ReportSummary s = WriteReport(scan, {});
   ASSERT_TRUE(fs::exists(s.index));
   const std::string html = ReadFile(s.index);
@@ -66,6 +68,13 @@ TEST(Report, EveryPictureOnThePageIsAFileAndMissingStagesAreNamed) {
     EXPECT_TRUE(fs::exists(s.index.parent_path() / (*it)[1].str())) << (*it)[1].str();
   EXPECT_EQ(found, s.pictures);
   EXPECT_GE(s.pictures, 5);  // views, lamps, backgrounds, response, surfels
+  // Captions count the images a sheet chose from: 2 cameras x 2 steps x 4 lamps at most.
+  const std::regex shown("(\\d+) of (\\d+) shown");
+  int captions = 0;
+  for (auto it = std::sregex_iterator(html.begin(), html.end(), shown);
+       it != std::sregex_iterator(); ++it, ++captions)
+    EXPECT_LE(std::stoi((*it)[2].str()), 16) << (*it)[0].str();
+  EXPECT_GE(captions, 2);
   // This scan has no calibration report and no compressed field: the page says how to make them.
   EXPECT_NE(html.find("srf build"), std::string::npos);
   EXPECT_THROW(WriteReport(fs::temp_directory_path() / "srf_no_such_scan", {}), InputError);
