@@ -107,7 +107,6 @@ struct ReflectanceWriter::Impl {
   int num_views, num_lamps, block_size;
   uint64_t at = kHeaderBytes;
   std::vector<uint8_t> table;
-  std::vector<uint8_t> chunk;
   int added = 0;
   explicit Impl(fs::path path) : out(std::move(path)) {}
 };
@@ -133,10 +132,8 @@ ReflectanceWriter::~ReflectanceWriter() = default;
 
 int ReflectanceWriter::num_lamps() const { return impl_->num_lamps; }
 
-void ReflectanceWriter::Add(const CompressedView& v) {
-  Impl& w = *impl_;
-  CHECK_MSG(w.added < w.num_views, "{} views declared", w.num_views);
-  CHECK(v.lamps == w.num_lamps && v.block_size == w.block_size);
+std::vector<uint8_t> EncodeViewChunk(const CompressedView& v, int view_index) {
+  CHECK(view_index >= 0 && uint64_t(view_index) < kMaxViews);
   const uint64_t grid = v.slot.size(), stored = v.num_components.size();
   CHECK(grid == uint64_t(v.blocks_x) * uint64_t(v.blocks_y));
   CHECK(v.mean_scale.size() == stored && v.sigma_offset.size() == stored &&
@@ -144,10 +141,10 @@ void ReflectanceWriter::Add(const CompressedView& v) {
   ChunkLayout layout;
   CHECK(MakeLayout(grid, stored, v.sigma.size(), v.halves.size(), &layout));
 
-  w.chunk.assign(size_t(layout.end), 0);
-  uint8_t* c = w.chunk.data();
+  std::vector<uint8_t> chunk(size_t(layout.end), 0);
+  uint8_t* c = chunk.data();
   std::memcpy(c, kChunkMagic, 4);
-  Store<uint32_t>(c + 4, uint32_t(w.added));
+  Store<uint32_t>(c + 4, uint32_t(view_index));
   Store<uint32_t>(c + 8, uint32_t(v.width));
   Store<uint32_t>(c + 12, uint32_t(v.height));
   Store<uint32_t>(c + 16, uint32_t(v.blocks_x));
@@ -165,15 +162,28 @@ void ReflectanceWriter::Add(const CompressedView& v) {
   copy(layout.half_offset, v.half_offset);
   copy(layout.sigma, v.sigma);
   copy(layout.halves, v.halves);
+  return chunk;
+}
 
+void ReflectanceWriter::Add(const CompressedView& v) {
+  CHECK(v.lamps == impl_->num_lamps && v.block_size == impl_->block_size);
+  AddChunk(EncodeViewChunk(v, impl_->added));
+}
+
+void ReflectanceWriter::AddChunk(std::span<const uint8_t> chunk) {
+  Impl& w = *impl_;
+  CHECK_MSG(w.added < w.num_views, "{} views declared", w.num_views);
+  CHECK(chunk.size() >= kChunkHeaderBytes && std::memcmp(chunk.data(), kChunkMagic, 4) == 0);
+  CHECK_MSG(Load<uint32_t>(chunk.data() + 4) == uint32_t(w.added), "chunk of view {} added as {}",
+            Load<uint32_t>(chunk.data() + 4), w.added);
   uint8_t* e = w.table.data() + size_t(w.added) * kEntryBytes;
   Store<uint64_t>(e, w.at);
-  Store<uint64_t>(e + 8, layout.end);
-  Store<uint32_t>(e + 16, uint32_t(v.width));
-  Store<uint32_t>(e + 20, uint32_t(v.height));
-  Store<uint32_t>(e + 24, Crc32(c, size_t(layout.end)));
-  w.stream.write(reinterpret_cast<const char*>(c), std::streamsize(layout.end));
-  w.at += layout.end;
+  Store<uint64_t>(e + 8, chunk.size());
+  Store<uint32_t>(e + 16, Load<uint32_t>(chunk.data() + 8));
+  Store<uint32_t>(e + 20, Load<uint32_t>(chunk.data() + 12));
+  Store<uint32_t>(e + 24, Crc32(chunk.data(), chunk.size()));
+  w.stream.write(reinterpret_cast<const char*>(chunk.data()), std::streamsize(chunk.size()));
+  w.at += chunk.size();
   ++w.added;
   if (!w.stream) throw RuntimeError(fmt::format("{}: write failed", w.out.temp_path().string()));
 }

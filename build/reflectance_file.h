@@ -42,6 +42,11 @@ inline constexpr char kReflectanceFileName[] = "srf/reflectance.srfr";
 // Bytes of a view's chunk in the file (chunk header and all arrays).
 uint64_t ViewChunkBytes(const CompressedView& view);
 
+// View `view_index`'s chunk, byte for byte as the writer puts it into the file (its CRC-32 goes
+// into the view table). A sharded build writes these into part files (build/shard.h) and the
+// merge adds them with AddChunk, so the merged file is the single-process file.
+std::vector<uint8_t> EncodeViewChunk(const CompressedView& view, int view_index);
+
 // Writes views 0 .. num_views-1 in order to a temporary file beside `path`; Commit() adds the
 // view table and header and renames it into place (core/fs.h AtomicOutput). Without Commit()
 // nothing appears under `path`.
@@ -54,6 +59,9 @@ class ReflectanceWriter {
 
   // The view must match the file's lamp count and block size (CHECK: a caller bug).
   void Add(const CompressedView& view);
+  // A chunk from EncodeViewChunk of the next view (its index must be the number of views added;
+  // CHECK). The caller checks lamps and block size against the file's.
+  void AddChunk(std::span<const uint8_t> chunk);
   void Commit();
   int num_lamps() const;
 

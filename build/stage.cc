@@ -1,10 +1,14 @@
 #include "build/stage.h"
 
+#include <sstream>
+
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/imgproc.hpp>
 
 #include "build/mesh_ply.h"
 #include "build/reflectance_file.h"
+#include "build/shard.h"
 #include "build/visibility.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
@@ -37,6 +41,34 @@ std::string VisibilityPath(const std::string& cam, int step) {
   return fmt::format("hull/visibility/{}/s{:03}.exr", cam, step);
 }
 
+bool BuildSteps::Parse(const std::string& list) {
+  silhouettes = hull = surfels = reflectance = false;
+  std::stringstream in(list);
+  std::string name;
+  bool any = false;
+  while (std::getline(in, name, ',')) {
+    if (name == "silhouettes")
+      silhouettes = true;
+    else if (name == "hull")
+      hull = true;
+    else if (name == "surfels")
+      surfels = true;
+    else if (name == "reflectance")
+      reflectance = true;
+    else
+      return false;
+    any = true;
+  }
+  return any;
+}
+
+std::string BuildShardReport::Summary() const {
+  std::string s = fmt::format("shard {}: {} views, {} compressed, {} already current\n",
+                              shard.Name(), views.size(), pca.views.size(), reused);
+  if (!pca.views.empty()) s += pca.Summary();
+  return s;
+}
+
 std::string BuildReport::Summary() const {
   std::string s;
   for (const auto& r : ran) s += fmt::format("ran {}\n", r);
@@ -56,6 +88,9 @@ std::string BuildReport::Summary() const {
         "{} coloured from the images\n",
         surfels, surfel_stats.spacing * 1e3, surfel_stats.mean_radius * 1e3,
         surfel_stats.max_radius * 1e3, coloured);
+  if (views_from_parts > 0)
+    s += fmt::format("reflectance: {} of {} views merged from shard parts\n", views_from_parts,
+                     pca.views.size());
   if (compressed) s += pca.Summary();
   return s;
 }
@@ -85,6 +120,114 @@ cv::Mat LoadMask(const ScanFolder& scan, const Scan& s, int v) {
     throw InputError(scan.Path(rel).string(), "image",
                      fmt::format("an 8-bit gray mask of {}x{}", k.width, k.height));
   return m;
+}
+
+// The files view v's compression reads: its HDR images under every lamp and its mask.
+std::vector<std::string> ViewInputs(const Scan& s, int v) {
+  std::vector<std::string> in;
+  for (int d = 0; d < s.directions; ++d) in.push_back(HdrPath(s.Cam(v), s.Step(v), d, s.lamps));
+  in.push_back(MaskPath(s.Cam(v), s.Step(v)));
+  return in;
+}
+
+Scan LoadScan(const ScanFolder& scan) {
+  Scan s;
+  s.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+  s.views = s.rig.NumViews();
+  s.directions = s.rig.NumLampDirections();
+  s.lamps = s.rig.lamps_per_position;
+  if (s.views < 1 || s.directions < 1)
+    throw InputError(scan.Path("calib/rig.json").string(), "views",
+                     "at least one view and one lamp direction");
+  return s;
+}
+
+InputError LampCountError(int view, int want, size_t got) {
+  return InputError("<reflectance input>", fmt::format("view {}", view),
+                    fmt::format("{} lamp images like view 0, got {}", want, got));
+}
+
+// build-reflectance: the views with a current part (build/shard.h) from it, the rest compressed
+// here (or, with require_parts, a RuntimeError naming the shards to rerun), in view order.
+// `inputs` are the step's input digests. Returns how many views came from parts.
+int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& options,
+                    const std::map<std::string, std::string>& inputs, bool require_parts,
+                    PcaReport* report) {
+  std::vector<char> from_part(size_t(s.views), 0);
+  if (fs::is_directory(scan.Path(kPartsFolder))) {
+    for (int v = 0; v < s.views; ++v) {
+      const fs::path path = scan.Path(ViewPartPath(v));
+      if (!fs::is_regular_file(path)) continue;
+      std::map<std::string, std::string> digests;
+      for (const std::string& rel : ViewInputs(s, v)) {
+        auto it = inputs.find(rel);
+        digests[rel] = it == inputs.end() ? "missing" : it->second;
+      }
+      try {
+        const ViewPart p = ReadViewPart(path, /*header_only=*/true);
+        from_part[v] = p.key == ViewPartKey(options, v, s.views, digests);
+      } catch (const InputError&) {
+        // A damaged part is not current: the view is compressed again or reported missing.
+      }
+    }
+  }
+  if (require_parts) {
+    std::vector<int> missing;
+    for (int v = 0; v < s.views; ++v)
+      if (!from_part[v]) missing.push_back(v);
+    if (!missing.empty()) {
+      const auto progress = ReadShardProgress(scan.root(), s.views);
+      std::string which;
+      if (progress && progress->shards > 0) {
+        std::map<int, std::vector<int>> by_shard;
+        for (int v : missing) by_shard[v % progress->shards].push_back(v);
+        for (const auto& [i, views] : by_shard)
+          which += fmt::format("; shard {}/{} (views {}): srf build {} --shard {}/{}", i,
+                               progress->shards, fmt::join(views, ","), scan.root().string(), i,
+                               progress->shards);
+      }
+      throw RuntimeError(fmt::format(
+          "{} of {} views have no current shard part in {}{}", missing.size(), s.views,
+          scan.Path(kPartsFolder).string(),
+          which.empty() ? " (no shard has run with these options and inputs)" : which));
+    }
+  }
+  Progress progress("compression", s.views);
+  std::unique_ptr<ReflectanceWriter> writer;
+  int merged = 0, lamps = -1, block = -1;
+  for (int v = 0; v < s.views; ++v) {
+    if (from_part[v]) {
+      const fs::path path = scan.Path(ViewPartPath(v));
+      const ViewPart p = ReadViewPart(path);
+      if (lamps >= 0 && (p.lamps != lamps || p.block_size != block))
+        throw InputError(path.string(), "lamps",
+                         fmt::format("{} lamps and blocks of {} like view 0, got {} and {}", lamps,
+                                     block, p.lamps, p.block_size));
+      lamps = p.lamps, block = p.block_size;
+      if (!writer)
+        writer = std::make_unique<ReflectanceWriter>(scan.Path(kReflectanceFileName), s.views,
+                                                     lamps, block);
+      writer->AddChunk(p.chunk);
+      report->Add(p.stats);
+      ++merged;
+    } else {
+      const std::vector<Image> images = LoadLamps(scan, s, v);
+      const cv::Mat mask = LoadMask(scan, s, v);
+      if (lamps >= 0 && int(images.size()) != lamps) throw LampCountError(v, lamps, images.size());
+      PcaViewStats stats;
+      const CompressedView view = CompressView(images, mask, options, &stats);
+      lamps = view.lamps, block = view.block_size;
+      if (!writer)
+        writer = std::make_unique<ReflectanceWriter>(scan.Path(kReflectanceFileName), s.views,
+                                                     lamps, block);
+      writer->Add(view);
+      report->Add(stats);
+    }
+    progress.Advance();
+  }
+  writer->Commit();
+  progress.Finish();
+  return merged;
 }
 
 void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions& o) {
@@ -125,27 +268,28 @@ std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Sc
 
 }  // namespace
 
-BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force) {
+BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force,
+                     const BuildSteps& steps) {
   CheckOptions(options);
   ScanFolder scan = ScanFolder::Open(scan_root);
   ScanLock lock(scan_root);
-  Scan s;
-  s.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
-  s.views = s.rig.NumViews();
-  s.directions = s.rig.NumLampDirections();
-  s.lamps = s.rig.lamps_per_position;
-  if (s.views < 1 || s.directions < 1)
-    throw InputError(scan.Path("calib/rig.json").string(), "views",
-                     "at least one view and one lamp direction");
+  const Scan s = LoadScan(scan);
   BuildReport report;
+  const StageRecord* current = nullptr;  // the record of the step that runs, for its inputs
   auto step = [&](const std::string& name, const nlohmann::json& opts,
                   const std::vector<std::string>& inputs, const std::vector<std::string>& outputs,
                   const std::function<void()>& run) {
+    const bool wanted = name == "build-silhouettes" ? steps.silhouettes
+                        : name == "build-hull"      ? steps.hull
+                        : name == "build-surfels"   ? steps.surfels
+                                                    : steps.reflectance;
+    if (!wanted) return;
     StageRecord rec = scan.BeginStage(name, opts, inputs);
     if (!force && scan.IsUpToDate(rec)) {
       report.skipped.push_back(name);
       return;
     }
+    current = &rec;
     run();
     scan.FinishStage(rec, outputs);
     report.ran.push_back(name);
@@ -219,20 +363,79 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
 
   step("build-reflectance", OptionsToJson(options.pca), {"calib/rig.json", "hull/masks", "hdr"},
        {kReflectanceFileName}, [&] {
-         Progress progress("compression", s.views);
-         report.pca = CompressReflectance(
-             scan.Path(kReflectanceFileName), s.views,
-             [&](int v) {
-               ReflectanceViewInput in;
-               in.lamps = LoadLamps(scan, s, v);
-               in.mask = LoadMask(scan, s, v);
-               progress.Advance();
-               return in;
-             },
-             options.pca);
-         progress.Finish();
+         report.pca = PcaReport{};
+         report.pca.options = options.pca;
+         report.views_from_parts = CompressOrMerge(scan, s, options.pca, current->inputs,
+                                                   steps.require_parts, &report.pca);
          report.compressed = true;
        });
+  // The parts are merged and recorded: they have served (a rerun shard writes them again).
+  if (report.views_from_parts > 0) fs::remove_all(scan.Path(kPartsFolder));
+  return report;
+}
+
+BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
+                               const Shard& shard, bool force) {
+  CheckOptions(options);
+  if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count)
+    throw InputError("<flags>", "--shard",
+                     fmt::format("I/N with 0 <= I < N, got {}", shard.Name()));
+  const ScanFolder scan = ScanFolder::Open(scan_root);
+  const Scan s = LoadScan(scan);
+  const nlohmann::json* silhouettes = scan.LastRecord("build-silhouettes");
+  if (!silhouettes || silhouettes->value("status", "") != "ok")
+    throw InputError(scan.Path("scan.json").string(), "build-silhouettes",
+                     fmt::format("the silhouettes before a shard compresses: run `srf build {} "
+                                 "--steps silhouettes` first",
+                                 scan_root.string()));
+  BuildShardReport report;
+  report.shard = shard;
+  report.views = shard.Items(0, s.views);
+  report.pca.options = options.pca;
+  nlohmann::json keys = nlohmann::json::object();
+  Progress progress(fmt::format("compression {}", shard.Name()), int64_t(report.views.size()));
+  int lamps = -1;
+  for (int v : report.views) {
+    std::map<std::string, std::string> digests;
+    for (const std::string& rel : ViewInputs(s, v))
+      digests[rel] = fs::is_regular_file(scan.Path(rel)) ? Sha256File(scan.Path(rel)) : "missing";
+    ViewPart part;
+    part.view = v;
+    part.num_views = s.views;
+    part.shard = shard;
+    part.key = ViewPartKey(options.pca, v, s.views, digests);
+    keys[std::to_string(v)] = part.key;
+    const fs::path path = scan.Path(ViewPartPath(v));
+    if (!force && fs::is_regular_file(path)) {
+      try {
+        const ViewPart old = ReadViewPart(path);
+        if (old.key == part.key && old.shard.count == shard.count) {
+          ++report.reused;
+          progress.Advance();
+          continue;
+        }
+      } catch (const InputError&) {
+        // Damaged: written again below.
+      }
+    }
+    const std::vector<Image> images = LoadLamps(scan, s, v);
+    if (lamps >= 0 && int(images.size()) != lamps) throw LampCountError(v, lamps, images.size());
+    const CompressedView view = CompressView(images, LoadMask(scan, s, v), options.pca, &part.stats);
+    lamps = part.lamps = view.lamps;
+    part.block_size = view.block_size;
+    part.chunk = EncodeViewChunk(view, v);
+    WriteViewPart(path, part);
+    report.pca.Add(part.stats);
+    progress.Advance();
+  }
+  progress.Finish();
+  const nlohmann::json marker = {{"shard", shard.index},
+                                 {"shards", shard.count},
+                                 {"views", report.views},
+                                 {"keys", keys},
+                                 {"finished_utc", NowUtc()}};
+  fs::create_directories(scan.Path(kPartsFolder));
+  WriteFileAtomic(scan.Path(ShardMarkerPath(shard)), marker.dump(2) + "\n");
   return report;
 }
 

@@ -9,6 +9,10 @@
 //   build-reflectance  calib/rig.json hull/masks/ hdr/  ->  srf/reflectance.srfr
 //
 // A scan without calib/rig.json is an InputError saying to run `srf calibrate`.
+//
+// Sharded compression (build/shard.h, docs/CLUSTER.md): RunBuildShard compresses shard I/N's
+// views into part files; build-reflectance then merges every current part (compressing the rest
+// itself, or with `require_parts` refusing) into the file a single process would have written.
 
 #include <string>
 #include <vector>
@@ -18,6 +22,7 @@
 #include "build/silhouette.h"
 #include "build/surfels.h"
 #include "core/fs.h"
+#include "core/shard.h"
 
 namespace srf::build {
 
@@ -45,11 +50,38 @@ struct BuildReport {
   int64_t surfels = 0, coloured = 0;
   SurfelStats surfel_stats;
   bool compressed = false;
+  int views_from_parts = 0;  // build-reflectance: views merged from shard parts
   PcaReport pca;
   std::string Summary() const;
 };
 
-BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force);
+// Which steps a run takes (all by default) and how build-reflectance treats shard parts.
+struct BuildSteps {
+  bool silhouettes = true, hull = true, surfels = true, reflectance = true;
+  // build-reflectance takes every view from a current part and fails (RuntimeError naming the
+  // missing shards) when one has none, instead of compressing it here.
+  bool require_parts = false;
+  // "silhouettes,hull,surfels,reflectance" (any subset); false for an unknown name.
+  bool Parse(const std::string& list);
+};
+
+BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force,
+                     const BuildSteps& steps = {});
+
+struct BuildShardReport {
+  Shard shard;
+  std::vector<int> views;  // this shard's views
+  int reused = 0;          // views whose current part was kept (not compressed again)
+  PcaReport pca;           // the views compressed now
+  std::string Summary() const;
+};
+
+// Shard `shard` of the compression: every view v with v % N == I into srf/parts/ (build/shard.h),
+// then the shard's marker. Needs build-silhouettes to have run (InputError saying how
+// otherwise); takes no scan lock and leaves scan.json alone. A view whose part is current is
+// kept unless `force`.
+BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
+                               const Shard& shard, bool force);
 
 // Relative paths of a view's files (docs/FORMATS.md): hdr image of lamp direction d, background
 // plate, silhouette, visibility map.

@@ -3,9 +3,12 @@
 #include <map>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "build/mesh_ply.h"
 #include "build/reflectance_file.h"
+#include "build/shard.h"
+#include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/scan.h"
 #include "core/surfels.h"
@@ -78,6 +81,26 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   check(kReflectanceFileName, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
   check("hull/surfels.ply", [](const fs::path& p) { (void)ReadSurfelsPly(p); });
   check("hull/hull.ply", [](const fs::path& p) { (void)ReadMeshPly(p); });
+  // A sharded compression in progress: which shards have not finished (build/shard.h).
+  if (fs::is_directory(scan.Path(kPartsFolder)) && fs::is_regular_file(scan.Path("calib/rig.json"))) {
+    const int views = LoadCalibratedRig(scan.Path("calib/rig.json")).NumViews();
+    const auto progress = ReadShardProgress(scan.root(), views);
+    if (progress && !progress->problem.empty())
+      report.problems.push_back({kPartsFolder, progress->problem});
+    else if (progress)
+      for (const auto& [i, missing] : progress->missing) {
+        const Shard shard{i, progress->shards};
+        report.problems.push_back(
+            {ShardMarkerPath(shard),
+             missing.empty()
+                 ? fmt::format("shard {} missing: its views have parts but it has not finished "
+                               "(rerun: srf build SCAN --shard {})",
+                               shard.Name(), shard.Name())
+                 : fmt::format("shard {} missing: no intact part for views {} (rerun: srf build "
+                               "SCAN --shard {})",
+                               shard.Name(), fmt::join(missing, ","), shard.Name())});
+      }
+  }
   return report;
 }
 

@@ -7,6 +7,9 @@
 // "damaged". A stage's input that differs from what the stage read, when no stage produced it
 // or its producer recorded another digest, is reported as "changed since <stage> ran" (the
 // stage's outputs are stale; rerun it).
+//
+// While a sharded compression is in progress (srf/parts/, build/shard.h), each shard that has not
+// finished is a problem on its marker's path: "shard 2/4 missing: no intact part for views ...".
 
 #include <string>
 #include <vector>

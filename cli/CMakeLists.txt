@@ -1,4 +1,4 @@
-add_executable(srf main.cc rig_command.cc scan_command.cc image_command.cc calibrate_command.cc
+add_executable(srf main.cc slurm_command.cc rig_command.cc scan_command.cc image_command.cc calibrate_command.cc
                hw_command.cc bench_command.cc sim_command.cc report_command.cc render_command.cc
                build_command.cc verify_command.cc acquire_command.cc)
 add_dependencies(srf srf_version_header)

@@ -1,17 +1,21 @@
 // srf build SCAN [--force] [--depth 8] [--surfels N | --spacing M] [--pca-error E] ...
+//   [--steps silhouettes,hull,surfels,reflectance] [--shard I/N | --shard slurm] [--merge]
 
 #include <fmt/format.h>
 
 #include "build/stage.h"
 #include "cli/command.h"
+#include "core/error.h"
 #include "core/options.h"
+#include "core/shard.h"
 
 namespace srf::cli {
 namespace {
 
 struct BuildArgs {
   std::string scan;
-  bool force = false;
+  bool force = false, merge = false;
+  std::string shard, steps;
   build::BuildOptions defaults;
   OptionFlags flags;
 };
@@ -20,7 +24,22 @@ int RunBuild(const BuildArgs& a) {
   build::BuildOptions options = a.defaults;
   ApplyOptionFlags(a.flags, &options);
   CheckOptions(options, "<command line>");
-  const build::BuildReport report = build::RunBuild(a.scan, options, a.force);
+  if (!a.shard.empty()) {
+    if (!a.steps.empty() || a.merge)
+      throw InputError("<flags>", "--shard", "no --steps or --merge with it (a shard compresses)");
+    const build::BuildShardReport report =
+        build::RunBuildShard(a.scan, options, ParseShard(a.shard, "--shard"), a.force);
+    fmt::print("{}", report.Summary());
+    return 0;
+  }
+  build::BuildSteps steps;
+  if (!a.steps.empty() && !steps.Parse(a.steps))
+    throw InputError("<flags>", "--steps",
+                     fmt::format("a comma-separated list of silhouettes, hull, surfels and "
+                                 "reflectance, got \"{}\"",
+                                 a.steps));
+  steps.require_parts = a.merge;
+  const build::BuildReport report = build::RunBuild(a.scan, options, a.force, steps);
   fmt::print("{}", report.Summary());
   return 0;
 }
@@ -35,6 +54,14 @@ std::vector<Registered> RegisterBuild(CLI::App* parent) {
   auto args = std::make_shared<BuildArgs>();
   app->add_option("scan", args->scan, "the scan folder")->required();
   app->add_flag("--force", args->force, "rerun every step even when it is up to date");
+  app->add_option("--steps", args->steps,
+                  "run only these steps: silhouettes,hull,surfels,reflectance (comma-separated)");
+  app->add_option("--shard", args->shard,
+                  "compress only views v % N == I into srf/parts/ (I/N, or \"slurm\" in an "
+                  "array task); merge with a plain build or --merge");
+  app->add_flag("--merge", args->merge,
+                "take every view's compression from the shards' parts; fail naming the missing "
+                "shards instead of compressing a view here");
   AddOptionFlags(app, args->defaults, &args->flags);
   return {{app, [args] { return RunBuild(*args); }}};
 }

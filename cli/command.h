@@ -30,5 +30,6 @@ std::vector<Registered> RegisterRender(CLI::App* parent);
 std::vector<Registered> RegisterBuild(CLI::App* parent);
 std::vector<Registered> RegisterVerify(CLI::App* parent);
 std::vector<Registered> RegisterAcquire(CLI::App* parent);
+std::vector<Registered> RegisterSlurm(CLI::App* parent);
 
 }  // namespace srf::cli

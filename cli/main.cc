@@ -34,7 +34,8 @@ int Run(int argc, char** argv) {
   for (auto reg : {srf::cli::RegisterRig, srf::cli::RegisterScan, srf::cli::RegisterImage,
                    srf::cli::RegisterCalibrate, srf::cli::RegisterHw, srf::cli::RegisterSim,
                    srf::cli::RegisterBench, srf::cli::RegisterReport, srf::cli::RegisterRender,
-                   srf::cli::RegisterBuild, srf::cli::RegisterVerify, srf::cli::RegisterAcquire}) {
+                   srf::cli::RegisterBuild, srf::cli::RegisterVerify, srf::cli::RegisterAcquire,
+                   srf::cli::RegisterSlurm}) {
     auto r = reg(&app);
     commands.insert(commands.end(), r.begin(), r.end());
   }

@@ -5,6 +5,7 @@
 #include "cli/command.h"
 #include "core/error.h"
 #include "core/options.h"
+#include "core/shard.h"
 #include "render/render_job.h"
 
 namespace srf::cli {
@@ -42,9 +43,18 @@ int Render(RenderCommandArgs& a) {
   render::RenderJob& job = a.job;
   if (!a.frames.empty() && !ParsePair(a.frames, ':', &job.first, &job.end))
     throw InputError("<flags>", "--frames", fmt::format("A:B, got \"{}\"", a.frames));
-  if (!a.shard.empty() && !ParsePair(a.shard, '/', &job.shard, &job.shards))
-    throw InputError("<flags>", "--shard", fmt::format("I/N, got \"{}\"", a.shard));
+  if (!a.shard.empty()) {
+    const Shard shard = ParseShard(a.shard, "--shard");
+    job.shard = shard.index;
+    job.shards = shard.count;
+  }
   job.still_time_s = a.still;
+  if (job.encode_only) {
+    const int frames = render::EncodeRenderedFrames(job);
+    fmt::print("{} frames of {} present in {}{}\n", frames, job.animation, job.out_dir.string(),
+               job.video.empty() ? "" : fmt::format(", video {}", job.video));
+    return 0;
+  }
   const render::RenderJobReport r = render::RunRenderJob(job, options);
   double worst = 0;
   int64_t non_finite = 0;
@@ -71,7 +81,11 @@ std::vector<Registered> RegisterRender(CLI::App* parent) {
   cmd->add_option("--out", a->job.out_dir, "output folder for the frames")->required();
   cmd->add_option("--video", a->job.video, "also write an MP4 of the frames (ffmpeg, libx264)");
   cmd->add_option("--frames", a->frames, "render frames A <= i < B only (A:B)");
-  cmd->add_option("--shard", a->shard, "render every N-th frame from I only (I/N)");
+  cmd->add_option("--shard", a->shard,
+                  "render every N-th frame from I only (I/N, or \"slurm\" in an array task)");
+  cmd->add_flag("--encode-only", a->job.encode_only,
+                "render nothing: check every frame is in --out (naming the missing shards of "
+                "--shard 0/N), gather render.json and encode --video");
   cmd->add_option("--frame", a->still, "render one still at this time in seconds")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a->preset, "fast, balanced (default) or best: k, batch and filters");

@@ -1,8 +1,11 @@
 #include "render/render_job.h"
 
+#include <algorithm>
 #include <chrono>
+#include <map>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
@@ -19,6 +22,78 @@ std::vector<int> JobFrames(int first, int end, int shard, int shards) {
   for (int i = first; i < end; ++i)
     if (i % shards == shard) out.push_back(i);
   return out;
+}
+
+namespace {
+
+// The PNG frames [job.first, end) of job.out_dir through ffmpeg into job.video, atomically.
+void EncodeVideo(const RenderJob& job, double fps, int end) {
+  const fs::path video = fs::absolute(job.video);
+  AtomicOutput out(video);
+  const ProcessResult r = RunProcess(
+      {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", fps),
+       "-start_number", fmt::format("{}", job.first), "-i",
+       (job.out_dir / "frame_%05d.png").string(), "-frames:v", fmt::format("{}", end - job.first),
+       "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", out.temp_path().string()},
+      "ffmpeg");
+  if (r.exit_code != 0)
+    throw RuntimeError(fmt::format("ffmpeg failed (exit {}): {}", r.exit_code, r.output));
+  out.Commit();
+}
+
+}  // namespace
+
+int EncodeRenderedFrames(const RenderJob& job) {
+  const Animation anim = LoadAnimation(job.animation);
+  const int end = job.end < 0 ? anim.frames : job.end;
+  if (job.first < 0 || end > anim.frames || job.first >= end)
+    throw InputError("<flags>", "--frames",
+                     fmt::format("A:B with 0 <= A < B <= {} (the animation's frames), got {}:{}",
+                                 anim.frames, job.first, end));
+  const int shards = std::max(1, job.shards);
+  std::map<int, std::vector<int>> missing;  // shard -> frames
+  int absent = 0;
+  for (int i = job.first; i < end; ++i)
+    for (const char* ext : {".exr", ".png"})
+      if (!fs::is_regular_file(job.out_dir / fmt::format("frame_{:05}{}", i, ext))) {
+        missing[i % shards].push_back(i);
+        ++absent;
+        break;
+      }
+  if (absent > 0) {
+    std::string which;
+    for (const auto& [shard, frames] : missing)
+      which += fmt::format("; shard {}/{}: frames {}", shard, shards, fmt::join(frames, ","));
+    throw RuntimeError(fmt::format("{} of {} frames missing in {}{}", absent, end - job.first,
+                                   job.out_dir.string(), which));
+  }
+  // render.json: the shards' per-frame records in frame order (a rerun shard's file replaced the
+  // earlier one whole).
+  std::map<int, nlohmann::json> frames;
+  nlohmann::json options;
+  double seconds = 0;
+  for (const auto& entry : fs::directory_iterator(job.out_dir)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("render.shard", 0) != 0 || entry.path().extension() != ".json") continue;
+    const nlohmann::json doc = nlohmann::json::parse(ReadFile(entry.path()), nullptr, false);
+    if (doc.is_discarded() || !doc.contains("frames"))
+      throw InputError(entry.path().string(), "frames", "a shard's render record (JSON)");
+    if (options.is_null()) options = doc.value("options", nlohmann::json());
+    seconds += doc.value("seconds", 0.0);
+    for (const auto& f : doc["frames"]) frames[f.value("frame", -1)] = f;
+  }
+  nlohmann::json per_frame = nlohmann::json::array();
+  for (int i = job.first; i < end; ++i)
+    if (frames.count(i)) per_frame.push_back(frames[i]);
+  if (!job.video.empty()) EncodeVideo(job, anim.fps, end);
+  const nlohmann::json doc = {{"options", options},
+                              {"animation", job.animation},
+                              {"scan", job.scan.string()},
+                              {"frames", per_frame},
+                              {"shards", shards},
+                              {"seconds", seconds}};
+  WriteFileAtomic(job.out_dir / "render.json", doc.dump(2) + "\n");
+  return end - job.first;
 }
 
 RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
@@ -75,19 +150,7 @@ RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
   }
   progress.Finish();
   report.frames = int(frames.size());
-  if (!job.video.empty()) {
-    const fs::path video = fs::absolute(job.video);
-    AtomicOutput out(video);
-    const ProcessResult r = RunProcess(
-        {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", anim.fps),
-         "-start_number", fmt::format("{}", job.first), "-i",
-         (job.out_dir / "frame_%05d.png").string(), "-frames:v", fmt::format("{}", end - job.first),
-         "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", out.temp_path().string()},
-        "ffmpeg");
-    if (r.exit_code != 0)
-      throw RuntimeError(fmt::format("ffmpeg failed (exit {}): {}", r.exit_code, r.output));
-    out.Commit();
-  }
+  if (!job.video.empty()) EncodeVideo(job, anim.fps, end);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const nlohmann::json doc = {{"options", OptionsToJson(options)},
                               {"animation", job.animation},

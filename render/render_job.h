@@ -10,7 +10,11 @@
 //                         one process (not with a shard)
 // Frames [first, end) of the animation, of which this job renders those with index % shards ==
 // shard: shards of one range can run as separate processes on separate machines, writing into
-// one DIR. Every file is written atomically.
+// one DIR. Every file is written atomically, so a shard that is killed and run again leaves each
+// frame either absent or complete, and a rerun writes the same bytes (frames are deterministic
+// for a thread count). With `encode_only` the job renders nothing: it checks that every frame of
+// the range is in DIR (RuntimeError naming the missing frames and their shards otherwise), gathers
+// the shards' render.shardIofN.json into render.json and encodes `video` (docs/CLUSTER.md).
 
 #include <string>
 #include <vector>
@@ -31,6 +35,7 @@ struct RenderJob {
   std::string video;         // an .mp4 to write, or ""
   double exposure = 0;       // tone mapping, stops
   bool quiet = false;        // no progress output
+  bool encode_only = false;  // the merge step of a sharded render (above)
 };
 
 struct RenderJobReport {
@@ -43,6 +48,11 @@ struct RenderJobReport {
 // InputError for a bad scan, animation or frame range; RuntimeError when ffmpeg fails.
 RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
                              const SceneOptions& scene_options = {});
+
+// The encode step of a sharded render: checks DIR for every frame of [first, end) (`shards` only
+// names the shard of a missing frame), writes render.json from the shards' files and, when
+// job.video is set, the MP4. Returns the number of frames.
+int EncodeRenderedFrames(const RenderJob& job);
 
 // The frame indices of a job: [first, end) ∩ {i : i % shards == shard}.
 std::vector<int> JobFrames(int first, int end, int shard, int shards);

@@ -51,7 +51,7 @@ srf_add_test(srf_build_tests
 
 # The build stage on simulated scans (silhouettes, hull, surfels, visibility, srf build/verify).
 srf_add_test(srf_build_stage_tests
-  SOURCES build/hull_test.cc build/stage_test.cc
+  SOURCES build/hull_test.cc build/stage_test.cc build/shard_test.cc
   LIBS srf_build srf_sim opencv_imgproc)
 
 # The GigE Vision fake binds the GVCP port on 127.0.0.1, as the hw tests' fakes do.
@@ -94,3 +94,9 @@ srf_add_test(srf_acquire_gige_tests
   LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS
   LABEL e2e
   RESOURCE_LOCK gvcp_loopback)
+
+# The sharded build and render through a one-node Slurm cluster the test starts and stops
+# (munged, slurmctld, slurmd on loopback); slow. Needs slurm-wlm and munge (scripts/install-deps).
+srf_add_test(srf_slurm_tests SOURCES slurm/slurm_cluster_test.cc LIBS srf_core srf_sim LABEL e2e
+  RESOURCE_LOCK slurm_cluster)
+add_dependencies(srf_slurm_tests srf)
