@@ -219,9 +219,10 @@ std::optional<ShardProgress> ReadShardProgress(const fs::path& scan_root, int nu
   if (counts.empty()) return std::nullopt;
   ShardProgress progress;
   if (counts.size() > 1) {
-    progress.problem = fmt::format("parts of runs with {} different shard counts (remove {} and "
-                                   "rerun the shards)",
-                                   counts.size(), kPartsFolder);
+    progress.problem = fmt::format(
+        "parts of runs with {} different shard counts (remove {} and "
+        "rerun the shards)",
+        counts.size(), kPartsFolder);
     return progress;
   }
   progress.shards = *counts.begin();

@@ -35,8 +35,8 @@ namespace srf::build {
 inline constexpr uint32_t kViewPartFormatVersion = 1;
 inline constexpr char kPartsFolder[] = "srf/parts";
 
-std::string ViewPartPath(int view);                // srf/parts/v000012.srfv
-std::string ShardMarkerPath(const Shard& shard);   // srf/parts/shard-1-of-4.json
+std::string ViewPartPath(int view);               // srf/parts/v000012.srfv
+std::string ShardMarkerPath(const Shard& shard);  // srf/parts/shard-1-of-4.json
 
 struct ViewPart {
   int view = 0, num_views = 0, lamps = 0, block_size = 0;
@@ -66,9 +66,9 @@ PcaViewStats PcaViewStatsFromJson(const nlohmann::json& j);
 // view whose part is absent or damaged.
 struct ShardProgress {
   int shards = 0;
-  std::vector<int> finished;                 // shard indices
-  std::map<int, std::vector<int>> missing;   // shard index -> its views without an intact part
-  std::string problem;                       // "" or why the parts cannot be read as one run
+  std::vector<int> finished;                // shard indices
+  std::map<int, std::vector<int>> missing;  // shard index -> its views without an intact part
+  std::string problem;                      // "" or why the parts cannot be read as one run
 };
 std::optional<ShardProgress> ReadShardProgress(const fs::path& scan_root, int num_views);
 

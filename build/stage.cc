@@ -186,10 +186,10 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
                                progress->shards, fmt::join(views, ","), scan.root().string(), i,
                                progress->shards);
       }
-      throw RuntimeError(fmt::format(
-          "{} of {} views have no current shard part in {}{}", missing.size(), s.views,
-          scan.Path(kPartsFolder).string(),
-          which.empty() ? " (no shard has run with these options and inputs)" : which));
+      throw RuntimeError(
+          fmt::format("{} of {} views have no current shard part in {}{}", missing.size(), s.views,
+                      scan.Path(kPartsFolder).string(),
+                      which.empty() ? " (no shard has run with these options and inputs)" : which));
     }
   }
   Progress progress("compression", s.views);
@@ -420,7 +420,8 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
     }
     const std::vector<Image> images = LoadLamps(scan, s, v);
     if (lamps >= 0 && int(images.size()) != lamps) throw LampCountError(v, lamps, images.size());
-    const CompressedView view = CompressView(images, LoadMask(scan, s, v), options.pca, &part.stats);
+    const CompressedView view =
+        CompressView(images, LoadMask(scan, s, v), options.pca, &part.stats);
     lamps = part.lamps = view.lamps;
     part.block_size = view.block_size;
     part.chunk = EncodeViewChunk(view, v);

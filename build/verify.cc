@@ -82,7 +82,8 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   check("hull/surfels.ply", [](const fs::path& p) { (void)ReadSurfelsPly(p); });
   check("hull/hull.ply", [](const fs::path& p) { (void)ReadMeshPly(p); });
   // A sharded compression in progress: which shards have not finished (build/shard.h).
-  if (fs::is_directory(scan.Path(kPartsFolder)) && fs::is_regular_file(scan.Path("calib/rig.json"))) {
+  if (fs::is_directory(scan.Path(kPartsFolder)) &&
+      fs::is_regular_file(scan.Path("calib/rig.json"))) {
     const int views = LoadCalibratedRig(scan.Path("calib/rig.json")).NumViews();
     const auto progress = ReadShardProgress(scan.root(), views);
     if (progress && !progress->problem.empty())

@@ -63,9 +63,9 @@ int SlurmRender(const SlurmArgs& a) {
     throw InputError("<flags>", "--anim", "--anim and --out for slurm render");
   const fs::path scan = fs::absolute(a.scan);
   SlurmPlan plan = MakePlan(a, "render", scan);
-  std::vector<std::string> common = {"render", scan.string(), "--anim",
-                                     fs::absolute(a.anim).string(), "--out",
-                                     fs::absolute(a.out).string()};
+  std::vector<std::string> common = {"render", scan.string(),
+                                     "--anim", fs::absolute(a.anim).string(),
+                                     "--out",  fs::absolute(a.out).string()};
   if (!a.frames.empty()) common.insert(common.end(), {"--frames", a.frames});
   std::vector<std::string> frames = common, encode = common;
   frames.insert(frames.end(), {"--shard", "slurm"});
@@ -84,7 +84,8 @@ int SlurmBuild(const SlurmArgs& a) {
   const std::string s = scan.string();
   // Silhouettes first (the shards read the masks); the hull and surfels beside the shards'
   // compression; the merge when both are done.
-  plan.jobs.push_back({"silhouettes", Srf(a, {"build", s, "--steps", "silhouettes"}), 1, false, {}});
+  plan.jobs.push_back(
+      {"silhouettes", Srf(a, {"build", s, "--steps", "silhouettes"}), 1, false, {}});
   plan.jobs.push_back({"shards", Srf(a, {"build", s, "--shard", "slurm"}), a.tasks, true, {0}});
   plan.jobs.push_back({"hull", Srf(a, {"build", s, "--steps", "hull,surfels"}), 1, false, {0}});
   plan.jobs.push_back({"merge", Srf(a, {"build", s, "--merge"}), 1, false, {1, 2}});

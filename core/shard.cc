@@ -44,7 +44,8 @@ Shard ParseShard(const std::string& text, const std::string& flag,
     const std::string id = env("SLURM_ARRAY_TASK_ID"), count = env("SLURM_ARRAY_TASK_COUNT"),
                       min = env("SLURM_ARRAY_TASK_MIN");
     int task = 0, first = 0;
-    if (!ParseInt(id, &task) || !ParseInt(count, &s.count) || (!min.empty() && !ParseInt(min, &first)))
+    if (!ParseInt(id, &task) || !ParseInt(count, &s.count) ||
+        (!min.empty() && !ParseInt(min, &first)))
       throw InputError("<environment>", "SLURM_ARRAY_TASK_ID",
                        fmt::format("{} slurm inside a Slurm array task (SLURM_ARRAY_TASK_ID and "
                                    "SLURM_ARRAY_TASK_COUNT set), got ID \"{}\" COUNT \"{}\"",

@@ -91,12 +91,11 @@ SlurmSubmission SubmitSlurmPlan(const SlurmPlan& plan, bool dry_run) {
     std::string id = r.output.substr(0, r.output.find_first_of(";\n"));
     const bool numeric = !id.empty() && id.find_first_not_of("0123456789") == std::string::npos;
     if (r.exit_code != 0 || !numeric)
-      throw RuntimeError(fmt::format("sbatch {} failed (exit {}): {}{}", script.string(),
-                                     r.exit_code, r.output,
-                                     out.job_ids.empty()
-                                         ? ""
-                                         : fmt::format("; already submitted: {} (scancel them)",
-                                                       fmt::join(out.job_ids, " "))));
+      throw RuntimeError(
+          fmt::format("sbatch {} failed (exit {}): {}{}", script.string(), r.exit_code, r.output,
+                      out.job_ids.empty() ? ""
+                                          : fmt::format("; already submitted: {} (scancel them)",
+                                                        fmt::join(out.job_ids, " "))));
     out.job_ids.push_back(id);
   }
   return out;

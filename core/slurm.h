@@ -25,11 +25,11 @@
 namespace srf {
 
 struct SlurmJobOptions {
-  std::string partition;  // --partition, "" for the cluster's default
-  std::string time;       // --time limit per task (e.g. "1:00:00"), "" for the default
-  std::string account;    // --account, ""
-  std::string mem;        // --mem per node (e.g. "8G"), ""
-  int cpus_per_task = 1;  // --cpus-per-task; the commands run with --threads of this
+  std::string partition;           // --partition, "" for the cluster's default
+  std::string time;                // --time limit per task (e.g. "1:00:00"), "" for the default
+  std::string account;             // --account, ""
+  std::string mem;                 // --mem per node (e.g. "8G"), ""
+  int cpus_per_task = 1;           // --cpus-per-task; the commands run with --threads of this
   std::vector<std::string> extra;  // further sbatch options, each one argument ("--qos=low")
   std::string Check() const;       // "" when valid
 };
@@ -54,8 +54,8 @@ struct SlurmPlan {
 std::string SbatchScript(const SlurmPlan& plan, int index);
 
 struct SlurmSubmission {
-  std::vector<fs::path> scripts;         // one per job
-  std::vector<std::string> job_ids;      // one per job ("" in a dry run)
+  std::vector<fs::path> scripts;                      // one per job
+  std::vector<std::string> job_ids;                   // one per job ("" in a dry run)
   std::vector<std::vector<std::string>> sbatch_argv;  // the commands run (or that would run)
 };
 

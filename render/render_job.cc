@@ -31,10 +31,10 @@ void EncodeVideo(const RenderJob& job, double fps, int end) {
   const fs::path video = fs::absolute(job.video);
   AtomicOutput out(video);
   const ProcessResult r = RunProcess(
-      {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", fps),
-       "-start_number", fmt::format("{}", job.first), "-i",
-       (job.out_dir / "frame_%05d.png").string(), "-frames:v", fmt::format("{}", end - job.first),
-       "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", out.temp_path().string()},
+      {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", fps), "-start_number",
+       fmt::format("{}", job.first), "-i", (job.out_dir / "frame_%05d.png").string(), "-frames:v",
+       fmt::format("{}", end - job.first), "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4",
+       out.temp_path().string()},
       "ffmpeg");
   if (r.exit_code != 0)
     throw RuntimeError(fmt::format("ffmpeg failed (exit {}): {}", r.exit_code, r.output));
@@ -86,12 +86,9 @@ int EncodeRenderedFrames(const RenderJob& job) {
   for (int i = job.first; i < end; ++i)
     if (frames.count(i)) per_frame.push_back(frames[i]);
   if (!job.video.empty()) EncodeVideo(job, anim.fps, end);
-  const nlohmann::json doc = {{"options", options},
-                              {"animation", job.animation},
-                              {"scan", job.scan.string()},
-                              {"frames", per_frame},
-                              {"shards", shards},
-                              {"seconds", seconds}};
+  const nlohmann::json doc = {{"options", options},        {"animation", job.animation},
+                              {"scan", job.scan.string()}, {"frames", per_frame},
+                              {"shards", shards},          {"seconds", seconds}};
   WriteFileAtomic(job.out_dir / "render.json", doc.dump(2) + "\n");
   return end - job.first;
 }

@@ -26,9 +26,8 @@ TEST(Shard, ParsesIndexOverCountAndTheSlurmEnvironment) {
   EXPECT_EQ(s.Items(3, 7), (std::vector<int>{6}));
   for (const char* bad : {"4/4", "1/0", "-1/3", "1/", "a/b", "2", "1/3x", ""})
     EXPECT_THROW(ParseShard(bad, "--shard"), InputError) << bad;
-  std::map<std::string, std::string> env = {{"SLURM_ARRAY_TASK_ID", "7"},
-                                            {"SLURM_ARRAY_TASK_COUNT", "4"},
-                                            {"SLURM_ARRAY_TASK_MIN", "5"}};
+  std::map<std::string, std::string> env = {
+      {"SLURM_ARRAY_TASK_ID", "7"}, {"SLURM_ARRAY_TASK_COUNT", "4"}, {"SLURM_ARRAY_TASK_MIN", "5"}};
   auto get = [&](const char* name) -> const char* {
     auto it = env.find(name);
     return it == env.end() ? nullptr : it->second.c_str();
@@ -127,7 +126,8 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
 
   const BuildReport merged = RunBuild(sharded, options_, false, merge);
   EXPECT_EQ(merged.views_from_parts, views);
-  EXPECT_EQ(merged.ran.size(), 3u);  // the silhouettes ran before the shards
+  // The refused merge ran the hull and surfels before it reached the compression.
+  EXPECT_EQ(merged.ran, (std::vector<std::string>{"build-reflectance"}));
   EXPECT_EQ(ReadFile(sharded / kReflectanceFileName), ReadFile(single / kReflectanceFileName));
   EXPECT_EQ(merged.pca.total.compressed_bytes, one.pca.total.compressed_bytes);
   EXPECT_EQ(merged.pca.total.mask_sse, one.pca.total.mask_sse);

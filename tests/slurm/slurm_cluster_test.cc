@@ -9,6 +9,7 @@
 // Needs Debian's slurm-wlm and munge (scripts/install-deps). Slow (LABEL e2e): about a minute
 // and a half on two cores; run it alone with `ctest --test-dir out -R srf_slurm_tests`.
 
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <pwd.h>
 #include <signal.h>
@@ -96,7 +97,7 @@ std::string Hostname() {
   return h;
 }
 
-ProcessResult Run(const std::vector<std::string>& argv) { return RunProcess(argv, "slurm-client"); }
+ProcessResult Slurm(const std::vector<std::string>& argv) { return RunProcess(argv, "slurm-client"); }
 
 std::string Srf() { return SRF_BINARY_DIR "/cli/srf"; }
 
@@ -115,7 +116,7 @@ bool WaitForJob(const std::string& id, double timeout_s, std::string* state) {
   const auto until = Clock::now() + std::chrono::duration<double>(timeout_s);
   static const std::regex field(R"(JobState=(\S+) Reason=(\S+))");
   while (Clock::now() < until) {
-    const ProcessResult r = Run({"scontrol", "show", "job", id});
+    const ProcessResult r = Slurm({"scontrol", "show", "job", id});
     std::smatch m;
     if (r.exit_code == 0 && std::regex_search(r.output, m, field)) {
       *state = m[0];
@@ -195,15 +196,14 @@ class SlurmCluster : public ::testing::Test {
     // The node is up when sinfo says idle.
     std::string state;
     for (int i = 0; i < 120; ++i) {
-      const ProcessResult r = Run({"sinfo", "-h", "-o", "%T"});
+      const ProcessResult r = Slurm({"sinfo", "-h", "-o", "%T"});
       state = r.output;
       if (r.exit_code == 0 && state.find("idle") != std::string::npos) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(500));
     }
-    ASSERT_NE(state.find("idle"), std::string::npos)
-        << "node state: " << state << "\nslurmctld:\n"
-        << slurmctld_->Log() << "\nslurmd:\n"
-        << slurmd_->Log();
+    ASSERT_NE(state.find("idle"), std::string::npos) << "node state: " << state << "\nslurmctld:\n"
+                                                     << slurmctld_->Log() << "\nslurmd:\n"
+                                                     << slurmd_->Log();
   }
   void TearDown() override {
     // slurmd first (it ends its job steps), then the controller, then munge.
@@ -211,8 +211,10 @@ class SlurmCluster : public ::testing::Test {
     slurmctld_.reset();
     munged_.reset();
     ::unsetenv("SLURM_CONF");
-    if (!HasFailure()) fs::remove_all(dir_);
-    else std::printf("left %s for inspection\n", dir_.c_str());
+    if (!HasFailure())
+      fs::remove_all(dir_);
+    else
+      std::printf("left %s for inspection\n", dir_.c_str());
   }
   std::string DaemonLogs() const {
     return fmt::format("slurmctld:\n{}\nslurmd:\n{}", ReadFile(dir_ / "log/slurmctld.log"),
@@ -228,8 +230,8 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   // built and rendered by one process, one through Slurm.
   const fs::path rig = dir_ / "rig.yaml", single = dir_ / "single", sharded = dir_ / "sharded";
   WriteFileAtomic(rig, build::testing::SmallRigYaml(3, 2, 96, "doll"));
-  ProcessResult r = RunProcess({Srf(), "-q", "sim", "scan", "--rig", rig.string(), "--out",
-                                single.string()}, "");
+  ProcessResult r =
+      RunProcess({Srf(), "-q", "sim", "scan", "--rig", rig.string(), "--out", single.string()}, "");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   fs::copy(single, sharded, fs::copy_options::recursive);
   r = RunProcess({Srf(), "-q", "--threads", "1", "build", single.string(), "--depth", "6"}, "");
@@ -241,8 +243,8 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   std::map<std::string, std::string> ids = JobIds(r.output);
   ASSERT_EQ(ids.size(), 4u) << r.output;
   std::string state;
-  ASSERT_TRUE(WaitForJob(ids["merge"], 600, &state))
-      << state << "\n" << Logs(sharded / "slurm") << DaemonLogs();
+  ASSERT_TRUE(WaitForJob(ids["merge"], 600, &state)) << state << "\n"
+                                                     << Logs(sharded / "slurm") << DaemonLogs();
   // Every task of the array ran, each its own shard.
   const std::string logs = Logs(sharded / "slurm");
   for (int i = 0; i < 4; ++i)
@@ -262,8 +264,8 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
                   "warps:\n  - type: twist\n    keys:\n"
                   "      - {time_s: 0, angle_deg_per_m: 0}\n"
                   "      - {time_s: 1, angle_deg_per_m: 300}\n");
-  r = RunProcess({Srf(), "-q", "--threads", "1", "render", single.string(), "--anim",
-                  anim.string(), "--out", (dir_ / "frames_single").string()},
+  r = RunProcess({Srf(), "-q", "--threads", "1", "render", single.string(), "--anim", anim.string(),
+                  "--out", (dir_ / "frames_single").string()},
                  "");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const fs::path frames = dir_ / "frames_sharded", video = dir_ / "sharded.mp4";
@@ -273,8 +275,8 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   ids = JobIds(r.output);
   ASSERT_EQ(ids.size(), 2u) << r.output;
-  ASSERT_TRUE(WaitForJob(ids["encode"], 600, &state))
-      << state << "\n" << Logs(sharded / "slurm") << DaemonLogs();
+  ASSERT_TRUE(WaitForJob(ids["encode"], 600, &state)) << state << "\n"
+                                                      << Logs(sharded / "slurm") << DaemonLogs();
   for (int i = 0; i < 8; ++i)
     for (const char* ext : {"exr", "png"}) {
       const std::string f = fmt::format("frame_{:05}.{}", i, ext);
