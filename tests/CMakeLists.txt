@@ -95,6 +95,9 @@ srf_add_test(srf_acquire_gige_tests
   LABEL e2e
   RESOURCE_LOCK gvcp_loopback)
 
+# The sbatch scripts of core/slurm.h (dry runs, no cluster).
+srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core)
+
 # The sharded build and render through a one-node Slurm cluster the test starts and stops
 # (munged, slurmctld, slurmd on loopback); slow. Needs slurm-wlm and munge (scripts/install-deps).
 srf_add_test(srf_slurm_tests SOURCES slurm/slurm_cluster_test.cc LIBS srf_core srf_sim LABEL e2e

@@ -286,7 +286,32 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   for (int i = 0; i < 4; ++i)
     EXPECT_TRUE(fs::exists(frames / fmt::format("render.shard{}of4.json", i))) << i;
   EXPECT_GT(fs::file_size(video), 0u);
-  std::printf("slurm: build and render of 18 views and 8 frames through Slurm in %.0f s\n",
+
+  // Slurm runs a task again (as after a node failure or pre-emption): task 1 renders frames 1
+  // and 5 a second time, over the first ones, to the same bytes.
+  const std::string task = ids["frames"] + "_1";
+  const fs::path task_log =
+      sharded / "slurm" / fmt::format("srf-render-sharded-frames-{}_1.log", ids["frames"]);
+  ASSERT_TRUE(fs::exists(task_log)) << Logs(sharded / "slurm");
+  const auto written = fs::last_write_time(frames / "frame_00005.exr");
+  r = Slurm({"scontrol", "requeue", task});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  bool rerun = false;
+  for (int i = 0; i < 600 && !rerun; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    const std::string log = fs::exists(task_log) ? ReadFile(task_log) : "";
+    const ProcessResult show = Slurm({"scontrol", "show", "job", task});
+    rerun = log.find("restart 1") != std::string::npos &&
+            show.output.find("JobState=COMPLETED") != std::string::npos;
+  }
+  ASSERT_TRUE(rerun) << Logs(sharded / "slurm") << DaemonLogs();
+  EXPECT_NE(fs::last_write_time(frames / "frame_00005.exr"), written);
+  for (int i : {1, 5})
+    for (const char* ext : {"exr", "png"}) {
+      const std::string f = fmt::format("frame_{:05}.{}", i, ext);
+      EXPECT_EQ(ReadFile(frames / f), ReadFile(dir_ / "frames_single" / f)) << f;
+    }
+  std::printf("slurm: build, render and a requeued task of 18 views and 8 frames in %.0f s\n",
               std::chrono::duration<double>(Clock::now() - start).count());
 }
 
