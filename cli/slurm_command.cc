@@ -59,8 +59,6 @@ int Submit(const SlurmArgs& a, const SlurmPlan& plan) {
 }
 
 int SlurmRender(const SlurmArgs& a) {
-  if (a.anim.empty() || a.out.empty())
-    throw InputError("<flags>", "--anim", "--anim and --out for slurm render");
   const fs::path scan = fs::absolute(a.scan);
   SlurmPlan plan = MakePlan(a, "render", scan);
   std::vector<std::string> common = {"render", scan.string(),
@@ -77,8 +75,6 @@ int SlurmRender(const SlurmArgs& a) {
 }
 
 int SlurmBuild(const SlurmArgs& a) {
-  if (!a.anim.empty() || !a.out.empty() || !a.video.empty() || !a.frames.empty())
-    throw InputError("<flags>", "--anim", "no --anim, --out, --video or --frames for slurm build");
   const fs::path scan = fs::absolute(a.scan);
   SlurmPlan plan = MakePlan(a, "build", scan);
   const std::string s = scan.string();

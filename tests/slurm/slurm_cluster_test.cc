@@ -6,8 +6,8 @@
 // each, and compares the reflectance file and every frame byte for byte with a single-process
 // run. The daemons are stopped by their process ids when the test ends, also when it fails.
 //
-// Needs Debian's slurm-wlm and munge (scripts/install-deps). Slow (LABEL e2e): about a minute
-// and a half on two cores; run it alone with `ctest --test-dir out -R srf_slurm_tests`.
+// Needs Debian's slurm-wlm and munge (scripts/install-deps). Slow (LABEL e2e): under a minute on
+// two cores, most of it Slurm's scheduling; run it with `ctest --test-dir out -R srf_slurm_tests`.
 
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -97,7 +97,9 @@ std::string Hostname() {
   return h;
 }
 
-ProcessResult Slurm(const std::vector<std::string>& argv) { return RunProcess(argv, "slurm-client"); }
+ProcessResult Slurm(const std::vector<std::string>& argv) {
+  return RunProcess(argv, "slurm-client");
+}
 
 std::string Srf() { return SRF_BINARY_DIR "/cli/srf"; }
 
@@ -296,6 +298,9 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   const auto written = fs::last_write_time(frames / "frame_00005.exr");
   r = Slurm({"scontrol", "requeue", task});
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  // Slurm holds a requeued job back by two minutes (its begin time); let it start now.
+  r = Slurm({"scontrol", "update", "JobId=" + task, "StartTime=now"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
   bool rerun = false;
   for (int i = 0; i < 600 && !rerun; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(500));

@@ -27,10 +27,10 @@ SlurmPlan Plan(const fs::path& folder) {
   plan.options.time = "1:00:00";
   plan.options.extra = {"--qos=low"};
   plan.jobs.push_back({"prep", {"/opt/srf", "build", "/shared/doll", "--steps", "silhouettes"}});
-  plan.jobs.push_back({"shards", {"/opt/srf", "build", "/shared/doll", "--shard", "slurm"}, 6,
-                       true, {0}});
-  plan.jobs.push_back({"merge", {"/opt/srf", "build", "/shared/doll's", "--merge"}, 1, false,
-                       {0, 1}});
+  plan.jobs.push_back(
+      {"shards", {"/opt/srf", "build", "/shared/doll", "--shard", "slurm"}, 6, true, {0}});
+  plan.jobs.push_back(
+      {"merge", {"/opt/srf", "build", "/shared/doll's", "--merge"}, 1, false, {0, 1}});
   return plan;
 }
 
@@ -48,9 +48,9 @@ TEST(SlurmScript, ArrayJobsRequeueAndRunTheQuotedCommand) {
       << prep;
   for (const std::string* s : {&prep, &shards, &merge}) {
     EXPECT_EQ(s->rfind("#!/bin/bash\n", 0), 0u) << *s;
-    for (const char* line : {"#SBATCH --requeue\n", "#SBATCH --cpus-per-task=4\n",
-                             "#SBATCH --partition=batch\n", "#SBATCH --time=1:00:00\n",
-                             "#SBATCH --qos=low\n", "#SBATCH --job-name=srf-build-doll-"})
+    for (const char* line :
+         {"#SBATCH --requeue\n", "#SBATCH --cpus-per-task=4\n", "#SBATCH --partition=batch\n",
+          "#SBATCH --time=1:00:00\n", "#SBATCH --qos=low\n", "#SBATCH --job-name=srf-build-doll-"})
       EXPECT_NE(s->find(line), std::string::npos) << line << "\n" << *s;
   }
   EXPECT_NE(shards.find("\nexec '/opt/srf' 'build' '/shared/doll' '--shard' 'slurm'\n"),
