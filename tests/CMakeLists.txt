@@ -95,6 +95,9 @@ srf_add_test(srf_acquire_gige_tests
   LABEL e2e
   RESOURCE_LOCK gvcp_loopback)
 
+# Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
+srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)
+
 # The sbatch scripts of core/slurm.h (dry runs, no cluster).
 srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core)
 
