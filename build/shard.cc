@@ -161,8 +161,8 @@ ViewPart ReadViewPart(const fs::path& path, bool header_only) {
   p.lamps = int(Load<uint32_t>(h + kPLamps));
   p.block_size = int(Load<uint32_t>(h + kPBlock));
   p.key.assign(h + kPKey, kKeyChars);
-  const uint64_t chunk_bytes = Load<uint64_t>(h + kPChunkBytes);
-  const uint64_t stats_bytes = Load<uint64_t>(h + kPStatsBytes);
+  const auto chunk_bytes = Load<uint64_t>(h + kPChunkBytes);
+  const auto stats_bytes = Load<uint64_t>(h + kPStatsBytes);
   if (p.num_views < 1 || p.view >= p.num_views || p.shard.count < 1 ||
       p.shard.index >= p.shard.count || p.view % p.shard.count != p.shard.index)
     throw InputError(file, "header", "a view of its shard, inside the scan's views (damaged)");

@@ -125,6 +125,7 @@ cv::Mat LoadMask(const ScanFolder& scan, const Scan& s, int v) {
 // The files view v's compression reads: its HDR images under every lamp and its mask.
 std::vector<std::string> ViewInputs(const Scan& s, int v) {
   std::vector<std::string> in;
+  in.reserve(size_t(s.directions) + 1);
   for (int d = 0; d < s.directions; ++d) in.push_back(HdrPath(s.Cam(v), s.Step(v), d, s.lamps));
   in.push_back(MaskPath(s.Cam(v), s.Step(v)));
   return in;

@@ -96,7 +96,7 @@ void AddCommon(CLI::App* cmd, const std::shared_ptr<SlurmArgs>& a) {
   cmd->add_option("--partition", a->job.partition, "Slurm partition");
   cmd->add_option("--time", a->job.time, "time limit per task (e.g. 2:00:00)");
   cmd->add_option("--account", a->job.account, "Slurm account");
-  cmd->add_option("--mem", a->job.mem, "memory per task's node (e.g. 8G)");
+  cmd->add_option("--mem", a->job.mem, "memory per task (sbatch --mem, e.g. 8G)");
   cmd->add_option("--sbatch-option", a->job.extra,
                   "another #SBATCH option, one argument each (--sbatch-option=--qos=low)");
   cmd->add_option("--srf", a->srf, "the srf program the tasks run (default: this one)");

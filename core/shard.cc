@@ -62,7 +62,7 @@ Shard ParseShard(const std::string& text, const std::string& flag,
   if (at == std::string::npos || !ParseInt(text.substr(0, at), &s.index) ||
       !ParseInt(text.substr(at + 1), &s.count) || s.count < 1 || s.index >= s.count)
     throw InputError("<flags>", flag,
-                     fmt::format("I/N with 0 <= I < N, or \"slurm\", got \"{}\"", text));
+                     fmt::format(R"(I/N with 0 <= I < N, or "slurm", got "{}")", text));
   return s;
 }
 

@@ -13,8 +13,7 @@ std::string SlurmJobOptions::Check() const {
   if (cpus_per_task < 1) return fmt::format("cpus_per_task >= 1, got {}", cpus_per_task);
   for (const std::string& e : extra)
     if (e.rfind("--", 0) != 0 || e.find('\n') != std::string::npos)
-      return fmt::format("each extra sbatch option as one \"--name=value\" argument, got \"{}\"",
-                         e);
+      return fmt::format(R"(each extra sbatch option as one "--name=value" argument, got "{}")", e);
   for (const std::string* s : {&partition, &time, &account, &mem})
     if (s->find_first_of("\n ") != std::string::npos)
       return fmt::format("no spaces or newlines in \"{}\"", *s);
@@ -83,7 +82,7 @@ SlurmSubmission SubmitSlurmPlan(const SlurmPlan& plan, bool dry_run) {
     argv.push_back(script.string());
     out.sbatch_argv.push_back(argv);
     if (dry_run) {
-      out.job_ids.push_back("");
+      out.job_ids.emplace_back();
       continue;
     }
     const ProcessResult r = RunProcess(argv, "slurm-client");

@@ -98,8 +98,9 @@ srf_add_test(srf_acquire_gige_tests
 # Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
 srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)
 
-# The sbatch scripts of core/slurm.h (dry runs, no cluster).
+# The sbatch scripts of core/slurm.h and `srf slurm --dry-run` (no cluster).
 srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core)
+add_dependencies(srf_slurm_script_tests srf)
 
 # The sharded build and render through a one-node Slurm cluster the test starts and stops
 # (munged, slurmctld, slurmd on loopback); slow. Needs slurm-wlm and munge (scripts/install-deps).

@@ -7,7 +7,7 @@
 // run. The daemons are stopped by their process ids when the test ends, also when it fails.
 //
 // Needs Debian's slurm-wlm and munge (scripts/install-deps). Slow (LABEL e2e): under a minute on
-// two cores, most of it Slurm's scheduling; run it with `ctest --test-dir out -R srf_slurm_tests`.
+// two cores, most of it Slurm's scheduling; run it with `ctest --test-dir out -R SlurmCluster`.
 
 #include <fcntl.h>
 #include <netinet/in.h>

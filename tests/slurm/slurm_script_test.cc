@@ -7,6 +7,8 @@
 
 #include "core/error.h"
 #include "core/fs.h"
+#include "core/process.h"
+#include "core/scan.h"
 #include "core/slurm.h"
 
 namespace srf {
@@ -26,7 +28,8 @@ SlurmPlan Plan(const fs::path& folder) {
   plan.options.partition = "batch";
   plan.options.time = "1:00:00";
   plan.options.extra = {"--qos=low"};
-  plan.jobs.push_back({"prep", {"/opt/srf", "build", "/shared/doll", "--steps", "silhouettes"}});
+  plan.jobs.push_back(
+      {"prep", {"/opt/srf", "build", "/shared/doll", "--steps", "silhouettes"}, 1, false, {}});
   plan.jobs.push_back(
       {"shards", {"/opt/srf", "build", "/shared/doll", "--shard", "slurm"}, 6, true, {0}});
   plan.jobs.push_back(
@@ -91,6 +94,54 @@ TEST(SlurmScript, OptionsThatWouldBreakTheScriptAreRefused) {
   SlurmPlan plan = Plan("/tmp/x");
   plan.options = o;
   EXPECT_THROW(SubmitSlurmPlan(plan, true), InputError);
+}
+
+// `srf slurm build|render --dry-run`: the jobs, their order and dependencies, and the commands.
+TEST(SlurmCommand, DryRunsPlanTheBuildAndRenderJobs) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_slurm_cmd_{}", ::getpid());
+  fs::remove_all(dir);
+  ScanFolder::Create(dir / "doll");
+  const std::string srf = SRF_BINARY_DIR "/cli/srf";
+  ProcessResult r = RunProcess({srf, "slurm", "build", (dir / "doll").string(), "--tasks", "3",
+                                "--cpus", "2", "--dry-run", "--", "--depth", "6"},
+                               "");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* line :
+       {"would submit silhouettes: sbatch --parsable ",
+        "would submit shards (array of 3): sbatch --parsable "
+        "--dependency=afterok:<silhouettes> ",
+        "would submit hull: sbatch --parsable --dependency=afterok:<silhouettes> ",
+        "would submit merge: sbatch --parsable "
+        "--dependency=afterok:<shards>:<hull> "})
+    EXPECT_NE(r.output.find(line), std::string::npos) << line << "\n" << r.output;
+  const fs::path slurm = dir / "doll" / "slurm";
+  const std::string shards = ReadFile(slurm / "srf-build-doll-shards.sbatch");
+  EXPECT_NE(shards.find("#SBATCH --array=0-2\n"), std::string::npos) << shards;
+  EXPECT_NE(shards.find(fmt::format("exec '{}' '--threads' '2' 'build' '{}' '--shard' 'slurm' "
+                                    "'--depth' '6'\n",
+                                    srf, (dir / "doll").string())),
+            std::string::npos)
+      << shards;
+  EXPECT_NE(ReadFile(slurm / "srf-build-doll-merge.sbatch").find("'--merge'"), std::string::npos);
+  EXPECT_NE(ReadFile(slurm / "srf-build-doll-hull.sbatch").find("'--steps' 'hull,surfels'"),
+            std::string::npos);
+
+  r = RunProcess(
+      {srf, "slurm", "render", (dir / "doll").string(), "--anim", "a.yaml", "--out",
+       (dir / "frames").string(), "--video", (dir / "a.mp4").string(), "--tasks", "5", "--dry-run"},
+      "");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string encode = ReadFile(slurm / "srf-render-doll-encode.sbatch");
+  EXPECT_NE(encode.find("'--shard' '0/5' '--encode-only' '--video' '" + (dir / "a.mp4").string()),
+            std::string::npos)
+      << encode;
+  EXPECT_NE(ReadFile(slurm / "srf-render-doll-frames.sbatch").find("#SBATCH --array=0-4\n"),
+            std::string::npos);
+  // Not a scan folder: exit code 2 and nothing written.
+  r = RunProcess({srf, "slurm", "build", (dir / "none").string(), "--dry-run"}, "");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "none"));
+  fs::remove_all(dir);
 }
 
 }  // namespace
