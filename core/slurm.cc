@@ -78,7 +78,11 @@ SlurmSubmission SubmitSlurmPlan(const SlurmPlan& plan, bool dry_run) {
       deps.push_back(dry_run ? fmt::format("<{}>", plan.jobs[size_t(d)].name)
                              : out.job_ids[size_t(d)]);
     }
-    if (!deps.empty()) argv.push_back(fmt::format("--dependency=afterok:{}", fmt::join(deps, ":")));
+    if (!deps.empty()) {
+      argv.push_back(fmt::format("--dependency=afterok:{}", fmt::join(deps, ":")));
+      // A job whose dependency failed is cancelled rather than left pending for ever.
+      argv.emplace_back("--kill-on-invalid-dep=yes");
+    }
     argv.push_back(script.string());
     out.sbatch_argv.push_back(argv);
     if (dry_run) {

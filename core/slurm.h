@@ -2,7 +2,8 @@
 // Submitting sharded work to Slurm (docs/CLUSTER.md): a chain of batch jobs, each an sbatch script
 // written into a folder of the scan (shared storage: every node sees the scan folder at the same
 // path) and submitted with `sbatch --parsable` through RunProcess, later ones depending on
-// earlier ones with --dependency=afterok:<ids>.
+// earlier ones with --dependency=afterok:<ids> and --kill-on-invalid-dep=yes (a job whose
+// dependency failed is cancelled, not left waiting).
 //
 //   SlurmPlan plan;
 //   plan.folder = scan / "slurm";

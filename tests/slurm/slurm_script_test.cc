@@ -74,6 +74,8 @@ TEST(SlurmScript, DryRunWritesTheScriptsAndNamesTheDependencies) {
             (std::vector<std::string>{"sbatch", "--parsable", s.scripts[0].string()}));
   EXPECT_EQ(s.sbatch_argv[1][2], "--dependency=afterok:<prep>");
   EXPECT_EQ(s.sbatch_argv[2][2], "--dependency=afterok:<prep>:<shards>");
+  EXPECT_EQ(s.sbatch_argv[2][3], "--kill-on-invalid-dep=yes");
+  EXPECT_EQ(s.sbatch_argv[2].size(), 5u);
   EXPECT_TRUE((fs::status(s.scripts[0]).permissions() & fs::perms::owner_exec) != fs::perms::none);
   fs::remove_all(dir);
 }
@@ -109,10 +111,10 @@ TEST(SlurmCommand, DryRunsPlanTheBuildAndRenderJobs) {
   for (const char* line :
        {"would submit silhouettes: sbatch --parsable ",
         "would submit shards (array of 3): sbatch --parsable "
-        "--dependency=afterok:<silhouettes> ",
+        "--dependency=afterok:<silhouettes> --kill-on-invalid-dep=yes ",
         "would submit hull: sbatch --parsable --dependency=afterok:<silhouettes> ",
         "would submit merge: sbatch --parsable "
-        "--dependency=afterok:<shards>:<hull> "})
+        "--dependency=afterok:<shards>:<hull> --kill-on-invalid-dep=yes "})
     EXPECT_NE(r.output.find(line), std::string::npos) << line << "\n" << r.output;
   const fs::path slurm = dir / "doll" / "slurm";
   const std::string shards = ReadFile(slurm / "srf-build-doll-shards.sbatch");
