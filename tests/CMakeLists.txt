@@ -54,7 +54,7 @@ srf_add_test(srf_build_tests
 
 # The build stage on simulated scans (silhouettes, hull, surfels, visibility, srf build/verify).
 srf_add_test(srf_build_stage_tests
-  SOURCES build/hull_test.cc build/stage_test.cc
+  SOURCES build/hull_test.cc build/stage_test.cc build/shard_test.cc
   LIBS srf_build srf_sim opencv_imgproc)
 
 # The GigE Vision fake binds the GVCP port on 127.0.0.1, as the hw tests' fakes do.
@@ -97,3 +97,16 @@ srf_add_test(srf_acquire_gige_tests
   LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS
   LABEL e2e
   RESOURCE_LOCK gvcp_loopback)
+
+# Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
+srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)
+
+# The sbatch scripts of core/slurm.h and `srf slurm --dry-run` (no cluster).
+srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core)
+add_dependencies(srf_slurm_script_tests srf)
+
+# The sharded build and render through a one-node Slurm cluster the test starts and stops
+# (munged, slurmctld, slurmd on loopback); slow. Needs slurm-wlm and munge (scripts/install-deps).
+srf_add_test(srf_slurm_tests SOURCES slurm/slurm_cluster_test.cc LIBS srf_core srf_sim LABEL e2e
+  RESOURCE_LOCK slurm_cluster)
+add_dependencies(srf_slurm_tests srf)
