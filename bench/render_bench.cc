@@ -6,6 +6,11 @@
 // ULR blending (render/ulr.h) on the doll rig (432 views, 60 lamps per view), queries per second,
 // the k-d tree search against the brute-force scan side by side.
 //   out/bench/srf_render_bench --benchmark_filter=Ulr
+// One whole doll-scale frame (bench/render_fixtures.h) per iteration, for profiling: the figures
+// and the baseline comparisons are `srf bench --suite render --doll true`.
+//   out/bench/srf_render_bench --benchmark_filter=DollFrame
+
+#include <unistd.h>
 
 #include <cmath>
 #include <numbers>
@@ -15,9 +20,11 @@
 #include <benchmark/benchmark.h>
 
 #include "bench/fixtures.h"
+#include "bench/render_fixtures.h"
 #include "core/geometry.h"
 #include "core/parallel.h"
 #include "core/rig.h"
+#include "render/frame_renderer.h"
 #include "render/impostor.h"
 #include "render/splat.h"
 #include "render/ulr.h"
@@ -230,6 +237,39 @@ BENCHMARK(BM_Splat)
     ->Args({500000, 1, 0})
     ->Args({500000, 2, 0})
     ->Args({500000, 2, 1})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// The doll-scale frame of `srf bench --suite render --doll`, rendered again each iteration by a
+// fresh renderer (nothing reused between frames). Arguments: preset (0 fast, 1 balanced, 2 best),
+// surfel count.
+void BM_DollFrame(benchmark::State& state) {
+  const char* presets[] = {"fast", "balanced", "best"};
+  const srf::fs::path file =
+      srf::fs::temp_directory_path() / fmt::format("srf_render_bench_frame_{}.srfr", ::getpid());
+  srf::render::RenderScene scene = srf::bench::DollScaleScene(int(state.range(1)), file);
+  const srf::render::FrameSpec frame = srf::bench::DollScaleFrame();
+  srf::render::RenderOptions options;
+  srf::render::RenderOptions::FromPreset(presets[state.range(0)], &options);
+  srf::Image image;
+  srf::render::FrameStats stats;
+  for (auto _ : state) {
+    srf::render::FrameRenderer renderer(scene, options);
+    stats = renderer.Render(frame, &image);
+    benchmark::DoNotOptimize(image.data.data());
+  }
+  state.counters["queries_s"] = stats.seconds_queries;
+  state.counters["shading_s"] = stats.seconds_shading;
+  state.counters["splat_s"] = stats.seconds_splat;
+  state.counters["impostor_s"] = stats.seconds_impostor;
+  state.counters["visibility_s"] = stats.seconds_visibility;
+  state.counters["ops"] = double(stats.shading.ops);
+  scene.reflectance.reset();
+  srf::fs::remove(file);
+}
+BENCHMARK(BM_DollFrame)
+    ->Args({1, 530000})
+    ->Args({1, 100000})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

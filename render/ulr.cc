@@ -265,6 +265,7 @@ ViewSet ViewSet::FromCalibratedRig(const CalibratedRig& rig, const Eigen::Vector
 LampSet::LampSet(std::vector<std::vector<Eigen::Vector3d>> directions,
                  std::vector<int> group_of_view, BlendOptions options)
     : group_of_view_(std::move(group_of_view)), options_(options) {
+  CHECK(options_.lamp_scan_max >= 0 && options_.lamp_scan_max <= kMaxLampScan);
   for (auto& dirs : directions) {
     CHECK_MSG(!dirs.empty(), "a lamp group needs lamps");
     for (Eigen::Vector3d& d : dirs) {
@@ -273,6 +274,11 @@ LampSet::LampSet(std::vector<std::vector<Eigen::Vector3d>> directions,
       d /= n;
     }
     Group g;
+    for (const Eigen::Vector3d& d : dirs) {
+      g.x.push_back(d.x());
+      g.y.push_back(d.y());
+      g.z.push_back(d.z());
+    }
     g.tree = std::make_unique<ulr_detail::DirectionTree>(dirs);
     g.directions = std::move(dirs);
     groups_.push_back(std::move(g));
@@ -323,6 +329,33 @@ void LampSet::ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, Ble
   stats->Count(ulr_detail::Finish(top, k, options_, out));
 }
 
+void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
+                       ulr_detail::TopList* top) const {
+  const int n = int(g.directions.size());
+  const int m = std::min(n, k + 1);
+  top->Reset(k + 1);
+  std::array<double, kMaxLampScan> dot;
+  const double lx = l.x(), ly = l.y(), lz = l.z();
+  for (int j = 0; j < n; ++j) dot[j] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
+  // The m largest dot products, descending: best[m - 1] is the (k+1)-th.
+  std::array<double, kMaxBlend + 1> best;
+  int size = 0;
+  for (int j = 0; j < n; ++j) {
+    const double c = dot[j];
+    if (size == m && !(c > best[m - 1])) continue;
+    int i = size < m ? size++ : m - 1;
+    while (i > 0 && best[i - 1] < c) {
+      best[i] = best[i - 1];
+      --i;
+    }
+    best[i] = c;
+  }
+  const double cut = best[m - 1] - 1e-9;
+  for (int j = 0; j < n; ++j) {
+    if (dot[j] >= cut) top->Insert(ulr_detail::Angle(g.directions[j], l), j);
+  }
+}
+
 void LampSet::BlendBruteForce(int view, Eigen::Vector3d l, int k, BlendList* out,
                               BlendStats* stats) const {
   k = std::clamp(k, 1, kMaxBlend);
@@ -336,6 +369,12 @@ void LampSet::Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendSta
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   if (ulr_detail::Sanitize(Eigen::Vector3d::Zero(), &origin, &l)) ++stats->invalid_input;
   const Group& g = groups_[group_of_view_[view]];
+  if (int(g.directions.size()) <= options_.lamp_scan_max) {
+    ulr_detail::TopList top;
+    ScanBest(g, l, k, &top);
+    stats->Count(ulr_detail::Finish(top, k, options_, out));
+    return;
+  }
   // Lamps are at infinity: the penalty is the angle to the indexed direction itself, δ = 0 up to
   // the rounding of the two angle formulas.
   auto penalty = [&](int j) { return ulr_detail::Angle(g.directions[j], l); };

@@ -15,6 +15,14 @@
 // the object centre to lamp j at the view's table step and arm position; no visibility test
 // (shadows are in the images). Same weighting and fall-backs.
 //
+// Lamp search. A view has a few dozen lamps (60 on the reference rig), too few for a tree to pay:
+// a group of at most BlendOptions::lamp_scan_max lamps is scanned with one dot product per lamp
+// (c_j = d_j · l, vectorised over the group's coordinates), and only the lamps within 1e-9 of the
+// (k+1)-th largest c_j get the atan2 angle. That is exact against the brute force: with unit
+// vectors |dθ| ≥ |dc|, so a lamp whose c_j is more than 1e-9 below k+1 others has an angle more
+// than 1e-9 above theirs, beyond the rounding of both formulas (~1e-15), and cannot be among the
+// k+1 best. Larger groups go through the k-d tree as the views do.
+//
 // Fall-backs, applied in this order and counted in BlendStats:
 //   exact      the best penalty is ≤ exact_epsilon (1e-9 rad by default: the atan2 angle of two
 //              parallel vectors is ~1e-16, any rig's spacing is > 1e-3): that view alone, weight 1.
@@ -75,6 +83,8 @@ namespace srf::render {
 inline constexpr int kMaxBlend = 16;
 // Candidates the indexed search gathers before it falls back to scanning all.
 inline constexpr int kMaxCandidates = 128;
+// The largest lamp group BlendOptions::lamp_scan_max may ask to scan.
+inline constexpr int kMaxLampScan = 1024;
 
 enum class BlendPath : uint8_t { kRegular, kExact, kFewValid, kUniform, kRelaxed, kNearest };
 
@@ -110,6 +120,7 @@ struct BlendOptions {
   double alpha = 0.05;             // α: radians of penalty per unit of relative footprint excess
   double exact_epsilon = 1e-9;     // radians
   double threshold_margin = 0.25;  // few_valid: t = p_max (1 + margin) + exact_epsilon
+  int lamp_scan_max = 256;  // lamp groups up to this size (≤ kMaxLampScan) scanned, larger indexed
 };
 
 struct CapturedView {
@@ -310,8 +321,11 @@ class LampSet {
  private:
   struct Group {
     std::vector<Eigen::Vector3d> directions;
+    std::vector<double> x, y, z;  // the directions' coordinates, for the dot-product scan
     std::unique_ptr<ulr_detail::DirectionTree> tree;
   };
+  // The k+1 best lamps of a group of at most lamp_scan_max by the dot-product scan.
+  void ScanBest(const Group& g, const Eigen::Vector3d& l, int k, ulr_detail::TopList* top) const;
   void ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, BlendList* out,
                      BlendStats* stats) const;
   std::vector<Group> groups_;

@@ -105,6 +105,41 @@ void ExpectSameStats(const BlendStats& a, const BlendStats& b) {
   EXPECT_EQ(a.invalid_input, b.invalid_input);
 }
 
+// The indexed lamp blend equals the brute force on random queries of every view of the rig.
+void ExpectLampsEqualBruteForce(const Rig& rig, const BlendOptions& options) {
+  const ViewSet views = ViewSet::FromRig(rig);
+  const LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre(), options);
+  ASSERT_EQ(lamps.NumGroups(), rig.turntable.steps);
+  ASSERT_EQ(lamps.NumLamps(0), rig.NumLampDirections());
+  const bool failed_before = ::testing::Test::HasFailure();
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<int> kd(1, 8), vd(0, views.size() - 1);
+  BlendStats indexed, brute;
+  double worst = 0;
+  const int n = 5000;
+  for (int q = 0; q < n; ++q) {
+    const int view = vd(rng), k = kd(rng);
+    Eigen::Vector3d l = RandomUnit(rng);
+    if (q % 4 == 0) {
+      // Halfway between two lamps: a tie in angle up to rounding, which the order must break
+      // the same way in both searches.
+      std::uniform_int_distribution<int> jd(0, lamps.NumLamps(view) - 1);
+      l = (lamps.Direction(view, jd(rng)) + lamps.Direction(view, jd(rng))).normalized();
+      if (!l.allFinite()) l = RandomUnit(rng);
+    }
+    BlendList a, b;
+    lamps.Blend(view, l, k, &a, &indexed);
+    lamps.BlendBruteForce(view, l, k, &b, &brute);
+    ExpectWellFormed(a, k);
+    worst = std::max(worst, ExpectSame(a, b));
+    if (::testing::Test::HasFailure() && !failed_before) FAIL() << "query " << q;
+  }
+  ExpectSameStats(indexed, brute);
+  EXPECT_GT(indexed.regular, n / 2);
+  std::printf("[ %s ] %d lamp queries: max |w_indexed - w_brute| = %.3g, exhaustive %lld\n",
+              rig.name.c_str(), n, worst, (long long)indexed.exhaustive);
+}
+
 class UlrRigTest : public ::testing::TestWithParam<std::string> {};
 
 // The indexed search equals the brute force: points anywhere in the object's bounding ball
@@ -149,31 +184,15 @@ TEST_P(UlrRigTest, IndexedViewsEqualBruteForce) {
       (long long)indexed.relaxed, (long long)indexed.nearest, (long long)indexed.exhaustive);
 }
 
+// Both lamp searches: the dot-product scan (the default for these rigs' 24 and 60 lamps) and the
+// k-d tree (lamp_scan_max = 0).
 TEST_P(UlrRigTest, IndexedLampsEqualBruteForce) {
-  const Rig rig = LoadTestRig(GetParam());
-  const ViewSet views = ViewSet::FromRig(rig);
-  const LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre());
-  ASSERT_EQ(lamps.NumGroups(), rig.turntable.steps);
-  ASSERT_EQ(lamps.NumLamps(0), rig.NumLampDirections());
-  std::mt19937_64 rng(11);
-  std::uniform_int_distribution<int> kd(1, 8), vd(0, views.size() - 1);
-  BlendStats indexed, brute;
-  double worst = 0;
-  const int n = 5000;
-  for (int q = 0; q < n; ++q) {
-    const int view = vd(rng), k = kd(rng);
-    const Eigen::Vector3d l = RandomUnit(rng);
-    BlendList a, b;
-    lamps.Blend(view, l, k, &a, &indexed);
-    lamps.BlendBruteForce(view, l, k, &b, &brute);
-    ExpectWellFormed(a, k);
-    worst = std::max(worst, ExpectSame(a, b));
-    if (HasFailure()) FAIL() << "query " << q;
+  for (const int scan_max : {256, 0}) {
+    SCOPED_TRACE(scan_max);
+    BlendOptions options;
+    options.lamp_scan_max = scan_max;
+    ExpectLampsEqualBruteForce(LoadTestRig(GetParam()), options);
   }
-  ExpectSameStats(indexed, brute);
-  EXPECT_EQ(indexed.regular, n);
-  std::printf("[ %s ] %d lamp queries: max |w_indexed - w_brute| = %.3g, exhaustive %lld\n",
-              GetParam().c_str(), n, worst, (long long)indexed.exhaustive);
 }
 
 // A query exactly along a captured view (v = the unit direction from p0 to that camera centre)
