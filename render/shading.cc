@@ -1,6 +1,7 @@
 #include "render/shading.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 
@@ -54,6 +55,28 @@ inline uint32_t Line(uint64_t tag, uint32_t mask) {
   return uint32_t((tag * 0x9E3779B97F4A7C15ull) >> 40) & mask;
 }
 
+// Sorts words whose high 32 bits are below max_key (≤ 2^32): std::sort for short runs, else a
+// least-significant-digit radix sort over the high bits in 8-bit digits (stable, so words with
+// equal keys keep their ascending low bits: the same order as sorting the whole words).
+void SortKeys(uint64_t* keys, int64_t n, uint64_t max_key, std::vector<uint64_t>* scratch) {
+  if (n < 256) {
+    std::sort(keys, keys + n);
+    return;
+  }
+  const int bits = std::bit_width(max_key > 0 ? max_key - 1 : 0);
+  scratch->resize(n);
+  uint64_t* from = keys;
+  uint64_t* to = scratch->data();
+  for (int shift = 32; shift < 32 + bits; shift += 8) {
+    std::array<int64_t, 257> count{};
+    for (int64_t i = 0; i < n; ++i) ++count[((from[i] >> shift) & 0xff) + 1];
+    for (int d = 0; d < 256; ++d) count[d + 1] += count[d];
+    for (int64_t i = 0; i < n; ++i) to[count[(from[i] >> shift) & 0xff]++] = from[i];
+    std::swap(from, to);
+  }
+  if (from != keys) std::copy(from, from + n, keys);
+}
+
 }  // namespace
 
 ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int64_t end,
@@ -64,10 +87,11 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
   const int B = file_->block_size();
   const int views = file_->num_views();
 
+  CHECK(n < (int64_t(1) << 32));  // an operation's index fits the low half of a sort key
   if (options_.order == ShadingOrder::kSorted && n > 1) {
     // Counting sort by view (stable), then each view's operations by (block, lamp, position).
     bucket_.assign(views + 1, 0);
-    pairs_.resize(n);
+    radix_scratch_.resize(ThreadCount());
     for (const ShadingOp& op : ops) {
       CHECK(op.view < views);
       ++bucket_[op.view + 1];
@@ -78,23 +102,28 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
       std::vector<int64_t> next(bucket_.begin(), bucket_.end() - 1);
       for (int64_t i = 0; i < n; ++i) order_[next[ops[i].view]++] = uint32_t(i);
     }
-    ParallelFor(views, [&](int64_t v, int) {
+    // Inside a view, (block, lamp) as one key k = block · lamps + lamp in the high 32 bits above
+    // the operation's index, so a sort of the 64-bit words orders by (block, lamp, index): a
+    // total order, the result independent of the sort's stability.
+    keys_.resize(n);
+    ParallelFor(views, [&](int64_t v, int t) {
       const int64_t a = bucket_[v], b = bucket_[v + 1];
       if (a == b) return;
       const build::ReflectanceView& rv = file_->View(int(v));
-      // (block << 16 | lamp, position) pairs sorted contiguously: a total order, so the result
-      // does not depend on the sort's stability.
+      const uint64_t lamps = uint64_t(rv.lamps());
+      const uint64_t max_key = uint64_t(rv.blocks_x()) * uint64_t(rv.blocks_y()) * lamps;
+      CHECK_MSG(max_key <= (uint64_t(1) << 32), "view {}: {} blocks x lamps", v, max_key);
       for (int64_t j = a; j < b; ++j) {
         const ShadingOp& op = ops[order_[j]];
         const int x = int(std::clamp(std::floor(op.x), 0.f, float(rv.width() - 1)));
         const int y = int(std::clamp(std::floor(op.y), 0.f, float(rv.height() - 1)));
         const uint64_t block = uint64_t(y / B) * rv.blocks_x() + uint64_t(x / B);
-        pairs_[j] = {block << 16 | op.lamp, order_[j]};
+        keys_[j] = (block * lamps + op.lamp) << 32 | order_[j];
       }
-      std::sort(pairs_.begin() + a, pairs_.begin() + b);
+      SortKeys(keys_.data() + a, b - a, max_key, &radix_scratch_[t]);
     });
     sorted_.resize(n);
-    ParallelFor(n, [&](int64_t j, int) { sorted_[j] = ops[pairs_[j].second]; });
+    ParallelFor(n, [&](int64_t j, int) { sorted_[j] = ops[uint32_t(keys_[j])]; });
     ops.swap(sorted_);
   }
 
@@ -108,10 +137,16 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
     used[t] = 1;
     s.accum.assign(size_t(range) * 3, 0.f);
     build::LampWeight one{0, 1.f};
+    const build::ReflectanceView* view = nullptr;
+    int view_index = -1;
     for (int64_t i = a; i < b; ++i) {
       const ShadingOp& op = ops[i];
       CHECK(op.surfel >= begin && op.surfel < end);
-      const build::ReflectanceView& rv = file_->View(op.view);
+      if (op.view != view_index) {  // sorted: once per view and thread
+        view = &file_->View(op.view);
+        view_index = op.view;
+      }
+      const build::ReflectanceView& rv = *view;
       CHECK(op.lamp < rv.lamps());
       // Clamped before the conversion to int: a position far outside the image reads its edge.
       const float fx0 = std::clamp(std::floor(op.x), -1.f, float(rv.width()));

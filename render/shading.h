@@ -82,8 +82,9 @@ class Shader {
   struct Scratch;
   const build::ReflectanceFile* file_;
   ShadingOptions options_;
-  std::vector<Scratch> scratch_;  // per thread
-  std::vector<std::pair<uint64_t, uint32_t>> pairs_;
+  std::vector<Scratch> scratch_;                      // per thread
+  std::vector<uint64_t> keys_;                        // (block · lamps + lamp) << 32 | index
+  std::vector<std::vector<uint64_t>> radix_scratch_;  // per thread
   std::vector<uint32_t> order_;
   std::vector<int64_t> bucket_;
   std::vector<ShadingOp> sorted_;
