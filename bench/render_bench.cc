@@ -10,6 +10,7 @@
 // and the baseline comparisons are `srf bench --suite render --doll true`.
 //   out/bench/srf_render_bench --benchmark_filter=DollFrame
 
+#include <time.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -242,7 +243,7 @@ BENCHMARK(BM_Splat)
 
 // The doll-scale frame of `srf bench --suite render --doll`, rendered again each iteration by a
 // fresh renderer (nothing reused between frames). Arguments: preset (0 fast, 1 balanced, 2 best),
-// surfel count.
+// surfel count, surfels per shading batch (0: the preset's).
 void BM_DollFrame(benchmark::State& state) {
   const char* presets[] = {"fast", "balanced", "best"};
   const srf::fs::path file =
@@ -251,25 +252,39 @@ void BM_DollFrame(benchmark::State& state) {
   const srf::render::FrameSpec frame = srf::bench::DollScaleFrame();
   srf::render::RenderOptions options;
   srf::render::RenderOptions::FromPreset(presets[state.range(0)], &options);
+  if (state.range(2) > 0) options.batch_surfels = int(state.range(2));
   srf::Image image;
   srf::render::FrameStats stats;
+  // CPU seconds of all threads per frame: on a shared machine the wall time depends on the load.
+  auto cpu_seconds = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+  };
+  double cpu = 0;
   for (auto _ : state) {
+    const double c0 = cpu_seconds();
     srf::render::FrameRenderer renderer(scene, options);
     stats = renderer.Render(frame, &image);
     benchmark::DoNotOptimize(image.data.data());
+    cpu += cpu_seconds() - c0;
   }
+  state.counters["cpu_s"] = cpu / double(state.iterations());
   state.counters["queries_s"] = stats.seconds_queries;
   state.counters["shading_s"] = stats.seconds_shading;
   state.counters["splat_s"] = stats.seconds_splat;
   state.counters["impostor_s"] = stats.seconds_impostor;
   state.counters["visibility_s"] = stats.seconds_visibility;
   state.counters["ops"] = double(stats.shading.ops);
+  state.counters["view_queries"] = double(stats.view_blend.queries);
+  state.counters["lamp_queries"] = double(stats.lamp_blend.queries);
+  state.counters["decodes"] = double(stats.shading.decodes);
   scene.reflectance.reset();
   srf::fs::remove(file);
 }
 BENCHMARK(BM_DollFrame)
-    ->Args({1, 530000})
-    ->Args({1, 100000})
+    ->Args({1, 530000, 0})
+    ->Args({1, 100000, 0})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

@@ -3,10 +3,12 @@
 // data (speed, sorted against naive shading, indexed against brute-force ULR, memory).
 
 #include <malloc.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <random>
 
 #include <fmt/format.h>
@@ -359,6 +361,17 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
 
 // ---- doll scale, synthetic (bench/render_fixtures.h) ----
 
+double ProcessCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+double LoadAverage() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : -1;
+}
+
 double PeakRssMiB() {
   const std::string s = ReadFile("/proc/self/status");
   const size_t at = s.find("VmHWM:");
@@ -395,6 +408,12 @@ void SpeedPart(const BenchOptions& o, SuiteReport* rep) {
     if (std::string(preset) == "balanced") {
       rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 1.0,
                      "issue 8 (doll scale with --doll)");
+      // The machine is shared: CPU seconds of one more frame over all threads, and the load.
+      const double cpu0 = ProcessCpuSeconds();
+      r.Render(f, &img);
+      rep->AddFigure(tag + ": CPU time of one frame (all threads)", ProcessCpuSeconds() - cpu0,
+                     "s");
+      rep->AddFigure("load average (1 min) after the balanced frames", LoadAverage(), "");
     } else {
       rep->AddFigure(tag + ": frame time", t, "s");
     }

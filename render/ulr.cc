@@ -337,20 +337,26 @@ void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
   std::array<double, kMaxLampScan> dot;
   const double lx = l.x(), ly = l.y(), lz = l.z();
   for (int j = 0; j < n; ++j) dot[j] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
-  // The m largest dot products, descending: best[m - 1] is the (k+1)-th.
-  std::array<double, kMaxBlend + 1> best;
-  int size = 0;
-  for (int j = 0; j < n; ++j) {
-    const double c = dot[j];
-    if (size == m && !(c > best[m - 1])) continue;
-    int i = size < m ? size++ : m - 1;
-    while (i > 0 && best[i - 1] < c) {
-      best[i] = best[i - 1];
-      --i;
+  // The m-th largest distinct dot product by m branch-free passes of "the largest below the
+  // previous one" over the group padded to four lanes. With ties it is at most the m-th largest
+  // value, so the cut only lets more lamps through; fewer than m distinct values let all through.
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  const int n4 = (n + 3) & ~3;
+  for (int j = n; j < n4; ++j) dot[j] = kNone;
+  double prev = std::numeric_limits<double>::infinity(), mth = kNone;
+  for (int pass = 0; pass < m; ++pass) {
+    double b0 = kNone, b1 = kNone, b2 = kNone, b3 = kNone;
+    for (int j = 0; j < n4; j += 4) {
+      b0 = std::max(b0, dot[j] < prev ? dot[j] : kNone);
+      b1 = std::max(b1, dot[j + 1] < prev ? dot[j + 1] : kNone);
+      b2 = std::max(b2, dot[j + 2] < prev ? dot[j + 2] : kNone);
+      b3 = std::max(b3, dot[j + 3] < prev ? dot[j + 3] : kNone);
     }
-    best[i] = c;
+    mth = std::max(std::max(b0, b1), std::max(b2, b3));
+    if (mth == kNone) break;
+    prev = mth;
   }
-  const double cut = best[m - 1] - 1e-9;
+  const double cut = mth - 1e-9;
   for (int j = 0; j < n; ++j) {
     if (dot[j] >= cut) top->Insert(ulr_detail::Angle(g.directions[j], l), j);
   }
