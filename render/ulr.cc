@@ -383,7 +383,7 @@ void LampSet::Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendSta
   }
   // Lamps are at infinity: the penalty is the angle to the indexed direction itself, δ = 0 up to
   // the rounding of the two angle formulas.
-  auto penalty = [&](int j) { return ulr_detail::Angle(g.directions[j], l); };
+  auto penalty = [&](int j, double) { return ulr_detail::Angle(g.directions[j], l); };
   auto valid = [](int) { return true; };
   ulr_detail::TopList top;
   if (ulr_detail::IndexedBest(*g.tree, int(g.directions.size()), l, k, k + 5, 1e-12, penalty, valid,

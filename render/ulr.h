@@ -68,6 +68,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <vector>
@@ -148,6 +149,10 @@ struct TopList {
     capacity = n;
     size = 0;
   }
+  // The penalty an item must not exceed to enter: the last one's when full, else +inf.
+  double Bound() const {
+    return size == capacity ? penalty[size - 1] : std::numeric_limits<double>::infinity();
+  }
   void Insert(double p, int32_t i) {
     if (size == capacity &&
         !(p < penalty[size - 1] || (p == penalty[size - 1] && i < index[size - 1]))) {
@@ -186,7 +191,9 @@ int Within(const DirectionTree& tree, const Eigen::Vector3d& dir, double radius2
            uint32_t* indices, double* chord2);
 
 // The k+1 best valid candidates of an indexed set of n directions, into `top`, or false when the
-// search gave up (more than kMaxCandidates needed). Every item j satisfies
+// search gave up (more than kMaxCandidates needed). penalty(j, bound) is item j's penalty, or any
+// value above `bound` when the item's penalty is certainly above it (an item above the bound
+// cannot enter the list, so its exact penalty is not needed). Every item j satisfies
 //   penalty(j) ≥ angle(u_j, dir) − delta,
 // so, once k+1 valid ones are known with the (k+1)-th penalty T, every item that could beat T
 // lies within the angle T + delta of dir: a k-nearest search (of `first` directions, growing)
@@ -205,7 +212,7 @@ bool IndexedBest(const DirectionTree& tree, int n, const Eigen::Vector3d& dir, i
     got = Nearest(tree, dir, count, idx.data(), chord2.data());
     top->Reset(k + 1);
     for (int j = 0; j < got; ++j) {
-      if (valid(int(idx[j]))) top->Insert(penalty(int(idx[j])), int32_t(idx[j]));
+      if (valid(int(idx[j]))) top->Insert(penalty(int(idx[j]), top->Bound()), int32_t(idx[j]));
     }
     if (got == n) return true;  // all seen
     if (top->size == k + 1) break;
@@ -228,7 +235,7 @@ bool IndexedBest(const DirectionTree& tree, int n, const Eigen::Vector3d& dir, i
         std::find(idx.begin(), idx.begin() + got, idx2[m]) != idx.begin() + got) {
       continue;
     }
-    if (valid(int(idx2[m]))) top->Insert(penalty(int(idx2[m])), int32_t(idx2[m]));
+    if (valid(int(idx2[m]))) top->Insert(penalty(int(idx2[m]), top->Bound()), int32_t(idx2[m]));
   }
   return true;
 }
@@ -382,7 +389,22 @@ void ViewSet::Blend(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visi
   if (r < min_distance_) {
     // δ bounds angle(c_i − p0, u_i) for every view (sine rule); 1e-12 for its rounding.
     const double delta = std::asin(r / min_distance_) + 1e-12;
-    auto penalty = [&](int i) { return Penalty(i, p0, v, footprint_m); };
+    // The angle alone bounds the penalty from below (the resolution term is ≥ 0): a candidate
+    // with cos angle(c_i − p0, v) below cos(bound) by more than rounding is out without its atan2.
+    // cos(bound) is kept until the bound changes.
+    double cos_bound = -2, cached_bound = std::numeric_limits<double>::quiet_NaN();
+    auto penalty = [&](int i, double bound) {
+      if (bound < std::numbers::pi) {
+        if (bound != cached_bound) {
+          cached_bound = bound;
+          cos_bound = std::cos(bound);
+        }
+        const Eigen::Vector3d a = views_[i].centre_in_acq - p0;
+        const double an = a.norm();
+        if (a.dot(v) < (cos_bound - 1e-9) * an) return std::numeric_limits<double>::infinity();
+      }
+      return Penalty(i, p0, v, footprint_m);
+    };
     auto valid = [&](int i) { return bool(visible(i, false)); };
     ulr_detail::TopList top;
     if (ulr_detail::IndexedBest(*tree_, size(), v, k, 2 * (k + 1) + 4, delta, penalty, valid,
