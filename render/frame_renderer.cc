@@ -253,9 +253,12 @@ void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats)
   skip_.assign(n, 1);
   // Pass 1: frustum and facing, and each candidate's inner disc into a per-thread depth buffer.
   enum : uint8_t { kVisible = 0, kOutside = 1, kBackface = 2, kHidden = 3 };
-  std::vector<uint8_t> state(n, kOutside);
-  std::vector<float> depth(n, 0.f);
-  std::vector<int32_t> pixel(n, -1);
+  std::vector<uint8_t>& state = pass_state_;
+  std::vector<float>& depth = pass_depth_;
+  std::vector<int32_t>& pixel = pass_pixel_;
+  state.assign(n, kOutside);
+  depth.assign(n, 0.f);
+  pixel.assign(n, -1);
   const int threads = ThreadCount();
   zbuffer_.assign(size_t(threads) * w * h, std::numeric_limits<float>::infinity());
   ParallelFor(n, [&](int64_t i, int t) {
@@ -327,14 +330,14 @@ struct SurfelLight {
   BlendList lamps;
 };
 
-struct OpScratch {
+}  // namespace
+
+struct FrameRenderer::OpScratch {
   std::vector<ShadingOp> ops;
   std::vector<SurfelLight> lights;
   BlendStats views, lamps;
   int64_t light_skips = 0, unprojectable = 0;
 };
-
-}  // namespace
 
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
@@ -344,8 +347,15 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const bool near = s.rig.lamp_model == LampModel::kNear;
   const double inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
   colours_.setZero(3, n);
-  std::vector<OpScratch> scratch(ThreadCount());
-  std::vector<ShadingOp> ops;
+  // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
+  std::vector<OpScratch>& scratch = op_scratch_;
+  scratch.resize(ThreadCount());
+  for (OpScratch& sc : scratch) {
+    sc.ops.clear();
+    sc.views = sc.lamps = {};
+    sc.light_skips = sc.unprojectable = 0;
+  }
+  std::vector<ShadingOp>& ops = ops_;
   const bool lookups = mode_ == RenderMode::kColor;
   for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
     const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));

@@ -183,6 +183,13 @@ class FrameRenderer {
   Eigen::Matrix3Xf colours_;
   std::vector<uint8_t> skip_;
   std::vector<float> zbuffer_;
+  // Buffers of the visibility pass and the shading operations, kept between frames.
+  struct OpScratch;
+  std::vector<uint8_t> pass_state_;
+  std::vector<float> pass_depth_;
+  std::vector<int32_t> pass_pixel_;
+  std::vector<OpScratch> op_scratch_;  // per thread
+  std::vector<ShadingOp> ops_;
   Shader shader_;
   SplatImages splat_images_;
   bool have_frame_ = false;
