@@ -1,6 +1,7 @@
 #include "render/frame_renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -332,9 +333,24 @@ struct SurfelLight {
 
 }  // namespace
 
+// The lamp candidates of one (light, lamp group) near the last query direction that needed new
+// ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
+// position cancels up to the warp, so neighbouring and even distant surfels of one frame ask
+// for nearly the same direction.
+struct LampCandidates {
+  Eigen::Vector3d q0 = Eigen::Vector3d::Zero();
+  int count = -1;  // -1: none yet, or more than fit (then the full search)
+  bool built = false;
+  std::array<int32_t, 32> lamps;
+};
+
+// How far a query may be from q0 to reuse its candidates: more reuse against more candidates.
+constexpr double kLampReuseRad = 0.03;
+
 struct FrameRenderer::OpScratch {
   std::vector<ShadingOp> ops;
   std::vector<SurfelLight> lights;
+  std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
   BlendStats views, lamps;
   int64_t light_skips = 0, unprojectable = 0;
 };
@@ -350,7 +366,10 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
   std::vector<OpScratch>& scratch = op_scratch_;
   scratch.resize(ThreadCount());
+  const int groups = s.lamps->NumGroups();
+  const double cos_reuse = std::cos(kLampReuseRad);
   for (OpScratch& sc : scratch) {
+    sc.lamp_candidates.assign(frame.lights.size() * size_t(groups), LampCandidates{});
     sc.ops.clear();
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;
@@ -428,7 +447,20 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
           const int step = s.rig.StepOfView(view);
           for (SurfelLight& sl : sc.lights) {
             if (sl.step != step) {
-              s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+              LampCandidates& lc =
+                  sc.lamp_candidates[size_t(sl.index) * groups + s.lamps->GroupOfView(view)];
+              if (!lc.built || sl.query.dot(lc.q0) < cos_reuse) {
+                lc.q0 = sl.query;
+                lc.count = s.lamps->Candidates(view, sl.query, options_.k_lamps, kLampReuseRad,
+                                               int(lc.lamps.size()), lc.lamps.data());
+                lc.built = true;
+              }
+              if (lc.count > 0) {
+                s.lamps->BlendAmong(view, sl.query, options_.k_lamps, lc.lamps.data(), lc.count,
+                                    &sl.lamps, &sc.lamps);
+              } else {
+                s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+              }
               sl.step = step;
             }
             const BlendList& lb = sl.lamps;

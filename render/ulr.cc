@@ -1,6 +1,7 @@
 #include "render/ulr.h"
 
 #include <limits>
+#include <numbers>
 #include <utility>
 
 #include <Eigen/Dense>
@@ -329,6 +330,33 @@ void LampSet::ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, Ble
   stats->Count(ulr_detail::Finish(top, k, options_, out));
 }
 
+namespace {
+
+// The m-th largest distinct value of x[0, n) (x has room for n rounded up to 4) by m
+// branch-free passes of "the largest below the previous one". With ties it is at most the m-th
+// largest value, so a cut at it only lets more through; -inf with fewer than m distinct values.
+double MthLargest(double* x, int n, int m) {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  const int n4 = (n + 3) & ~3;
+  for (int j = n; j < n4; ++j) x[j] = kNone;
+  double prev = std::numeric_limits<double>::infinity(), mth = kNone;
+  for (int pass = 0; pass < m; ++pass) {
+    double b0 = kNone, b1 = kNone, b2 = kNone, b3 = kNone;
+    for (int j = 0; j < n4; j += 4) {
+      b0 = std::max(b0, x[j] < prev ? x[j] : kNone);
+      b1 = std::max(b1, x[j + 1] < prev ? x[j + 1] : kNone);
+      b2 = std::max(b2, x[j + 2] < prev ? x[j + 2] : kNone);
+      b3 = std::max(b3, x[j + 3] < prev ? x[j + 3] : kNone);
+    }
+    mth = std::max(std::max(b0, b1), std::max(b2, b3));
+    if (mth == kNone) break;
+    prev = mth;
+  }
+  return mth;
+}
+
+}  // namespace
+
 void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
                        ulr_detail::TopList* top) const {
   const int n = int(g.directions.size());
@@ -337,29 +365,62 @@ void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
   std::array<double, kMaxLampScan> dot;
   const double lx = l.x(), ly = l.y(), lz = l.z();
   for (int j = 0; j < n; ++j) dot[j] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
-  // The m-th largest distinct dot product by m branch-free passes of "the largest below the
-  // previous one" over the group padded to four lanes. With ties it is at most the m-th largest
-  // value, so the cut only lets more lamps through; fewer than m distinct values let all through.
-  constexpr double kNone = -std::numeric_limits<double>::infinity();
-  const int n4 = (n + 3) & ~3;
-  for (int j = n; j < n4; ++j) dot[j] = kNone;
-  double prev = std::numeric_limits<double>::infinity(), mth = kNone;
-  for (int pass = 0; pass < m; ++pass) {
-    double b0 = kNone, b1 = kNone, b2 = kNone, b3 = kNone;
-    for (int j = 0; j < n4; j += 4) {
-      b0 = std::max(b0, dot[j] < prev ? dot[j] : kNone);
-      b1 = std::max(b1, dot[j + 1] < prev ? dot[j + 1] : kNone);
-      b2 = std::max(b2, dot[j + 2] < prev ? dot[j + 2] : kNone);
-      b3 = std::max(b3, dot[j + 3] < prev ? dot[j + 3] : kNone);
-    }
-    mth = std::max(std::max(b0, b1), std::max(b2, b3));
-    if (mth == kNone) break;
-    prev = mth;
-  }
-  const double cut = mth - 1e-9;
+  const double cut = MthLargest(dot.data(), n, m) - 1e-9;
   for (int j = 0; j < n; ++j) {
     if (dot[j] >= cut) top->Insert(ulr_detail::Angle(g.directions[j], l), j);
   }
+}
+
+int LampSet::Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
+                        int32_t* out) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  const Group& g = groups_[group_of_view_[view]];
+  const int n = int(g.directions.size());
+  if (n > kMaxLampScan) return -1;
+  if (n <= k + 1) {
+    if (n > capacity) return -1;
+    for (int j = 0; j < n; ++j) out[j] = j;
+    return n;
+  }
+  // θ_m from the (k+1)-th largest dot product, an upper bound (ties only lower it).
+  std::array<double, kMaxLampScan> dot;
+  const double lx = q0.x(), ly = q0.y(), lz = q0.z();
+  for (int j = 0; j < n; ++j) dot[j] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
+  const double c_m = MthLargest(dot.data(), n, k + 1);
+  const double theta_m = c_m == -std::numeric_limits<double>::infinity()
+                             ? std::numbers::pi
+                             : std::acos(std::clamp(c_m, -1.0, 1.0));
+  const double reach = theta_m + 2 * eps + 1e-7;
+  if (reach >= std::numbers::pi) {
+    if (n > capacity) return -1;
+    for (int j = 0; j < n; ++j) out[j] = j;
+    return n;
+  }
+  const double cut = std::cos(reach) - 1e-9;
+  int count = 0;
+  for (int j = 0; j < n; ++j) {
+    if (dot[j] >= cut) {
+      if (count == capacity) return -1;
+      out[count++] = j;
+    }
+  }
+  return count;
+}
+
+void LampSet::BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* candidates, int count,
+                         BlendList* out, BlendStats* stats) const {
+  k = std::clamp(k, 1, kMaxBlend);
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  if (ulr_detail::Sanitize(Eigen::Vector3d::Zero(), &origin, &l)) ++stats->invalid_input;
+  const Group& g = groups_[group_of_view_[view]];
+  ulr_detail::TopList top;
+  top.Reset(k + 1);
+  for (int c = 0; c < count; ++c) {
+    const int j = candidates[c];
+    top.Insert(ulr_detail::Angle(g.directions[j], l), j);
+  }
+  CHECK(top.size > 0);
+  stats->Count(ulr_detail::Finish(top, k, options_, out));
 }
 
 void LampSet::BlendBruteForce(int view, Eigen::Vector3d l, int k, BlendList* out,

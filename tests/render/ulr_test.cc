@@ -195,6 +195,42 @@ TEST_P(UlrRigTest, IndexedLampsEqualBruteForce) {
   }
 }
 
+// Candidates for a cone of directions: a blend among them equals the brute force for every
+// direction within eps of the cone's axis, up to the edge of the cone.
+TEST_P(UlrRigTest, LampCandidatesCoverTheirCone) {
+  const Rig rig = LoadTestRig(GetParam());
+  const ViewSet views = ViewSet::FromRig(rig);
+  const LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre());
+  std::mt19937_64 rng(13);
+  std::uniform_int_distribution<int> kd(1, 6), vd(0, views.size() - 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  int64_t compared = 0, fewer = 0;
+  for (int c = 0; c < 400; ++c) {
+    const int view = vd(rng), k = kd(rng);
+    const double eps = c % 2 ? 0.03 : 0.2;
+    const Eigen::Vector3d q0 = RandomUnit(rng);
+    std::array<int32_t, 64> cand;
+    const int count = lamps.Candidates(view, q0, k, eps, int(cand.size()), cand.data());
+    ASSERT_GT(count, 0);
+    fewer += count < lamps.NumLamps(view);
+    for (int q = 0; q < 20; ++q) {
+      // A direction at angle eps · s from q0 (s = 1 on the cone's edge for a quarter of them).
+      const Eigen::Vector3d side = q0.cross(RandomUnit(rng)).normalized();
+      const double s = q % 4 == 0 ? 1.0 : u(rng);
+      const Eigen::Vector3d l = Eigen::AngleAxisd(eps * s, side) * q0;
+      BlendList a, b;
+      BlendStats sa, sb;
+      lamps.BlendAmong(view, l, k, cand.data(), count, &a, &sa);
+      lamps.BlendBruteForce(view, l, k, &b, &sb);
+      ExpectSame(a, b);
+      ++compared;
+      if (HasFailure()) FAIL() << "cone " << c << " query " << q;
+    }
+  }
+  EXPECT_EQ(compared, 400 * 20);
+  EXPECT_GT(fewer, 300);  // the lists are shorter than the group: something was left out
+}
+
 // A query exactly along a captured view (v = the unit direction from p0 to that camera centre)
 // has angular penalty ~1e-16 ≤ exact_epsilon = 1e-9: that view alone, weight 1. A millionth of a
 // radian off, it blends with its neighbours again.
