@@ -6,7 +6,10 @@
 //              Lᵀ n0), not hidden in a conservative depth buffer of the surfels' inner discs
 //   queries    per visible surfel v* = (eye − p*)/|eye − p*| and, per light, l*; in acq L v*, L l*
 //   ULR        k views at p0 (visibility bits, render/visibility.h), per view k lamps
-//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped
+//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped. Per thread,
+//              light and lamp group the lamp candidates of the last query are reused for queries
+//              within 0.03 rad of it (LampSet::Candidates, exact), since the lamp query below
+//              hardly depends on the surfel
 //   lookups    one shading operation per (view, lamp, light) at p0's projection into the view,
 //              weight = view weight × lamp weight × light colour × attenuation (render/lights.h,
 //              eq. 11), executed deferred and sorted (render/shading.h) into surfel colours

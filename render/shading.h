@@ -10,7 +10,9 @@
 // The reflectance image is never decoded whole: a lookup reads the decoded 8×8 blocks of its
 // bilinear taps from a small cache of blocks per thread (direct-mapped on (view, block, lamp);
 // a miss decodes the block under that one lamp, build/pca_block.h). Sorted order (kSorted) sorts
-// a batch by view, then block, then lamp, so each block is decoded about once per batch and the
+// a batch by view (counting sort), then inside each view by one 64-bit word per operation,
+// (block · lamps + lamp) << 32 | index, with an LSD radix sort over the key's bits (std::sort for
+// short runs), so each block is decoded about once per batch and the
 // cache can stay small, as the paper found; kNaive executes in the order the operations were made
 // (surfel by surfel), the paper's baseline, through the same cache.
 //
