@@ -1,6 +1,7 @@
 #include "render/frame_renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -253,9 +254,12 @@ void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats)
   skip_.assign(n, 1);
   // Pass 1: frustum and facing, and each candidate's inner disc into a per-thread depth buffer.
   enum : uint8_t { kVisible = 0, kOutside = 1, kBackface = 2, kHidden = 3 };
-  std::vector<uint8_t> state(n, kOutside);
-  std::vector<float> depth(n, 0.f);
-  std::vector<int32_t> pixel(n, -1);
+  std::vector<uint8_t>& state = pass_state_;
+  std::vector<float>& depth = pass_depth_;
+  std::vector<int32_t>& pixel = pass_pixel_;
+  state.assign(n, kOutside);
+  depth.assign(n, 0.f);
+  pixel.assign(n, -1);
   const int threads = ThreadCount();
   zbuffer_.assign(size_t(threads) * w * h, std::numeric_limits<float>::infinity());
   ParallelFor(n, [&](int64_t i, int t) {
@@ -327,14 +331,29 @@ struct SurfelLight {
   BlendList lamps;
 };
 
-struct OpScratch {
+}  // namespace
+
+// The lamp candidates of one (light, lamp group) near the last query direction that needed new
+// ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
+// position cancels up to the warp, so neighbouring and even distant surfels of one frame ask
+// for nearly the same direction.
+struct LampCandidates {
+  Eigen::Vector3d q0 = Eigen::Vector3d::Zero();
+  int count = -1;  // -1: none yet, or more than fit (then the full search)
+  bool built = false;
+  std::array<int32_t, 32> lamps;
+};
+
+// How far a query may be from q0 to reuse its candidates: more reuse against more candidates.
+constexpr double kLampReuseRad = 0.03;
+
+struct FrameRenderer::OpScratch {
   std::vector<ShadingOp> ops;
   std::vector<SurfelLight> lights;
+  std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
   BlendStats views, lamps;
   int64_t light_skips = 0, unprojectable = 0;
 };
-
-}  // namespace
 
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
@@ -344,8 +363,18 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const bool near = s.rig.lamp_model == LampModel::kNear;
   const double inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
   colours_.setZero(3, n);
-  std::vector<OpScratch> scratch(ThreadCount());
-  std::vector<ShadingOp> ops;
+  // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
+  std::vector<OpScratch>& scratch = op_scratch_;
+  scratch.resize(ThreadCount());
+  const int groups = s.lamps->NumGroups();
+  const double cos_reuse = std::cos(kLampReuseRad);
+  for (OpScratch& sc : scratch) {
+    sc.lamp_candidates.assign(frame.lights.size() * size_t(groups), LampCandidates{});
+    sc.ops.clear();
+    sc.views = sc.lamps = {};
+    sc.light_skips = sc.unprojectable = 0;
+  }
+  std::vector<ShadingOp>& ops = ops_;
   const bool lookups = mode_ == RenderMode::kColor;
   for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
     const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));
@@ -418,7 +447,20 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
           const int step = s.rig.StepOfView(view);
           for (SurfelLight& sl : sc.lights) {
             if (sl.step != step) {
-              s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+              LampCandidates& lc =
+                  sc.lamp_candidates[size_t(sl.index) * groups + s.lamps->GroupOfView(view)];
+              if (!lc.built || sl.query.dot(lc.q0) < cos_reuse) {
+                lc.q0 = sl.query;
+                lc.count = s.lamps->Candidates(view, sl.query, options_.k_lamps, kLampReuseRad,
+                                               int(lc.lamps.size()), lc.lamps.data());
+                lc.built = true;
+              }
+              if (lc.count > 0) {
+                s.lamps->BlendAmong(view, sl.query, options_.k_lamps, lc.lamps.data(), lc.count,
+                                    &sl.lamps, &sc.lamps);
+              } else {
+                s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+              }
               sl.step = step;
             }
             const BlendList& lb = sl.lamps;

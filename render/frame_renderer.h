@@ -6,7 +6,10 @@
 //              Lᵀ n0), not hidden in a conservative depth buffer of the surfels' inner discs
 //   queries    per visible surfel v* = (eye − p*)/|eye − p*| and, per light, l*; in acq L v*, L l*
 //   ULR        k views at p0 (visibility bits, render/visibility.h), per view k lamps
-//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped
+//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped. Per thread,
+//              light and lamp group the lamp candidates of the last query are reused for queries
+//              within 0.03 rad of it (LampSet::Candidates, exact), since the lamp query below
+//              hardly depends on the surfel
 //   lookups    one shading operation per (view, lamp, light) at p0's projection into the view,
 //              weight = view weight × lamp weight × light colour × attenuation (render/lights.h,
 //              eq. 11), executed deferred and sorted (render/shading.h) into surfel colours
@@ -183,6 +186,13 @@ class FrameRenderer {
   Eigen::Matrix3Xf colours_;
   std::vector<uint8_t> skip_;
   std::vector<float> zbuffer_;
+  // Buffers of the visibility pass and the shading operations, kept between frames.
+  struct OpScratch;
+  std::vector<uint8_t> pass_state_;
+  std::vector<float> pass_depth_;
+  std::vector<int32_t> pass_pixel_;
+  std::vector<OpScratch> op_scratch_;  // per thread
+  std::vector<ShadingOp> ops_;
   Shader shader_;
   SplatImages splat_images_;
   bool have_frame_ = false;

@@ -15,6 +15,14 @@
 // the object centre to lamp j at the view's table step and arm position; no visibility test
 // (shadows are in the images). Same weighting and fall-backs.
 //
+// Lamp search. A view has a few dozen lamps (60 on the reference rig), too few for a tree to pay:
+// a group of at most BlendOptions::lamp_scan_max lamps is scanned with one dot product per lamp
+// (c_j = d_j · l, vectorised over the group's coordinates), and only the lamps within 1e-9 of the
+// (k+1)-th largest c_j get the atan2 angle. That is exact against the brute force: with unit
+// vectors |dθ| ≥ |dc|, so a lamp whose c_j is more than 1e-9 below k+1 others has an angle more
+// than 1e-9 above theirs, beyond the rounding of both formulas (~1e-15), and cannot be among the
+// k+1 best. Larger groups go through the k-d tree as the views do.
+//
 // Fall-backs, applied in this order and counted in BlendStats:
 //   exact      the best penalty is ≤ exact_epsilon (1e-9 rad by default: the atan2 angle of two
 //              parallel vectors is ~1e-16, any rig's spacing is > 1e-3): that view alone, weight 1.
@@ -60,6 +68,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <vector>
@@ -75,6 +84,8 @@ namespace srf::render {
 inline constexpr int kMaxBlend = 16;
 // Candidates the indexed search gathers before it falls back to scanning all.
 inline constexpr int kMaxCandidates = 128;
+// The largest lamp group BlendOptions::lamp_scan_max may ask to scan.
+inline constexpr int kMaxLampScan = 1024;
 
 enum class BlendPath : uint8_t { kRegular, kExact, kFewValid, kUniform, kRelaxed, kNearest };
 
@@ -110,6 +121,7 @@ struct BlendOptions {
   double alpha = 0.05;             // α: radians of penalty per unit of relative footprint excess
   double exact_epsilon = 1e-9;     // radians
   double threshold_margin = 0.25;  // few_valid: t = p_max (1 + margin) + exact_epsilon
+  int lamp_scan_max = 256;  // lamp groups up to this size (≤ kMaxLampScan) scanned, larger indexed
 };
 
 struct CapturedView {
@@ -136,6 +148,10 @@ struct TopList {
   void Reset(int n) {
     capacity = n;
     size = 0;
+  }
+  // The penalty an item must not exceed to enter: the last one's when full, else +inf.
+  double Bound() const {
+    return size == capacity ? penalty[size - 1] : std::numeric_limits<double>::infinity();
   }
   void Insert(double p, int32_t i) {
     if (size == capacity &&
@@ -175,7 +191,9 @@ int Within(const DirectionTree& tree, const Eigen::Vector3d& dir, double radius2
            uint32_t* indices, double* chord2);
 
 // The k+1 best valid candidates of an indexed set of n directions, into `top`, or false when the
-// search gave up (more than kMaxCandidates needed). Every item j satisfies
+// search gave up (more than kMaxCandidates needed). penalty(j, bound) is item j's penalty, or any
+// value above `bound` when the item's penalty is certainly above it (an item above the bound
+// cannot enter the list, so its exact penalty is not needed). Every item j satisfies
 //   penalty(j) ≥ angle(u_j, dir) − delta,
 // so, once k+1 valid ones are known with the (k+1)-th penalty T, every item that could beat T
 // lies within the angle T + delta of dir: a k-nearest search (of `first` directions, growing)
@@ -194,7 +212,7 @@ bool IndexedBest(const DirectionTree& tree, int n, const Eigen::Vector3d& dir, i
     got = Nearest(tree, dir, count, idx.data(), chord2.data());
     top->Reset(k + 1);
     for (int j = 0; j < got; ++j) {
-      if (valid(int(idx[j]))) top->Insert(penalty(int(idx[j])), int32_t(idx[j]));
+      if (valid(int(idx[j]))) top->Insert(penalty(int(idx[j]), top->Bound()), int32_t(idx[j]));
     }
     if (got == n) return true;  // all seen
     if (top->size == k + 1) break;
@@ -217,7 +235,7 @@ bool IndexedBest(const DirectionTree& tree, int n, const Eigen::Vector3d& dir, i
         std::find(idx.begin(), idx.begin() + got, idx2[m]) != idx.begin() + got) {
       continue;
     }
-    if (valid(int(idx2[m]))) top->Insert(penalty(int(idx2[m])), int32_t(idx2[m]));
+    if (valid(int(idx2[m]))) top->Insert(penalty(int(idx2[m]), top->Bound()), int32_t(idx2[m]));
   }
   return true;
 }
@@ -305,13 +323,29 @@ class LampSet {
 
   // The k best lamps of view `view` for the unit light direction l in acq, through the index.
   void Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const;
+
+  // Reuse over nearby queries. Candidates() writes the lamps of the view's group that can be
+  // among the k+1 best for any unit direction within the angle eps of the unit q0: with θ_m the
+  // (k+1)-th smallest angle at q0, those with angle ≤ θ_m + 2 eps (+1e-7 for rounding), since
+  // each angle moves by at most eps. It returns their count, or -1 when there are more than
+  // `capacity` or the group has more than kMaxLampScan lamps. BlendAmong() over such a list then
+  // equals Blend() for any l within eps of q0: the k+1 best are among the candidates, and their
+  // penalties are the same atan2 angles.
+  int Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
+                 int32_t* out) const;
+  void BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* candidates, int count,
+                  BlendList* out, BlendStats* stats) const;
+  int GroupOfView(int view) const { return group_of_view_[view]; }
   void BlendBruteForce(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const;
 
  private:
   struct Group {
     std::vector<Eigen::Vector3d> directions;
+    std::vector<double> x, y, z;  // the directions' coordinates, for the dot-product scan
     std::unique_ptr<ulr_detail::DirectionTree> tree;
   };
+  // The k+1 best lamps of a group of at most lamp_scan_max by the dot-product scan.
+  void ScanBest(const Group& g, const Eigen::Vector3d& l, int k, ulr_detail::TopList* top) const;
   void ScanAndFinish(const Group& g, const Eigen::Vector3d& l, int k, BlendList* out,
                      BlendStats* stats) const;
   std::vector<Group> groups_;
@@ -368,7 +402,22 @@ void ViewSet::Blend(Eigen::Vector3d p0, Eigen::Vector3d v, int k, Visible&& visi
   if (r < min_distance_) {
     // δ bounds angle(c_i − p0, u_i) for every view (sine rule); 1e-12 for its rounding.
     const double delta = std::asin(r / min_distance_) + 1e-12;
-    auto penalty = [&](int i) { return Penalty(i, p0, v, footprint_m); };
+    // The angle alone bounds the penalty from below (the resolution term is ≥ 0): a candidate
+    // with cos angle(c_i − p0, v) below cos(bound) by more than rounding is out without its atan2.
+    // cos(bound) is kept until the bound changes.
+    double cos_bound = -2, cached_bound = std::numeric_limits<double>::quiet_NaN();
+    auto penalty = [&](int i, double bound) {
+      if (bound < std::numbers::pi) {
+        if (bound != cached_bound) {
+          cached_bound = bound;
+          cos_bound = std::cos(bound);
+        }
+        const Eigen::Vector3d a = views_[i].centre_in_acq - p0;
+        const double an = a.norm();
+        if (a.dot(v) < (cos_bound - 1e-9) * an) return std::numeric_limits<double>::infinity();
+      }
+      return Penalty(i, p0, v, footprint_m);
+    };
     auto valid = [&](int i) { return bool(visible(i, false)); };
     ulr_detail::TopList top;
     if (ulr_detail::IndexedBest(*tree_, size(), v, k, 2 * (k + 1) + 4, delta, penalty, valid,
