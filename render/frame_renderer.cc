@@ -199,6 +199,44 @@ Eigen::Vector3f IndexColor(int index) {
   }
 }
 
+// OpScratch is complete before the constructor, which default-constructs its vector.
+namespace {
+
+// One light prepared for a surfel.
+struct SurfelLight {
+  Eigen::Vector3d query;  // the lamp query direction in acq
+  double inv_d2 = 0;      // point: 1 / |P − p*|²; directional: 1 / d_c²
+  int index = 0;
+  // The lamp blend of the last table step asked for: the views of one step share their lamps,
+  // and the k views of a surfel are often cameras of one step.
+  int step = -1;
+  BlendList lamps;
+};
+
+}  // namespace
+
+// The lamp candidates of one (light, lamp group) near the last query direction that needed new
+// ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
+// position cancels up to the warp, so neighbouring and even distant surfels of one frame ask
+// for nearly the same direction.
+struct LampCandidates {
+  Eigen::Vector3d q0 = Eigen::Vector3d::Zero();
+  int count = -1;  // -1: none yet, or more than fit (then the full search)
+  bool built = false;
+  std::array<int32_t, 32> lamps;
+};
+
+// How far a query may be from q0 to reuse its candidates: more reuse against more candidates.
+constexpr double kLampReuseRad = 0.03;
+
+struct FrameRenderer::OpScratch {
+  std::vector<ShadingOp> ops;
+  std::vector<SurfelLight> lights;
+  std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
+  BlendStats views, lamps;
+  int64_t light_skips = 0, unprojectable = 0;
+};
+
 // ---- renderer ----
 
 FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& options)
@@ -318,42 +356,6 @@ void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats)
   }
 }
 
-namespace {
-
-// One light prepared for a surfel.
-struct SurfelLight {
-  Eigen::Vector3d query;  // the lamp query direction in acq
-  double inv_d2 = 0;      // point: 1 / |P − p*|²; directional: 1 / d_c²
-  int index = 0;
-  // The lamp blend of the last table step asked for: the views of one step share their lamps,
-  // and the k views of a surfel are often cameras of one step.
-  int step = -1;
-  BlendList lamps;
-};
-
-}  // namespace
-
-// The lamp candidates of one (light, lamp group) near the last query direction that needed new
-// ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
-// position cancels up to the warp, so neighbouring and even distant surfels of one frame ask
-// for nearly the same direction.
-struct LampCandidates {
-  Eigen::Vector3d q0 = Eigen::Vector3d::Zero();
-  int count = -1;  // -1: none yet, or more than fit (then the full search)
-  bool built = false;
-  std::array<int32_t, 32> lamps;
-};
-
-// How far a query may be from q0 to reuse its candidates: more reuse against more candidates.
-constexpr double kLampReuseRad = 0.03;
-
-struct FrameRenderer::OpScratch {
-  std::vector<ShadingOp> ops;
-  std::vector<SurfelLight> lights;
-  std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
-  BlendStats views, lamps;
-  int64_t light_skips = 0, unprojectable = 0;
-};
 
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
