@@ -1,8 +1,10 @@
 // srf calibrate SCAN [--force] [options]   the scan's rig from its target and sphere captures
+// srf calibrate SCAN --method colmap        COLMAP's structure from motion on the object images
 // srf calibrate intrinsics --images DIR --pattern chessboard:9x6:0.025 --out camera.json
 
 #include <fmt/format.h>
 
+#include "calibrate/colmap_sfm.h"
 #include "calibrate/intrinsics.h"
 #include "calibrate/scan_calibration.h"
 #include "cli/command.h"
@@ -41,14 +43,52 @@ int RunIntrinsics(const IntrinsicsArgs& a) {
 
 struct ScanArgs {
   std::string scan;
+  std::string method = "target";
   bool force = false;
   calibrate::ScanCalibrationOptions defaults;
   OptionFlags flags;
+  calibrate::ColmapSfmOptions colmap_defaults;
+  OptionFlags colmap_flags;
 };
+
+int RunColmap(const ScanArgs& a) {
+  calibrate::ColmapSfmOptions options = a.colmap_defaults;
+  ApplyOptionFlags(a.colmap_flags, &options);
+  CheckOptions(options, "<command line>");
+  const auto r = calibrate::ColmapCalibrateScan(a.scan, options, a.force);
+  if (r.skipped) {
+    fmt::print("calibrate --method colmap: up to date (use --force to rerun)\n");
+    return 0;
+  }
+  fmt::print("COLMAP against {}, {} views\n", r.reference, r.views);
+  if (options.triangulate)
+    fmt::print(
+        "  point_triangulator with its poses: {} points, {} observations, reprojection "
+        "{:.3f} px (COLMAP), {:.3f} px (ours)\n",
+        r.triangulated_points, r.triangulated_observations, r.triangulated_error_px,
+        r.triangulated_own_error_px);
+  if (options.mapper)
+    fmt::print(
+        "  mapper: {} of {} views registered ({} models), {} points, reprojection {:.3f} "
+        "px; aligned (scale {:.4f}): centres RMS {:.2f} mm, max {:.2f} mm; rotation mean "
+        "{:.3f} deg, max {:.3f} deg\n",
+        r.registered, r.views, r.models, r.mapper_points, r.mapper_error_px,
+        r.acq_from_colmap.scale, r.centre_rms_mm, r.centre_max_mm, r.rotation_mean_deg,
+        r.rotation_max_deg);
+  fmt::print("  {}\n", r.rig_note);
+  fmt::print("wrote {}/calib/colmap_report.json and calib/colmap_sfm/\n", a.scan);
+  return 0;
+}
 
 int RunScan(const ScanArgs& a) {
   if (a.scan.empty())
     throw InputError("<command line>", "SCAN", "a scan folder, or the intrinsics subcommand");
+  // Each method's options belong to it: one given with the other method is an error.
+  const OptionFlags& other = a.method == "colmap" ? a.flags : a.colmap_flags;
+  if (!other.given.empty())
+    throw InputError("<command line>", FlagName(other.given.begin()->first),
+                     fmt::format("an option of the other method than --method {}", a.method));
+  if (a.method == "colmap") return RunColmap(a);
   calibrate::ScanCalibrationOptions options = a.defaults;
   ApplyOptionFlags(a.flags, &options);
   CheckOptions(options, "<command line>");
@@ -85,7 +125,16 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
                   "scan folder: targets/ in, calib/ out (rig.json, report.json, residuals.png, "
                   "ceres.txt, colmap/)");
   cal->add_flag("--force", scan_args->force, "rerun even when calib/ is up to date");
+  cal->add_option("--method", scan_args->method,
+                  "target: the rig from the target and sphere captures; colmap: COLMAP's "
+                  "structure from motion on hdr/ (all lamps summed), aligned to calib/rig.json "
+                  "(or to rig.yaml's nominal rig when there is none, and then written as "
+                  "calib/rig.json if every view registers), with point_triangulator on the "
+                  "reference poses; writes calib/colmap_report.json and calib/colmap_sfm/")
+      ->check(CLI::IsMember({"target", "colmap"}))
+      ->capture_default_str();
   AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
+  AddOptionFlags(cal, scan_args->colmap_defaults, &scan_args->colmap_flags);
   CLI::App* intr = cal->add_subcommand(
       "intrinsics", "Intrinsics of one camera from a folder of pattern images (OpenCV + Ceres)");
   auto args = std::make_shared<IntrinsicsArgs>();

@@ -1,0 +1,417 @@
+#include "calibrate/colmap_sfm.h"
+
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+
+#include <fmt/format.h>
+#include <Eigen/Geometry>
+
+#include "calibrate/scan_calibration.h"
+#include "core/check.h"
+#include "core/error.h"
+#include "core/image.h"
+#include "core/log.h"
+#include "core/options.h"
+#include "core/parallel.h"
+#include "core/process.h"
+#include "core/progress.h"
+#include "core/rig.h"
+#include "core/scan.h"
+
+namespace srf::calibrate {
+namespace {
+
+constexpr char kStage[] = "calibrate-colmap";
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string ViewName(const std::string& cam, int step) {
+  return fmt::format("{}/s{:03}.png", cam, step);
+}
+
+// Runs one COLMAP command; a non-zero exit is a RuntimeError pointing at its log.
+void Colmap(const std::vector<std::string>& args, const fs::path& log) {
+  std::vector<std::string> argv = {"colmap"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const ProcessResult r = RunProcess(argv, "colmap", log);
+  if (r.exit_code != 0)
+    throw RuntimeError(
+        fmt::format("colmap {} failed (exit {}); see {}", args[0], r.exit_code, log.string()));
+}
+
+struct DatabaseImage {
+  int image_id = 0, camera_id = 0;
+};
+
+// The images table of a COLMAP database: name -> (image id, camera id).
+std::map<std::string, DatabaseImage> ReadDatabaseImages(const fs::path& db_path) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    const std::string why = db ? sqlite3_errmsg(db) : "out of memory";
+    sqlite3_close(db);
+    throw InputError(db_path.string(), "database", "a COLMAP database (" + why + ")");
+  }
+  sqlite3_stmt* st = nullptr;
+  std::map<std::string, DatabaseImage> out;
+  if (sqlite3_prepare_v2(db, "SELECT image_id, name, camera_id FROM images", -1, &st, nullptr) !=
+      SQLITE_OK) {
+    const std::string why = sqlite3_errmsg(db);
+    sqlite3_close(db);
+    throw InputError(db_path.string(), "images", "a COLMAP images table (" + why + ")");
+  }
+  while (sqlite3_step(st) == SQLITE_ROW) {
+    const unsigned char* name = sqlite3_column_text(st, 1);
+    out[name ? reinterpret_cast<const char*>(name) : ""] = {sqlite3_column_int(st, 0),
+                                                            sqlite3_column_int(st, 2)};
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return out;
+}
+
+// Mean reprojection error over observations as COLMAP stores it (per point, over its track).
+double MeanObservationError(const ColmapModel& m, int64_t* observations) {
+  double sum = 0;
+  int64_t n = 0;
+  for (const auto& [id, p] : m.points) {
+    sum += p.error * double(p.track.size());
+    n += int64_t(p.track.size());
+  }
+  if (observations) *observations = n;
+  return n > 0 ? sum / double(n) : 0;
+}
+
+double AngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
+  return Eigen::AngleAxisd(a.conjugate() * b).angle() * 180 / M_PI;
+}
+
+}  // namespace
+
+std::string ColmapSfmOptions::Check() const {
+  if (max_features < 100) return "colmap_max_features must be at least 100";
+  if (!triangulate && !mapper) return "nothing to do: neither colmap_triangulate nor colmap_mapper";
+  if (min_matches < 5) return "colmap_min_matches must be at least 5";
+  return {};
+}
+
+Similarity3d AlignPoints(const std::vector<Eigen::Vector3d>& src,
+                         const std::vector<Eigen::Vector3d>& dst, const std::string& what) {
+  CHECK(src.size() == dst.size());
+  const int n = int(src.size());
+  Eigen::Matrix3Xd a(3, n), b(3, n);
+  for (int i = 0; i < n; ++i) {
+    a.col(i) = src[i];
+    b.col(i) = dst[i];
+  }
+  // Three points not on one line: the centred points have rank 2 or more.
+  bool enough = n >= 3;
+  if (enough) {
+    const Eigen::Matrix3Xd ac = a.colwise() - a.rowwise().mean();
+    const Eigen::Matrix3Xd bc = b.colwise() - b.rowwise().mean();
+    const Eigen::Vector3d sa = Eigen::JacobiSVD<Eigen::Matrix3Xd>(ac).singularValues();
+    const Eigen::Vector3d sb = Eigen::JacobiSVD<Eigen::Matrix3Xd>(bc).singularValues();
+    enough = sa[1] > 1e-9 * std::max(1.0, sa[0]) && sb[1] > 1e-9 * std::max(1.0, sb[0]);
+  }
+  if (!enough)
+    throw InputError(what, "camera centres",
+                     fmt::format("three or more not on one line to align ({} given)", n));
+  const Eigen::Matrix4d t = Eigen::umeyama(a, b, true);
+  Similarity3d s;
+  const Eigen::Matrix3d sr = t.topLeftCorner<3, 3>();
+  s.scale = std::cbrt(sr.determinant());
+  s.rotation = sr / s.scale;
+  s.translation = t.topRightCorner<3, 1>();
+  return s;
+}
+
+ColmapModel TransformModel(const ColmapModel& model, const Similarity3d& d) {
+  ColmapModel out = model;
+  const Eigen::Quaterniond r(d.rotation);
+  for (auto& [id, im] : out.images) {
+    // x_cam = R_c x + t_c with x = Rᵀ (y - t) / s; scaling x_cam by s keeps its projection.
+    const Eigen::Quaterniond q = (im.cam_from_world.rotation * r.conjugate()).normalized();
+    im.cam_from_world = Rigid3d(q, d.scale * im.cam_from_world.translation - (q * d.translation));
+  }
+  for (auto& [id, p] : out.points) p.xyz = d * p.xyz;
+  return out;
+}
+
+ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions& o, bool force) {
+  if (const std::string e = o.Check(); !e.empty())
+    throw InputError("<options>", "calibrate --method colmap", e);
+  ScanFolder scan = ScanFolder::Open(root);
+  ScanLock lock(root);
+  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  if (!fs::is_directory(scan.Path("hdr")))
+    throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
+
+  // The reference: calib/rig.json, unless an earlier run of this method wrote it.
+  ColmapSfmResult out;
+  const nlohmann::json* last = scan.LastRecord(kStage);
+  const bool ours =
+      last && last->contains("outputs") && (*last)["outputs"].contains("calib/rig.json");
+  const bool calibrated = fs::exists(scan.Path("calib/rig.json")) && !ours;
+  const CalibratedRig ref =
+      calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
+  out.reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
+  const int nc = ref.NumCameras(), ns = ref.steps, nd = ref.NumLampDirections();
+  if (nc != int(rig.cameras.size()) || ns != rig.turntable.steps ||
+      nd != int(rig.lamps.size()) * rig.NumArmPositions())
+    throw InputError(scan.Path("calib/rig.json").string(), "cameras",
+                     "the cameras, steps and lamps of rig.yaml");
+  out.views = ref.NumViews();
+
+  std::vector<std::string> inputs = {"rig.yaml", "hdr"};
+  if (calibrated) inputs.emplace_back("calib/rig.json");
+  StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
+  if (!force && scan.IsUpToDate(rec)) {
+    out.skipped = true;
+    return out;
+  }
+  const double t0 = Now();
+  const fs::path dir = scan.Path("calib/colmap_sfm");
+  const fs::path work = dir / "work";
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::create_directories(work / "images");
+
+  // Images: every lamp direction summed, so the texture is lit wherever a lamp reaches it.
+  {
+    Progress progress("colmap images", out.views);
+    ParallelFor(out.views, [&](int64_t v, int) {
+      const int c = ref.CameraOfView(int(v)), s = ref.StepOfView(int(v));
+      const std::string& cam = ref.cameras[c].id;
+      Image sum;
+      for (int d = 0; d < nd; ++d) {
+        const int lamps = int(rig.lamps.size());
+        const fs::path p =
+            scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps, d % lamps));
+        if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
+        Image img = ReadExr(p);
+        if (sum.data.empty()) {
+          sum = std::move(img);
+          continue;
+        }
+        if (img.width != sum.width || img.height != sum.height || img.channels != sum.channels)
+          throw InputError(p.string(), "size", "the size of the view's other images");
+        for (size_t i = 0; i < sum.data.size(); ++i) sum.data[i] += img.data[i];
+      }
+      if (sum.data.empty()) throw InputError(scan.Path("hdr").string(), "hdr", "lamp images");
+      WritePng(work / "images" / ViewName(cam, s), ToneMapForDetection(sum));
+      progress.Advance();
+    });
+  }
+
+  // Features, one extraction per rig camera so each COLMAP camera gets that camera's intrinsics.
+  const std::string db = (work / "database.db").string();
+  const std::string images = (work / "images").string();
+  {
+    Progress progress("colmap features and matches", nc + 1);
+    for (int c = 0; c < nc; ++c) {
+      const CameraIntrinsics& k = ref.cameras[c].intrinsics;
+      std::string list, params;
+      for (int s = 0; s < ns; ++s) list += ViewName(ref.cameras[c].id, s) + "\n";
+      for (double p : k.ColmapParams())
+        params += fmt::format("{}{:.17g}", params.empty() ? "" : ",", p);
+      const fs::path list_path = work / fmt::format("list_{}.txt", ref.cameras[c].id);
+      WriteFileAtomic(list_path, list);
+      Colmap({"feature_extractor", "--database_path", db, "--image_path", images,
+              "--image_list_path", list_path.string(), "--ImageReader.camera_model",
+              k.ColmapModel(), "--ImageReader.single_camera", "1", "--ImageReader.camera_params",
+              params, "--SiftExtraction.use_gpu", "0", "--SiftExtraction.max_num_features",
+              std::to_string(o.max_features)},
+             work / fmt::format("feature_extractor_{}.log", ref.cameras[c].id));
+      progress.Advance();
+    }
+    Colmap({"exhaustive_matcher", "--database_path", db, "--SiftMatching.use_gpu", "0"},
+           work / "exhaustive_matcher.log");
+    progress.Advance();
+  }
+  const auto db_images = ReadDatabaseImages(work / "database.db");
+
+  // The reference as a COLMAP model with the database's ids.
+  ColmapModel reference;
+  std::map<int, int> view_of_image;  // COLMAP image id -> view
+  for (int v = 0; v < out.views; ++v) {
+    const int c = ref.CameraOfView(v), s = ref.StepOfView(v);
+    const std::string name = ViewName(ref.cameras[c].id, s);
+    const auto it = db_images.find(name);
+    if (it == db_images.end())
+      throw RuntimeError(fmt::format("colmap feature_extractor did not add {} to {}", name, db));
+    const CameraIntrinsics& k = ref.cameras[c].intrinsics;
+    ColmapCamera& cc = reference.cameras[it->second.camera_id];
+    if (cc.id != 0 && cc.params != k.ColmapParams())
+      throw RuntimeError(fmt::format("{}: COLMAP camera {} holds images of two rig cameras", db,
+                                     it->second.camera_id));
+    cc = {it->second.camera_id, k.ColmapModel(), k.width, k.height, k.ColmapParams()};
+    ColmapImage im;
+    im.id = it->second.image_id;
+    im.camera_id = cc.id;
+    im.name = name;
+    im.cam_from_world = ref.cam_from_acq[v];
+    reference.images[im.id] = im;
+    view_of_image[im.id] = v;
+  }
+  WriteColmapText(reference, work / "reference");
+
+  nlohmann::json rep;
+  rep["version"] = 1;
+  rep["method"] = "colmap";
+  rep["reference"] = out.reference;
+  rep["views"] = out.views;
+  rep["options"] = OptionsToJson(o);
+
+  if (o.triangulate) {
+    fs::create_directories(work / "triangulated");
+    Colmap({"point_triangulator", "--database_path", db, "--image_path", images, "--input_path",
+            (work / "reference").string(), "--output_path", (work / "triangulated").string()},
+           work / "point_triangulator.log");
+    ColmapConvert(work / "triangulated", work / "triangulated_txt", "TXT",
+                  work / "model_converter_triangulated.log");
+    const ColmapModel tri = ReadColmapText(work / "triangulated_txt");
+    out.triangulated_points = int(tri.points.size());
+    out.triangulated_error_px = MeanObservationError(tri, &out.triangulated_observations);
+    // Our own projection of every observation: reference intrinsics and poses, pixel centres at
+    // (0, 0) (COLMAP's at (0.5, 0.5)).
+    double sum = 0;
+    int64_t n = 0;
+    for (const auto& [id, p] : tri.points)
+      for (const auto& [image_id, idx] : p.track) {
+        const auto v = view_of_image.find(image_id);
+        const ColmapImage& im = tri.images.at(image_id);
+        if (v == view_of_image.end() || idx < 0 || idx >= int(im.points2d.size())) continue;
+        Eigen::Vector2d uv;
+        if (!ref.Intrinsics(v->second).Project(ref.cam_from_acq[v->second] * p.xyz, &uv)) continue;
+        sum += (uv - (im.points2d[idx] - Eigen::Vector2d(0.5, 0.5))).norm();
+        ++n;
+      }
+    out.triangulated_own_error_px = n > 0 ? sum / double(n) : 0;
+    for (const auto& [id, im] : tri.images)
+      out.triangulated_pose_change_m = std::max(
+          out.triangulated_pose_change_m,
+          (im.cam_from_world.Center() - reference.images.at(id).cam_from_world.Center()).norm());
+    rep["triangulation"] = {{"points", out.triangulated_points},
+                            {"observations", out.triangulated_observations},
+                            {"mean_reprojection_px", out.triangulated_error_px},
+                            {"own_mean_reprojection_px", out.triangulated_own_error_px},
+                            {"pose_change_m", out.triangulated_pose_change_m}};
+  }
+
+  ColmapModel aligned;
+  if (o.mapper) {
+    fs::create_directories(work / "sparse");
+    std::vector<std::string> args = {"mapper",
+                                     "--database_path",
+                                     db,
+                                     "--image_path",
+                                     images,
+                                     "--output_path",
+                                     (work / "sparse").string(),
+                                     "--Mapper.min_num_matches",
+                                     std::to_string(o.min_matches)};
+    if (!o.refine_intrinsics)
+      for (const char* f : {"--Mapper.ba_refine_focal_length", "--Mapper.ba_refine_extra_params"})
+        args.insert(args.end(), {f, "0"});
+    Colmap(args, work / "mapper.log");
+    ColmapModel best;
+    for (int m = 0; fs::is_directory(work / "sparse" / std::to_string(m)); ++m) {
+      const fs::path txt = work / fmt::format("sparse_txt/{}", m);
+      ColmapConvert(work / "sparse" / std::to_string(m), txt, "TXT",
+                    work / fmt::format("model_converter_sparse_{}.log", m));
+      ColmapModel model = ReadColmapText(txt);
+      ++out.models;
+      if (model.images.size() > best.images.size()) best = std::move(model);
+    }
+    if (best.images.empty())
+      throw RuntimeError(fmt::format("colmap mapper reconstructed no model from {} views; see {}",
+                                     out.views, (work / "mapper.log").string()));
+    out.registered = int(best.images.size());
+    out.mapper_points = int(best.points.size());
+    out.mapper_error_px = MeanObservationError(best, nullptr);
+    std::vector<Eigen::Vector3d> src, dst;
+    std::vector<int> views;
+    for (const auto& [id, im] : best.images) {
+      const auto v = view_of_image.find(id);
+      if (v == view_of_image.end())
+        throw RuntimeError(fmt::format("colmap mapper registered an unknown image {}", im.name));
+      src.push_back(im.cam_from_world.Center());
+      dst.push_back(ref.cam_from_acq[v->second].Center());
+      views.push_back(v->second);
+    }
+    out.acq_from_colmap = AlignPoints(src, dst, (work / "sparse").string());
+    aligned = TransformModel(best, out.acq_from_colmap);
+    double sq = 0, rot = 0;
+    int i = 0;
+    for (const auto& [id, im] : aligned.images) {
+      const Rigid3d& r = ref.cam_from_acq[views[i]];
+      const double e = (im.cam_from_world.Center() - r.Center()).norm();
+      sq += e * e;
+      out.centre_max_mm = std::max(out.centre_max_mm, 1e3 * e);
+      const double a = AngleDeg(im.cam_from_world.rotation, r.rotation);
+      rot += a;
+      out.rotation_max_deg = std::max(out.rotation_max_deg, a);
+      ++i;
+    }
+    out.centre_rms_mm = 1e3 * std::sqrt(sq / double(views.size()));
+    out.rotation_mean_deg = rot / double(views.size());
+    WriteColmapText(aligned, dir);
+    const Eigen::Quaterniond q(out.acq_from_colmap.rotation);
+    rep["mapper"] = {{"models", out.models},
+                     {"registered", out.registered},
+                     {"points", out.mapper_points},
+                     {"mean_reprojection_px", out.mapper_error_px},
+                     {"scale", out.acq_from_colmap.scale},
+                     {"acq_from_colmap_rotation_xyzw", {q.x(), q.y(), q.z(), q.w()}},
+                     {"acq_from_colmap_translation_m",
+                      {out.acq_from_colmap.translation.x(), out.acq_from_colmap.translation.y(),
+                       out.acq_from_colmap.translation.z()}},
+                     {"centre_rms_mm", out.centre_rms_mm},
+                     {"centre_max_mm", out.centre_max_mm},
+                     {"rotation_mean_deg", out.rotation_mean_deg},
+                     {"rotation_max_deg", out.rotation_max_deg}};
+  }
+
+  // A calibration of its own only where the scan has none and COLMAP posed every view.
+  std::vector<std::string> outputs = {"calib/colmap_report.json", "calib/colmap_sfm"};
+  if (calibrated) {
+    out.rig_note = "kept calib/rig.json (the reference)";
+  } else if (!o.mapper) {
+    out.rig_note = "no mapper run: calib/rig.json not written";
+  } else if (out.registered < out.views) {
+    out.rig_note = fmt::format("COLMAP registered {} of {} views: calib/rig.json not written",
+                               out.registered, out.views);
+  } else {
+    CalibratedRig cr = ref;
+    for (const auto& [id, im] : aligned.images) {
+      const int v = view_of_image.at(id);
+      cr.cam_from_acq[v] = im.cam_from_world;
+      if (o.refine_intrinsics) {
+        const ColmapCamera& cc = aligned.cameras.at(im.camera_id);
+        cr.cameras[ref.CameraOfView(v)].intrinsics = CameraIntrinsics::FromColmap(
+            cc.model, cc.params, cc.width, cc.height, (dir / "cameras.txt").string());
+      }
+    }
+    if (const std::string e = cr.Check(); !e.empty())
+      throw RuntimeError("the rig from COLMAP's poses is not valid: " + e);
+    WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
+    outputs.emplace_back("calib/rig.json");
+    out.rig_written = true;
+    out.rig_note = "wrote calib/rig.json from COLMAP's poses aligned to the nominal rig";
+  }
+  rep["rig_written"] = out.rig_written;
+  rep["rig_note"] = out.rig_note;
+  out.seconds = Now() - t0;
+  rep["seconds"] = out.seconds;
+  out.report = rep;
+  WriteFileAtomic(scan.Path("calib/colmap_report.json"), rep.dump(2) + "\n");
+  scan.FinishStage(rec, outputs);
+  return out;
+}
+
+}  // namespace srf::calibrate

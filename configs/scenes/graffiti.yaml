@@ -1,0 +1,34 @@
+# A structure-from-motion subject: a can wrapped in OpenCV's graffiti photograph and a ball in its
+# baboon, off the table axis, on a wooden base (Debian opencv-doc images, read in place). A doll
+# turning under lamps fixed to the room looks nearly the same at every table step (its parts are
+# solids of revolution), so COLMAP's mapper explains it with cameras that hardly move; this
+# object's texture is unique around the axis (srf calibrate --method colmap, its test).
+# Acq frame, metres, z up. Schema: sim/scene.h.
+scene:
+  name: graffiti
+  backdrop_radiance: 0.01
+  backlight_radiance: 2.0
+  lamp_intensity: 4.0
+parts:
+  - name: base
+    pose: {translation_m: [0, 0, 0.01]}
+    shapes: [{type: cylinder, radius_m: 0.08, height_m: 0.02}]
+    material:
+      diffuse: {texture: wood, a: [0.55, 0.35, 0.18], b: [0.33, 0.19, 0.08], scale_m: 0.006}
+  - name: can
+    pose: {translation_m: [0, 0, 0.1]}
+    shapes: [{type: cylinder, radius_m: 0.045, height_m: 0.16}]
+    material:
+      diffuse:
+        texture: image
+        file: /usr/share/doc/opencv-doc/examples/data/graf1.png
+        mapping: cylindrical
+        scale_m: 0.16
+  - name: ball
+    pose: {translation_m: [0.03, 0.05, 0.05]}
+    shapes: [{type: sphere, radius_m: 0.03}]
+    material:
+      diffuse:
+        texture: image
+        file: /usr/share/doc/opencv-doc/examples/data/baboon.jpg
+        mapping: spherical
