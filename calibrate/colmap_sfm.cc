@@ -344,22 +344,44 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
       dst.push_back(ref.cam_from_acq[v->second].Center());
       views.push_back(v->second);
     }
-    out.acq_from_colmap = AlignPoints(src, dst, (work / "sparse").string());
+    // A misregistered view (a mirror or turned pose the mapper settled on) would pull the fit:
+    // refit on the views within 3x the median distance (at least 1 mm), three times.
+    const int n = int(src.size());
+    std::vector<char> inlier(n, 1);
+    std::vector<double> err(n);
+    for (int round = 0; round < 3; ++round) {
+      std::vector<Eigen::Vector3d> a, b;
+      for (int i = 0; i < n; ++i)
+        if (inlier[i]) a.push_back(src[i]), b.push_back(dst[i]);
+      out.acq_from_colmap = AlignPoints(a, b, (work / "sparse").string());
+      for (int i = 0; i < n; ++i) err[i] = (out.acq_from_colmap * src[i] - dst[i]).norm();
+      std::vector<double> sorted = err;
+      std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+      out.centre_median_mm = 1e3 * sorted[n / 2];
+      const double limit = std::max(3 * sorted[n / 2], 1e-3);
+      for (int i = 0; i < n; ++i) inlier[i] = err[i] <= limit;
+    }
     aligned = TransformModel(best, out.acq_from_colmap);
     double sq = 0, rot = 0;
     int i = 0;
+    nlohmann::json outliers = nlohmann::json::array();
     for (const auto& [id, im] : aligned.images) {
       const Rigid3d& r = ref.cam_from_acq[views[i]];
-      const double e = (im.cam_from_world.Center() - r.Center()).norm();
-      sq += e * e;
-      out.centre_max_mm = std::max(out.centre_max_mm, 1e3 * e);
       const double a = AngleDeg(im.cam_from_world.rotation, r.rotation);
+      if (!inlier[i]) {
+        outliers.push_back({{"image", im.name}, {"centre_mm", 1e3 * err[i]}, {"rotation_deg", a}});
+        ++i;
+        continue;
+      }
+      ++out.inliers;
+      sq += err[i] * err[i];
+      out.centre_max_mm = std::max(out.centre_max_mm, 1e3 * err[i]);
       rot += a;
       out.rotation_max_deg = std::max(out.rotation_max_deg, a);
       ++i;
     }
-    out.centre_rms_mm = 1e3 * std::sqrt(sq / double(views.size()));
-    out.rotation_mean_deg = rot / double(views.size());
+    out.centre_rms_mm = 1e3 * std::sqrt(sq / double(out.inliers));
+    out.rotation_mean_deg = rot / double(out.inliers);
     WriteColmapText(aligned, dir);
     const Eigen::Quaterniond q(out.acq_from_colmap.rotation);
     rep["mapper"] = {{"models", out.models},
@@ -371,6 +393,9 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
                      {"acq_from_colmap_translation_m",
                       {out.acq_from_colmap.translation.x(), out.acq_from_colmap.translation.y(),
                        out.acq_from_colmap.translation.z()}},
+                     {"inliers", out.inliers},
+                     {"outliers", outliers},
+                     {"centre_median_mm", out.centre_median_mm},
                      {"centre_rms_mm", out.centre_rms_mm},
                      {"centre_max_mm", out.centre_max_mm},
                      {"rotation_mean_deg", out.rotation_mean_deg},
@@ -383,9 +408,11 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     out.rig_note = "kept calib/rig.json (the reference)";
   } else if (!o.mapper) {
     out.rig_note = "no mapper run: calib/rig.json not written";
-  } else if (out.registered < out.views) {
-    out.rig_note = fmt::format("COLMAP registered {} of {} views: calib/rig.json not written",
-                               out.registered, out.views);
+  } else if (out.inliers < out.views) {
+    out.rig_note = fmt::format(
+        "COLMAP registered {} of {} views, {} agreeing with the nominal rig: calib/rig.json not "
+        "written",
+        out.registered, out.views, out.inliers);
   } else {
     CalibratedRig cr = ref;
     for (const auto& [id, im] : aligned.images) {

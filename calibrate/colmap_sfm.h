@@ -18,7 +18,9 @@
 //   sparse/N/              `mapper` (free structure from motion, intrinsics held at the
 //                          reference's unless refine_intrinsics); the largest model is used
 // The mapper's camera centres c_i are aligned to the reference's r_i by the similarity
-// r ≈ s R c + t minimising Σ |r_i - (s R c_i + t)|² (Umeyama 1991, Eigen::umeyama); an aligned
+// r ≈ s R c + t minimising Σ |r_i - (s R c_i + t)|² (Umeyama 1991, Eigen::umeyama), refitted
+// three times on the views within 3x the median distance (misregistered views are outliers and
+// are reported as such, not averaged in); an aligned
 // pose is cam_from_acq = (R_c Rᵀ, s t_c - R_c Rᵀ t) for COLMAP's cam_from_world (R_c, t_c), whose
 // projections are those of COLMAP's. Outputs:
 //   calib/colmap_sfm/{cameras,images,points3D}.txt  the mapper's model in the acq frame
@@ -26,8 +28,8 @@
 //                             centre agreement (RMS, max, mm), rotation agreement (deg), scale;
 //                             the triangulation's points and reprojection error
 //   calib/rig.json            only when the reference is the nominal rig and every view is
-//                             registered: COLMAP's aligned poses, the reference's intrinsics
-//                             (COLMAP's when refined), table angles and lamps
+//                             registered and an inlier: COLMAP's aligned poses, the reference's
+//                             intrinsics (COLMAP's when refined), table angles and lamps
 // The stage is recorded in scan.json as "calibrate-colmap".
 
 #include <string>
@@ -94,10 +96,12 @@ struct ColmapSfmResult {
   int models = 0;  // reconstructions the mapper made
   int registered = 0;
   int mapper_points = 0;
-  double mapper_error_px = 0;  // COLMAP's, mean over observations
-  Similarity3d acq_from_colmap;
-  double centre_rms_mm = 0, centre_max_mm = 0;
-  double rotation_mean_deg = 0, rotation_max_deg = 0;
+  double mapper_error_px = 0;    // COLMAP's, mean over observations
+  Similarity3d acq_from_colmap;  // fitted on the inliers
+  int inliers = 0;               // views within 3x the median centre distance (at least 1 mm)
+  double centre_median_mm = 0;   // over every registered view
+  double centre_rms_mm = 0, centre_max_mm = 0;         // over the inliers
+  double rotation_mean_deg = 0, rotation_max_deg = 0;  // over the inliers
   bool rig_written = false;
   std::string rig_note;  // why calib/rig.json was or was not written
   nlohmann::json report;

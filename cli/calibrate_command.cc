@@ -69,12 +69,12 @@ int RunColmap(const ScanArgs& a) {
         r.triangulated_own_error_px);
   if (options.mapper)
     fmt::print(
-        "  mapper: {} of {} views registered ({} models), {} points, reprojection {:.3f} "
-        "px; aligned (scale {:.4f}): centres RMS {:.2f} mm, max {:.2f} mm; rotation mean "
-        "{:.3f} deg, max {:.3f} deg\n",
+        "  mapper: {} of {} views registered ({} models), {} points, reprojection {:.3f} px\n"
+        "  aligned (scale {:.4f}): {} views agree (median centre {:.2f} mm); over them centres "
+        "RMS {:.2f} mm, max {:.2f} mm, rotation mean {:.3f} deg, max {:.3f} deg\n",
         r.registered, r.views, r.models, r.mapper_points, r.mapper_error_px,
-        r.acq_from_colmap.scale, r.centre_rms_mm, r.centre_max_mm, r.rotation_mean_deg,
-        r.rotation_max_deg);
+        r.acq_from_colmap.scale, r.inliers, r.centre_median_mm, r.centre_rms_mm, r.centre_max_mm,
+        r.rotation_mean_deg, r.rotation_max_deg);
   fmt::print("  {}\n", r.rig_note);
   fmt::print("wrote {}/calib/colmap_report.json and calib/colmap_sfm/\n", a.scan);
   return 0;

@@ -41,6 +41,9 @@ srf_add_test(srf_calibrate_tests SOURCES calibrate/colmap_test.cc calibrate/intr
 # The calibration stage on simulated target and sphere captures (sim renders, calibrate solves).
 srf_add_test(srf_calibrate_scan_tests SOURCES calibrate/scan_calibration_test.cc
   LIBS srf_calibrate srf_sim LABEL e2e)
+# srf calibrate --method colmap: the colmap program on a simulated textured scan (1.5 min).
+srf_add_test(srf_calibrate_colmap_tests SOURCES calibrate/colmap_sfm_test.cc
+  LIBS srf_calibrate srf_sim LABEL e2e)
 
 srf_add_test(srf_hw_tests
   SOURCES hw/aravis_camera_test.cc hw/devices_test.cc hw/gpio_test.cc hw/tic_test.cc

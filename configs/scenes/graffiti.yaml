@@ -12,20 +12,20 @@ scene:
 parts:
   - name: base
     pose: {translation_m: [0, 0, 0.01]}
-    shapes: [{type: cylinder, radius_m: 0.08, height_m: 0.02}]
+    shapes: [{type: box, size_m: [0.2, 0.16, 0.02]}]
     material:
       diffuse: {texture: wood, a: [0.55, 0.35, 0.18], b: [0.33, 0.19, 0.08], scale_m: 0.006}
   - name: can
-    pose: {translation_m: [0, 0, 0.1]}
-    shapes: [{type: cylinder, radius_m: 0.045, height_m: 0.16}]
+    pose: {translation_m: [0, 0, 0.12]}
+    shapes: [{type: box, size_m: [0.14, 0.1, 0.2]}]
     material:
       diffuse:
         texture: image
         file: /usr/share/doc/opencv-doc/examples/data/graf1.png
         mapping: cylindrical
-        scale_m: 0.16
+        scale_m: 0.2
   - name: ball
-    pose: {translation_m: [0.03, 0.05, 0.05]}
+    pose: {translation_m: [0.04, 0.08, 0.05]}
     shapes: [{type: sphere, radius_m: 0.03}]
     material:
       diffuse:
