@@ -261,7 +261,8 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   WriteColmapText(reference, work / "reference");
 
   nlohmann::json rep;
-  rep["version"] = 1;
+  rep["format"] = "srfkit-colmap-report";
+  rep["format_version"] = 1;
   rep["method"] = "colmap";
   rep["reference"] = out.reference;
   rep["views"] = out.views;

@@ -127,10 +127,10 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
   cal->add_flag("--force", scan_args->force, "rerun even when calib/ is up to date");
   cal->add_option("--method", scan_args->method,
                   "target: the rig from the target and sphere captures; colmap: COLMAP's "
-                  "structure from motion on hdr/ (all lamps summed), aligned to calib/rig.json "
-                  "(or to rig.yaml's nominal rig when there is none, and then written as "
-                  "calib/rig.json if every view registers), with point_triangulator on the "
-                  "reference poses; writes calib/colmap_report.json and calib/colmap_sfm/")
+                  "structure from motion on hdr/ (all lamps summed) with point_triangulator on "
+                  "the reference poses, aligned to calib/rig.json, or to rig.yaml's nominal rig "
+                  "when there is none and then written as calib/rig.json when every view "
+                  "registers and agrees; writes calib/colmap_report.json and calib/colmap_sfm/")
       ->check(CLI::IsMember({"target", "colmap"}))
       ->capture_default_str();
   AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
