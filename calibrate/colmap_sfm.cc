@@ -148,6 +148,11 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
   const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  // Before anything of an earlier run is removed.
+  if (FindProgram("colmap").empty())
+    throw RuntimeError(
+        "the program 'colmap' is not installed (Debian package 'colmap'; scripts/install-deps "
+        "installs it)");
   if (!fs::is_directory(scan.Path("hdr")))
     throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
 

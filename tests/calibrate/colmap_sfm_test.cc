@@ -103,8 +103,10 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   EXPECT_NEAR(r.triangulated_own_error_px, r.triangulated_error_px, 0.05);
   EXPECT_LT(r.triangulated_pose_change_m, 1e-9);  // the poses are held
   // Free structure from motion aligned to the truth. The mapper is not deterministic over its
-  // threads: runs measured (registered, agreeing, median, RMS over the agreeing, rotation)
-  // 72, 72, -, 15.4 mm, 0.72 deg and 72, -, -, 259 mm over all with a view turned by 120 deg.
+  // threads: runs measured (registered, agreeing, median, RMS and max over the agreeing, mean
+  // rotation) 72, 64, 5.63 mm, 6.74 mm, 14.3 mm, 0.42 deg and 72, 69, 5.61 mm, 6.32 mm, 12.9
+  // mm, 0.40 deg; before the refit on the agreeing views one run gave 259 mm RMS over all views
+  // with one view turned by 120 deg.
   EXPECT_GE(r.registered, 66);
   EXPECT_LT(r.mapper_error_px, 1.0);
   EXPECT_GE(r.inliers, 60);
@@ -122,15 +124,16 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   // Unchanged inputs and options: up to date.
   EXPECT_TRUE(ColmapCalibrateScan(dir, o, false).skipped);
 
-  // Without colmap in PATH, a clear error naming the program.
+  // Without colmap in PATH, a clear error naming the program, and the last run's output kept.
   const std::string path = std::getenv("PATH");
   setenv("PATH", "/nonexistent", 1);
   try {
     ColmapCalibrateScan(dir, o, true);
     ADD_FAILURE() << "ran without colmap";
   } catch (const RuntimeError& e) {
-    EXPECT_NE(std::string(e.what()).find("colmap"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'colmap'"), std::string::npos) << e.what();
   }
+  EXPECT_TRUE(fs::exists(dir / "calib/colmap_sfm/images.txt"));
   setenv("PATH", path.c_str(), 1);
   fs::remove_all(dir);
 }
