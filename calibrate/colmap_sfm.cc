@@ -156,12 +156,15 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   if (!fs::is_directory(scan.Path("hdr")))
     throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
 
-  // The reference: calib/rig.json, unless an earlier run of this method wrote it.
+  // The reference: calib/rig.json, unless an earlier run of this method wrote it (the file still
+  // has the digest that run recorded).
   ColmapSfmResult out;
+  const bool have_rig = fs::exists(scan.Path("calib/rig.json"));
   const nlohmann::json* last = scan.LastRecord(kStage);
-  const bool ours =
-      last && last->contains("outputs") && (*last)["outputs"].contains("calib/rig.json");
-  const bool calibrated = fs::exists(scan.Path("calib/rig.json")) && !ours;
+  const bool ours = have_rig && last && last->contains("outputs") &&
+                    (*last)["outputs"].contains("calib/rig.json") &&
+                    (*last)["outputs"]["calib/rig.json"] == Sha256File(scan.Path("calib/rig.json"));
+  const bool calibrated = have_rig && !ours;
   const CalibratedRig ref =
       calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
   out.reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
