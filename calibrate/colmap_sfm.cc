@@ -97,6 +97,7 @@ std::string ColmapSfmOptions::Check() const {
   if (max_features < 100) return "colmap_max_features must be at least 100";
   if (!triangulate && !mapper) return "nothing to do: neither colmap_triangulate nor colmap_mapper";
   if (min_matches < 5) return "colmap_min_matches must be at least 5";
+  if (!(max_median_mm > 0)) return "colmap_max_median_mm must be positive";
   return {};
 }
 
@@ -422,6 +423,11 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
         "COLMAP registered {} of {} views, {} agreeing with the nominal rig: calib/rig.json not "
         "written",
         out.registered, out.views, out.inliers);
+  } else if (out.centre_median_mm > o.max_median_mm) {
+    out.rig_note = fmt::format(
+        "COLMAP's camera centres are {:.1f} mm from the nominal rig's (median; more than "
+        "colmap_max_median_mm {}): calib/rig.json not written",
+        out.centre_median_mm, o.max_median_mm);
   } else {
     CalibratedRig cr = ref;
     for (const auto& [id, im] : aligned.images) {

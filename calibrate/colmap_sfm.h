@@ -27,8 +27,9 @@
 //   calib/colmap_report.json  (docs/FORMATS.md) registered views, COLMAP's reprojection error,
 //                             centre agreement (RMS, max, mm), rotation agreement (deg), scale;
 //                             the triangulation's points and reprojection error
-//   calib/rig.json            only when the reference is the nominal rig and every view is
-//                             registered and an inlier: COLMAP's aligned poses, the reference's
+//   calib/rig.json            only when the reference is the nominal rig, every view is
+//                             registered and an inlier, and the median centre distance is
+//                             below max_median_mm: COLMAP's aligned poses, the reference's
 //                             intrinsics (COLMAP's when refined), table angles and lamps
 // The stage is recorded in scan.json as "calibrate-colmap".
 
@@ -51,6 +52,10 @@ struct ColmapSfmOptions {
   bool mapper = true;              // free structure from motion, aligned to the reference
   bool refine_intrinsics = false;  // let the mapper refine focal length and distortion
   int min_matches = 15;            // the mapper's least matches for an image pair
+  // calib/rig.json is written only when the aligned centres' median distance from the nominal
+  // rig's is below this: a mapper model that went wrong as a whole (the doll's, 858 mm) has every
+  // view near the median.
+  double max_median_mm = 25;
   template <typename V>
   void Visit(V&& v) {
     v("colmap_max_features", max_features, "COLMAP: SIFT features per image");
@@ -61,6 +66,9 @@ struct ColmapSfmOptions {
     v("colmap_refine_intrinsics", refine_intrinsics,
       "COLMAP: let the mapper refine focal length and distortion");
     v("colmap_min_matches", min_matches, "COLMAP: the mapper's least matches for an image pair");
+    v("colmap_max_median_mm", max_median_mm,
+      "COLMAP: largest median camera centre distance from the nominal rig for writing "
+      "calib/rig.json");
   }
   std::string Check() const;
 };

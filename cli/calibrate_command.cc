@@ -130,7 +130,8 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
                   "structure from motion on hdr/ (all lamps summed) with point_triangulator on "
                   "the reference poses, aligned to calib/rig.json, or to rig.yaml's nominal rig "
                   "when there is none and then written as calib/rig.json when every view "
-                  "registers and agrees; writes calib/colmap_report.json and calib/colmap_sfm/")
+                  "registers and agrees (--colmap-max-median-mm); writes calib/colmap_report.json "
+                  "and calib/colmap_sfm/")
       ->check(CLI::IsMember({"target", "colmap"}))
       ->capture_default_str();
   AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
