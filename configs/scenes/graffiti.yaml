@@ -1,9 +1,10 @@
 # A structure-from-motion subject: a box wrapped (cylindrical mapping) in OpenCV's graffiti
 # photograph and a ball in its baboon, off the table axis, on a wooden slab (Debian opencv-doc
 # images, read in place). A doll turning under lamps fixed to the room looks nearly the same at
-# every table step (its parts are solids of revolution), and so does a textured can's outline, so
-# COLMAP's mapper explains them with cameras that hardly move; boxes change their outline with the
-# table angle and this texture is unique around the axis (srf calibrate --method colmap, its test).
+# every table step (its parts are solids of revolution), and COLMAP's mapper explains it with
+# cameras that hardly move; the same texture on a can (whose outline does not change either) left
+# the mapper's centres 62 mm RMS from the truth. Boxes change their outline with the table angle
+# and this texture is unique around the axis (srf calibrate --method colmap, its test).
 # Acq frame, metres, z up. Schema: sim/scene.h.
 scene:
   name: graffiti
