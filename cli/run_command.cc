@@ -203,6 +203,12 @@ int Run(const RunArgs& a) {
         req.rig_path = a.rig;
         req.scan = scan;
         req.resume = fs::exists(scan / "journal.jsonl");
+        // A resumed capture runs on the scan's own rig file: the devices must be the same ones.
+        if (req.resume && ReadFile(a.rig) != ReadFile(scan / "rig.yaml"))
+          throw InputError(
+              scan.string(), "rig.yaml",
+              "the rig file given with --rig, to resume its capture (it differs from " + a.rig +
+                  ")");
         req.options = capture;
         req.show_progress = !IsQuiet();
         const acquire::CaptureSummary s = CaptureOnRig(rig, req, {a.sim_speed, a.yes});
