@@ -114,13 +114,17 @@ void ExpectLampsEqualBruteForce(const Rig& rig, const BlendOptions& options) {
   const bool failed_before = ::testing::Test::HasFailure();
   std::mt19937_64 rng(11);
   std::uniform_int_distribution<int> kd(1, 8), vd(0, views.size() - 1);
-  BlendStats indexed, brute;
+  // Random directions and near ties counted apart: every random query is a regular blend.
+  BlendStats indexed, brute, tie_indexed, tie_brute;
   double worst = 0;
   const int n = 5000;
+  int ties = 0;
   for (int q = 0; q < n; ++q) {
     const int view = vd(rng), k = kd(rng);
     Eigen::Vector3d l = RandomUnit(rng);
-    if (q % 4 == 0) {
+    const bool tie = q % 4 == 0;
+    if (tie) {
+      ++ties;
       // Halfway between two lamps: a tie in angle up to rounding, which the order must break
       // the same way in both searches.
       std::uniform_int_distribution<int> jd(0, lamps.NumLamps(view) - 1);
@@ -128,14 +132,15 @@ void ExpectLampsEqualBruteForce(const Rig& rig, const BlendOptions& options) {
       if (!l.allFinite()) l = RandomUnit(rng);
     }
     BlendList a, b;
-    lamps.Blend(view, l, k, &a, &indexed);
-    lamps.BlendBruteForce(view, l, k, &b, &brute);
+    lamps.Blend(view, l, k, &a, tie ? &tie_indexed : &indexed);
+    lamps.BlendBruteForce(view, l, k, &b, tie ? &tie_brute : &brute);
     ExpectWellFormed(a, k);
     worst = std::max(worst, ExpectSame(a, b));
     if (::testing::Test::HasFailure() && !failed_before) FAIL() << "query " << q;
   }
   ExpectSameStats(indexed, brute);
-  EXPECT_GT(indexed.regular, n / 2);
+  ExpectSameStats(tie_indexed, tie_brute);
+  EXPECT_EQ(indexed.regular, n - ties);
   std::printf("[ %s ] %d lamp queries: max |w_indexed - w_brute| = %.3g, exhaustive %lld\n",
               rig.name.c_str(), n, worst, (long long)indexed.exhaustive);
 }
