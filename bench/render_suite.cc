@@ -250,51 +250,115 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
     stretch.scale = {1.6, 1.0, 1.0};
     stretch.axes = Eigen::AngleAxisd(std::numbers::pi / 4, Eigen::Vector3d::UnitY());
     stretch.center_m = {-0.022, 0, 0.17};
-    // The braid hangs at −x: the view from the table's opposite side sees it.
+    // The braid hangs at −x: the view from the table's opposite side sees it. Every lamp
+    // direction of that table step lights it in turn; the braid's pixels are split by the truth's
+    // shadow ray at the pixel centre (in the warped scene). Captured reflectance carries the rest
+    // pose's shadows, which no direction mapping moves with the surface (an affine warp maps the
+    // rest ray along J⁻¹ l onto the warped ray along l, so the inverse Jacobian finds the warped
+    // shadows of nearby geometry, L does not): the material's appearance, which the claim is
+    // about, is measured on the lit pixels; the shadowed ones are reported beside. The first
+    // lamp's figures on all braid pixels are those of the single-light measurement this replaced
+    // (that lamp leaves 97 % of the braid in shadow).
     const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
-    const Eigen::Vector3d light = cr.lamp_in_acq[bstep][lamp];
+    const std::vector<Eigen::Vector3d>& lights = cr.lamp_in_acq[bstep];
+    const std::vector<std::string> mappings = {"rigid", "rigid_bisector", "inverse_jacobian",
+                                               "none"};
     for (const auto& [wname, warp] : std::vector<std::pair<std::string, Warp>>{
              {"shear", Warp({shear})}, {"stretch", Warp({stretch})}}) {
       const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
       const sim::Tracer warped(world->scene(), world->tracer().options(), &map);
-      FrameSpec f = ViewFrame(scene, bview);
-      f.warp = warp;
-      f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-      Image alpha;
-      std::vector<int32_t> material;
-      const Image truth = TruthImage(warped, f.camera.intrinsics, f.camera.cam_from_object, light,
-                                     lamp_intensity, &alpha, &material);
-      std::vector<uint8_t> object = render::testing::ObjectMask(alpha), braid_mask = object;
-      int64_t braid_pixels = 0;
-      for (size_t i = 0; i < braid_mask.size(); ++i) {
-        braid_mask[i] = braid_mask[i] && material[i] == braid;
-        braid_pixels += braid_mask[i];
-      }
-      double psnr_l = 0, psnr_l_all = 0;
-      for (const char* mapping : {"rigid", "inverse_jacobian", "none"}) {
-        RenderOptions mo = ro;
-        mo.mapping = mapping;
-        FrameRenderer r(scene, mo);
-        Image img;
-        r.Render(f, &img);
-        // The braid's error against the whole object's peak: its own peak is a dim highlight.
-        const double pb = render::testing::ObjectPsnr(img, truth, braid_mask,
-                                                      render::testing::MaskPeak(truth, object));
-
-        const double pa = render::testing::ObjectPsnr(img, truth, object);
-        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the braid", wname, mapping), pb, "dB");
-        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object", wname, mapping), pa, "dB");
-        if (std::string(mapping) == "rigid") {
-          psnr_l = pb;
-          psnr_l_all = pa;
-        } else {
-          rep->AddTarget(fmt::format("{}: L minus {} on the braid", wname, mapping), psnr_l - pb,
-                         "dB", ">=", 0, "issue 8 (L must be best)");
-          rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping),
-                         psnr_l_all - pa, "dB");
+      // Per mapping: squared errors over the whole object's peak², summed over lights, and the
+      // sample counts, for lit braid, shadowed braid and object pixels.
+      struct Sums {
+        double lit = 0, shadowed = 0, object = 0;
+      };
+      std::vector<Sums> se(mappings.size());
+      Sums count;
+      std::vector<double> first_light_braid(mappings.size());
+      for (size_t li = 0; li < lights.size(); ++li) {
+        const Eigen::Vector3d& light = lights[li];
+        FrameSpec f = ViewFrame(scene, bview);
+        f.warp = warp;
+        f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+        Image alpha;
+        std::vector<int32_t> material;
+        const Image truth = TruthImage(warped, f.camera.intrinsics, f.camera.cam_from_object, light,
+                                       lamp_intensity, &alpha, &material);
+        const std::vector<uint8_t> object = render::testing::ObjectMask(alpha);
+        const double peak = render::testing::MaskPeak(truth, object);
+        if (!(peak > 0)) continue;
+        sim::ViewGeometry g;
+        warped.TraceView(f.camera.intrinsics, f.camera.cam_from_object, &g);
+        // 0: not braid, 1: braid lit, 2: braid shadowed.
+        std::vector<uint8_t> cls(object.size(), 0);
+        for (size_t i = 0; i < object.size(); ++i) {
+          if (!object[i] || material[i] != braid) continue;
+          const size_t k = i * g.spp;
+          const Eigen::Vector3d p(g.px[k], g.py[k], g.pz[k]), n(g.gx[k], g.gy[k], g.gz[k]);
+          cls[i] = (light - p).dot(n) > 0 && !warped.Occluded(p + 1e-4 * n, light) ? 1 : 2;
+        }
+        for (size_t i = 0; i < object.size(); ++i) {
+          count.object += 3 * object[i];
+          count.lit += 3 * (cls[i] == 1);
+          count.shadowed += 3 * (cls[i] == 2);
+        }
+        for (size_t m = 0; m < mappings.size(); ++m) {
+          RenderOptions mo = ro;
+          mo.mapping = mappings[m];
+          FrameRenderer r(scene, mo);
+          Image img;
+          r.Render(f, &img);
+          double braid_se = 0, braid_n = 0;
+          for (size_t i = 0; i < object.size(); ++i) {
+            if (!object[i]) continue;
+            double e = 0;
+            for (int c = 0; c < 3; ++c) {
+              const double d = double(img.data[3 * i + c]) - truth.data[3 * i + c];
+              e += d * d / (peak * peak);
+            }
+            se[m].object += e;
+            if (cls[i] == 1) se[m].lit += e;
+            if (cls[i] == 2) se[m].shadowed += e;
+            if (cls[i]) braid_se += e, braid_n += 3;
+          }
+          if (li == 0) first_light_braid[m] = 10 * std::log10(braid_n / std::max(braid_se, 1e-30));
         }
       }
-      rep->AddFigure(fmt::format("{}: braid pixels", wname), double(braid_pixels), "px");
+      auto psnr = [](double e, double n) { return 10 * std::log10(n / std::max(e, 1e-30)); };
+      const std::string nl = fmt::format("{} lights", lights.size());
+      for (size_t m = 0; m < mappings.size(); ++m) {
+        const std::string& mapping = mappings[m];
+        rep->AddFigure(
+            fmt::format("{}: mapping {}: PSNR on the braid, lit, {}", wname, mapping, nl),
+            psnr(se[m].lit, count.lit), "dB");
+        rep->AddFigure(
+            fmt::format("{}: mapping {}: PSNR on the braid, shadowed, {}", wname, mapping, nl),
+            psnr(se[m].shadowed, count.shadowed), "dB");
+        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object, {}", wname, mapping, nl),
+                       psnr(se[m].object, count.object), "dB");
+        rep->AddFigure(
+            fmt::format("{}: mapping {}: PSNR on the braid, first lamp alone", wname, mapping),
+            first_light_braid[m], "dB");
+        if (m == 0) continue;
+        const double d_lit = psnr(se[0].lit, count.lit) - psnr(se[m].lit, count.lit);
+        const double d_shadow =
+            psnr(se[0].shadowed, count.shadowed) - psnr(se[m].shadowed, count.shadowed);
+        const double d_object = psnr(se[0].object, count.object) - psnr(se[m].object, count.object);
+        if (mapping == "rigid_bisector") {
+          rep->AddFigure(
+              fmt::format("{}: L minus L with eqs. 8-9 on the surfel basis, braid lit", wname),
+              d_lit, "dB");
+          continue;
+        }
+        rep->AddTarget(fmt::format("{}: L minus {} on the braid, lit pixels", wname, mapping),
+                       d_lit, "dB", ">=", 0, "issue 8 (L must be best)");
+        rep->AddFigure(fmt::format("{}: L minus {} on the braid, shadowed pixels", wname, mapping),
+                       d_shadow, "dB");
+        rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping), d_object, "dB");
+      }
+      rep->AddFigure(fmt::format("{}: braid samples lit, {}", wname, nl), count.lit / 3, "px");
+      rep->AddFigure(fmt::format("{}: braid samples shadowed, {}", wname, nl), count.shadowed / 3,
+                     "px");
     }
   }
   // 5. Invariance: a rigid warp with the camera and the light moved by the same motion.

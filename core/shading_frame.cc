@@ -48,7 +48,7 @@ const char* FrameFallbackName(FrameFallback f) {
 
 FrameFallback WarpedFrame(const Eigen::Vector3d& u, const Eigen::Vector3d& v,
                           const Eigen::Vector3d& w, const Eigen::Matrix3d& r0,
-                          Eigen::Matrix3d* frame) {
+                          Eigen::Matrix3d* frame, FrameConstruction construction) {
   if (!AllFinite(u) || !AllFinite(v) || !AllFinite(w) || !r0.allFinite()) {
     *frame = r0.allFinite() ? r0 : Eigen::Matrix3d::Identity();
     return FrameFallback::kNonFinite;
@@ -69,6 +69,17 @@ FrameFallback WarpedFrame(const Eigen::Vector3d& u, const Eigen::Vector3d& v,
     n = -n;
     result = FrameFallback::kMirrored;
   }
+  if (construction == FrameConstruction::kPolar && result == FrameFallback::kNone) {
+    const Eigen::Vector3d e1 = u / lu;
+    const Eigen::Vector3d e2 = n.cross(e1);
+    const double b = e1.dot(v), d = e2.dot(v);  // d = |u×v|/|u| > 0 on this path
+    const double c = lu + d, h = std::hypot(c, b);
+    const double cos_t = c / h, sin_t = -b / h;
+    frame->col(0) = cos_t * e1 + sin_t * e2;
+    frame->col(1) = cos_t * e2 - sin_t * e1;
+    frame->col(2) = n;
+    return result;
+  }
   const Eigen::Vector3d b = u / lu + v / lv;  // eq. 8; |b| = 2 cos(α/2) ≥ kMinSine here
   const Eigen::Vector3d bn = b / b.norm();
   const Eigen::Vector3d side = bn.cross(n);
@@ -80,10 +91,11 @@ FrameFallback WarpedFrame(const Eigen::Vector3d& u, const Eigen::Vector3d& v,
 
 FrameFallback ShadingRotationFromJacobian(const Eigen::Matrix3d& jacobian,
                                           const Eigen::Matrix3d& r0,
-                                          Eigen::Matrix3d* acq_from_object) {
+                                          Eigen::Matrix3d* acq_from_object,
+                                          FrameConstruction construction) {
   Eigen::Matrix3d frame;
-  const FrameFallback f =
-      WarpedFrame(jacobian * r0.col(0), jacobian * r0.col(1), jacobian * r0.col(2), r0, &frame);
+  const FrameFallback f = WarpedFrame(jacobian * r0.col(0), jacobian * r0.col(1),
+                                      jacobian * r0.col(2), r0, &frame, construction);
   *acq_from_object = (r0.allFinite() ? r0 : Eigen::Matrix3d::Identity()) * frame.transpose();
   return f;
 }

@@ -111,8 +111,10 @@ std::string RenderOptions::Check() const {
     return fmt::format("cutoff_sigmas must be in [1, 4], got {}", cutoff_sigmas);
   if (!(depth_tolerance_rel >= 0 && depth_tolerance_rel < 1))
     return fmt::format("depth_tolerance_rel must be in [0, 1), got {}", depth_tolerance_rel);
-  if (mapping != "rigid" && mapping != "inverse_jacobian" && mapping != "none")
-    return fmt::format("mapping must be rigid, inverse_jacobian or none, got \"{}\"", mapping);
+  if (mapping != "rigid" && mapping != "rigid_bisector" && mapping != "inverse_jacobian" &&
+      mapping != "none")
+    return fmt::format(
+        "mapping must be rigid, rigid_bisector, inverse_jacobian or none, got \"{}\"", mapping);
   if (mode != "color" && mode != "stretch" && mode != "view_field" && mode != "lamp_field")
     return fmt::format("mode must be color, stretch, view_field or lamp_field, got \"{}\"", mode);
   return {};
@@ -356,7 +358,6 @@ void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats)
   }
 }
 
-
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
   const RenderScene& s = scene_;
@@ -520,7 +521,9 @@ FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
   }
   auto t = std::chrono::steady_clock::now();
   if (!(have_frame_ && frame.warp_still)) {
-    stats.impostor = ComputeImpostorFrames(frame.warp, scene_.surfels, {}, &frames_);
+    ImpostorOptions io;
+    if (options_.mapping == "rigid_bisector") io.construction = FrameConstruction::kBisector;
+    stats.impostor = ComputeImpostorFrames(frame.warp, scene_.surfels, io, &frames_);
     ComputeDirectionMaps(frame.warp);
   } else {
     stats.reused_geometry = true;

@@ -95,7 +95,7 @@ struct RenderOptions {
   double cutoff_sigmas = 2.0;   // EWA cut-off radius (render/splat.h)
   bool low_pass = true;         // EWA's one-pixel low-pass filter
   double depth_tolerance_rel = 0.01;  // fuzzy depth test and the visibility pass
-  std::string mapping = "rigid";      // rigid | inverse_jacobian | none
+  std::string mapping = "rigid";      // rigid | rigid_bisector | inverse_jacobian | none
   std::string mode = "color";         // color | stretch | view_field | lamp_field
 
   template <typename V>
@@ -109,7 +109,9 @@ struct RenderOptions {
     v("cutoff_sigmas", cutoff_sigmas, "EWA splat cut-off radius in standard deviations");
     v("low_pass", low_pass, "EWA one-pixel low-pass filter");
     v("depth_tolerance_rel", depth_tolerance_rel, "fuzzy depth test tolerance, fraction of depth");
-    v("mapping", mapping, "direction mapping: rigid (the paper's L), inverse_jacobian, none");
+    v("mapping", mapping,
+      "direction mapping: rigid (the paper's L, polar tangents), rigid_bisector (L with eqs. 8-9 "
+      "on the surfel's basis), inverse_jacobian, none");
     v("mode", mode, "picture: color, stretch (anisotropy), view_field, lamp_field");
   }
   std::string Check() const;

@@ -136,7 +136,8 @@ ImpostorStats ComputeImpostorFrames(const Warp& warp, const ImpostorSurfels& sur
           v = (x[3] - x[4]) * inv_2eps;
           const Eigen::Vector3d w = (x[5] - x[6]) * inv_2eps;
           Eigen::Matrix3d frame;
-          f = x[0].allFinite() ? WarpedFrame(u, v, w, r0[k], &frame) : FrameFallback::kNonFinite;
+          f = x[0].allFinite() ? WarpedFrame(u, v, w, r0[k], &frame, options.construction)
+                               : FrameFallback::kNonFinite;
           acq_from_object = f == FrameFallback::kNonFinite
                                 ? Eigen::Matrix3d::Identity()
                                 : Eigen::Matrix3d(r0[k] * frame.transpose());

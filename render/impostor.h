@@ -35,6 +35,9 @@ struct ImpostorOptions {
   // ε of eq. 6 as a fraction of the surfel radius: small against the warp's features, large
   // against rounding (the error of u is about 1e-16 |p| / ε).
   double epsilon_per_radius = 0.1;
+  // How ū, v̄ are chosen (core/shading_frame.h): kPolar does not depend on the surfels' arbitrary
+  // tangent basis; kBisector is eqs. 8–9 as printed.
+  FrameConstruction construction = FrameConstruction::kPolar;
   // Surfels per warp batch (points per batch: 7 times this).
   int batch_size = 256;
 

@@ -15,8 +15,10 @@ SurfaceMap WarpSurfaceMap(const Warp& warp) {
     Eigen::Matrix3d r0;
     r0 << t0, n0.cross(t0), n0;
     Eigen::Matrix3d acq_from_object;
-    // Every fall-back of ShadingRotationFromJacobian still yields a rotation (never NaN).
-    ShadingRotationFromJacobian(w->Jacobian(p0), r0, &acq_from_object);
+    // Every fall-back of ShadingRotationFromJacobian still yields a rotation (never NaN). Eqs.
+    // 8–9 as printed, on the material's own tangent frame (core/shading_frame.h).
+    ShadingRotationFromJacobian(w->Jacobian(p0), r0, &acq_from_object,
+                                FrameConstruction::kBisector);
     return acq_from_object;
   };
   return map;

@@ -6,6 +6,7 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <Eigen/SVD>
 
 #include "core/geometry.h"
 #include "core/parallel.h"
@@ -164,11 +165,13 @@ std::vector<std::pair<const char*, Warp>> ShearAndStretchWarps() {
 
 // The paper's claim in miniature (section IV-A): under shear and stretch L is a rotation that
 // takes the warped normal n̄ to the rest normal n0 and the orthogonalised tangents ū, v̄ to u0, v0,
-// so the angles of l* and v* to the normal, and between them, are kept exactly; ū and v̄ lie
-// symmetric about u and v. n̄ is the true normal of the warped surface (J⁻ᵀ n0 from the exact
-// Jacobian) to central-difference accuracy, and the whole L agrees with the simulator's truth
-// (ShadingRotationFromJacobian on the exact Jacobian). Mapping with the normalised inverse
-// Jacobian, by contrast, changes the angle to the normal.
+// so the angles of l* and v* to the normal, and between them, are kept exactly. With eqs. 8–9
+// (kBisector) ū and v̄ lie symmetric about u and v; with the polar tangents (kPolar, the
+// renderer's default) (ū, v̄) is the rotation nearest the tangent map (a 2×2 SVD here), and L
+// does not change when the rest basis (u0, v0) is turned in its plane. n̄ is the true normal of the
+// warped surface (J⁻ᵀ n0 from the exact Jacobian) to central-difference accuracy, and the whole L
+// agrees with the simulator's truth (ShadingRotationFromJacobian on the exact Jacobian). Mapping
+// with the normalised inverse Jacobian, by contrast, changes the angle to the normal.
 //
 // Central differences err by about ε²|Ψ⁽³⁾|/6; with ε = 1e-3 radius (5.6e-5 m here)
 // and |Ψ⁽³⁾| < 100 /m² that is below 1e-7, so n̄ and L must match the exact Jacobian
@@ -178,58 +181,84 @@ TEST(Impostor, ShearAndStretchKeepAnglesToTheNormal) {
   const ImpostorSurfels s = Sphere(4000, 1.0);
   std::mt19937 rng(2);
   std::normal_distribution<double> g;
-  for (const auto& [name, warp] : ShearAndStretchWarps()) {
-    ImpostorFrames f, coarse;
-    const ImpostorStats stats = ComputeImpostorFrames(warp, s, {.epsilon_per_radius = 1e-3}, &f);
-    ComputeImpostorFrames(warp, s, {}, &coarse);
-    double coarse_err = 0;
-    EXPECT_EQ(stats.regular, s.size()) << name << ": " << stats.Summary();
-    EXPECT_LT(MaxRotationDefect(f), 1e-12) << name;
-    double normal_err = 0, tangent_err = 0, angle_err = 0, symmetry_err = 0, true_normal_err = 0,
-           truth_err = 0, inverse_j_err = 0;
-    for (int64_t i = 0; i < s.size(); ++i) {
-      const Eigen::Matrix3d l = f.AcqFromObject(i), r0 = R0(s, i);
-      const Eigen::Vector3d u = f.u.col(i), v = f.v.col(i);
-      const Eigen::Vector3d nbar = u.cross(v).normalized();
-      const Eigen::Vector3d b = (u.normalized() + v.normalized()).normalized();
-      const Eigen::Vector3d ubar = (b + b.cross(nbar)) / std::sqrt(2.0);
-      const Eigen::Vector3d vbar = (b + nbar.cross(b)) / std::sqrt(2.0);
-      normal_err = std::max(normal_err, (l * nbar - r0.col(2)).norm());
-      tangent_err = std::max(tangent_err, (l * ubar - r0.col(0)).norm());
-      tangent_err = std::max(tangent_err, (l * vbar - r0.col(1)).norm());
-      symmetry_err = std::max(symmetry_err,
-                              std::abs(std::acos(std::clamp(ubar.dot(u.normalized()), -1.0, 1.0)) -
-                                       std::acos(std::clamp(vbar.dot(v.normalized()), -1.0, 1.0))));
-      const Eigen::Vector3d d1 = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
-      const Eigen::Vector3d d2 = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
-      angle_err = std::max(angle_err, std::abs((l * d1).dot(r0.col(2)) - d1.dot(nbar)));
-      angle_err = std::max(angle_err, std::abs((l * d1).dot(l * d2) - d1.dot(d2)));
-      const Eigen::Matrix3d j = warp.Jacobian(Eigen::Vector3d(s.p0.col(i)));
-      const Eigen::Vector3d true_n = (j.inverse().transpose() * r0.col(2)).normalized();
-      true_normal_err = std::max(true_normal_err, (true_n - nbar).norm());
-      Eigen::Matrix3d truth;
-      ShadingRotationFromJacobian(j, r0, &truth);
-      truth_err = std::max(truth_err, (truth - l).norm());
-      coarse_err = std::max(coarse_err, (truth - coarse.AcqFromObject(i)).norm());
-      // Ψ⁻¹-style mapping of a direction: J⁻¹ d / |J⁻¹ d|.
-      const Eigen::Vector3d mapped = (j.inverse() * d1).normalized();
-      inverse_j_err = std::max(inverse_j_err, std::abs(mapped.dot(r0.col(2)) - d1.dot(true_n)));
+  for (const FrameConstruction fc : {FrameConstruction::kPolar, FrameConstruction::kBisector})
+    for (const auto& [name, warp] : ShearAndStretchWarps()) {
+      const bool polar = fc == FrameConstruction::kPolar;
+      ImpostorFrames f, coarse;
+      const ImpostorStats stats =
+          ComputeImpostorFrames(warp, s, {.epsilon_per_radius = 1e-3, .construction = fc}, &f);
+      ComputeImpostorFrames(warp, s, {.construction = fc}, &coarse);
+      double coarse_err = 0;
+      EXPECT_EQ(stats.regular, s.size()) << name << ": " << stats.Summary();
+      EXPECT_LT(MaxRotationDefect(f), 1e-12) << name;
+      double normal_err = 0, tangent_err = 0, angle_err = 0, symmetry_err = 0, true_normal_err = 0,
+             truth_err = 0, inverse_j_err = 0, basis_err = 0;
+      for (int64_t i = 0; i < s.size(); ++i) {
+        const Eigen::Matrix3d l = f.AcqFromObject(i), r0 = R0(s, i);
+        const Eigen::Vector3d u = f.u.col(i), v = f.v.col(i);
+        const Eigen::Vector3d nbar = u.cross(v).normalized();
+        Eigen::Vector3d ubar, vbar;
+        if (polar) {
+          // The tangent map in (u0, v0) -> (e1, e2) coordinates and its nearest rotation.
+          const Eigen::Vector3d e1 = u.normalized(), e2 = nbar.cross(e1);
+          Eigen::Matrix2d a;
+          a << e1.dot(u), e1.dot(v), e2.dot(u), e2.dot(v);
+          const Eigen::JacobiSVD<Eigen::Matrix2d> svd(a, Eigen::ComputeFullU | Eigen::ComputeFullV);
+          const Eigen::Matrix2d q = svd.matrixU() * svd.matrixV().transpose();
+          ubar = q(0, 0) * e1 + q(1, 0) * e2;
+          vbar = q(0, 1) * e1 + q(1, 1) * e2;
+        } else {
+          const Eigen::Vector3d b = (u.normalized() + v.normalized()).normalized();
+          ubar = (b + b.cross(nbar)) / std::sqrt(2.0);
+          vbar = (b + nbar.cross(b)) / std::sqrt(2.0);
+        }
+        normal_err = std::max(normal_err, (l * nbar - r0.col(2)).norm());
+        tangent_err = std::max(tangent_err, (l * ubar - r0.col(0)).norm());
+        tangent_err = std::max(tangent_err, (l * vbar - r0.col(1)).norm());
+        symmetry_err = std::max(
+            symmetry_err, std::abs(std::acos(std::clamp(ubar.dot(u.normalized()), -1.0, 1.0)) -
+                                   std::acos(std::clamp(vbar.dot(v.normalized()), -1.0, 1.0))));
+        const Eigen::Vector3d d1 = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+        const Eigen::Vector3d d2 = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+        angle_err = std::max(angle_err, std::abs((l * d1).dot(r0.col(2)) - d1.dot(nbar)));
+        angle_err = std::max(angle_err, std::abs((l * d1).dot(l * d2) - d1.dot(d2)));
+        const Eigen::Matrix3d j = warp.Jacobian(Eigen::Vector3d(s.p0.col(i)));
+        const Eigen::Vector3d true_n = (j.inverse().transpose() * r0.col(2)).normalized();
+        true_normal_err = std::max(true_normal_err, (true_n - nbar).norm());
+        Eigen::Matrix3d truth;
+        ShadingRotationFromJacobian(j, r0, &truth, fc);
+        truth_err = std::max(truth_err, (truth - l).norm());
+        // The rest basis turned by an arbitrary angle in its plane.
+        const double phi = 0.3 + 0.001 * double(i);
+        Eigen::Matrix3d turned = r0;
+        turned.col(0) = std::cos(phi) * r0.col(0) + std::sin(phi) * r0.col(1);
+        turned.col(1) = -std::sin(phi) * r0.col(0) + std::cos(phi) * r0.col(1);
+        Eigen::Matrix3d l_turned;
+        ShadingRotationFromJacobian(j, turned, &l_turned, fc);
+        basis_err = std::max(basis_err, (l_turned - truth).norm());
+        coarse_err = std::max(coarse_err, (truth - coarse.AcqFromObject(i)).norm());
+        // Ψ⁻¹-style mapping of a direction: J⁻¹ d / |J⁻¹ d|.
+        const Eigen::Vector3d mapped = (j.inverse() * d1).normalized();
+        inverse_j_err = std::max(inverse_j_err, std::abs(mapped.dot(r0.col(2)) - d1.dot(true_n)));
+      }
+      std::printf(
+          "%-8s %-16s |L nbar - n0| %.1e  |L ubar - u0| %.1e  angle %.1e  symmetry %.1e  "
+          "nbar vs true normal %.1e  L vs truth %.1e (default eps %.1e)  basis turned %.1e | "
+          "inverse-J cos error %.3f\n",
+          polar ? "polar" : "bisector", name, normal_err, tangent_err, angle_err, symmetry_err,
+          true_normal_err, truth_err, coarse_err, basis_err, inverse_j_err);
+      EXPECT_LT(normal_err, 1e-12) << name;
+      EXPECT_LT(tangent_err, 1e-12) << name;
+      EXPECT_LT(angle_err, 1e-12) << name;
+      if (!polar) EXPECT_LT(symmetry_err, 1e-7) << name;
+      // Eqs. 8–9 follow the basis (why the renderer uses the polar tangents).
+    if (polar) EXPECT_LT(basis_err, 1e-12) << name;
+    if (!polar) EXPECT_GT(basis_err, 0.05) << name;
+      EXPECT_LT(true_normal_err, 1e-6) << name;
+      EXPECT_LT(truth_err, 1e-6) << name;
+      EXPECT_LT(coarse_err, 1e-2) << name;
+      EXPECT_GT(inverse_j_err, 0.05) << name;
     }
-    std::printf(
-        "%-16s |L nbar - n0| %.1e  |L ubar - u0| %.1e  angle %.1e  symmetry %.1e  "
-        "nbar vs true normal %.1e  L vs truth %.1e (default eps %.1e) | inverse-J cos error "
-        "%.3f\n",
-        name, normal_err, tangent_err, angle_err, symmetry_err, true_normal_err, truth_err,
-        coarse_err, inverse_j_err);
-    EXPECT_LT(normal_err, 1e-12) << name;
-    EXPECT_LT(tangent_err, 1e-12) << name;
-    EXPECT_LT(angle_err, 1e-12) << name;
-    EXPECT_LT(symmetry_err, 1e-7) << name;
-    EXPECT_LT(true_normal_err, 1e-6) << name;
-    EXPECT_LT(truth_err, 1e-6) << name;
-    EXPECT_LT(coarse_err, 1e-2) << name;
-    EXPECT_GT(inverse_j_err, 0.05) << name;
-  }
 }
 
 // Mirroring (det J < 0): every surfel is counted, L stays a rotation and n̄ is the outward
