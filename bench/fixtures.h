@@ -1,8 +1,12 @@
 #pragma once
 // Workloads shared by the benchmarks (srf bench suites and the Google Benchmark programs).
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <utility>
+#include <vector>
 
 #include "core/geometry.h"
 #include "render/impostor.h"
@@ -28,6 +32,30 @@ inline render::ImpostorSurfels FibonacciSphereSurfels(int n, double radius,
     s.r0_mrp.col(i) = RotationToMrp(FrameToRotation(u, v, normal));
   }
   return s;
+}
+
+// Reorders surfels as the build stage emits them (build/surfels.cc): by their grid cell of side
+// `spacing` from the lowest corner, x major, then y, then z. The Fibonacci order above puts
+// consecutive surfels 137.5° apart in azimuth, which no build produces and which defeats every
+// reuse between neighbouring surfels (the renderer's lamp candidate lists).
+inline void OrderLikeTheBuild(double spacing, render::ImpostorSurfels* s) {
+  const int64_t n = s->size();
+  const Eigen::Vector3d lo = s->p0.rowwise().minCoeff();
+  std::vector<std::pair<uint64_t, int64_t>> key(n);
+  for (int64_t i = 0; i < n; ++i) {
+    uint64_t k = 0;
+    for (int d = 0; d < 3; ++d)
+      k = (k << 21) | uint64_t(std::clamp(std::floor((s->p0(d, i) - lo[d]) / spacing), 0.0,
+                                          double((1 << 21) - 1)));
+    key[i] = {k, i};
+  }
+  std::sort(key.begin(), key.end());
+  const render::ImpostorSurfels t = *s;
+  for (int64_t i = 0; i < n; ++i) {
+    s->p0.col(i) = t.p0.col(key[i].second);
+    s->r0_mrp.col(i) = t.r0_mrp.col(key[i].second);
+    s->radius[i] = t.radius[key[i].second];
+  }
 }
 
 }  // namespace srf::bench

@@ -99,7 +99,8 @@ inline void WriteSyntheticReflectance(const fs::path& path, const CalibratedRig&
 inline render::RenderScene DollScaleScene(int n, const fs::path& file) {
   render::RenderScene scene;
   scene.rig = DollScaleRig(192);
-  const render::ImpostorSurfels s = FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d::Zero());
+  render::ImpostorSurfels s = FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d::Zero());
+  OrderLikeTheBuild(0.15 * std::sqrt(4 * std::numbers::pi / n), &s);
   scene.surfels = s;
   scene.n0 = s.p0 / 0.15;
   WriteSyntheticReflectance(file, scene.rig, 4);

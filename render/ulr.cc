@@ -415,9 +415,27 @@ void LampSet::BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* cand
   const Group& g = groups_[group_of_view_[view]];
   ulr_detail::TopList top;
   top.Reset(k + 1);
-  for (int c = 0; c < count; ++c) {
-    const int j = candidates[c];
-    top.Insert(ulr_detail::Angle(g.directions[j], l), j);
+  // As ScanBest: the angle (atan2) only for candidates whose dot product is within 1e-9 of the
+  // (k+1)-th largest; the others cannot be among the k+1 best (the angle falls as the dot
+  // product rises, and 1e-9 is far beyond either formula's rounding).
+  const int m = std::min(count, k + 1);
+  if (count > m && count <= kMaxLampScan) {
+    std::array<double, kMaxLampScan> dot;
+    const double lx = l.x(), ly = l.y(), lz = l.z();
+    for (int c = 0; c < count; ++c) {
+      const int j = candidates[c];
+      dot[c] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
+    }
+    // (MthLargest pads dot past count; it leaves dot[0, count) as it is.)
+    const double cut = MthLargest(dot.data(), count, m) - 1e-9;
+    for (int c = 0; c < count; ++c)
+      if (dot[c] >= cut)
+        top.Insert(ulr_detail::Angle(g.directions[candidates[c]], l), candidates[c]);
+  } else {
+    for (int c = 0; c < count; ++c) {
+      const int j = candidates[c];
+      top.Insert(ulr_detail::Angle(g.directions[j], l), j);
+    }
   }
   CHECK(top.size > 0);
   stats->Count(ulr_detail::Finish(top, k, options_, out));
