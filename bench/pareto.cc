@@ -8,35 +8,75 @@
 
 namespace srf::bench {
 
-std::vector<int> ParetoFront(const std::vector<TradeOffPoint>& p) {
-  std::vector<int> order;
-  for (int i = 0; i < int(p.size()); ++i)
-    if (std::isfinite(p[i].seconds) && std::isfinite(p[i].error)) order.push_back(i);
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
+double TradeOffPoint::Combined() const {
+  return std::isnan(temporal_error) ? error : std::hypot(error, temporal_error);
+}
+
+namespace {
+
+bool Finite(const TradeOffPoint& q) {
+  return std::isfinite(q.seconds) && std::isfinite(q.error) &&
+         (std::isnan(q.temporal_error) || std::isfinite(q.temporal_error));
+}
+
+// a dominates b: no worse in every measure compared, better in one.
+bool Dominates(const TradeOffPoint& a, const TradeOffPoint& b, bool with_time, double tol) {
+  const bool temporal = !std::isnan(a.temporal_error) && !std::isnan(b.temporal_error);
+  if (with_time && a.seconds > (1 + tol) * b.seconds) return false;
+  if (a.error > b.error || (temporal && a.temporal_error > b.temporal_error)) return false;
+  return (with_time && (1 + tol) * a.seconds < b.seconds) || a.error < b.error ||
+         (temporal && a.temporal_error < b.temporal_error);
+}
+
+std::vector<int> Undominated(const std::vector<TradeOffPoint>& p, bool with_time, double tol) {
+  std::vector<int> out;
+  for (int i = 0; i < int(p.size()); ++i) {
+    if (!Finite(p[i])) continue;
+    bool dominated = false;
+    for (int j = 0; j < int(p.size()) && !dominated; ++j)
+      dominated = j != i && Finite(p[j]) && Dominates(p[j], p[i], with_time, tol);
+    if (!dominated) out.push_back(i);
+  }
+  std::sort(out.begin(), out.end(), [&](int a, int b) {
     return p[a].seconds != p[b].seconds ? p[a].seconds < p[b].seconds : p[a].error < p[b].error;
   });
-  // Sweep by increasing time: a point is on the front when its error is below every faster one's.
-  std::vector<int> front;
-  double best = INFINITY;
-  for (int i : order)
-    if (p[i].error < best) {
-      front.push_back(i);
-      best = p[i].error;
-    }
-  return front;
+  // Equal in every measure: keep one.
+  out.erase(
+      std::unique(out.begin(), out.end(),
+                  [&](int a, int b) {
+                    return p[a].seconds == p[b].seconds && p[a].error == p[b].error &&
+                           (p[a].temporal_error == p[b].temporal_error ||
+                            (std::isnan(p[a].temporal_error) && std::isnan(p[b].temporal_error)));
+                  }),
+      out.end());
+  return out;
+}
+
+}  // namespace
+
+std::vector<int> ParetoFront(const std::vector<TradeOffPoint>& p, double time_tolerance) {
+  return Undominated(p, true, std::max(0.0, time_tolerance));
+}
+
+std::vector<int> ErrorFront(const std::vector<TradeOffPoint>& p) {
+  return Undominated(p, false, 0);
 }
 
 std::vector<int> ChoosePresets(const std::vector<TradeOffPoint>& p, const std::vector<int>& front) {
   if (front.size() <= 2) return front;
-  const int fast = front.front(), best = front.back();
+  const int fast = front.front();
+  int best = front.back();
+  for (int i : front)
+    if (p[i].Combined() < p[best].Combined()) best = i;
+  if (best == fast) return {fast};
   auto lx = [&](int i) { return std::log(std::max(1e-300, p[i].seconds)); };
-  auto ly = [&](int i) { return std::log(std::max(1e-300, p[i].error)); };
-  // Normalise both axes to the front's extent so the knee does not depend on units.
+  auto ly = [&](int i) { return std::log(std::max(1e-300, p[i].Combined())); };
+  // Normalise both axes to the extent between the two so the knee does not depend on units.
   const double sx = std::max(1e-12, lx(best) - lx(fast)), sy = std::max(1e-12, ly(fast) - ly(best));
-  int knee = front[1];
-  double far = -1;
-  for (size_t k = 1; k + 1 < front.size(); ++k) {
-    const int i = front[k];
+  int knee = -1;
+  double far = -INFINITY;
+  for (int i : front) {
+    if (i == fast || i == best || p[i].seconds > p[best].seconds) continue;
     const double x = (lx(i) - lx(fast)) / sx, y = (ly(fast) - ly(i)) / sy;
     const double d = (y - x) / std::sqrt(2.0);  // above the chord from (0,0) to (1,1)
     if (d > far) {
@@ -44,11 +84,17 @@ std::vector<int> ChoosePresets(const std::vector<TradeOffPoint>& p, const std::v
       knee = i;
     }
   }
+  if (knee < 0) return {fast, best};
   return {fast, knee, best};
 }
 
-cv::Mat PlotTradeOff(const std::vector<TradeOffPoint>& p, const std::vector<int>& front,
-                     const std::string& title, const std::string& error_name) {
+cv::Mat PlotTradeOff(const std::vector<TradeOffPoint>& points, const std::vector<int>& front,
+                     const std::string& title, const std::string& error_name, bool temporal) {
+  std::vector<TradeOffPoint> p = points;
+  if (temporal)
+    for (TradeOffPoint& q : p) q.error = q.temporal_error;
+  bool two_d = true;
+  for (const TradeOffPoint& q : points) two_d = two_d && std::isnan(q.temporal_error);
   const int w = 720, h = 480, left = 70, right = 20, top = 36, bottom = 50;
   cv::Mat img(h, w, CV_8UC3, cv::Scalar(255, 255, 255));
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
@@ -89,8 +135,9 @@ cv::Mat PlotTradeOff(const std::vector<TradeOffPoint>& p, const std::vector<int>
               cv::LINE_AA);
   for (const TradeOffPoint& q : p)
     if (q.seconds > 0 && q.error > 0) cv::circle(img, at(q), 3, grey, cv::FILLED, cv::LINE_AA);
-  for (size_t k = 0; k + 1 < front.size(); ++k)
-    cv::line(img, at(p[front[k]]), at(p[front[k + 1]]), blue, 2, cv::LINE_AA);
+  if (two_d)
+    for (size_t k = 0; k + 1 < front.size(); ++k)
+      cv::line(img, at(p[front[k]]), at(p[front[k + 1]]), blue, 2, cv::LINE_AA);
   for (int i : front) cv::circle(img, at(p[i]), 4, blue, cv::FILLED, cv::LINE_AA);
   for (const TradeOffPoint& q : p)
     if (!q.preset.empty() && q.seconds > 0 && q.error > 0) {

@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
+#include <opencv2/core.hpp>
 
 #include "bench/fixtures.h"
 #include "bench/harness.h"
@@ -21,6 +22,7 @@
 #include "bench/render_fixtures.h"
 #include "build/half.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/image.h"
 #include "core/parallel.h"
 #include "render/frame_renderer.h"
@@ -75,11 +77,15 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
 }
 
 // Issue 9 item 3: run time against error over the settings that cost time (views and lamps
-// blended, the splat cut-off, the low-pass filter), on the novel view under the novel light; the
-// Pareto front, the presets it suggests (its ends and its knee), whether the shipped presets lie
-// on it, and the plot (DIR/render_tradeoff.png).
-void TradeOffSweep(const BenchOptions& o, const RenderScene& scene, const FrameSpec& f,
-                   const Image& truth, const std::vector<uint8_t>& mask, SuiteReport* rep) {
+// blended, the splat cut-off), over a short animation of novel views under a moving novel point
+// light: the error of each frame and the temporal error (of the change between consecutive
+// frames, where popping between blended views or lamps shows), both RMS over the peak. The
+// Pareto front in (time, error, temporal error), the presets the error front suggests (its
+// fastest, its most accurate and the knee between), whether the shipped presets lie on the
+// front, and the plots (DIR/render_tradeoff.png: error and temporal error against time).
+void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
+                   const std::vector<FrameSpec>& frames, const std::vector<Image>& truths,
+                   const std::vector<std::vector<uint8_t>>& masks, SuiteReport* rep) {
   std::vector<TradeOffPoint> points;
   std::vector<RenderOptions> settings;
   for (int kv : {1, 2, 3, 4, 6})
@@ -91,20 +97,49 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene, const FrameS
         ro.cutoff_sigmas = cutoff;
         settings.push_back(ro);
       }
+  const size_t nf = frames.size();
+  double peak = 0;
+  for (size_t t = 0; t < nf; ++t)
+    peak = std::max(peak, render::testing::MaskPeak(truths[t], masks[t]));
   const int repeats = std::max(1, std::min(3, o.repeats));
+  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the repeats
   for (const RenderOptions& ro : settings) {
-    Image img;
-    // Every repetition shades again: a fresh renderer per run, so nothing is reused.
-    const double seconds = MedianSeconds(repeats, [&] {
+    std::vector<Image> img(nf);
+    // Every repetition renders the animation with a fresh renderer, as `srf render` would.
+    std::vector<double> runs;
+    for (int r = 0; r < repeats; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
       FrameRenderer fresh(scene, ro);
-      fresh.Render(f, &img);
-    });
-    const double psnr = render::testing::ObjectPsnr(img, truth, mask);
+      for (size_t t = 0; t < nf; ++t) fresh.Render(frames[t], &img[t]);
+      runs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::sort(runs.begin(), runs.end());
+    const double seconds = runs[runs.size() / 2] / double(nf);
+    spread.push_back((runs.back() - runs.front()) / runs.front());
+    double se = 0, n = 0, se_t = 0, n_t = 0;
+    for (size_t t = 0; t < nf; ++t)
+      for (size_t i = 0; i < masks[t].size(); ++i) {
+        if (masks[t][i])
+          for (int c = 0; c < 3; ++c) {
+            const double d = double(img[t].data[3 * i + c]) - truths[t].data[3 * i + c];
+            se += d * d;
+            n += 1;
+          }
+        if (t + 1 < nf && masks[t][i] && masks[t + 1][i])
+          for (int c = 0; c < 3; ++c) {
+            const size_t k = 3 * i + c;
+            const double d = (double(img[t + 1].data[k]) - img[t].data[k]) -
+                             (double(truths[t + 1].data[k]) - truths[t].data[k]);
+            se_t += d * d;
+            n_t += 1;
+          }
+      }
     TradeOffPoint p;
     p.label =
         fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
     p.seconds = seconds;
-    p.error = std::pow(10.0, -psnr / 20);  // RMS error over the peak
+    p.error = std::sqrt(se / std::max(n, 1.0)) / peak;
+    p.temporal_error = std::sqrt(se_t / std::max(n_t, 1.0)) / peak;
     for (const char* name : {"fast", "balanced", "best"}) {
       RenderOptions preset;
       RenderOptions::FromPreset(name, &preset);
@@ -114,19 +149,33 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene, const FrameS
     }
     points.push_back(p);
   }
-  const std::vector<int> front = ParetoFront(points);
+  auto db = [](double e) { return -20 * std::log10(e); };
+  // The timing noise: the median spread of a setting's repeats, at least 2 %.
+  std::nth_element(spread.begin(), spread.begin() + spread.size() / 2, spread.end());
+  const double tolerance = std::max(0.02, spread[spread.size() / 2]);
+  const std::vector<int> front = ParetoFront(points, tolerance), errors = ErrorFront(points);
+  rep->AddFigure("trade-off: timing noise (median spread of repeats; times closer do not decide)",
+                 100 * tolerance, "%");
+  rep->AddFigure("trade-off: animation frames", double(nf), "frames");
   rep->AddFigure("trade-off: settings measured", double(points.size()), "settings");
-  rep->AddFigure("trade-off: settings on the Pareto front", double(front.size()), "settings");
-  const std::vector<int> suggested = ChoosePresets(points, front);
+  rep->AddFigure("trade-off: settings on the Pareto front (time, error, temporal error)",
+                 double(front.size()), "settings");
+  rep->AddFigure("trade-off: settings on the error front (time ignored)", double(errors.size()),
+                 "settings");
+  const std::vector<int> suggested = ChoosePresets(points, errors);
   const char* names[3] = {"fast", "balanced", "best"};
   for (size_t i = 0; i < suggested.size(); ++i) {
     const TradeOffPoint& p = points[suggested[i]];
-    spdlog::info("bench: the front suggests {} = {} ({:.3f} s, {:.2f} dB)", names[i], p.label,
-                 p.seconds, -20 * std::log10(p.error));
-    rep->AddFigure(fmt::format("trade-off: front's {} ({}): time", names[i], p.label), p.seconds,
-                   "s");
-    rep->AddFigure(fmt::format("trade-off: front's {} ({}): PSNR", names[i], p.label),
-                   -20 * std::log10(p.error), "dB");
+    const char* name = names[suggested.size() == 3 ? i : (i == 0 ? 0 : 2)];
+    spdlog::info(
+        "bench: the error front suggests {} = {} ({:.4f} s, {:.2f} dB, temporal {:.2f} dB)", name,
+        p.label, p.seconds, db(p.error), db(p.temporal_error));
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): time per frame", name, p.label),
+                   p.seconds, "s");
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): PSNR", name, p.label), db(p.error),
+                   "dB");
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): temporal PSNR", name, p.label),
+                   db(p.temporal_error), "dB");
   }
   for (const char* name : names) {
     bool found = false, on_front = false;
@@ -134,14 +183,35 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene, const FrameS
       if (points[i].preset == name) {
         found = true;
         on_front = std::find(front.begin(), front.end(), int(i)) != front.end();
+        rep->AddFigure(fmt::format("trade-off: preset {}: time per frame", name), points[i].seconds,
+                       "s");
+        rep->AddFigure(fmt::format("trade-off: preset {}: PSNR over the animation", name),
+                       db(points[i].error), "dB");
+        rep->AddFigure(fmt::format("trade-off: preset {}: temporal PSNR", name),
+                       db(points[i].temporal_error), "dB");
+        rep->AddFigure(fmt::format("trade-off: preset {} lies on the error front", name),
+                       std::find(errors.begin(), errors.end(), int(i)) != errors.end() ? 1 : 0, "");
       }
     rep->AddTarget(fmt::format("trade-off: preset {} lies on the Pareto front", name),
                    found && on_front ? 1 : 0, "", ">=", 1, "issue 9");
   }
-  if (!o.out_dir.empty())
-    WritePng(
-        fs::path(o.out_dir) / "render_tradeoff.png",
-        PlotTradeOff(points, front, "novel view, novel light (small rig)", "RMS error / peak"));
+  if (!o.out_dir.empty()) {
+    const std::string what = fmt::format("{} frames, novel views and light (small rig)", nf);
+    cv::Mat plot;
+    cv::hconcat(PlotTradeOff(points, front, what, "RMS error / peak"),
+                PlotTradeOff(points, front, what, "temporal RMS error / peak", true), plot);
+    WritePng(fs::path(o.out_dir) / "render_tradeoff.png", plot);
+    std::string csv =
+        "setting,seconds_per_frame,psnr_db,temporal_psnr_db,on_front,on_error_front\n";
+    for (size_t i = 0; i < points.size(); ++i) {
+      auto on = [&](const std::vector<int>& f) {
+        return std::find(f.begin(), f.end(), int(i)) != f.end() ? 1 : 0;
+      };
+      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{},{}\n", points[i].label, points[i].seconds,
+                         db(points[i].error), db(points[i].temporal_error), on(front), on(errors));
+    }
+    WriteFileAtomic(fs::path(o.out_dir) / "render_tradeoff.csv", csv);
+  }
 }
 
 void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
@@ -210,7 +280,28 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
       AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
                   render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "issue 8");
     }
-    TradeOffSweep(o, scene, f, truth, render::testing::ObjectMask(alpha), rep);
+    // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
+    // views, the light ±20°, over 8 frames.
+    std::vector<FrameSpec> frames;
+    std::vector<Image> truths;
+    std::vector<std::vector<uint8_t>> masks;
+    for (int t = 0; t < 8; ++t) {
+      const double u = t / 7.0 - 0.5;
+      const Eigen::AngleAxisd swing(u * 24 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
+      const Eigen::AngleAxisd turn(u * 40 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
+      FrameSpec ft = ViewFrame(scene, view);
+      ft.time_s = t / 24.0;
+      ft.warp_still = t > 0;  // as srf render marks an animation without a warp
+      ft.camera.cam_from_object = Rigid3d::LookAt(swing * eye, {0, 0, 0.1}, {0, 0, 1});
+      const Eigen::Vector3d lt = turn * light;
+      ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
+      Image at;
+      truths.push_back(TruthImage(world->tracer(), ft.camera.intrinsics, ft.camera.cam_from_object,
+                                  lt, lamp_intensity, &at));
+      masks.push_back(render::testing::ObjectMask(at));
+      frames.push_back(ft);
+    }
+    TradeOffSweep(o, scene, frames, truths, masks, rep);
   }
   // 3. The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
   {
