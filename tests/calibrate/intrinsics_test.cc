@@ -111,6 +111,24 @@ TEST(Intrinsics, RecoversSyntheticTruthWithNoise) {
   EXPECT_TRUE(r.rejected.empty());
 }
 
+// Issue 6's focal target at the issue's 0.3 px detection noise: 25 views leave sigma(fx) at
+// about 0.17 %; it falls as 1/sqrt(views): 100 views give sigma about 0.09-0.10 % and errors of
+// 0.042, 0.016, 0.038 % (seeds 31-33, measured once; the test runs seed 31, 17 s).
+TEST(Intrinsics, FocalWithinATenthOfAPercentFromAHundredViewsAtThreeTenthsOfAPixel) {
+  for (const uint64_t seed : {31}) {
+    Synthetic s = MakeSynthetic(100, 0.3, seed);
+    const PatternSpec spec = PatternSpec::Parse("chessboard:9x6:0.03", "t");
+    const IntrinsicsResult r = CalibrateIntrinsics(s.dets, spec, 1360, 1032, IntrinsicsOptions{});
+    const double err = r.camera.fx() / s.truth.fx() - 1, sigma = r.stddev[0] / s.truth.fx();
+    std::printf("seed %d: focal error %.4f %%, sigma %.4f %%, RMS %.3f px\n", int(seed), 100 * err,
+                100 * sigma, r.rms_px);
+    EXPECT_LT(std::abs(err), 1e-3) << seed;
+    EXPECT_LT(std::abs(err), 3 * sigma) << seed;
+    EXPECT_LT(sigma, 1.2e-3) << seed;
+    EXPECT_NEAR(r.rms_px, 0.3 * std::sqrt(2.0), 0.02) << seed;
+  }
+}
+
 TEST(Intrinsics, RejectsAnOutlierImageAndSaysWhy) {
   Synthetic s = MakeSynthetic(12, 0.3, 12);
   std::mt19937 rng(1);

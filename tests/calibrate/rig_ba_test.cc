@@ -24,9 +24,10 @@ struct World {
 
 // The small reference rig with small calibration errors as the truth, and a chessboard standing
 // on the table tilted `tilt_deg` back from vertical, seen by every camera it faces.
-World MakeWorld(double noise_px, double tilt_deg, uint64_t seed, int steps = 0) {
+World MakeWorld(double noise_px, double tilt_deg, uint64_t seed, int steps = 0,
+                const char* rig = "sim-small.yaml") {
   World w;
-  w.nominal = LoadRig(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
+  w.nominal = LoadRig(fs::path(SRF_SOURCE_DIR) / "configs/rigs" / rig);
   if (steps > 0) w.nominal.turntable.steps = steps;
   w.truth = w.nominal;
   std::mt19937 rng(seed);
@@ -149,6 +150,21 @@ TEST(RigBa, RecoversTheSimulatedRig) {
   const double step_err = SeenStepError(w, r);
   RecordProperty("step_deg", std::to_string(step_err));
   EXPECT_LT(step_err, 0.2);
+}
+
+// Issue 6's targets at its 0.3 px detection noise on the doll-scale rig (1360x1032, f = 3800 px:
+// 1 px is about 0.26 mm at 1 m), 72 steps, intrinsics from a separate calibration.
+TEST(RigBa, RecoversTheDollScaleRigAtThreeTenthsOfAPixel) {
+  const World w = MakeWorld(0.3, 30, 26, 0, "sim-doll.yaml");
+  ASSERT_GT(w.obs.size(), 100u);
+  const RigBaResult r = CalibrateRig(WithTrueIntrinsics(w, w.nominal), w.target, w.obs, Options(w));
+  const Errors e = Compare(w, r);
+  std::printf("doll rig, 0.3 px: %zu views, rotation %.4f deg, centre %.3f mm, RMS %.3f px\n",
+              w.obs.size(), e.rot_deg, e.centre_mm, r.rms_px);
+  EXPECT_NEAR(r.rms_px, 0.3 * std::sqrt(2.0), 0.05);
+  EXPECT_LT(e.rot_deg, 0.05);
+  EXPECT_LT(e.centre_mm, 0.5);
+  EXPECT_LT(SeenStepError(w, r), 0.05);
 }
 
 TEST(RigBa, WrongInitialAxisStillConverges) {
