@@ -277,6 +277,10 @@ cv::Mat ConvertAravisImage(const void* data, size_t size, int width, int height,
       type = CV_8UC3;
       code = cv::COLOR_RGB2BGR;
       break;
+    case kPfncRgb16:
+      type = CV_16UC3;
+      code = cv::COLOR_RGB2BGR;
+      break;
     // GenICam names the 2x2 tile from its top-left pixel; OpenCV's *RGGB* aliases do the same.
     case ARV_PIXEL_FORMAT_BAYER_RG_8:
       code = cv::COLOR_BayerRGGB2BGR;
@@ -292,7 +296,7 @@ cv::Mat ConvertAravisImage(const void* data, size_t size, int width, int height,
       break;
     default:
       throw DeviceError(device, fmt::format("pixel format 0x{:08X} is not supported (Mono8, "
-                                            "Mono16, RGB8, Bayer 8-bit are)",
+                                            "Mono16, RGB8, RGB16, Bayer 8-bit are)",
                                             pixel_format));
   }
   const size_t need = size_t(width) * size_t(height) * CV_ELEM_SIZE(type);

@@ -7,8 +7,10 @@
 // incomplete (lost packets) is dropped and, with a software trigger, triggered again, up to
 // max_incomplete_retries times (Frame::retries counts them). On GigE the stream socket buffer is
 // fixed at socket_buffer_bytes, because the default one loses packets of the first large frame.
-// Pixels: Mono8 -> CV_8UC1, Mono16 -> CV_16UC1, RGB8 -> CV_8UC3 BGR, Bayer{RG,GB,GR,BG}8 ->
-// debayered to CV_8UC3 BGR with cv::cvtColor.
+// Pixels: Mono8 -> CV_8UC1, Mono16 -> CV_16UC1, RGB8 -> CV_8UC3 BGR, RGB16 -> CV_16UC3 BGR,
+// Bayer{RG,GB,GR,BG}8 -> debayered to CV_8UC3 BGR with cv::cvtColor. 16-bit samples are
+// little-endian, as GigE Vision and USB3 Vision send them, and pass unscaled: the rig's bit_depth
+// says how many low bits the sensor fills (capture's saturation level is 2^bit_depth - 1).
 
 #include <cstdint>
 #include <memory>
@@ -33,6 +35,9 @@ struct AravisOptions {
 // Opens the camera whose Aravis device id or serial number is config.address (empty: the only
 // camera found). Throws DeviceError naming config.id and what was found instead.
 std::unique_ptr<Camera> OpenAravisCamera(const CameraConfig& config, AravisOptions options = {});
+
+// PFNC RGB16 (R, G, B, 16 bits each), which Aravis 0.8 has no ARV_PIXEL_FORMAT_ name for.
+inline constexpr uint32_t kPfncRgb16 = 0x02300033;
 
 struct AravisDeviceInfo {
   std::string id, vendor, model, serial, protocol, address;

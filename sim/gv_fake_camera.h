@@ -5,10 +5,15 @@
 // end in hw/) receives the simulated scene over real GVCP/GVSP traffic on loopback.
 //
 // Each frame renders what rig camera `camera` sees in the current world state, through the
-// sensor model, at the exposure the client set (ExposureTimeAbs, us) and with the fake's integer
-// GainRaw read as dB. The fake streams Mono8 (default), Mono16 or RGB8; its Width and Height
-// should be set by the client to the rig camera's size (a larger buffer is padded with black).
-// Noise is seeded per capture unit as in SimCamera. One fake per address (DESIGN.md 5.1).
+// sensor model (the rig camera's bit depth), at the exposure the client set (ExposureTimeAbs, us)
+// and with the fake's integer GainRaw read as dB. The fake streams Mono8 (default), Mono16, RGB8,
+// RGB16 (added to Aravis's GenICam description of the fake, which lacks it) and the four Bayer 8
+// formats; its Width and Height should be set by the client to the rig camera's size (a larger
+// buffer is padded with black). Noise is seeded per capture unit as in SimCamera, so a frame is
+// the one SimCamera gives for the same world state and settings. A software trigger is answered
+// within 5 ms (the fake looks for one at 200 Hz). One fake per address (DESIGN.md 5.1): several
+// fakes need several local addresses, e.g. 127.0.0.1..N on the loopback of a private network
+// namespace (tests/acquire/private_loopback.h).
 
 #include <atomic>
 #include <memory>

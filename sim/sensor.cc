@@ -174,8 +174,8 @@ double Sensor::RadianceSigma(double radiance, double exposure_s, double gain_db)
   return std::sqrt(var) / (config_.electrons_per_radiance_s * exposure_s);
 }
 
-cv::Mat Sensor::Expose(const Image& radiance, double exposure_s, double gain_db,
-                       const PixelFormatInfo& format, uint64_t seed) const {
+cv::Mat Sensor::ExposeRaw(const Image& radiance, double exposure_s, double gain_db,
+                          const PixelFormatInfo& format, uint64_t seed) const {
   CHECK(radiance.channels == 3);
   const int w = radiance.width, h = radiance.height;
   const double to_e = config_.electrons_per_radiance_s * exposure_s;
@@ -226,7 +226,13 @@ cv::Mat Sensor::Expose(const Image& radiance, double exposure_s, double gain_db,
   const int depth = format.container_bits == 8 ? CV_8U : CV_16U;
   cv::Mat result;
   dn.convertTo(result, CV_MAKETYPE(depth, channels));
-  if (bayer) {
+  return result;
+}
+
+cv::Mat Sensor::Expose(const Image& radiance, double exposure_s, double gain_db,
+                       const PixelFormatInfo& format, uint64_t seed) const {
+  cv::Mat result = ExposeRaw(radiance, exposure_s, gain_db, format, seed);
+  if (format.layout != SampleLayout::kMono && format.layout != SampleLayout::kRgb) {
     // OpenCV names a Bayer pattern by the second row's second and third pixels, so GenICam's
     // BayerRG is OpenCV's BayerBG, and so on.
     int code = cv::COLOR_BayerBG2BGR;

@@ -68,6 +68,10 @@ class Sensor {
   // camera back end delivers them. DN occupy the low bit_depth bits.
   cv::Mat Expose(const Image& radiance, double exposure_s, double gain_db,
                  const PixelFormatInfo& format, uint64_t seed) const;
+  // The same exposure as the sensor reads it out: for a Bayer layout the mosaic itself (1
+  // channel, what a camera sends), which Expose debayers; otherwise what Expose returns.
+  cv::Mat ExposeRaw(const Image& radiance, double exposure_s, double gain_db,
+                    const PixelFormatInfo& format, uint64_t seed) const;
 
  private:
   SensorConfig config_;
