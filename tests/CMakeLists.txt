@@ -94,12 +94,13 @@ srf_add_test(srf_acquire_capture_tests
   LABEL e2e)
 add_dependencies(srf_acquire_capture_tests srf)
 
-# One capture through the real GigE Vision path (in-process Aravis fakes on loopback).
+# One capture of the small rig through the real GigE Vision path: six in-process Aravis fakes,
+# one per address of the test's own network namespace (acquire/private_loopback.h), so it shares
+# no port with the other fake-camera tests and takes no RESOURCE_LOCK. Needs root.
 srf_add_test(srf_acquire_gige_tests
   SOURCES acquire/gige_capture_test.cc
   LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS
-  LABEL e2e
-  RESOURCE_LOCK gvcp_loopback)
+  LABEL e2e)
 
 # Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
 srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)

@@ -1,17 +1,21 @@
-// One capture through the real GigE Vision path: the rig's cameras are Aravis cameras, served by
-// in-process Aravis fake GigE Vision cameras carrying the simulated images (sim/gv_fake_camera.h);
-// table, arm and lamps are the simulated devices. The result is compared with the same capture
-// through the simulated cameras.
+// One capture of the small rig (configs/rigs/sim-small.yaml) through the real GigE Vision path:
+// its six cameras are Aravis cameras, each served by an in-process Aravis fake GigE Vision camera
+// carrying the simulated images (sim/gv_fake_camera.h) on its own address of a private loopback
+// (private_loopback.h); table, arm and lamps are the simulated devices. Every HDR image is
+// compared with the same capture through the simulated cameras.
 
-#include <arv.h>
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <set>
 
 #include "capture_fixture.h"
-#include "core/error.h"
 #include "core/image.h"
+#include "hw/aravis_camera.h"
+#include "private_loopback.h"
 #include "sim/gv_fake_camera.h"
 
 namespace srf::acquire {
@@ -21,111 +25,114 @@ using testing::SimBench;
 using testing::TempDir;
 using testing::WriteText;
 
-std::string GigeRig(const std::string& backend, int cameras) {
-  std::string cams;
-  const char* eyes[] = {"[0.9962, 0.0000, 0.1872]", "[0.6820, 0.0000, 0.8314]"};
-  for (int i = 0; i < cameras; ++i)
-    cams += fmt::format(R"(  - id: cam{0}
-    backend: {1}
-    address: SRFACQ{0}
-    width: 64
-    height: 48
-    pixel_format: Mono8
-    bit_depth: 8
-    intrinsics: {{fx: 200, fy: 200, cx: 31.5, cy: 23.5}}
-    cam_from_rig: {{eye_m: {2}, look_at: [0, 0, 0.1]}}
-    exposure_min_us: 50
-    exposure_max_us: 200000
-    readout_s: 0.01
-)",
-                        i, backend, eyes[i]);
-  return fmt::format(R"(rig:
-  name: gige
-  backend: sim
-cameras:
-{}turntable:
-  steps: 2
-  speed_deg_s: 60
-  accel_deg_s2: 120
-lamps:
-  - id: lamp0
-    line: {{chip: simchip0, offset: 0}}
-    elevation_deg: 30
-    azimuth_deg: 30
-    distance_m: 1.5
-  - id: lamp1
-    line: {{chip: simchip0, offset: 1}}
-    elevation_deg: 60
-    azimuth_deg: -30
-    distance_m: 1.5
-sim:
-  scene: doll
-  seed: 3
-  samples_per_pixel: 1
-)",
-                     cams);
+// Table steps of the capture: the small rig's 12 cut to two (one table turn), which keeps the test
+// under about two minutes on two shared cores (a step is 26 units of 6 cameras x 4 exposures,
+// captured twice); cameras, lamps, arm positions, sensor and scene are the small rig's own.
+constexpr int kSteps = 2;
+
+std::string Serial(int camera) { return fmt::format("SRFGIGE{}", camera); }
+
+// The small rig's text with `steps` table steps, and for `gige` each camera on the Aravis back
+// end at its fake's serial.
+std::string SmallRig(int steps, bool gige) {
+  YAML::Node rig =
+      YAML::LoadFile((fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml").string());
+  rig["turntable"]["steps"] = steps;
+  if (gige)
+    for (size_t c = 0; c < rig["cameras"].size(); ++c) {
+      rig["cameras"][c]["backend"] = "aravis";
+      rig["cameras"][c]["address"] = Serial(int(c));
+    }
+  YAML::Emitter out;
+  out << rig;
+  return std::string(out.c_str()) + "\n";
 }
 
-bool Discovered(const std::string& serial) {
-  arv_update_device_list();
-  for (unsigned i = 0; i < arv_get_n_devices(); ++i)
-    if (const char* s = arv_get_device_serial_nbr(i); s && serial == s) return true;
-  return false;
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
-TEST(GigeCapture, CaptureThroughAravisFakeCamerasMatchesTheSimulatedCameras) {
+TEST(GigeCapture, SmallRigThroughSixFakeCamerasMatchesTheSimulatedCameras) {
+  // First, before any thread starts: six fakes need six addresses (DESIGN.md 5.1).
+  const std::string netns = testing::EnterPrivateLoopback(6);
+  ASSERT_EQ(netns, "") << "no private loopback for the six fake cameras";
+
   TempDir dir;
-  // One fake per address (DESIGN.md 5.1): the second camera on 127.0.0.2, when loopback
-  // discovery reaches it; otherwise the capture runs with one camera.
-  WriteText(dir.path / "gige.yaml", GigeRig("aravis", 2));
-  const Rig rig2 = LoadRig((dir.path / "gige.yaml").string());
-  auto world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig2));
-  auto state = std::make_shared<sim::WorldState>(int(rig2.lamps.size()));
-  std::vector<std::unique_ptr<sim::GvFakeCamera>> fakes;
-  fakes.push_back(std::make_unique<sim::GvFakeCamera>(world, state, 0, "127.0.0.1", "SRFACQ0"));
-  int cameras = 1;
-  try {
-    fakes.push_back(std::make_unique<sim::GvFakeCamera>(world, state, 1, "127.0.0.2", "SRFACQ1"));
-    if (Discovered("SRFACQ1")) cameras = 2;
-  } catch (const DeviceError& e) {
-    std::printf("second fake camera not started: %s\n", e.what());
-  }
-  ASSERT_TRUE(Discovered("SRFACQ0"));
-  std::printf("GigE Vision capture with %d fake camera(s)\n", cameras);
-  if (cameras == 1) {
-    fakes.resize(1);
-    WriteText(dir.path / "gige.yaml", GigeRig("aravis", 1));
-  }
-  // Table and lamps are simulated devices on the world state the fakes render.
-  SimBench run(dir.path / "gige.yaml", /*sim_cameras=*/false);
-  run.state = state;
-  run.registry = hw::RealBackends();
-  sim::RegisterSimDevices(&run.registry, run.rig, state, run.clock);
-  run.op = std::make_unique<sim::SimOperator>(state);
-  CaptureOptions o;
-  o.targets = false;
-  o.exposures_us = "1000,4000,16000";
-  const CaptureSummary s = Capture(run.Request(dir.path / "gige", o, false));
-  EXPECT_EQ(s.units_written, 2 + 2 * 2);  // backgrounds, then 2 steps x 2 lamps
-  EXPECT_GT(fakes[0]->FramesServed(), 0);
+  WriteText(dir.path / "gige.yaml", SmallRig(kSteps, true));
+  WriteText(dir.path / "simcam.yaml", SmallRig(kSteps, false));
+  SimBench gige(dir.path / "gige.yaml", /*sim_cameras=*/false);
+  const Rig& rig = gige.rig;
+  ASSERT_EQ(rig.cameras.size(), 6u);
+  ASSERT_EQ(rig.cameras[0].pixel_format, "RGB16");
+  ASSERT_EQ(rig.cameras[0].bit_depth, 12);
+  ASSERT_EQ(rig.cameras[0].intrinsics.width, 256);
 
-  // The same rig with simulated cameras.
-  WriteText(dir.path / "simcam.yaml", GigeRig("sim", cameras));
-  SimBench simcam(dir.path / "simcam.yaml");
-  Capture(simcam.Request(dir.path / "simcam", o, false));
-  for (int c = 0; c < cameras; ++c)
-    for (int step = 0; step < 2; ++step)
-      for (int lamp = 0; lamp < 2; ++lamp) {
-        const std::string f = fmt::format("hdr/cam{}/s{:03}_a00_l{:02}.exr", c, step, lamp);
-        const Image a = ReadExr(dir.path / "gige" / f), b = ReadExr(dir.path / "simcam" / f);
-        ASSERT_EQ(a.data.size(), b.data.size()) << f;
-        std::vector<double> rel;
-        for (size_t i = 0; i < a.data.size(); ++i)
-          if (b.data[i] > 0) rel.push_back(std::abs(a.data[i] - b.data[i]) / b.data[i]);
-        ASSERT_GT(rel.size(), 100u) << f;
-        std::nth_element(rel.begin(), rel.begin() + rel.size() / 2, rel.end());
-        EXPECT_LE(rel[rel.size() / 2], 0.02) << f;
+  // Camera c's fake on 127.0.0.(c+1), rendering rig camera c in the bench's world state, which
+  // the simulated table, arm and lamps change.
+  std::vector<std::unique_ptr<sim::GvFakeCamera>> fakes;
+  for (int c = 0; c < 6; ++c)
+    fakes.push_back(std::make_unique<sim::GvFakeCamera>(
+        gige.world, gige.state, c, fmt::format("127.0.0.{}", c + 1), Serial(c)));
+  // Aravis discovery over the one loopback finds every fake at its own address.
+  std::set<std::string> found;
+  for (const auto& d : hw::ListAravisCameras())
+    for (int c = 0; c < 6; ++c)
+      if (d.serial == Serial(c)) {
+        EXPECT_EQ(d.address, fmt::format("127.0.0.{}", c + 1)) << d.serial;
+        EXPECT_EQ(d.protocol, "GigEVision") << d.serial;
+        found.insert(d.serial);
       }
+  ASSERT_EQ(found.size(), 6u) << "discovered " << found.size() << " of the 6 fake cameras";
+
+  CaptureOptions o;
+  o.targets = false;  // the object, its plates and the response: what every scan captures
+  auto start = std::chrono::steady_clock::now();
+  const CaptureSummary s = Capture(gige.Request(dir.path / "gige", o, false));
+  const double gige_s = Seconds(start);
+  const int arms = rig.NumArmPositions(), lamps = int(rig.lamps.size());
+  ASSERT_EQ(arms, 6);
+  ASSERT_EQ(lamps, 4);
+  EXPECT_EQ(s.units_written, kSteps * (2 + arms * lamps));  // plate and backlit plate per step
+  EXPECT_EQ(s.exposures_taken, s.units_written * 4 * 6);    // the fixed bracket of four
+  // Frames arrive whole the first time (4 MiB socket buffer or the packet socket; the fake never
+  // resends), so every fake served exactly its camera's exposures: the bracket of each unit, the
+  // dark frame and the response bracket.
+  EXPECT_EQ(s.retries, 0);
+  const int64_t per_camera = s.exposures_taken / 6 + 1 + int64_t(ResponseExposures(rig).size());
+  for (int c = 0; c < 6; ++c) EXPECT_EQ(fakes[c]->FramesServed(), per_camera) << Serial(c);
+
+  SimBench simcam(dir.path / "simcam.yaml");
+  start = std::chrono::steady_clock::now();
+  Capture(simcam.Request(dir.path / "simcam", o, false));
+  const double simcam_s = Seconds(start);
+  std::printf("capture of %d units x 6 cameras: %.1f s through GigE Vision, %.1f s simulated\n",
+              int(s.units_written), gige_s, simcam_s);
+
+  // Every merged image of the two captures, pixel by pixel: relative difference where the
+  // simulated capture saw light. A camera served by the wrong fake, a frame of another exposure
+  // or unit, or an exposure the fake did not use, moves whole images by far more than this.
+  int images = 0;
+  double worst_median = 0, worst_max = 0;
+  for (const auto& e : fs::recursive_directory_iterator(dir.path / "simcam")) {
+    if (e.path().extension() != ".exr") continue;
+    const fs::path rel = fs::relative(e.path(), dir.path / "simcam");
+    const Image b = ReadExr(e.path()), a = ReadExr(dir.path / "gige" / rel);
+    ASSERT_EQ(a.data.size(), b.data.size()) << rel;
+    std::vector<double> d;
+    for (size_t i = 0; i < a.data.size(); ++i)
+      if (b.data[i] > 0) d.push_back(std::abs(a.data[i] - b.data[i]) / b.data[i]);
+    ASSERT_GT(d.size(), a.data.size() / 2) << rel;
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    const double median = d[d.size() / 2], max = *std::max_element(d.begin(), d.end());
+    EXPECT_LE(median, 1e-6) << rel;
+    EXPECT_LE(max, 1e-6) << rel;
+    worst_median = std::max(worst_median, median);
+    worst_max = std::max(worst_max, max);
+    ++images;
+  }
+  std::printf("%d HDR images compared: worst median relative difference %.3g, worst max %.3g\n",
+              images, worst_median, worst_max);
+  EXPECT_EQ(images, int(s.units_written) * 6);
 }
 
 }  // namespace
