@@ -245,7 +245,7 @@ TEST(AravisConvert, BayerFormatsDebayerToTheSceneColour) {
   }
 }
 
-TEST(AravisConvert, RgbMono16AndShortBuffers) {
+TEST(AravisConvert, RgbRgb16Mono16AndShortBuffers) {
   const uint8_t rgb[6] = {10, 20, 30, 40, 50, 60};
   const cv::Mat m = ConvertAravisImage(rgb, 6, 2, 1, ARV_PIXEL_FORMAT_RGB_8_PACKED, "t");
   EXPECT_EQ(m.at<cv::Vec3b>(0, 1), cv::Vec3b(60, 50, 40));
@@ -253,6 +253,13 @@ TEST(AravisConvert, RgbMono16AndShortBuffers) {
   const cv::Mat m16 = ConvertAravisImage(mono16, 4, 2, 1, ARV_PIXEL_FORMAT_MONO_16, "t");
   EXPECT_EQ(m16.at<uint16_t>(0, 1), 4095);
   EXPECT_THROW(ConvertAravisImage(rgb, 5, 2, 1, ARV_PIXEL_FORMAT_RGB_8_PACKED, "t"), DeviceError);
+  // RGB16 (sim-small's format, 12 bits used): R, G, B little-endian on the wire, BGR out.
+  const uint16_t rgb16[6] = {100, 2000, 4095, 7, 8, 9};
+  const cv::Mat m48 = ConvertAravisImage(rgb16, 12, 2, 1, kPfncRgb16, "t");
+  ASSERT_EQ(m48.type(), CV_16UC3);
+  EXPECT_EQ(m48.at<cv::Vec3w>(0, 0), cv::Vec3w(4095, 2000, 100));
+  EXPECT_EQ(m48.at<cv::Vec3w>(0, 1), cv::Vec3w(9, 8, 7));
+  EXPECT_THROW(ConvertAravisImage(rgb16, 11, 2, 1, kPfncRgb16, "t"), DeviceError);
   EXPECT_THROW(ConvertAravisImage(rgb, 6, 2, 1, ARV_PIXEL_FORMAT_YUV_422_PACKED, "t"), DeviceError);
 }
 
