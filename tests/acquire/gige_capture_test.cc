@@ -94,19 +94,28 @@ TEST(GigeCapture, SmallRigThroughSixFakeCamerasMatchesTheSimulatedCameras) {
   ASSERT_EQ(lamps, 4);
   EXPECT_EQ(s.units_written, kSteps * (2 + arms * lamps));  // plate and backlit plate per step
   EXPECT_EQ(s.exposures_taken, s.units_written * 4 * 6);    // the fixed bracket of four
-  // Frames arrive whole the first time (4 MiB socket buffer or the packet socket; the fake never
-  // resends), so every fake served exactly its camera's exposures: the bracket of each unit, the
-  // dark frame and the response bracket.
-  EXPECT_EQ(s.retries, 0);
+  // Each fake served its camera's exposures (the bracket of each unit, the dark frame and the
+  // response bracket) and one more frame per retry: the fake never resends a lost packet, so a
+  // frame that arrives incomplete is triggered again. Through the packet socket (root) or the
+  // 4 MiB socket buffer that is rare: none in most runs here, one frame of 1344 in a run at load
+  // 8 with Aravis's debug log on. A stream that loses packets regularly fails this bound.
   const int64_t per_camera = s.exposures_taken / 6 + 1 + int64_t(ResponseExposures(rig).size());
-  for (int c = 0; c < 6; ++c) EXPECT_EQ(fakes[c]->FramesServed(), per_camera) << Serial(c);
+  int64_t served = 0;
+  for (int c = 0; c < 6; ++c) {
+    EXPECT_GE(fakes[c]->FramesServed(), per_camera) << Serial(c);
+    served += fakes[c]->FramesServed();
+  }
+  EXPECT_EQ(served, 6 * per_camera + s.retries);
+  EXPECT_LE(s.retries, 6 * per_camera / 100);
 
   SimBench simcam(dir.path / "simcam.yaml");
   start = std::chrono::steady_clock::now();
   Capture(simcam.Request(dir.path / "simcam", o, false));
   const double simcam_s = Seconds(start);
-  std::printf("capture of %d units x 6 cameras: %.1f s through GigE Vision, %.1f s simulated\n",
-              int(s.units_written), gige_s, simcam_s);
+  std::printf(
+      "capture of %d units x 6 cameras: %.1f s through GigE Vision (%lld frames served, "
+      "%lld retried), %.1f s simulated\n",
+      int(s.units_written), gige_s, (long long)served, (long long)s.retries, simcam_s);
 
   // Every merged image of the two captures, pixel by pixel: relative difference where the
   // simulated capture saw light. A camera served by the wrong fake, a frame of another exposure
