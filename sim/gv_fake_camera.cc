@@ -82,12 +82,12 @@ void FillFromSimulator(ArvBuffer* buffer, void* data, guint32 exposure_time_us, 
     unsigned char* out = bytes + size_t(y) * row_bytes;
     if (channels == 3 && bytes_per_sample == 1) {
       // GenICam RGB8 is R, G, B; OpenCV keeps B, G, R.
-      const cv::Vec3b* in = dn.ptr<cv::Vec3b>(y);
+      const auto* in = dn.ptr<cv::Vec3b>(y);
       for (int x = 0; x < w; ++x)
         for (int k = 0; k < 3; ++k) out[3 * x + k] = in[x][2 - k];
     } else if (channels == 3) {
       // RGB16 likewise, each sample little-endian as GigE Vision sends it (this host's order).
-      const cv::Vec3w* in = dn.ptr<cv::Vec3w>(y);
+      const auto* in = dn.ptr<cv::Vec3w>(y);
       auto* out16 = reinterpret_cast<uint16_t*>(out);
       for (int x = 0; x < w; ++x)
         for (int k = 0; k < 3; ++k) out16[3 * x + k] = in[x][2 - k];

@@ -70,6 +70,7 @@ TEST(GigeCapture, SmallRigThroughSixFakeCamerasMatchesTheSimulatedCameras) {
   // Camera c's fake on 127.0.0.(c+1), rendering rig camera c in the bench's world state, which
   // the simulated table, arm and lamps change.
   std::vector<std::unique_ptr<sim::GvFakeCamera>> fakes;
+  fakes.reserve(6);
   for (int c = 0; c < 6; ++c)
     fakes.push_back(std::make_unique<sim::GvFakeCamera>(
         gige.world, gige.state, c, fmt::format("127.0.0.{}", c + 1), Serial(c)));
