@@ -96,7 +96,8 @@ add_dependencies(srf_acquire_capture_tests srf)
 
 # One capture of the small rig through the real GigE Vision path: six in-process Aravis fakes,
 # one per address of the test's own network namespace (acquire/private_loopback.h), so it shares
-# no port with the other fake-camera tests and takes no RESOURCE_LOCK. Needs root.
+# no port with the other fake-camera tests and takes no RESOURCE_LOCK. Needs root; 1.5 to 2
+# minutes on two shared cores.
 srf_add_test(srf_acquire_gige_tests
   SOURCES acquire/gige_capture_test.cc
   LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS

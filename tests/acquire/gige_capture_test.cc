@@ -119,8 +119,10 @@ TEST(GigeCapture, SmallRigThroughSixFakeCamerasMatchesTheSimulatedCameras) {
       int(s.units_written), gige_s, (long long)served, (long long)s.retries, simcam_s);
 
   // Every merged image of the two captures, pixel by pixel: relative difference where the
-  // simulated capture saw light. A camera served by the wrong fake, a frame of another exposure
-  // or unit, or an exposure the fake did not use, moves whole images by far more than this.
+  // simulated capture saw light. Both paths give the same digital numbers (one sensor model, the
+  // noise seeded per capture unit, the fake exposing as the client set it), so the images are
+  // equal (measured: 0). A camera served by the wrong fake, a frame of another exposure or unit,
+  // or an exposure the fake did not use, moves whole images by percents (docs/ARCHITECTURE.md 5a).
   int images = 0;
   double worst_median = 0, worst_max = 0;
   for (const auto& e : fs::recursive_directory_iterator(dir.path / "simcam")) {
