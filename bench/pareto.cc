@@ -22,6 +22,9 @@ bool Finite(const TradeOffPoint& q) {
 // a dominates b: no worse in every measure compared, better in one.
 bool Dominates(const TradeOffPoint& a, const TradeOffPoint& b, bool with_time, double tol) {
   const bool temporal = !std::isnan(a.temporal_error) && !std::isnan(b.temporal_error);
+  // Identical errors in every measure (with two measures: the same images, e.g. two cut-offs that
+  // cover the same pixels): one outcome, which time noise must not split.
+  if (temporal && a.error == b.error && a.temporal_error == b.temporal_error) return false;
   if (with_time && a.seconds > (1 + tol) * b.seconds) return false;
   if (a.error > b.error || (temporal && a.temporal_error > b.temporal_error)) return false;
   return (with_time && (1 + tol) * a.seconds < b.seconds) || a.error < b.error ||

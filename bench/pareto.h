@@ -8,7 +8,8 @@
 //
 // Errors are deterministic, times are not (a shared machine's noise is several per cent). A
 // setting on the front of the errors alone (ErrorFront: no other setting is as accurate in both)
-// stays on the whole front whatever the times measure; presets are chosen there.
+// stays on the whole front whatever the times measure. Settings equal in both errors (the same
+// images) are one outcome: neither dominates the other, whatever their times.
 
 #include <string>
 #include <vector>

@@ -77,17 +77,25 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
 }
 
 // Issue 9 item 3: run time against error over the settings that cost time (views and lamps
-// blended, the splat cut-off), over a short animation of novel views under a moving novel point
-// light: the error of each frame and the temporal error (of the change between consecutive
-// frames, where popping between blended views or lamps shows), both RMS over the peak. The
-// Pareto front in (time, error, temporal error), the presets the error front suggests (its
-// fastest, its most accurate and the knee between), whether the shipped presets lie on the
-// front, and the plots (DIR/render_tradeoff.png: error and temporal error against time).
-void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
-                   const std::vector<FrameSpec>& frames, const std::vector<Image>& truths,
-                   const std::vector<std::vector<uint8_t>>& masks, SuiteReport* rep) {
-  std::vector<TradeOffPoint> points;
+// blended, the splat cut-off). The errors come from a short animation of novel views under a
+// moving novel point light on the small rig's scan, against the simulator's truth: the error of
+// each frame and the temporal error (of the change between consecutive frames, where popping
+// between blended views or lamps shows), both RMS over the peak. The times come from the speed
+// workload (the doll-scale rig's 432 views and 60 lamps, 512², five lights; 100k surfels, 530k
+// with --doll), where the settings' costs are what a user waits for: on the small scan they
+// differ by less than the machine's noise. The Pareto front in (time, error, temporal error),
+// the presets the error front suggests (its fastest, its most accurate and the knee between),
+// whether the shipped presets lie on the front, and the plots (DIR/render_tradeoff.png) and
+// every setting (DIR/render_tradeoff.csv).
+struct TradeOff {
   std::vector<RenderOptions> settings;
+  std::vector<TradeOffPoint> points;  // errors filled by TradeOffErrors, times by TradeOffTimes
+};
+
+TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& frames,
+                        const std::vector<Image>& truths,
+                        const std::vector<std::vector<uint8_t>>& masks) {
+  TradeOff out;
   for (int kv : {1, 2, 3, 4, 6})
     for (int kl : {1, 2, 3, 4})
       for (double cutoff : {1.5, 2.0, 2.5}) {
@@ -95,27 +103,16 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
         ro.k_views = kv;
         ro.k_lamps = kl;
         ro.cutoff_sigmas = cutoff;
-        settings.push_back(ro);
+        out.settings.push_back(ro);
       }
   const size_t nf = frames.size();
   double peak = 0;
   for (size_t t = 0; t < nf; ++t)
     peak = std::max(peak, render::testing::MaskPeak(truths[t], masks[t]));
-  const int repeats = std::max(1, std::min(3, o.repeats));
-  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the repeats
-  for (const RenderOptions& ro : settings) {
+  for (const RenderOptions& ro : out.settings) {
     std::vector<Image> img(nf);
-    // Every repetition renders the animation with a fresh renderer, as `srf render` would.
-    std::vector<double> runs;
-    for (int r = 0; r < repeats; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      FrameRenderer fresh(scene, ro);
-      for (size_t t = 0; t < nf; ++t) fresh.Render(frames[t], &img[t]);
-      runs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    }
-    std::sort(runs.begin(), runs.end());
-    const double seconds = runs[runs.size() / 2] / double(nf);
-    spread.push_back((runs.back() - runs.front()) / runs.front());
+    FrameRenderer r(scene, ro);
+    for (size_t t = 0; t < nf; ++t) r.Render(frames[t], &img[t]);
     double se = 0, n = 0, se_t = 0, n_t = 0;
     for (size_t t = 0; t < nf; ++t)
       for (size_t i = 0; i < masks[t].size(); ++i) {
@@ -137,7 +134,6 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
     TradeOffPoint p;
     p.label =
         fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
-    p.seconds = seconds;
     p.error = std::sqrt(se / std::max(n, 1.0)) / peak;
     p.temporal_error = std::sqrt(se_t / std::max(n_t, 1.0)) / peak;
     for (const char* name : {"fast", "balanced", "best"}) {
@@ -147,31 +143,51 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
           preset.cutoff_sigmas == ro.cutoff_sigmas && preset.low_pass == ro.low_pass)
         p.preset = name;
     }
-    points.push_back(p);
+    out.points.push_back(p);
+  }
+  return out;
+}
+
+void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameSpec& frame,
+                   int64_t surfels, TradeOff* sweep, SuiteReport* rep) {
+  std::vector<TradeOffPoint>& points = sweep->points;
+  const int repeats = std::max(2, std::min(3, o.repeats));
+  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the repeats
+  for (size_t s = 0; s < sweep->settings.size(); ++s) {
+    FrameRenderer r(scene, sweep->settings[s]);
+    Image img;
+    std::vector<double> runs;
+    for (int k = 0; k < repeats; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      r.Render(frame, &img);
+      runs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::sort(runs.begin(), runs.end());
+    points[s].seconds = runs[runs.size() / 2];
+    spread.push_back((runs.back() - runs.front()) / runs.front());
   }
   auto db = [](double e) { return -20 * std::log10(e); };
   // The timing noise: the median spread of a setting's repeats, at least 2 %.
   std::nth_element(spread.begin(), spread.begin() + spread.size() / 2, spread.end());
   const double tolerance = std::max(0.02, spread[spread.size() / 2]);
   const std::vector<int> front = ParetoFront(points, tolerance), errors = ErrorFront(points);
+  rep->AddFigure("trade-off: settings measured", double(points.size()), "settings");
+  rep->AddFigure("trade-off: times from the speed workload's frame, surfels", double(surfels),
+                 "surfels");
   rep->AddFigure("trade-off: timing noise (median spread of repeats; times closer do not decide)",
                  100 * tolerance, "%");
-  rep->AddFigure("trade-off: animation frames", double(nf), "frames");
-  rep->AddFigure("trade-off: settings measured", double(points.size()), "settings");
   rep->AddFigure("trade-off: settings on the Pareto front (time, error, temporal error)",
                  double(front.size()), "settings");
   rep->AddFigure("trade-off: settings on the error front (time ignored)", double(errors.size()),
                  "settings");
-  const std::vector<int> suggested = ChoosePresets(points, errors);
+  const std::vector<int> suggested = ChoosePresets(points, front);
   const char* names[3] = {"fast", "balanced", "best"};
   for (size_t i = 0; i < suggested.size(); ++i) {
     const TradeOffPoint& p = points[suggested[i]];
     const char* name = names[suggested.size() == 3 ? i : (i == 0 ? 0 : 2)];
-    spdlog::info(
-        "bench: the error front suggests {} = {} ({:.4f} s, {:.2f} dB, temporal {:.2f} dB)", name,
-        p.label, p.seconds, db(p.error), db(p.temporal_error));
-    rep->AddFigure(fmt::format("trade-off: front's {} ({}): time per frame", name, p.label),
-                   p.seconds, "s");
+    spdlog::info("bench: the front suggests {} = {} ({:.3f} s, {:.2f} dB, temporal {:.2f} dB)",
+                 name, p.label, p.seconds, db(p.error), db(p.temporal_error));
+    rep->AddFigure(fmt::format("trade-off: front's {} ({}): time", name, p.label), p.seconds, "s");
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): PSNR", name, p.label), db(p.error),
                    "dB");
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): temporal PSNR", name, p.label),
@@ -183,38 +199,37 @@ void TradeOffSweep(const BenchOptions& o, const RenderScene& scene,
       if (points[i].preset == name) {
         found = true;
         on_front = std::find(front.begin(), front.end(), int(i)) != front.end();
-        rep->AddFigure(fmt::format("trade-off: preset {}: time per frame", name), points[i].seconds,
-                       "s");
+        rep->AddFigure(fmt::format("trade-off: preset {}: time", name), points[i].seconds, "s");
         rep->AddFigure(fmt::format("trade-off: preset {}: PSNR over the animation", name),
                        db(points[i].error), "dB");
         rep->AddFigure(fmt::format("trade-off: preset {}: temporal PSNR", name),
                        db(points[i].temporal_error), "dB");
-        rep->AddFigure(fmt::format("trade-off: preset {} lies on the error front", name),
-                       std::find(errors.begin(), errors.end(), int(i)) != errors.end() ? 1 : 0, "");
       }
     rep->AddTarget(fmt::format("trade-off: preset {} lies on the Pareto front", name),
                    found && on_front ? 1 : 0, "", ">=", 1, "issue 9");
   }
   if (!o.out_dir.empty()) {
-    const std::string what = fmt::format("{} frames, novel views and light (small rig)", nf);
+    const std::string what =
+        fmt::format("8 frames of the small rig; time at {}k surfels", (surfels + 500) / 1000);
     cv::Mat plot;
     cv::hconcat(PlotTradeOff(points, front, what, "RMS error / peak"),
                 PlotTradeOff(points, front, what, "temporal RMS error / peak", true), plot);
     WritePng(fs::path(o.out_dir) / "render_tradeoff.png", plot);
-    std::string csv =
-        "setting,seconds_per_frame,psnr_db,temporal_psnr_db,on_front,on_error_front\n";
+    std::string csv = "setting,seconds,psnr_db,temporal_psnr_db,on_front,on_error_front,preset\n";
     for (size_t i = 0; i < points.size(); ++i) {
       auto on = [&](const std::vector<int>& f) {
         return std::find(f.begin(), f.end(), int(i)) != f.end() ? 1 : 0;
       };
-      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{},{}\n", points[i].label, points[i].seconds,
-                         db(points[i].error), db(points[i].temporal_error), on(front), on(errors));
+      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{},{},{}\n", points[i].label, points[i].seconds,
+                         db(points[i].error), db(points[i].temporal_error), on(front), on(errors),
+                         points[i].preset);
     }
     WriteFileAtomic(fs::path(o.out_dir) / "render_tradeoff.csv", csv);
   }
 }
 
-void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
+TradeOff AccuracyPart(SuiteReport* rep) {
+  TradeOff sweep;
   // The small reference rig (DESIGN.md 6): 72 views, 24 lamp directions, 256×256, the doll.
   const std::string yaml = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
   Rig rig = ParseRig(YAML::Load(yaml), "bench-rig.yaml");
@@ -301,7 +316,7 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
       masks.push_back(render::testing::ObjectMask(at));
       frames.push_back(ft);
     }
-    TradeOffSweep(o, scene, frames, truths, masks, rep);
+    sweep = TradeOffErrors(scene, frames, truths, masks);
   }
   // 3. The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
   {
@@ -512,6 +527,7 @@ void AccuracyPart(const BenchOptions& o, SuiteReport* rep) {
                    "queries");
   }
   fs::remove_all(root);
+  return sweep;
 }
 
 // ---- doll scale, synthetic (bench/render_fixtures.h) ----
@@ -538,7 +554,7 @@ double HeapMiB() {
   return double(m.uordblks + m.hblkhd) / (1024.0 * 1024.0);
 }
 
-void SpeedPart(const BenchOptions& o, SuiteReport* rep) {
+void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
   const int n = o.doll ? 530000 : 100000;
   const fs::path file =
       fs::temp_directory_path() / fmt::format("srf_render_bench_{}.srfr", ::getpid());
@@ -630,6 +646,7 @@ void SpeedPart(const BenchOptions& o, SuiteReport* rep) {
   rep->AddFigure("peak resident memory (reflectance file mapped)", PeakRssMiB(), "MiB");
   rep->AddTarget("heap in use while rendering", heap, "MiB", "<=", 1024, "issue 8");
   rep->AddFigure("visibility bits", double(scene.visibility.bytes()) / (1 << 20), "MiB");
+  TradeOffTimes(o, scene, f, n, sweep, rep);
   scene.reflectance.reset();
   fs::remove(file);
 }
@@ -637,8 +654,8 @@ void SpeedPart(const BenchOptions& o, SuiteReport* rep) {
 }  // namespace
 
 void RenderSuite(const BenchOptions& o, SuiteReport* rep) {
-  AccuracyPart(o, rep);
-  SpeedPart(o, rep);
+  TradeOff sweep = AccuracyPart(rep);
+  SpeedPart(o, &sweep, rep);
 }
 
 }  // namespace srf::bench

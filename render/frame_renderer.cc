@@ -134,24 +134,26 @@ RenderMode RenderOptions::Mode() const {
 }
 
 bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
+  // From the trade-off sweep of `srf bench --suite render` (issue 9): each lies on the Pareto
+  // front of run time (doll-scale rig) against the error of each frame and the temporal error
+  // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
+  // best: the least error in both (four views, two lamps); balanced: the front's knee between
+  // them (the nearest view, four lamps: blending lamps costs less than blending views, and a
+  // moving light pops less).
   if (name == "fast") {
-    o->k_views = 2;
+    o->k_views = 1;
     o->k_lamps = 2;
-    o->low_pass = true;
-    o->cutoff_sigmas = 2.0;
   } else if (name == "balanced") {
-    o->k_views = 3;
-    o->k_lamps = 3;
-    o->low_pass = true;
-    o->cutoff_sigmas = 2.0;
+    o->k_views = 1;
+    o->k_lamps = 4;
   } else if (name == "best") {
     o->k_views = 4;
-    o->k_lamps = 4;
-    o->low_pass = true;
-    o->cutoff_sigmas = 2.5;
+    o->k_lamps = 2;
   } else {
     return false;
   }
+  o->low_pass = true;
+  o->cutoff_sigmas = 2.0;
   return true;
 }
 

@@ -104,10 +104,13 @@ TEST(Pareto, TimesWithinTheNoiseDoNotDecide) {
   };
   EXPECT_EQ(names(ParetoFront(p)), (std::vector<std::string>{"c-fast", "a", "b-slower-better"}));
   EXPECT_EQ(names(ParetoFront(p, 0.05)), (std::vector<std::string>{"c-fast", "b-slower-better"}));
-  const std::vector<TradeOffPoint> ties = {{"a", 1.00, 0.5, "", 0.5},
-                                           {"a-tie", 1.04, 0.5, "", 0.5}};
+  // Equal in both errors (the same images): one outcome, both stay whatever the times; with one
+  // error measured the faster wins beyond the noise.
+  const std::vector<TradeOffPoint> ties = {{"a", 1.00, 0.5, "", 0.5}, {"a-tie", 3.0, 0.5, "", 0.5}};
   EXPECT_EQ(ParetoFront(ties, 0.05).size(), 2u);
-  EXPECT_EQ(ParetoFront(ties, 0.01).size(), 1u);
+  const std::vector<TradeOffPoint> flat = {{"a", 1.00, 0.5, ""}, {"a-tie", 1.04, 0.5, ""}};
+  EXPECT_EQ(ParetoFront(flat, 0.05).size(), 2u);
+  EXPECT_EQ(ParetoFront(flat, 0.01).size(), 1u);
 }
 
 }  // namespace
