@@ -151,30 +151,35 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
 void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameSpec& frame,
                    int64_t surfels, TradeOff* sweep, SuiteReport* rep) {
   std::vector<TradeOffPoint>& points = sweep->points;
-  const int repeats = std::max(2, std::min(3, o.repeats));
-  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the repeats
-  for (size_t s = 0; s < sweep->settings.size(); ++s) {
-    FrameRenderer r(scene, sweep->settings[s]);
-    Image img;
-    std::vector<double> runs;
-    for (int k = 0; k < repeats; ++k) {
+  // Round-robin: every setting once per round, so a change of the machine's load during the
+  // sweep falls on all settings alike; the median of the rounds per setting. A fresh renderer per
+  // run, its buffers' allocation included, alike for every setting.
+  const int rounds = std::max(3, std::min(5, o.repeats));
+  std::vector<std::vector<double>> runs(sweep->settings.size());
+  for (int k = 0; k < rounds; ++k)
+    for (size_t s = 0; s < sweep->settings.size(); ++s) {
+      Image img;
       const auto t0 = std::chrono::steady_clock::now();
+      FrameRenderer r(scene, sweep->settings[s]);
       r.Render(frame, &img);
-      runs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      runs[s].push_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
-    std::sort(runs.begin(), runs.end());
-    points[s].seconds = runs[runs.size() / 2];
-    spread.push_back((runs.back() - runs.front()) / runs.front());
+  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the rounds
+  for (size_t s = 0; s < runs.size(); ++s) {
+    std::sort(runs[s].begin(), runs[s].end());
+    points[s].seconds = runs[s][runs[s].size() / 2];
+    spread.push_back((runs[s].back() - runs[s].front()) / runs[s].front());
   }
   auto db = [](double e) { return -20 * std::log10(e); };
-  // The timing noise: the median spread of a setting's repeats, at least 2 %.
+  // The timing noise: the median spread of a setting's rounds, at least 2 %.
   std::nth_element(spread.begin(), spread.begin() + spread.size() / 2, spread.end());
   const double tolerance = std::max(0.02, spread[spread.size() / 2]);
   const std::vector<int> front = ParetoFront(points, tolerance), errors = ErrorFront(points);
   rep->AddFigure("trade-off: settings measured", double(points.size()), "settings");
   rep->AddFigure("trade-off: times from the speed workload's frame, surfels", double(surfels),
                  "surfels");
-  rep->AddFigure("trade-off: timing noise (median spread of repeats; times closer do not decide)",
+  rep->AddFigure("trade-off: timing noise (median spread of rounds; times closer do not decide)",
                  100 * tolerance, "%");
   rep->AddFigure("trade-off: settings on the Pareto front (time, error, temporal error)",
                  double(front.size()), "settings");
