@@ -251,6 +251,9 @@ class Capturer {
   double table_deg_ = 0, arm_deg_ = 0;
   std::optional<hw::TableContent> content_;
   double device_call_s_ = 0, device_model_s_ = 0;
+  double analysis_s_ = 0, queue_wait_s_ = 0;  // control thread
+  double merge_busy_s_ = 0;                   // merge thread
+  double write_busy_s_ = 0;                   // writer thread
 
   std::unique_ptr<BoundedQueue<Grabbed>> grabbed_;
   std::unique_ptr<BoundedQueue<Merged>> merged_;
@@ -533,11 +536,13 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
         if (ab[c].Next() > 0) cams.push_back(c), times.push_back(ab[c].Next());
       if (cams.empty()) break;
       const auto shots = Round(cams, times, &g.retries, &g.device_s);
+      const double t0 = WallNow();
       // Each camera's decision is its own: one thread per camera.
       ParallelFor(int64_t(cams.size()), [&](int64_t k, int) {
         ++g.taken[cams[k]];
         if (ab[cams[k]].Add(shots[k].image, shots[k].exposure_s)) keep_raw(cams[k], shots[k]);
       });
+      analysis_s_ += WallNow() - t0;
     }
     for (int c = 0; c < C; ++c) {
       g.brackets[c] = ab[c].Kept();
@@ -559,11 +564,13 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
 void Capturer::MergeLoop() {
   try {
     while (auto g = grabbed_->Pop()) {
+      const double t0 = WallNow();
       Merged m;
       m.hdr.reserve(g->brackets.size());
       for (size_t c = 0; c < g->brackets.size(); ++c)
         m.hdr.push_back(MergeHdr(g->brackets[c], responses_[c]));
       m.g = std::move(*g);
+      merge_busy_s_ += WallNow() - t0;
       if (!merged_->Push(std::move(m))) break;
     }
     merged_->Close();
@@ -656,7 +663,11 @@ void Capturer::WriteUnit(const Merged& m) {
 
 void Capturer::WriteLoop() {
   try {
-    while (auto m = merged_->Pop()) WriteUnit(*m);
+    while (auto m = merged_->Pop()) {
+      const double t0 = WallNow();
+      WriteUnit(*m);
+      write_busy_s_ += WallNow() - t0;
+    }
   } catch (...) {
     {
       std::lock_guard l(error_mu_);
@@ -669,18 +680,28 @@ void Capturer::WriteLoop() {
 }
 
 void Capturer::Shutdown() noexcept {
-  if (dev_.lamps) dev_.lamps->AllOff();
+  if (dev_.lamps)
+    Device([&] {
+      dev_.lamps->AllOff();
+      return 0;
+    });
   for (hw::StepperAxis* a : {dev_.turntable.get(), dev_.lamp_arm.get()}) {
     if (!a) continue;
     try {
-      a->Deenergize();
+      Device([&] {
+        a->Deenergize();
+        return 0;
+      });
     } catch (const std::exception& e) {
       spdlog::warn("cannot de-energize axis {}: {}", a->id(), e.what());
     }
   }
   for (auto& cam : dev_.cameras) {
     try {
-      cam->StopAcquisition();
+      Device([&] {
+        cam->StopAcquisition();
+        return 0;
+      });
     } catch (const std::exception& e) {
       spdlog::warn("cannot stop camera {}: {}", cam->Info().id, e.what());
     }
@@ -724,6 +745,7 @@ CaptureSummary Capturer::Run() {
   } catch (...) {
     control_error = std::current_exception();
   }
+  sum_.setup_s = (WallNow() - start) - device_call_s_;
 
   grabbed_ = std::make_unique<BoundedQueue<Grabbed>>(options_.queue_depth);
   merged_ = std::make_unique<BoundedQueue<Merged>>(options_.queue_depth);
@@ -747,21 +769,33 @@ CaptureSummary Capturer::Run() {
                                  : fmt::format("{} step {}", UnitKindName(u.kind), u.step));
         Grabbed g = GrabUnit(i, u);
         device_model_s_ += g.device_s;
-        if (!grabbed_->Push(std::move(g))) break;
+        const double t0 = WallNow();
+        const bool pushed = grabbed_->Push(std::move(g));
+        queue_wait_s_ += WallNow() - t0;
+        if (!pushed) break;
       }
     } catch (...) {
       control_error = std::current_exception();
     }
   }
+  const double tail_start = WallNow(), tail_device_start = device_call_s_;
   grabbed_->Close();
   merger.join();
   writer.join();
   Shutdown();
   if (progress_) progress_->Finish();
-  sum_.wall_s = WallNow() - start;
+  const double end = WallNow();
+  sum_.wall_s = end - start;
   sum_.device_call_s = device_call_s_;
   sum_.device_model_s = device_model_s_;
   sum_.software_s = sum_.wall_s - sum_.device_call_s;
+  sum_.analysis_s = analysis_s_;
+  sum_.queue_wait_s = queue_wait_s_;
+  sum_.tail_s = (end - tail_start) - (device_call_s_ - tail_device_start);
+  sum_.control_other_s =
+      sum_.software_s - sum_.setup_s - sum_.analysis_s - sum_.queue_wait_s - sum_.tail_s;
+  sum_.merge_busy_s = merge_busy_s_;
+  sum_.write_busy_s = write_busy_s_;
 
   const std::exception_ptr error = pipeline_error_ ? pipeline_error_ : control_error;
   const int64_t done = sum_.units_resumed + sum_.units_written;
@@ -820,6 +854,10 @@ std::string CaptureSummary::Describe() const {
       "software {:.3f} s = {:.2f}% of the device time\n",
       wall_s, device_call_s, device_model_s, software_s,
       device_model_s > 0 ? 100 * software_s / device_model_s : 0.0);
+  s += fmt::format(
+      "software time: setup {:.3f} s, bracket analysis {:.3f} s, waiting on the queue {:.3f} s, "
+      "tail {:.3f} s, other {:.3f} s; merge thread busy {:.2f} s, writer busy {:.2f} s\n",
+      setup_s, analysis_s, queue_wait_s, tail_s, control_other_s, merge_busy_s, write_busy_s);
   return s;
 }
 

@@ -71,7 +71,17 @@ struct CaptureSummary {
   double device_call_s = 0;   // wall time inside device calls
   double device_model_s = 0;  // the timing model's device time for this run's work
   double software_s = 0;      // wall_s - device_call_s
-  bool interrupted = false;   // stopped on request before the plan was complete
+  // Where software_s goes (each outside device calls; they add up to software_s):
+  double setup_s = 0;          // before the first unit: response recovery, its files, journal
+  double analysis_s = 0;       // control thread: adaptive bracket decisions between rounds
+  double queue_wait_s = 0;     // control thread: waiting on a full queue (merge or write behind)
+  double tail_s = 0;           // after the last unit was grabbed: merge and write what is queued,
+                               // stop the devices
+  double control_other_s = 0;  // the rest of the control thread's own work between device calls
+  // Busy time of the pipeline's other threads (overlapping the devices, so not software time
+  // unless it shows up as queue_wait_s or tail_s).
+  double merge_busy_s = 0, write_busy_s = 0;
+  bool interrupted = false;  // stopped on request before the plan was complete
   std::string Describe() const;
 };
 

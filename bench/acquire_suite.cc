@@ -39,6 +39,17 @@ acquire::CaptureSummary RunCapture(const fs::path& rig, const fs::path& scan,
 
 double Share(const acquire::CaptureSummary& s) { return 100 * s.software_s / s.device_model_s; }
 
+// Where a capture's software time went, and how busy the merge and writer threads were.
+void AddBreakdown(const std::string& tag, const acquire::CaptureSummary& s, SuiteReport* rep) {
+  rep->AddFigure(tag + ": software time, setup (response recovery)", s.setup_s, "s");
+  rep->AddFigure(tag + ": software time, bracket analysis", s.analysis_s, "s");
+  rep->AddFigure(tag + ": software time, waiting on a full queue", s.queue_wait_s, "s");
+  rep->AddFigure(tag + ": software time, tail after the last unit", s.tail_s, "s");
+  rep->AddFigure(tag + ": software time, other control-thread work", s.control_other_s, "s");
+  rep->AddFigure(tag + ": merge thread busy", s.merge_busy_s, "s");
+  rep->AddFigure(tag + ": writer thread busy", s.write_busy_s, "s");
+}
+
 void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) {
   TempDir dir;
   acquire::CaptureOptions fixed;
@@ -56,6 +67,8 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   rep->AddFigure(tag + ": software time, fixed bracket (with --keep-raw)", f.software_s, "s");
   rep->AddFigure(tag + ": device time, adaptive (timing model)", a.device_model_s, "s");
   rep->AddFigure(tag + ": software time, adaptive", a.software_s, "s");
+  AddBreakdown(tag + ", fixed", f, rep);
+  AddBreakdown(tag + ", adaptive", a, rep);
   rep->AddTarget(tag + ": software share of capture time, fixed bracket + raw", Share(f), "%",
                  "<=", 5, "issue 5");
   rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
