@@ -12,11 +12,19 @@ namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-inline int SampleAt(const cv::Mat& m, int64_t i) {
-  return m.depth() == CV_8U ? m.ptr<uint8_t>()[i] : m.ptr<uint16_t>()[i];
-}
-
 }  // namespace
+
+// Per channel, over the samples not yet well exposed in any frame: the least radiance (estimate,
+// or lower bound) among those over-exposed in every frame so far, and the greatest (estimate, or
+// upper bound) among those under-exposed in every frame so far; and over all samples the
+// brightest estimate or lower bound. That is all Plan needs: its shorter exposure is the largest
+// X_lo / E, which is X_lo over the least E, and its longer one the smallest X_hi / E over E at or
+// above the floor, which is X_hi over the greatest E when that one is above the floor.
+struct AdaptiveBracket::PassResult {
+  int64_t newly = 0;  // samples well exposed for the first time
+  float top = 0;
+  std::vector<float> least_over, greatest_under;
+};
 
 AdaptiveBracket::AdaptiveBracket(const ResponseCurve& response, const AdaptiveLimits& limits)
     : response_(response), limits_(limits) {
@@ -39,6 +47,65 @@ AdaptiveBracket::AdaptiveBracket(const ResponseCurve& response, const AdaptiveLi
   next_s_ = std::clamp(limits.meter_s, limits.min_s, limits.max_s);
 }
 
+// One pass over the frame's samples, pixel by pixel with the channels inside (kChannels: 1 or 3,
+// 0 for any other count), updating each sample's state and gathering the pass's result.
+template <typename T, int kChannels>
+AdaptiveBracket::PassResult AdaptiveBracket::Pass(const T* frame, double inv_t) {
+  const int channels = kChannels > 0 ? kChannels : channels_;
+  const int64_t pixels = int64_t(covered_.size()) / channels;
+  const int black = response_.black_level, sat = response_.saturation_level;
+  const int top_level = response_.levels - 1, z_lo = z_lo_, z_hi = z_hi_;
+  const int z_est = black + (z_lo - black) / 2;  // below this, noise dominates the value
+  std::vector<const double*> x(channels);
+  std::vector<float> lower_c(channels), upper_c(channels);
+  for (int c = 0; c < channels; ++c) {
+    x[c] = x_[c].data();
+    lower_c[c] = float(x_[c][z_hi] * inv_t);  // a clipped sample's radiance is at least this
+    upper_c[c] = float(x_[c][z_lo] * inv_t);  // a dark one's at most this
+  }
+  PassResult r;
+  r.least_over.assign(channels, kInf);
+  r.greatest_under.assign(channels, 0.f);
+  uint8_t* covered = covered_.data();
+  float* estimate = estimate_.data();
+  float* lower = lower_.data();
+  float* upper = upper_.data();
+  float top = 0;
+  int64_t newly = 0;
+  for (int64_t p = 0; p < pixels; ++p) {
+    for (int c = 0; c < channels; ++c) {
+      const int64_t i = p * channels + c;
+      const int z = std::min(int(frame[i]), top_level);
+      uint8_t k = covered[i];
+      float e = estimate[i], lo = lower[i], up = upper[i];
+      if (z >= z_lo && z <= z_hi) {
+        newly += !k;
+        k = 1;
+        e = float(x[c][z] * inv_t);
+      } else if (z > z_hi) {
+        lo = std::max(lo, lower_c[c]);
+        if (z < sat && e == 0) e = float(x[c][z] * inv_t);
+      } else {
+        up = std::min(up, upper_c[c]);
+        if (z > z_est && e == 0) e = float(x[c][z] * inv_t);
+      }
+      covered[i] = k;
+      estimate[i] = e;
+      lower[i] = lo;
+      upper[i] = up;
+      top = std::max(top, std::max(e, lo));
+      if (k) continue;
+      if (lo > 0 && up == kInf)
+        r.least_over[c] = std::min(r.least_over[c], e > 0 ? e : lo);
+      else if (lo == 0)
+        r.greatest_under[c] = std::max(r.greatest_under[c], e > 0 ? e : up);
+    }
+  }
+  r.newly = newly;
+  r.top = top;
+  return r;
+}
+
 bool AdaptiveBracket::Add(const cv::Mat& frame, double exposure_s) {
   if (frame.channels() != channels_ || (frame.depth() != CV_8U && frame.depth() != CV_16U) ||
       !frame.isContinuous())
@@ -53,35 +120,27 @@ bool AdaptiveBracket::Add(const cv::Mat& frame, double exposure_s) {
   } else if (int64_t(covered_.size()) != n) {
     throw InputError("frame", "size", "expected every frame of a bracket to have one size");
   }
-  const int black = response_.black_level, sat = response_.saturation_level;
-  const int z_est = black + (z_lo_ - black) / 2;  // below this, noise dominates the value
   const double inv_t = 1.0 / exposure_s;
-  int64_t newly = 0;
-  for (int64_t i = 0; i < n; ++i) {
-    const int c = int(i % channels_);
-    const int z = std::min(SampleAt(frame, i), response_.levels - 1);
-    const auto& x = x_[c];
-    if (z >= z_lo_ && z <= z_hi_) {
-      newly += !covered_[i];
-      covered_[i] = 1;
-      estimate_[i] = float(x[z] * inv_t);
-    } else if (z > z_hi_) {
-      lower_[i] = std::max(lower_[i], float(x[z_hi_] * inv_t));
-      if (z < sat && estimate_[i] == 0) estimate_[i] = float(x[z] * inv_t);
-    } else {
-      upper_[i] = std::min(upper_[i], float(x[z_lo_] * inv_t));
-      if (z > z_est && estimate_[i] == 0) estimate_[i] = float(x[z] * inv_t);
-    }
-  }
+  PassResult pass;
+  const bool bytes = frame.depth() == CV_8U;
+  if (channels_ == 3)
+    pass = bytes ? Pass<uint8_t, 3>(frame.ptr<uint8_t>(), inv_t)
+                 : Pass<uint16_t, 3>(frame.ptr<uint16_t>(), inv_t);
+  else if (channels_ == 1)
+    pass = bytes ? Pass<uint8_t, 1>(frame.ptr<uint8_t>(), inv_t)
+                 : Pass<uint16_t, 1>(frame.ptr<uint16_t>(), inv_t);
+  else
+    pass = bytes ? Pass<uint8_t, 0>(frame.ptr<uint8_t>(), inv_t)
+                 : Pass<uint16_t, 0>(frame.ptr<uint16_t>(), inv_t);
   shortest_taken_ = taken_ ? std::min(shortest_taken_, exposure_s) : exposure_s;
   longest_taken_ = taken_ ? std::max(longest_taken_, exposure_s) : exposure_s;
   ++taken_;
-  const bool keep = newly > 0;
+  const bool keep = pass.newly > 0;
   if (keep) {
     kept_.images.push_back(frame);
     kept_.exposure_s.push_back(exposure_s);
   }
-  Plan();
+  Plan(pass);
   return keep;
 }
 
@@ -98,27 +157,19 @@ int64_t AdaptiveBracket::Uncovered() const {
   return n;
 }
 
-void AdaptiveBracket::Plan() {
+void AdaptiveBracket::Plan(const PassResult& pass) {
   next_s_ = 0;
   if (taken_ >= limits_.max_exposures) return;
-  float top = 0;
-  for (size_t i = 0; i < covered_.size(); ++i) top = std::max({top, estimate_[i], lower_[i]});
-  const double floor = top / limits_.dynamic_range;
+  const double floor = pass.top / limits_.dynamic_range;
   // Shorter: the largest left end X_lo / E over samples over-exposed in every frame so far.
   double shorter = 0;
   // Longer: the smallest right end X_hi / E over samples under-exposed in every frame so far and
   // possibly above the floor.
   double longer = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < covered_.size(); ++i) {
-    if (covered_[i]) continue;
-    const int c = int(i % channels_);
-    if (lower_[i] > 0 && upper_[i] == kInf) {
-      const double e = estimate_[i] > 0 ? estimate_[i] : lower_[i];
-      shorter = std::max(shorter, x_[c][z_lo_] / e);
-    } else if (lower_[i] == 0) {
-      const double e = estimate_[i] > 0 ? estimate_[i] : upper_[i];
-      if (e >= floor && e > 0) longer = std::min(longer, x_[c][z_hi_] / e);
-    }
+  for (int c = 0; c < channels_; ++c) {
+    const double least = pass.least_over[c], greatest = pass.greatest_under[c];
+    if (least < kInf) shorter = std::max(shorter, x_[c][z_lo_] / least);
+    if (greatest >= floor && greatest > 0) longer = std::min(longer, x_[c][z_hi_] / greatest);
   }
   constexpr double kStep = 1.05;  // the least change that counts as a new exposure
   if (shorter > 0 && shortest_taken_ > limits_.min_s * kStep) {

@@ -53,7 +53,11 @@ class AdaptiveBracket {
   int64_t Uncovered() const;
 
  private:
-  void Plan();
+  // What one pass over a frame gathers for the next decision (acquire/bracket.cc).
+  struct PassResult;
+  template <typename T, int kChannels>
+  PassResult Pass(const T* frame, double inv_t);
+  void Plan(const PassResult& pass);
   const ResponseCurve& response_;
   AdaptiveLimits limits_;
   int z_lo_ = 0, z_hi_ = 0;
