@@ -6,9 +6,9 @@
 #include <random>
 
 #include <fmt/format.h>
-#include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
+#include <Eigen/Dense>
 #include <nlohmann/json.hpp>
+#include <opencv2/core/hal/hal.hpp>
 
 #include "core/check.h"
 #include "core/error.h"
@@ -79,6 +79,177 @@ ResponseCurve ResponseCurve::Linear(int levels, int channels, int black, int sat
   return r;
 }
 
+namespace {
+
+// The normal equations of Debevec and Malik's least squares, solved through a Schur complement
+// on whichever block is smaller: with G banded and D diagonal, eliminating u leaves the dense
+// levels x levels system (G - B D^-1 B^T) g = r_g - B D^-1 r_u; eliminating g (a banded LDL^T
+// of G) leaves the dense samples x samples one (D - B^T G^-1 B) u = r_u - B^T G^-1 r_g. Either is
+// one dense Cholesky, where a general sparse factorisation of the whole system fills in to the
+// same dense block without the dense kernels.
+class SchurSystem {
+ public:
+  SchurSystem(int levels, int samples)
+      : L_(levels),
+        P_(samples),
+        a_(levels, 0.0),
+        b_(levels, 0.0),
+        c_(levels, 0.0),
+        rg_(levels, 0.0),
+        d_(samples, 1e-12),
+        ru_(samples, 0.0),
+        cols_(samples) {}
+  // A data row w (g(z) - u_i) = w ln dt.
+  void AddData(int z, int i, double w, double log_dt) {
+    const double w2 = w * w;
+    a_[z] += w2;
+    d_[i] += w2;
+    rg_[z] += w2 * log_dt;
+    ru_[i] -= w2 * log_dt;
+    auto& col = cols_[i];
+    for (auto& e : col)
+      if (e.first == z) {
+        e.second -= w2;
+        return;
+      }
+    col.emplace_back(z, -w2);
+  }
+  void AddToDiagonal(int z, double v) { a_[z] += v; }
+  // A row s (g(z-1) - 2 g(z) + g(z+1)) = 0.
+  void AddSecondDifference(int z, double s) {
+    const double s2 = s * s;
+    a_[z - 1] += s2;
+    a_[z] += 4 * s2;
+    a_[z + 1] += s2;
+    b_[z - 1] -= 2 * s2;
+    b_[z] -= 2 * s2;
+    c_[z - 1] += s2;
+  }
+  // x = [g; u]. False when the system is not positive definite.
+  bool Solve(Eigen::VectorXd* x) {
+    x->resize(L_ + P_);
+    return L_ <= P_ ? SolveForLevels(x) : SolveForSamples(x);
+  }
+
+ private:
+  bool SolveForLevels(Eigen::VectorXd* x) {
+    Eigen::MatrixXd S = Eigen::MatrixXd::Zero(L_, L_);
+    Eigen::VectorXd r = Eigen::Map<const Eigen::VectorXd>(rg_.data(), L_);
+    for (int z = 0; z < L_; ++z) {
+      S(z, z) = a_[z];
+      if (z + 1 < L_) S(z + 1, z) = b_[z];
+      if (z + 2 < L_) S(z + 2, z) = c_[z];
+    }
+    for (int i = 0; i < P_; ++i) {
+      const double inv = 1.0 / d_[i];
+      for (const auto& [z1, v1] : cols_[i]) {
+        r[z1] -= v1 * inv * ru_[i];
+        for (const auto& [z2, v2] : cols_[i])
+          if (z2 >= z1) S(z2, z1) -= v1 * v2 * inv;
+      }
+    }
+    const Eigen::LLT<Eigen::MatrixXd> llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    x->head(L_) = llt.solve(r);
+    for (int i = 0; i < P_; ++i) {
+      double v = ru_[i];
+      for (const auto& [z, b] : cols_[i]) v -= b * (*x)[z];
+      (*x)[L_ + i] = v / d_[i];
+    }
+    return true;
+  }
+
+  // G = M diag(e) M^T with M unit lower banded: m1 below the diagonal, m2 two below.
+  bool FactorBand() {
+    e_.assign(L_, 0.0);
+    m1_.assign(L_, 0.0);
+    m2_.assign(L_, 0.0);
+    for (int z = 0; z < L_; ++z) {
+      double e = a_[z];
+      if (z >= 1) e -= m1_[z - 1] * m1_[z - 1] * e_[z - 1];
+      if (z >= 2) e -= m2_[z - 2] * m2_[z - 2] * e_[z - 2];
+      if (!(e > 0)) return false;
+      e_[z] = e;
+      if (z + 1 < L_) m1_[z] = (b_[z] - (z >= 1 ? m2_[z - 1] * m1_[z - 1] * e_[z - 1] : 0.0)) / e;
+      if (z + 2 < L_) m2_[z] = c_[z] / e;
+    }
+    return true;
+  }
+  // Solves G X = X in place for the rows of a row-major levels x k block, all columns at once.
+  void SolveBand(double* X, int k) const {
+    for (int z = 1; z < L_; ++z) {
+      double* row = X + size_t(z) * k;
+      const double* p1 = row - k;
+      const double f1 = m1_[z - 1];
+      for (int q = 0; q < k; ++q) row[q] -= f1 * p1[q];
+      if (z >= 2) {
+        const double* p2 = row - 2 * k;
+        const double f2 = m2_[z - 2];
+        for (int q = 0; q < k; ++q) row[q] -= f2 * p2[q];
+      }
+    }
+    for (int z = 0; z < L_; ++z) {
+      double* row = X + size_t(z) * k;
+      const double inv = 1.0 / e_[z];
+      for (int q = 0; q < k; ++q) row[q] *= inv;
+    }
+    for (int z = L_ - 2; z >= 0; --z) {
+      double* row = X + size_t(z) * k;
+      const double* n1 = row + k;
+      const double f1 = m1_[z];
+      for (int q = 0; q < k; ++q) row[q] -= f1 * n1[q];
+      if (z + 2 < L_) {
+        const double* n2 = row + 2 * k;
+        const double f2 = m2_[z];
+        for (int q = 0; q < k; ++q) row[q] -= f2 * n2[q];
+      }
+    }
+  }
+  bool SolveForSamples(Eigen::VectorXd* x) {
+    if (!FactorBand()) return false;
+    // Y = G^-1 [B r_g], row-major: levels x (samples + 1).
+    const int k = P_ + 1;
+    std::vector<double> Y(size_t(L_) * k, 0.0);
+    for (int i = 0; i < P_; ++i)
+      for (const auto& [z, b] : cols_[i]) Y[size_t(z) * k + i] = b;
+    for (int z = 0; z < L_; ++z) Y[size_t(z) * k + P_] = rg_[z];
+    SolveBand(Y.data(), k);
+    // S = D - B^T G^-1 B and its right-hand side r_u - B^T G^-1 r_g.
+    Eigen::MatrixXd S(P_, P_);
+    Eigen::VectorXd r(P_);
+    std::vector<double> acc(k);
+    for (int i = 0; i < P_; ++i) {
+      std::fill(acc.begin(), acc.end(), 0.0);
+      for (const auto& [z, b] : cols_[i]) {
+        const double* row = &Y[size_t(z) * k];
+        for (int q = 0; q < k; ++q) acc[q] += b * row[q];
+      }
+      for (int q = 0; q < P_; ++q) S(q, i) = -acc[q];
+      S(i, i) += d_[i];
+      r[i] = ru_[i] - acc[P_];
+    }
+    const Eigen::LLT<Eigen::MatrixXd> llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    const Eigen::VectorXd u = llt.solve(r);
+    // g = G^-1 (r_g - B u).
+    std::vector<double> g(rg_);
+    for (int i = 0; i < P_; ++i)
+      for (const auto& [z, b] : cols_[i]) g[z] -= b * u[i];
+    SolveBand(g.data(), 1);
+    for (int z = 0; z < L_; ++z) (*x)[z] = g[z];
+    x->tail(P_) = u;
+    return true;
+  }
+
+  int L_, P_;
+  std::vector<double> a_, b_, c_, rg_;  // G's diagonal, first and second off-diagonal; r_g
+  std::vector<double> d_, ru_;          // D's diagonal; r_u
+  std::vector<std::vector<std::pair<int, double>>> cols_;  // B's columns: (level, value)
+  std::vector<double> e_, m1_, m2_;
+};
+
+}  // namespace
+
 ResponseCurve RecoverResponse(const std::vector<Bracket>& brackets, const HdrOptions& options) {
   CHECK(options.Check().empty());
   if (brackets.empty()) throw InputError("<brackets>", "", "expected at least one bracket");
@@ -124,44 +295,28 @@ ResponseCurve RecoverResponse(const std::vector<Bracket>& brackets, const HdrOpt
   const double smooth_scale = options.lambda * std::pow(levels / 256.0, 2);
   const int mid = (black + sat) / 2;
   for (int c = 0; c < channels; ++c) {
-    std::vector<Eigen::Triplet<double>> t;
-    std::vector<double> rhs;
-    int row = 0;
+    // The normal equations of the least squares in blocks, unknowns g (levels) and u = ln E
+    // (samples): [G B; B^T D] [g; u] = [r_g; r_u]. G is pentadiagonal (the smoothness rows, the
+    // g(mid) = 0 row, and each data row's w^2 on its level), D diagonal (each sample's sum of w^2
+    // and a ridge of 1e-12, which keeps a sample without equations at u = 0), and B holds
+    // -w^2 at (level, sample) for each data row.
+    SchurSystem sys(levels, P);
     for (int i = 0; i < P; ++i) {
       const auto& br = brackets[candidates[i].bracket];
       for (size_t j = 0; j < br.images.size(); ++j) {
         const int z = std::min(Sample(br.images[j], candidates[i].y, candidates[i].x, c), sat);
         if (w[z] <= 0) continue;
-        t.emplace_back(row, z, w[z]);
-        t.emplace_back(row, levels + i, -w[z]);
-        rhs.push_back(w[z] * std::log(br.exposure_s[j]));
-        ++row;
+        sys.AddData(z, i, w[z], std::log(br.exposure_s[j]));
       }
     }
-    t.emplace_back(row, mid, 1.0);
-    rhs.push_back(0.0);
-    ++row;
+    sys.AddToDiagonal(mid, 1.0);
     // Smoothness over every level; a small floor on the weight keeps levels outside the data
     // determined (they extrapolate smoothly instead of making the system singular).
-    for (int z = 1; z + 1 < levels; ++z) {
-      const double s = smooth_scale * std::max(w[z], 0.02);
-      t.emplace_back(row, z - 1, s);
-      t.emplace_back(row, z, -2 * s);
-      t.emplace_back(row, z + 1, s);
-      rhs.push_back(0.0);
-      ++row;
-    }
-    Eigen::SparseMatrix<double> A(row, levels + P);
-    A.setFromTriplets(t.begin(), t.end());
-    Eigen::VectorXd bvec = Eigen::Map<Eigen::VectorXd>(rhs.data(), Eigen::Index(rhs.size()));
-    Eigen::SparseMatrix<double> AtA = A.transpose() * A;
-    // A sample black or saturated in every exposure of this channel has no equation; the tiny
-    // ridge keeps its ln E determined (at 0) instead of making the system singular.
-    for (int i = 0; i < P; ++i) AtA.coeffRef(levels + i, levels + i) += 1e-12;
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(AtA);
-    if (solver.info() != Eigen::Success)
+    for (int z = 1; z + 1 < levels; ++z)
+      sys.AddSecondDifference(z, smooth_scale * std::max(w[z], 0.02));
+    Eigen::VectorXd x;
+    if (!sys.Solve(&x))
       throw RuntimeError("response recovery: the least-squares system is singular");
-    const Eigen::VectorXd x = solver.solve(A.transpose() * bvec);
     std::vector<double> g(levels);
     for (int z = 0; z < levels; ++z) g[z] = x[z];
     // g must increase over the usable range; a response that does not is a failed recovery.
@@ -174,49 +329,74 @@ ResponseCurve RecoverResponse(const std::vector<Bracket>& brackets, const HdrOpt
 
 namespace {
 
-// The merge of rows [y0, y1) for sample type T. Per channel and level the tables hold w(z) and
-// w(z) g(z), so a sample costs two loads and a multiply-add: ln E = (sum w g - sum w ln dt) /
-// sum w.
-template <typename T>
-void MergeRows(const Bracket& bracket, const ResponseCurve& response,
-               const std::vector<std::vector<float>>& wt, const std::vector<std::vector<float>>& wg,
-               const std::vector<double>& log_dt, int shortest, int y0, int y1, HdrResult* out,
+// One exposure's contribution at a level of a channel: w(z) (g(z) - ln dt) and w(z). A table of
+// these per exposure, laid out [z * channels + c], makes a sample cost one load and two adds per
+// exposure: ln E = sum w (g - ln dt) / sum w.
+struct Term {
+  float wg, w;
+};
+
+// The merge of rows [y0, y1) for sample type T and kChannels (1 or 3) channels: per pixel and
+// channel the sums over the exposures, then per row one division and one exp per sample (OpenCV's
+// vectorised exp32f) and, only where some sample had no usable exposure, the clamp and the flag.
+template <typename T, int kChannels>
+void MergeRows(const Bracket& bracket, const std::vector<std::vector<Term>>& terms, int levels,
+               int sat, const std::vector<float>& clamp, int y0, int y1, HdrResult* out,
                int64_t* saturated, int64_t* black) {
+  constexpr int C = kChannels;
   const int n = int(bracket.images.size());
-  const int channels = bracket.images[0].channels();
   const int cols = bracket.images[0].cols;
-  const int sat = response.saturation_level, top = response.levels - 1;
+  const int top = levels - 1;
+  const int row_samples = cols * C;
   std::vector<const T*> rows(n);
+  std::vector<const Term*> table(n);
+  for (int j = 0; j < n; ++j) table[j] = terms[j].data();
+  std::vector<float> log_e(row_samples), den(row_samples), e(row_samples);
   for (int y = y0; y < y1; ++y) {
     for (int j = 0; j < n; ++j) rows[j] = bracket.images[j].ptr<T>(y);
+    for (int x = 0; x < cols; ++x) {
+      for (int c = 0; c < C; ++c) {
+        const int i = x * C + c;
+        float num = 0, sum_w = 0;
+        for (int j = 0; j < n; ++j) {
+          const Term t = table[j][std::min(int(rows[j][i]), top) * C + c];
+          num += t.wg;
+          sum_w += t.w;
+        }
+        log_e[i] = num;
+        den[i] = sum_w;
+      }
+    }
+    bool unusable = false;
+    for (int i = 0; i < row_samples; ++i) {
+      const float d = den[i];
+      unusable |= !(d > 0);
+      log_e[i] = d > 0 ? log_e[i] / d : 0.f;
+    }
+    cv::hal::exp32f(log_e.data(), e.data(), row_samples);
     uint8_t* flags = out->flags.ptr<uint8_t>(y);
-    float* dst = &out->radiance.data[size_t(y) * cols * channels];
+    float* dst = &out->radiance.data[size_t(y) * size_t(row_samples)];
+    for (int x = 0; x < cols; ++x) {
+      // Output RGB from OpenCV's BGR.
+      if constexpr (C == 3) {
+        dst[3 * x] = e[3 * x + 2];
+        dst[3 * x + 1] = e[3 * x + 1];
+        dst[3 * x + 2] = e[3 * x];
+      } else {
+        dst[x] = e[x];
+      }
+    }
+    if (!unusable) continue;
+    // A sample without a usable exposure: clamped when some exposure saturated it, else black.
     for (int x = 0; x < cols; ++x) {
       uint8_t flag = kHdrOk;
-      for (int c = 0; c < channels; ++c) {
-        const float* w = wt[c].data();
-        const float* g = wg[c].data();
-        double num = 0, den = 0;
+      for (int c = 0; c < C; ++c) {
+        const int i = x * C + c;
+        if (den[i] > 0) continue;
         bool any_sat = false;
-        const int k = x * channels + c;
-        for (int j = 0; j < n; ++j) {
-          const int z = std::min(int(rows[j][k]), top);
-          num += double(g[z]) - double(w[z]) * log_dt[j];
-          den += w[z];
-          any_sat |= z >= sat;
-        }
-        double e;
-        if (den > 0) {
-          e = std::exp(num / den);
-        } else if (any_sat) {
-          e = std::exp(response.log_inverse[c][sat - 1] - log_dt[shortest]);
-          flag |= kHdrSaturated;
-        } else {
-          e = 0.0;
-          flag |= kHdrBlack;
-        }
-        // Output RGB from OpenCV's BGR.
-        dst[x * channels + (channels == 3 ? 2 - c : 0)] = float(e);
+        for (int j = 0; j < n; ++j) any_sat |= std::min(int(rows[j][i]), top) >= sat;
+        dst[x * C + (C == 3 ? 2 - c : 0)] = any_sat ? clamp[c] : 0.f;
+        flag |= any_sat ? kHdrSaturated : kHdrBlack;
       }
       flags[x] = flag;
       *saturated += (flag & kHdrSaturated) != 0;
@@ -237,34 +417,38 @@ HdrResult MergeHdr(const Bracket& bracket, const ResponseCurve& response) {
         fmt::format("expected a curve with {} channels, got {}", channels, response.channels()));
   const int sat = response.saturation_level;
   const int black = response.black_level;
-  if (sat >= response.levels || black + 2 > sat ||
-      int(response.log_inverse[0].size()) != response.levels)
+  const int levels = response.levels;
+  if (sat >= levels || black + 2 > sat || int(response.log_inverse[0].size()) != levels)
     throw InputError("response", "levels",
                      "expected black < saturation < levels and one value per level");
-  const std::vector<double> w = HatWeights(response.levels, black, sat);
-  std::vector<std::vector<float>> wt(channels, std::vector<float>(response.levels)), wg = wt;
-  for (int c = 0; c < channels; ++c)
-    for (int z = 0; z < response.levels; ++z) {
-      wt[c][z] = float(w[z]);
-      wg[c][z] = float(w[z] * response.log_inverse[c][z]);
-    }
+  const std::vector<double> w = HatWeights(levels, black, sat);
   const int n = int(bracket.images.size());
   std::vector<double> log_dt(n);
   for (int j = 0; j < n; ++j) log_dt[j] = std::log(bracket.exposure_s[j]);
+  std::vector<std::vector<Term>> terms(n, std::vector<Term>(size_t(levels) * channels));
+  for (int j = 0; j < n; ++j)
+    for (int z = 0; z < levels; ++z)
+      for (int c = 0; c < channels; ++c)
+        terms[j][size_t(z) * channels + c] = {
+            float(w[z] * (response.log_inverse[c][z] - log_dt[j])), float(w[z])};
+  // Saturated in every exposure: the largest radiance the bracket measures, g(sat - 1) at the
+  // shortest exposure.
   const int shortest = int(std::min_element(bracket.exposure_s.begin(), bracket.exposure_s.end()) -
                            bracket.exposure_s.begin());
+  std::vector<float> clamp(channels);
+  for (int c = 0; c < channels; ++c)
+    clamp[c] = float(std::exp(response.log_inverse[c][sat - 1] - log_dt[shortest]));
 
   HdrResult out;
   out.radiance = Image(ref.cols, ref.rows, channels);
   out.flags = cv::Mat(ref.rows, ref.cols, CV_8UC1, cv::Scalar(0));
   std::vector<int64_t> sat_count(NumChunks(ref.rows), 0), black_count(NumChunks(ref.rows), 0);
   ParallelForChunks(ref.rows, [&](int64_t y0, int64_t y1, int t) {
-    if (ref.depth() == CV_8U)
-      MergeRows<uint8_t>(bracket, response, wt, wg, log_dt, shortest, int(y0), int(y1), &out,
-                         &sat_count[t], &black_count[t]);
-    else
-      MergeRows<uint16_t>(bracket, response, wt, wg, log_dt, shortest, int(y0), int(y1), &out,
-                          &sat_count[t], &black_count[t]);
+    const bool bytes = ref.depth() == CV_8U;
+    auto rows = channels == 3 ? (bytes ? MergeRows<uint8_t, 3> : MergeRows<uint16_t, 3>)
+                              : (bytes ? MergeRows<uint8_t, 1> : MergeRows<uint16_t, 1>);
+    rows(bracket, terms, levels, sat, clamp, int(y0), int(y1), &out, &sat_count[t],
+         &black_count[t]);
   });
   out.saturated_pixels = std::accumulate(sat_count.begin(), sat_count.end(), int64_t(0));
   out.black_pixels = std::accumulate(black_count.begin(), black_count.end(), int64_t(0));

@@ -150,6 +150,95 @@ TEST(Hdr, BeatsOpenCvDebevecOn8Bit) {
   EXPECT_LT(e_ours, 0.03);
 }
 
+// The merge of hdr.h in double precision, sample by sample: ln E = sum w (g - ln dt) / sum w,
+// saturated everywhere: g(sat - 1) at the shortest exposure, black everywhere: 0.
+struct Reference {
+  std::vector<double> radiance;  // RGB (or Y), interleaved
+  std::vector<uint8_t> flags;
+};
+
+Reference MergeInDouble(const Bracket& b, const ResponseCurve& r) {
+  const int ch = b.images[0].channels(), n = int(b.images.size());
+  const int64_t pixels = int64_t(b.images[0].total());
+  const int black = r.black_level, sat = r.saturation_level;
+  auto weight = [&](int z) {
+    return z <= black || z >= sat ? 0.0 : std::min(z - black, sat - z) / (0.5 * (sat - black));
+  };
+  int shortest = 0;
+  for (int j = 0; j < n; ++j)
+    if (b.exposure_s[j] < b.exposure_s[shortest]) shortest = j;
+  Reference out;
+  out.radiance.resize(size_t(pixels) * ch);
+  out.flags.assign(size_t(pixels), 0);
+  for (int64_t p = 0; p < pixels; ++p)
+    for (int c = 0; c < ch; ++c) {
+      double num = 0, den = 0;
+      bool any_sat = false;
+      for (int j = 0; j < n; ++j) {
+        const cv::Mat& m = b.images[j];
+        const int v =
+            m.depth() == CV_8U ? m.ptr<uint8_t>()[p * ch + c] : m.ptr<uint16_t>()[p * ch + c];
+        const int z = std::min(v, r.levels - 1);
+        num += weight(z) * (r.log_inverse[c][z] - std::log(b.exposure_s[j]));
+        den += weight(z);
+        any_sat |= z >= sat;
+      }
+      double e = 0;
+      if (den > 0)
+        e = std::exp(num / den);
+      else if (any_sat)
+        e = std::exp(r.log_inverse[c][sat - 1] - std::log(b.exposure_s[shortest]));
+      if (den == 0) out.flags[p] |= any_sat ? kHdrSaturated : kHdrBlack;
+      out.radiance[p * ch + (ch == 3 ? 2 - c : 0)] = e;
+    }
+  return out;
+}
+
+TEST(Hdr, MergeAgreesWithTheFormulaInDoublePrecision) {
+  const Scene s = MakeScene(97, 41, 11);
+  // Six exposures over the scene's range, and four long ones that saturate its bright end.
+  for (const bool clipped : {false, true})
+    for (const int depth : {CV_8U, CV_16U}) {
+      SynthCamera cam;
+      cam.bits = depth == CV_8U ? 8 : 12;
+      const std::vector<double> times =
+          clipped ? std::vector<double>{0.05, 0.2, 0.8, 3.2}
+                  : std::vector<double>{0.0002, 0.001, 0.004, 0.016, 0.064, 0.256};
+      const Bracket b = Capture(s, cam, times, depth, 12);
+      HdrOptions o;
+      o.saturation_level = (1 << cam.bits) - 1;
+      o.black_level = 2;
+      const ResponseCurve r = RecoverResponse({b}, o);
+      const HdrResult got = MergeHdr(b, r);
+      const Reference want = MergeInDouble(b, r);
+      double max_rel = 0;
+      int64_t flagged = 0;
+      for (size_t i = 0; i < want.radiance.size(); ++i) {
+        const double w = want.radiance[i], g = got.radiance.data[i];
+        if (w == 0) {
+          EXPECT_EQ(g, 0.f) << i;
+          continue;
+        }
+        max_rel = std::max(max_rel, std::abs(g - w) / w);
+      }
+      for (int y = 0; y < s.radiance.rows; ++y)
+        for (int x = 0; x < s.radiance.cols; ++x) {
+          ASSERT_EQ(got.flags.at<uint8_t>(y, x), want.flags[size_t(y) * s.radiance.cols + x]);
+          flagged += want.flags[size_t(y) * s.radiance.cols + x] != 0;
+        }
+      std::printf(
+          "%d-bit, %zu exposures: max relative difference from the formula in double %.3g, %lld "
+          "pixels flagged\n",
+          cam.bits, times.size(), max_rel, (long long)flagged);
+      // Float sums and a vectorised exp: a few float ulps of ln E, far below half precision (1e-3).
+      EXPECT_LT(max_rel, 2e-5);
+      if (clipped) {
+        EXPECT_GT(flagged, 100) << "the bright end is saturated in every exposure";
+        EXPECT_EQ(got.saturated_pixels, flagged);
+      }
+    }
+}
+
 TEST(Hdr, EverySaturatedOrBlackIsFlaggedNeverNan) {
   Bracket b;
   cv::Mat sat(4, 4, CV_16UC1, cv::Scalar(4095)), blk(4, 4, CV_16UC1, cv::Scalar(0));
