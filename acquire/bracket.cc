@@ -6,6 +6,7 @@
 
 #include "core/check.h"
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace srf::acquire {
 namespace {
@@ -48,7 +49,10 @@ AdaptiveBracket::AdaptiveBracket(const ResponseCurve& response, const AdaptiveLi
 }
 
 // One pass over the frame's samples, pixel by pixel with the channels inside (kChannels: 1 or 3,
-// 0 for any other count), updating each sample's state and gathering the pass's result.
+// 0 for any other count), updating each sample's state and gathering the pass's result. The
+// updates are selects rather than branches (which way a sample goes is as good as random at the
+// edges of objects and highlights), and the pixels are cut into contiguous chunks run side by
+// side; the result is a sum, minima and maxima, the same for any cut.
 template <typename T, int kChannels>
 AdaptiveBracket::PassResult AdaptiveBracket::Pass(const T* frame, double inv_t) {
   const int channels = kChannels > 0 ? kChannels : channels_;
@@ -63,46 +67,67 @@ AdaptiveBracket::PassResult AdaptiveBracket::Pass(const T* frame, double inv_t) 
     lower_c[c] = float(x_[c][z_hi] * inv_t);  // a clipped sample's radiance is at least this
     upper_c[c] = float(x_[c][z_lo] * inv_t);  // a dark one's at most this
   }
-  PassResult r;
-  r.least_over.assign(channels, kInf);
-  r.greatest_under.assign(channels, 0.f);
   uint8_t* covered = covered_.data();
   float* estimate = estimate_.data();
   float* lower = lower_.data();
   float* upper = upper_.data();
-  float top = 0;
-  int64_t newly = 0;
-  for (int64_t p = 0; p < pixels; ++p) {
-    for (int c = 0; c < channels; ++c) {
-      const int64_t i = p * channels + c;
-      const int z = std::min(int(frame[i]), top_level);
-      uint8_t k = covered[i];
-      float e = estimate[i], lo = lower[i], up = upper[i];
-      if (z >= z_lo && z <= z_hi) {
-        newly += !k;
-        k = 1;
-        e = float(x[c][z] * inv_t);
-      } else if (z > z_hi) {
-        lo = std::max(lo, lower_c[c]);
-        if (z < sat && e == 0) e = float(x[c][z] * inv_t);
-      } else {
-        up = std::min(up, upper_c[c]);
-        if (z > z_est && e == 0) e = float(x[c][z] * inv_t);
+  // Chunks of at least 2^16 pixels: below that a thread costs more than it saves.
+  const int chunks = int(std::min<int64_t>(NumChunks(pixels), std::max<int64_t>(1, pixels >> 16)));
+  std::vector<PassResult> part(chunks);
+  auto run = [&](int t) {
+    PassResult& r = part[t];
+    r.least_over.assign(channels, kInf);
+    r.greatest_under.assign(channels, 0.f);
+    float top = 0;
+    int64_t newly = 0;
+    const int64_t p0 = pixels * t / chunks, p1 = pixels * (t + 1) / chunks;
+    for (int64_t p = p0; p < p1; ++p) {
+      for (int c = 0; c < channels; ++c) {
+        const int64_t i = p * channels + c;
+        const int z = std::min(int(frame[i]), top_level);
+        const bool well = z >= z_lo && z <= z_hi, over = z > z_hi, under = z < z_lo;
+        const float value = float(x[c][z] * inv_t);
+        const uint8_t k0 = covered[i];
+        float e = estimate[i], lo = lower[i], up = upper[i];
+        newly += well & !k0;
+        const uint8_t k = k0 | uint8_t(well);
+        lo = over ? std::max(lo, lower_c[c]) : lo;
+        up = under ? std::min(up, upper_c[c]) : up;
+        // Well exposed: the estimate; clipped or dark but not lost: a first estimate.
+        const bool first = e == 0 && ((over && z < sat) || (under && z > z_est));
+        e = well || first ? value : e;
+        covered[i] = k;
+        estimate[i] = e;
+        lower[i] = lo;
+        upper[i] = up;
+        top = std::max(top, std::max(e, lo));
+        const bool open = !k;
+        const bool all_over = open && lo > 0 && up == kInf, all_under = open && lo == 0;
+        const float lo_or_e = e > 0 ? e : lo, up_or_e = e > 0 ? e : up;
+        r.least_over[c] = all_over ? std::min(r.least_over[c], lo_or_e) : r.least_over[c];
+        r.greatest_under[c] =
+            all_under ? std::max(r.greatest_under[c], up_or_e) : r.greatest_under[c];
       }
-      covered[i] = k;
-      estimate[i] = e;
-      lower[i] = lo;
-      upper[i] = up;
-      top = std::max(top, std::max(e, lo));
-      if (k) continue;
-      if (lo > 0 && up == kInf)
-        r.least_over[c] = std::min(r.least_over[c], e > 0 ? e : lo);
-      else if (lo == 0)
-        r.greatest_under[c] = std::max(r.greatest_under[c], e > 0 ? e : up);
+    }
+    r.newly = newly;
+    r.top = top;
+  };
+  if (chunks == 1) {
+    run(0);
+  } else {
+    ParallelForChunks(chunks, [&](int64_t b, int64_t e, int) {
+      for (int64_t t = b; t < e; ++t) run(int(t));
+    });
+  }
+  PassResult r = std::move(part[0]);
+  for (int t = 1; t < chunks; ++t) {
+    r.newly += part[t].newly;
+    r.top = std::max(r.top, part[t].top);
+    for (int c = 0; c < channels; ++c) {
+      r.least_over[c] = std::min(r.least_over[c], part[t].least_over[c]);
+      r.greatest_under[c] = std::max(r.greatest_under[c], part[t].greatest_under[c]);
     }
   }
-  r.newly = newly;
-  r.top = top;
   return r;
 }
 
