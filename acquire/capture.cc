@@ -7,6 +7,8 @@
 #include <condition_variable>
 #include <csignal>
 #include <deque>
+#include <functional>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <set>
@@ -101,6 +103,73 @@ class BoundedQueue {
   bool closed_ = false;
 };
 
+// Writes kept raw frames (PNG and sidecar) on a thread of its own, in the order posted, while
+// the capture goes on; Wait(unit) returns once every frame posted for the unit is on disk.
+class RawWriter {
+ public:
+  RawWriter() : thread_([this] { Loop(); }) {}
+  ~RawWriter() { Close(); }
+  void Post(int unit, fs::path path, cv::Mat image, std::string sidecar) {
+    std::lock_guard l(mu_);
+    ++pending_[unit];
+    jobs_.push_back({unit, std::move(path), std::move(image), std::move(sidecar)});
+    cv_.notify_all();
+  }
+  // Rethrows the first failed write (a full disk, say): the unit is not complete.
+  void Wait(int unit) {
+    std::unique_lock l(mu_);
+    cv_.wait(l, [&] { return error_ || pending_[unit] == 0; });
+    if (error_) std::rethrow_exception(error_);
+    pending_.erase(unit);
+  }
+  // Writes what was posted, then ends the thread.
+  void Close() {
+    {
+      std::lock_guard l(mu_);
+      closed_ = true;
+      cv_.notify_all();
+    }
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  struct Job {
+    int unit;
+    fs::path path;
+    cv::Mat image;
+    std::string sidecar;
+  };
+  void Loop() {
+    for (;;) {
+      Job job;
+      {
+        std::unique_lock l(mu_);
+        cv_.wait(l, [&] { return closed_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;
+        job = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      std::exception_ptr error;
+      try {
+        if (!error_) WritePng(job.path, job.image, job.sidecar);
+      } catch (...) {
+        error = std::current_exception();
+      }
+      std::lock_guard l(mu_);
+      if (error && !error_) error_ = error;
+      --pending_[job.unit];
+      cv_.notify_all();
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Job> jobs_;
+  std::map<int, int> pending_;
+  std::exception_ptr error_;
+  bool closed_ = false;
+  std::thread thread_;
+};
+
 hw::TableContent ContentOf(UnitKind k) {
   switch (k) {
     case UnitKind::kBackground:
@@ -190,8 +259,8 @@ struct Grabbed {
   int index = 0;
   CaptureUnit unit;
   std::vector<Bracket> brackets;
-  std::vector<std::vector<CameraShot>> raw;  // with keep_raw: every kept frame
-  std::vector<int> taken, kept;              // exposures per camera: taken, and merged
+  std::vector<std::vector<std::string>> raw;  // with keep_raw: every kept frame's file
+  std::vector<int> taken, kept;               // exposures per camera: taken, and merged
   int retries = 0;
   double device_s = 0;
   double start_wall = 0;
@@ -211,15 +280,17 @@ class Capturer {
   void OpenScan();
   void MeasureResponse();
   Grabbed GrabUnit(int index, const CaptureUnit& u);
+  // Called with each camera's frame as soon as it is grabbed, while the others still transfer.
+  using OnShot = std::function<void(size_t k, const CameraShot& shot)>;
   std::vector<CameraShot> Round(const std::vector<int>& cams, const std::vector<double>& times_s,
-                                int* retries, double* device_s);
+                                int* retries, double* device_s, const OnShot& on_shot = {});
   void MoveAxis(hw::StepperAxis* axis, const AxisConfig& config, double* current_deg,
                 double target_deg, double* device_s);
   void SetLamps(const std::vector<bool>& lamps_on, bool backlight);
   void Place(hw::TableContent content);
   void MergeLoop();
   void WriteLoop();
-  void WriteUnit(const Merged& m);
+  void WriteUnit(Merged& m);
   void Shutdown() noexcept;
   uint64_t FreeBytes() const {
     return req_.free_bytes ? req_.free_bytes(scan_root_) : StatvfsFree(scan_root_);
@@ -255,6 +326,7 @@ class Capturer {
   double merge_busy_s_ = 0;                   // merge thread
   double write_busy_s_ = 0;                   // writer thread
 
+  std::unique_ptr<RawWriter> raw_writer_;
   std::unique_ptr<BoundedQueue<Grabbed>> grabbed_;
   std::unique_ptr<BoundedQueue<Merged>> merged_;
   std::mutex error_mu_;
@@ -369,7 +441,7 @@ void Capturer::MoveAxis(hw::StepperAxis* axis, const AxisConfig& c, double* curr
 // One trigger round: each listed camera exposes for its time, all triggered together.
 std::vector<CameraShot> Capturer::Round(const std::vector<int>& cams,
                                         const std::vector<double>& times_s, int* retries,
-                                        double* device_s) {
+                                        double* device_s, const OnShot& on_shot) {
   std::vector<CameraShot> shots(cams.size());
   double slowest = 0;
   auto trigger = [&](int c) {
@@ -388,29 +460,33 @@ std::vector<CameraShot> Capturer::Round(const std::vector<int>& cams,
       }
     }
     for (int c : cams) trigger(c);
-    for (size_t k = 0; k < cams.size(); ++k) {
-      const int c = cams[k];
-      const CameraConfig& cc = rig_.cameras[c];
-      const double timeout = times_s[k] + cc.readout_s + 1.0;
-      slowest = std::max(slowest, times_s[k] + cc.readout_s);
-      for (int attempt = 0;; ++attempt) {
-        try {
-          hw::Frame f = dev_.cameras[c]->Grab(timeout);
-          shots[k] = {f.image, f.settings.exposure_us * 1e-6, f.settings.gain, f.timestamp_s};
-          *retries += f.retries;
-          break;
-        } catch (const TimeoutError& e) {
-          if (attempt >= options_.camera_retries) throw;
-          spdlog::warn("{}; triggering camera {} again ({} of {})", e.what(), cc.id, attempt + 1,
-                       options_.camera_retries);
-          ++*retries;
-          *device_s += timeout;
-          trigger(c);
-        }
-      }
-    }
     return 0;
   });
+  for (size_t k = 0; k < cams.size(); ++k) {
+    const int c = cams[k];
+    const CameraConfig& cc = rig_.cameras[c];
+    const double timeout = times_s[k] + cc.readout_s + 1.0;
+    slowest = std::max(slowest, times_s[k] + cc.readout_s);
+    for (int attempt = 0;; ++attempt) {
+      try {
+        hw::Frame f = Device([&] { return dev_.cameras[c]->Grab(timeout); });
+        shots[k] = {f.image, f.settings.exposure_us * 1e-6, f.settings.gain, f.timestamp_s};
+        *retries += f.retries;
+        break;
+      } catch (const TimeoutError& e) {
+        if (attempt >= options_.camera_retries) throw;
+        spdlog::warn("{}; triggering camera {} again ({} of {})", e.what(), cc.id, attempt + 1,
+                     options_.camera_retries);
+        ++*retries;
+        *device_s += timeout;
+        Device([&] {
+          trigger(c);
+          return 0;
+        });
+      }
+    }
+    if (on_shot) on_shot(k, shots[k]);
+  }
   *device_s += slowest;
   return shots;
 }
@@ -501,8 +577,18 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
   if (u.lamp >= 0) on[u.lamp] = true;
   SetLamps(on, u.kind == UnitKind::kBacklight);
 
+  // A kept raw frame goes to the raw writer at once, so it is written while the unit's later
+  // exposures are taken; the unit's journal line waits for it (WriteUnit).
   auto keep_raw = [&](int c, const CameraShot& s) {
-    if (options_.keep_raw) g.raw[c].push_back(s);
+    if (!options_.keep_raw) return;
+    const std::string file = fmt::format("raw/{}_e{}.png", Stem(rig_, u, c), g.raw[c].size());
+    raw_writer_->Post(index, scan_root_ / file, s.image,
+                      json{{"exposure_us", s.exposure_s * 1e6},
+                           {"gain", s.gain},
+                           {"timestamp_s", s.timestamp_s},
+                           {"device", rig_.cameras[c].id}}
+                          .dump());
+    g.raw[c].push_back(file);
   };
   if (options_.bracket == "fixed") {
     std::vector<int> all(C);
@@ -535,14 +621,35 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
       for (int c = 0; c < C; ++c)
         if (ab[c].Next() > 0) cams.push_back(c), times.push_back(ab[c].Next());
       if (cams.empty()) break;
-      const auto shots = Round(cams, times, &g.retries, &g.device_s);
-      const double t0 = WallNow();
-      // Each camera's decision is its own: one thread per camera.
-      ParallelFor(int64_t(cams.size()), [&](int64_t k, int) {
-        ++g.taken[cams[k]];
-        if (ab[cams[k]].Add(shots[k].image, shots[k].exposure_s)) keep_raw(cams[k], shots[k]);
+      // Each camera's decision is its own: a thread per camera takes its frame as soon as it is
+      // grabbed, while the other cameras' frames still arrive; what is left after the round's
+      // last grab is analysis time.
+      std::vector<std::exception_ptr> errors(cams.size());
+      std::vector<std::thread> analysis;
+      analysis.reserve(cams.size());
+      struct Join {
+        std::vector<std::thread>* threads;
+        ~Join() {
+          for (auto& t : *threads)
+            if (t.joinable()) t.join();
+        }
+      } join{&analysis};
+      Round(cams, times, &g.retries, &g.device_s, [&](size_t k, const CameraShot& shot) {
+        analysis.emplace_back([&, k, shot] {
+          try {
+            const int c = cams[k];
+            ++g.taken[c];
+            if (ab[c].Add(shot.image, shot.exposure_s)) keep_raw(c, shot);
+          } catch (...) {
+            errors[k] = std::current_exception();
+          }
+        });
       });
+      const double t0 = WallNow();
+      for (auto& t : analysis) t.join();
       analysis_s_ += WallNow() - t0;
+      for (const auto& e : errors)
+        if (e) std::rethrow_exception(e);
     }
     for (int c = 0; c < C; ++c) {
       g.brackets[c] = ab[c].Kept();
@@ -595,44 +702,42 @@ uint64_t Capturer::UnitBytes(const CaptureUnit&) const {
   return b;
 }
 
-void Capturer::WriteUnit(const Merged& m) {
+void Capturer::WriteUnit(Merged& m) {
   const uint64_t need = UnitBytes(m.g.unit) + kDiskReserve;
   const uint64_t free = FreeBytes();
   if (free < need)
     throw RuntimeError(fmt::format("the disk of {} is almost full ({} free, a unit needs {})",
                                    scan_root_.string(), Bytes(double(free)), Bytes(double(need))));
   const CaptureUnit& u = m.g.unit;
+  const int C = int(m.hdr.size());
+  std::vector<std::string> stems(C);
+  std::vector<std::vector<double>> us(C);
+  for (int c = 0; c < C; ++c) {
+    stems[c] = Stem(rig_, u, c);
+    us[c].resize(m.g.kept[c]);
+    for (int k = 0; k < m.g.kept[c]; ++k) us[c][k] = m.g.brackets[c].exposure_s[k] * 1e6;
+    fs::create_directories((scan_root_ / stems[c]).parent_path());
+  }
+  // The cameras' images are encoded and written side by side.
+  ParallelFor(C, [&](int64_t c, int) {
+    Image& img = m.hdr[c].radiance;
+    img.metadata["camera"] = rig_.cameras[c].id;
+    img.metadata["unit"] = UnitKindName(u.kind);
+    img.metadata["exposures_us"] = json(us[c]).dump();
+    WriteExr(scan_root_ / (stems[c] + ".exr"), img);
+    if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
+      WritePng(scan_root_ / (stems[c] + ".flags.png"), m.hdr[c].flags);
+  });
+  raw_writer_->Wait(m.g.index);
   json files = json::array(), exposures = json::object(), taken = json::object();
   int64_t saturated = 0, black = 0;
-  for (size_t c = 0; c < m.hdr.size(); ++c) {
+  for (int c = 0; c < C; ++c) {
     const CameraConfig& cc = rig_.cameras[c];
-    const std::string stem = Stem(rig_, u, int(c));
-    Image img = m.hdr[c].radiance;
-    std::vector<double> us(m.g.kept[c]);
-    for (int k = 0; k < m.g.kept[c]; ++k) us[k] = m.g.brackets[c].exposure_s[k] * 1e6;
-    img.metadata["camera"] = cc.id;
-    img.metadata["unit"] = UnitKindName(u.kind);
-    img.metadata["exposures_us"] = json(us).dump();
-    fs::create_directories((scan_root_ / stem).parent_path());
-    WriteExr(scan_root_ / (stem + ".exr"), img);
-    files.push_back(stem + ".exr");
-    if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0) {
-      WritePng(scan_root_ / (stem + ".flags.png"), m.hdr[c].flags);
-      files.push_back(stem + ".flags.png");
-    }
-    for (size_t k = 0; k < m.g.raw[c].size(); ++k) {
-      const CameraShot& s = m.g.raw[c][k];
-      const std::string raw = fmt::format("raw/{}_e{}.png", stem, k);
-      fs::create_directories((scan_root_ / raw).parent_path());
-      WritePng(scan_root_ / raw, s.image,
-               json{{"exposure_us", s.exposure_s * 1e6},
-                    {"gain", s.gain},
-                    {"timestamp_s", s.timestamp_s},
-                    {"device", cc.id}}
-                   .dump());
-      files.push_back(raw);
-    }
-    exposures[cc.id] = us;
+    files.push_back(stems[c] + ".exr");
+    if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
+      files.push_back(stems[c] + ".flags.png");
+    for (const std::string& raw : m.g.raw[c]) files.push_back(raw);
+    exposures[cc.id] = us[c];
     taken[cc.id] = m.g.taken[c];
     saturated += m.hdr[c].saturated_pixels;
     black += m.hdr[c].black_pixels;
@@ -747,6 +852,7 @@ CaptureSummary Capturer::Run() {
   }
   sum_.setup_s = (WallNow() - start) - device_call_s_;
 
+  raw_writer_ = std::make_unique<RawWriter>();
   grabbed_ = std::make_unique<BoundedQueue<Grabbed>>(options_.queue_depth);
   merged_ = std::make_unique<BoundedQueue<Merged>>(options_.queue_depth);
   if (req_.show_progress && !pending.empty())
@@ -782,6 +888,7 @@ CaptureSummary Capturer::Run() {
   grabbed_->Close();
   merger.join();
   writer.join();
+  raw_writer_->Close();
   Shutdown();
   if (progress_) progress_->Finish();
   const double end = WallNow();
