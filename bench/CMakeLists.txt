@@ -17,6 +17,11 @@ endif()
 add_executable(srf_micro_bench core_bench.cc)
 target_link_libraries(srf_micro_bench PRIVATE srf_core opencv_calib3d benchmark::benchmark benchmark::benchmark_main)
 
+# The capture's kernels: MergeHdr against OpenCV's MergeDebevec, the adaptive bracket's pass.
+# Run: out/bench/srf_acquire_bench
+add_executable(srf_acquire_bench acquire_bench.cc)
+target_link_libraries(srf_acquire_bench PRIVATE srf_acquire opencv_photo benchmark::benchmark benchmark::benchmark_main)
+
 # The renderer's kernels at the doll's scale. Run: out/bench/srf_render_bench
 add_executable(srf_render_bench render_bench.cc)
 target_link_libraries(srf_render_bench PRIVATE srf_render benchmark::benchmark benchmark::benchmark_main)
