@@ -336,9 +336,9 @@ struct Term {
   float wg, w;
 };
 
-// The merge of rows [y0, y1) for sample type T and kChannels (1 or 3) channels: per pixel and
-// channel the sums over the exposures, then per row one division and one exp per sample (OpenCV's
-// vectorised exp32f) and, only where some sample had no usable exposure, the clamp and the flag.
+// The merge of rows [y0, y1) for sample type T and kChannels (1 or 3) channels: per row the sums
+// over the exposures, then one division and one exp per sample (OpenCV's vectorised div32f and
+// exp32f) and, only in a row where some sample had no usable exposure, the clamp and the flag.
 template <typename T, int kChannels>
 void MergeRows(const Bracket& bracket, const std::vector<std::vector<Term>>& terms, int levels,
                int sat, const std::vector<float>& clamp, int y0, int y1, HdrResult* out,
@@ -352,27 +352,34 @@ void MergeRows(const Bracket& bracket, const std::vector<std::vector<Term>>& ter
   std::vector<const Term*> table(n);
   for (int j = 0; j < n; ++j) table[j] = terms[j].data();
   std::vector<float> log_e(row_samples), den(row_samples), e(row_samples);
+  const double one = 1.0;
   for (int y = y0; y < y1; ++y) {
     for (int j = 0; j < n; ++j) rows[j] = bracket.images[j].ptr<T>(y);
-    for (int x = 0; x < cols; ++x) {
+    // Exposure by exposure over the row, so every sample's sums are independent of the next's.
+    for (int x = 0; x < cols; ++x)
       for (int c = 0; c < C; ++c) {
         const int i = x * C + c;
-        float num = 0, sum_w = 0;
-        for (int j = 0; j < n; ++j) {
-          const Term t = table[j][std::min(int(rows[j][i]), top) * C + c];
-          num += t.wg;
-          sum_w += t.w;
-        }
-        log_e[i] = num;
-        den[i] = sum_w;
+        const Term t = table[0][std::min(int(rows[0][i]), top) * C + c];
+        log_e[i] = t.wg;
+        den[i] = t.w;
       }
+    for (int j = 1; j < n; ++j) {
+      const T* src = rows[j];
+      const Term* tj = table[j];
+      for (int x = 0; x < cols; ++x)
+        for (int c = 0; c < C; ++c) {
+          const int i = x * C + c;
+          const Term t = tj[std::min(int(src[i]), top) * C + c];
+          log_e[i] += t.wg;
+          den[i] += t.w;
+        }
     }
     bool unusable = false;
-    for (int i = 0; i < row_samples; ++i) {
-      const float d = den[i];
-      unusable |= !(d > 0);
-      log_e[i] = d > 0 ? log_e[i] / d : 0.f;
-    }
+    for (int i = 0; i < row_samples; ++i) unusable |= den[i] == 0;
+    // Where den is 0 the quotient is not finite; those samples are overwritten below.
+    const size_t step = size_t(row_samples) * sizeof(float);
+    cv::hal::div32f(log_e.data(), step, den.data(), step, log_e.data(), step, row_samples, 1,
+                    const_cast<double*>(&one));
     cv::hal::exp32f(log_e.data(), e.data(), row_samples);
     uint8_t* flags = out->flags.ptr<uint8_t>(y);
     float* dst = &out->radiance.data[size_t(y) * size_t(row_samples)];
