@@ -14,6 +14,8 @@
 // non-zero weight). A pixel with no usable exposure is not divided by zero: saturated in every
 // exposure, it is clamped to the largest radiance the bracket can measure (g(saturation) at the
 // shortest exposure); black in every exposure, it is set to 0; both are flagged in the mask.
+// The merge sums in float from per-exposure tables of w (g - ln dt) and w, with one vectorised exp
+// per sample: within 2e-6 relative of the same formula in double (tests/acquire/hdr_test.cc).
 
 #include <cstdint>
 #include <string>
