@@ -278,7 +278,10 @@ class Capturer {
 
  private:
   void OpenScan();
+  // Takes the frames for the response (device work); RecoverResponses computes and records the
+  // curves from them.
   void MeasureResponse();
+  void RecoverResponses();
   Grabbed GrabUnit(int index, const CaptureUnit& u);
   // Called with each camera's frame as soon as it is grabbed, while the others still transfer.
   using OnShot = std::function<void(size_t k, const CameraShot& shot)>;
@@ -317,6 +320,12 @@ class Capturer {
   std::optional<Journal> journal_;
   std::set<int> done_;
   std::vector<ResponseCurve> responses_;
+  struct ResponseFrames {
+    std::vector<bool> have;  // curve already journaled
+    std::vector<cv::Mat> dark;
+    std::vector<Bracket> dense;
+  };
+  std::unique_ptr<ResponseFrames> response_frames_;
   hw::RigDevices dev_;
   std::vector<double> exposure_set_us_;  // per camera, what was last set
   double table_deg_ = 0, arm_deg_ = 0;
@@ -332,6 +341,7 @@ class Capturer {
   std::mutex error_mu_;
   std::exception_ptr pipeline_error_;
   std::atomic<bool> abort_{false};
+  bool recover_on_control_thread_ = true;  // the adaptive bracket decides from the curves
   std::unique_ptr<Progress> progress_;
   CaptureSummary sum_;
 };
@@ -532,12 +542,23 @@ void Capturer::MeasureResponse() {
   }
   SetLamps(std::vector<bool>(rig_.lamps.size(), false), false);
   device_model_s_ += model;
+  response_frames_ = std::make_unique<ResponseFrames>();
+  response_frames_->have = have;
+  response_frames_->dense = std::move(dense);
+  for (const auto& d : dark) response_frames_->dark.push_back(d.image);
+}
+
+void Capturer::RecoverResponses() {
+  if (!response_frames_) return;  // every curve came from the journal
+  const int C = int(rig_.cameras.size());
+  const std::vector<bool>& have = response_frames_->have;
+  const std::vector<Bracket>& dense = response_frames_->dense;
   std::vector<HdrOptions> hdr_options(C);
   ParallelFor(C, [&](int64_t c, int) {
     if (have[c]) return;  // journaled before an interruption; the frames were the same
     HdrOptions& ho = hdr_options[c];
     ho.saturation_level = SaturationLevel(rig_.cameras[c]);
-    ho.black_level = std::min(MedianLevel(dark[c].image), ho.saturation_level - 8);
+    ho.black_level = std::min(MedianLevel(response_frames_->dark[c]), ho.saturation_level - 8);
     ho.samples = 1000;
     responses_[c] = RecoverResponse({dense[c]}, ho);
   });
@@ -554,6 +575,7 @@ void Capturer::MeasureResponse() {
                       {"black_level", ho.black_level},
                       {"exposures_us", us}});
   }
+  response_frames_.reset();
 }
 
 Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
@@ -670,6 +692,13 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
 
 void Capturer::MergeLoop() {
   try {
+    // A fixed bracket needs the curves only here: they are recovered while the devices take the
+    // first units.
+    if (!recover_on_control_thread_) {
+      const double t0 = WallNow();
+      RecoverResponses();
+      merge_busy_s_ += WallNow() - t0;
+    }
     while (auto g = grabbed_->Pop()) {
       const double t0 = WallNow();
       Merged m;
@@ -847,6 +876,8 @@ CaptureSummary Capturer::Run() {
           return 0;
         });
     MeasureResponse();
+    recover_on_control_thread_ = options_.bracket != "fixed";
+    if (recover_on_control_thread_) RecoverResponses();
   } catch (...) {
     control_error = std::current_exception();
   }

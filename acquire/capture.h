@@ -14,7 +14,9 @@
 // Response: before the first unit, each camera takes a dark frame (lamps off, shortest exposure;
 // its median is the black level) and a dense bracket of the object under every lamp (factors of
 // two over the camera's range); RecoverResponse gives g, saved to response/<cam>.json and
-// journaled. A resumed capture reads it back.
+// journaled. A resumed capture reads it back. An adaptive bracket needs g for its first decision,
+// so the control thread recovers it before the first unit; with a fixed bracket only the merge
+// needs it, and the merge thread recovers it while the devices take the first units.
 //
 // Faults: a camera that times out or drops a frame is triggered again, up to camera_retries
 // times, with a log line each; a failed move is repeated twice after energizing the axis again.
@@ -72,7 +74,7 @@ struct CaptureSummary {
   double device_model_s = 0;  // the timing model's device time for this run's work
   double software_s = 0;      // wall_s - device_call_s
   // Where software_s goes (each outside device calls; they add up to software_s):
-  double setup_s = 0;          // before the first unit: response recovery, its files, journal
+  double setup_s = 0;          // before the first unit: (adaptive) response recovery, its files
   double analysis_s = 0;       // control thread: adaptive bracket decisions between rounds
   double queue_wait_s = 0;     // control thread: waiting on a full queue (merge or write behind)
   double tail_s = 0;           // after the last unit was grabbed: merge and write what is queued,
