@@ -1,6 +1,7 @@
 // `srf bench --suite acquire`: the capture on the simulated rig with the devices' timing model
 // (the simulated devices run in real time here, so device calls take what a real rig's would):
-// the software's share of the capture time, adaptive against fixed brackets, HDR accuracy
+// the software's share of the capture time and where it goes (setup, bracket analysis, waiting
+// on a full queue, the tail after the last unit), adaptive against fixed brackets, HDR accuracy
 // against the simulator's truth and against OpenCV's Debevec on the same brackets, and merge
 // throughput against OpenCV's MergeDebevec on the same data.
 
