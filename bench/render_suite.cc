@@ -155,6 +155,16 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
   // sweep falls on all settings alike; the median of the rounds per setting. A fresh renderer per
   // run, its buffers' allocation included, alike for every setting.
   const int rounds = std::max(3, std::min(5, o.repeats));
+  {
+    // One untimed frame with the costliest setting first: the reflectance file's pages and the
+    // allocator's arenas are then warm for every setting of the first round alike.
+    RenderOptions warm;
+    warm.k_views = 6;
+    warm.k_lamps = 4;
+    FrameRenderer r(scene, warm);
+    Image img;
+    r.Render(frame, &img);
+  }
   std::vector<std::vector<double>> runs(sweep->settings.size());
   for (int k = 0; k < rounds; ++k)
     for (size_t s = 0; s < sweep->settings.size(); ++s) {
