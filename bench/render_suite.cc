@@ -152,8 +152,7 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
                    int64_t surfels, TradeOff* sweep, SuiteReport* rep) {
   std::vector<TradeOffPoint>& points = sweep->points;
   // Round-robin: every setting once per round, so a change of the machine's load during the
-  // sweep falls on all settings alike; the median of the rounds per setting. A fresh renderer per
-  // run, its buffers' allocation included, alike for every setting.
+  // sweep falls on all settings alike; the median of the rounds per setting.
   const int rounds = std::max(3, std::min(5, o.repeats));
   {
     // One untimed frame with the costliest setting first: the reflectance file's pages and the
@@ -168,21 +167,30 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
   std::vector<std::vector<double>> runs(sweep->settings.size());
   for (int k = 0; k < rounds; ++k)
     for (size_t s = 0; s < sweep->settings.size(); ++s) {
+      // The second frame of a fresh renderer: its buffers allocated and faulted in by the first,
+      // as in an animation (the first frame's allocation varies by tens of per cent from run to
+      // run).
       Image img;
-      const auto t0 = std::chrono::steady_clock::now();
       FrameRenderer r(scene, sweep->settings[s]);
+      r.Render(frame, &img);
+      const auto t0 = std::chrono::steady_clock::now();
       r.Render(frame, &img);
       runs[s].push_back(
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
-  std::vector<double> spread;  // per setting: (slowest - fastest) / fastest over the rounds
+  // Per setting, the spread of its rounds about the median: the range, or with five rounds or
+  // more the range without the fastest and the slowest (one outlier each way does not set it).
+  std::vector<double> spread;
   for (size_t s = 0; s < runs.size(); ++s) {
-    std::sort(runs[s].begin(), runs[s].end());
-    points[s].seconds = runs[s][runs[s].size() / 2];
-    spread.push_back((runs[s].back() - runs[s].front()) / runs[s].front());
+    std::vector<double>& r = runs[s];
+    std::sort(r.begin(), r.end());
+    const double median = r[r.size() / 2];
+    points[s].seconds = median;
+    const size_t cut = r.size() >= 5 ? 1 : 0;
+    spread.push_back((r[r.size() - 1 - cut] - r[cut]) / median);
   }
   auto db = [](double e) { return -20 * std::log10(e); };
-  // The timing noise: the median spread of a setting's rounds, at least 2 %.
+  // The timing noise: the median over settings of that spread, at least 2 %.
   std::nth_element(spread.begin(), spread.begin() + spread.size() / 2, spread.end());
   const double tolerance = std::max(0.02, spread[spread.size() / 2]);
   const std::vector<int> front = ParetoFront(points, tolerance), errors = ErrorFront(points);

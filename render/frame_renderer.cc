@@ -137,15 +137,14 @@ bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
   // From the trade-off sweep of `srf bench --suite render` (issue 9): each lies on the Pareto
   // front of run time (doll-scale rig) against the error of each frame and the temporal error
   // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
-  // best: the least error in both (four views, two lamps); balanced: the front's knee between
-  // them (the nearest view, four lamps: blending lamps costs less than blending views, and a
-  // moving light pops less).
+  // best: four views, two lamps (no setting has less error in either measure); balanced: the
+  // front's knee between them, as the sweep suggests it (four views, the nearest lamp).
   if (name == "fast") {
     o->k_views = 1;
     o->k_lamps = 2;
   } else if (name == "balanced") {
-    o->k_views = 1;
-    o->k_lamps = 4;
+    o->k_views = 4;
+    o->k_lamps = 1;
   } else if (name == "best") {
     o->k_views = 4;
     o->k_lamps = 2;

@@ -86,8 +86,8 @@ enum class DirectionMapping { kRigidL, kInverseJacobian, kNone };
 enum class RenderMode { kColor, kStretchAnisotropy, kViewField, kLampField };
 
 struct RenderOptions {
-  int k_views = 1;              // ULR views per surfel (the balanced preset)
-  int k_lamps = 4;              // ULR lamps per view
+  int k_views = 4;              // ULR views per surfel (the balanced preset)
+  int k_lamps = 1;              // ULR lamps per view
   bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
   int batch_surfels = 16384;    // surfels whose operations are sorted and executed together
   int cache_blocks = 256;       // decoded blocks per thread (render/shading.h)
