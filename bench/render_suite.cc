@@ -385,9 +385,9 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     // pose's shadows, which no direction mapping moves with the surface (an affine warp maps the
     // rest ray along J⁻¹ l onto the warped ray along l, so the inverse Jacobian finds the warped
     // shadows of nearby geometry, L does not): the material's appearance, which the claim is
-    // about, is measured on the lit pixels; the shadowed ones are reported beside. The first
-    // lamp's figures on all braid pixels are those of the single-light measurement this replaced
-    // (that lamp leaves 97 % of the braid in shadow).
+    // about, is measured on the lit pixels; the shadowed ones are reported beside. Lamp `lamp`'s
+    // figures on all braid pixels are the single-light measurement this replaced (under the
+    // stretch that lamp leaves 515 of the braid's 529 pixels in shadow).
     const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
     const std::vector<Eigen::Vector3d>& lights = cr.lamp_in_acq[bstep];
     const std::vector<std::string> mappings = {"rigid", "rigid_bisector", "inverse_jacobian",
@@ -403,7 +403,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
       };
       std::vector<Sums> se(mappings.size());
       Sums count;
-      std::vector<double> first_light_braid(mappings.size());
+      std::vector<double> single_light_braid(mappings.size());
       for (size_t li = 0; li < lights.size(); ++li) {
         const Eigen::Vector3d& light = lights[li];
         FrameSpec f = ViewFrame(scene, bview);
@@ -450,7 +450,8 @@ TradeOff AccuracyPart(SuiteReport* rep) {
             if (cls[i] == 2) se[m].shadowed += e;
             if (cls[i]) braid_se += e, braid_n += 3;
           }
-          if (li == 0) first_light_braid[m] = 10 * std::log10(braid_n / std::max(braid_se, 1e-30));
+          if (int(li) == lamp)
+            single_light_braid[m] = 10 * std::log10(braid_n / std::max(braid_se, 1e-30));
         }
       }
       auto psnr = [](double e, double n) { return 10 * std::log10(n / std::max(e, 1e-30)); };
@@ -466,8 +467,9 @@ TradeOff AccuracyPart(SuiteReport* rep) {
         rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object, {}", wname, mapping, nl),
                        psnr(se[m].object, count.object), "dB");
         rep->AddFigure(
-            fmt::format("{}: mapping {}: PSNR on the braid, first lamp alone", wname, mapping),
-            first_light_braid[m], "dB");
+            fmt::format("{}: mapping {}: PSNR on the braid, lamp {} alone (the earlier measure)",
+                        wname, mapping, lamp),
+            single_light_braid[m], "dB");
         if (m == 0) continue;
         const double d_lit = psnr(se[0].lit, count.lit) - psnr(se[m].lit, count.lit);
         const double d_shadow =
