@@ -137,8 +137,8 @@ bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
   // From the trade-off sweep of `srf bench --suite render` (issue 9): each lies on the Pareto
   // front of run time (doll-scale rig) against the error of each frame and the temporal error
   // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
-  // best: four views, two lamps (no setting has less error in either measure); balanced: the
-  // front's knee between them, as the sweep suggests it (four views, the nearest lamp).
+  // best: four views, two lamps (no setting is more accurate in both measures); balanced: four
+  // views and the nearest lamp, the knee the sweep suggested in three of four runs here.
   if (name == "fast") {
     o->k_views = 1;
     o->k_lamps = 2;
