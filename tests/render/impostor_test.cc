@@ -250,10 +250,13 @@ TEST(Impostor, ShearAndStretchKeepAnglesToTheNormal) {
       EXPECT_LT(normal_err, 1e-12) << name;
       EXPECT_LT(tangent_err, 1e-12) << name;
       EXPECT_LT(angle_err, 1e-12) << name;
-      if (!polar) EXPECT_LT(symmetry_err, 1e-7) << name;
       // Eqs. 8–9 follow the basis (why the renderer uses the polar tangents).
-      if (polar) EXPECT_LT(basis_err, 1e-12) << name;
-      if (!polar) EXPECT_GT(basis_err, 0.05) << name;
+      if (polar) {
+        EXPECT_LT(basis_err, 1e-12) << name;
+      } else {
+        EXPECT_LT(symmetry_err, 1e-7) << name;
+        EXPECT_GT(basis_err, 0.05) << name;
+      }
       EXPECT_LT(true_normal_err, 1e-6) << name;
       EXPECT_LT(truth_err, 1e-6) << name;
       EXPECT_LT(coarse_err, 1e-2) << name;
