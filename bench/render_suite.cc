@@ -84,7 +84,7 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
 // workload (the doll-scale rig's 432 views and 60 lamps, 512², five lights; 100k surfels, 530k
 // with --doll), where the settings' costs are what a user waits for: on the small scan they
 // differ by less than the machine's noise. The Pareto front in (time, error, temporal error),
-// the presets the error front suggests (its fastest, its most accurate and the knee between),
+// the presets the front suggests (its fastest, its most accurate and the knee between),
 // whether the shipped presets lie on the front, and the plots (DIR/render_tradeoff.png) and
 // every setting (DIR/render_tradeoff.csv).
 struct TradeOff {
