@@ -13,6 +13,7 @@
 
 #include <fmt/format.h>
 
+#include "build/bytes.h"
 #include "build/crc32.h"
 #include "core/check.h"
 #include "core/error.h"
@@ -46,17 +47,6 @@ enum : size_t {
 // View table entry: offset u64, bytes u64, width, height, crc, reserved (u32 each).
 // Chunk header: magic[4], view, width, height, blocks_x, blocks_y, stored, reserved (u32),
 // sigma_count u64 at 32, half_count u64 at 40, reserved to 64.
-
-template <typename T>
-T Load(const uint8_t* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-template <typename T>
-void Store(uint8_t* p, T v) {
-  std::memcpy(p, &v, sizeof(T));
-}
 
 uint64_t Align8(uint64_t x) { return (x + 7) & ~uint64_t(7); }
 
@@ -144,14 +134,14 @@ std::vector<uint8_t> EncodeViewChunk(const CompressedView& v, int view_index) {
   std::vector<uint8_t> chunk(size_t(layout.end), 0);
   uint8_t* c = chunk.data();
   std::memcpy(c, kChunkMagic, 4);
-  Store<uint32_t>(c + 4, uint32_t(view_index));
-  Store<uint32_t>(c + 8, uint32_t(v.width));
-  Store<uint32_t>(c + 12, uint32_t(v.height));
-  Store<uint32_t>(c + 16, uint32_t(v.blocks_x));
-  Store<uint32_t>(c + 20, uint32_t(v.blocks_y));
-  Store<uint32_t>(c + 24, uint32_t(stored));
-  Store<uint64_t>(c + 32, v.sigma.size());
-  Store<uint64_t>(c + 40, v.halves.size());
+  StoreBytes<uint32_t>(c + 4, uint32_t(view_index));
+  StoreBytes<uint32_t>(c + 8, uint32_t(v.width));
+  StoreBytes<uint32_t>(c + 12, uint32_t(v.height));
+  StoreBytes<uint32_t>(c + 16, uint32_t(v.blocks_x));
+  StoreBytes<uint32_t>(c + 20, uint32_t(v.blocks_y));
+  StoreBytes<uint32_t>(c + 24, uint32_t(stored));
+  StoreBytes<uint64_t>(c + 32, v.sigma.size());
+  StoreBytes<uint64_t>(c + 40, v.halves.size());
   auto copy = [&](uint64_t offset, const auto& vec) {
     if (!vec.empty()) std::memcpy(c + offset, vec.data(), vec.size() * sizeof(vec[0]));
   };
@@ -174,14 +164,14 @@ void ReflectanceWriter::AddChunk(std::span<const uint8_t> chunk) {
   Impl& w = *impl_;
   CHECK_MSG(w.added < w.num_views, "{} views declared", w.num_views);
   CHECK(chunk.size() >= kChunkHeaderBytes && std::memcmp(chunk.data(), kChunkMagic, 4) == 0);
-  CHECK_MSG(Load<uint32_t>(chunk.data() + 4) == uint32_t(w.added), "chunk of view {} added as {}",
-            Load<uint32_t>(chunk.data() + 4), w.added);
+  CHECK_MSG(LoadBytes<uint32_t>(chunk.data() + 4) == uint32_t(w.added),
+            "chunk of view {} added as {}", LoadBytes<uint32_t>(chunk.data() + 4), w.added);
   uint8_t* e = w.table.data() + size_t(w.added) * kEntryBytes;
-  Store<uint64_t>(e, w.at);
-  Store<uint64_t>(e + 8, chunk.size());
-  Store<uint32_t>(e + 16, Load<uint32_t>(chunk.data() + 8));
-  Store<uint32_t>(e + 20, Load<uint32_t>(chunk.data() + 12));
-  Store<uint32_t>(e + 24, Crc32(chunk.data(), chunk.size()));
+  StoreBytes<uint64_t>(e, w.at);
+  StoreBytes<uint64_t>(e + 8, chunk.size());
+  StoreBytes<uint32_t>(e + 16, LoadBytes<uint32_t>(chunk.data() + 8));
+  StoreBytes<uint32_t>(e + 20, LoadBytes<uint32_t>(chunk.data() + 12));
+  StoreBytes<uint32_t>(e + 24, Crc32(chunk.data(), chunk.size()));
   w.stream.write(reinterpret_cast<const char*>(chunk.data()), std::streamsize(chunk.size()));
   w.at += chunk.size();
   ++w.added;
@@ -195,17 +185,17 @@ void ReflectanceWriter::Commit() {
   w.stream.write(reinterpret_cast<const char*>(w.table.data()), std::streamsize(w.table.size()));
   uint8_t h[kHeaderBytes] = {};
   std::memcpy(h, kFileMagic, 8);
-  Store<uint32_t>(h + kHVersion, kReflectanceFormatVersion);
-  Store<uint32_t>(h + kHHeaderBytes, uint32_t(kHeaderBytes));
-  Store<uint32_t>(h + kHViews, uint32_t(w.num_views));
-  Store<uint32_t>(h + kHLamps, uint32_t(w.num_lamps));
-  Store<uint32_t>(h + kHBlock, uint32_t(w.block_size));
-  Store<uint32_t>(h + kHChannels, 3);
-  Store<uint32_t>(h + kHFlags, 0);
-  Store<uint64_t>(h + kHTableOffset, table_offset);
-  Store<uint64_t>(h + kHTableBytes, w.table.size());
-  Store<uint32_t>(h + kHTableCrc, Crc32(w.table.data(), w.table.size()));
-  Store<uint32_t>(h + kHHeaderCrc, Crc32(h, kHHeaderCrc));
+  StoreBytes<uint32_t>(h + kHVersion, kReflectanceFormatVersion);
+  StoreBytes<uint32_t>(h + kHHeaderBytes, uint32_t(kHeaderBytes));
+  StoreBytes<uint32_t>(h + kHViews, uint32_t(w.num_views));
+  StoreBytes<uint32_t>(h + kHLamps, uint32_t(w.num_lamps));
+  StoreBytes<uint32_t>(h + kHBlock, uint32_t(w.block_size));
+  StoreBytes<uint32_t>(h + kHChannels, 3);
+  StoreBytes<uint32_t>(h + kHFlags, 0);
+  StoreBytes<uint64_t>(h + kHTableOffset, table_offset);
+  StoreBytes<uint64_t>(h + kHTableBytes, w.table.size());
+  StoreBytes<uint32_t>(h + kHTableCrc, Crc32(w.table.data(), w.table.size()));
+  StoreBytes<uint32_t>(h + kHHeaderCrc, Crc32(h, kHHeaderCrc));
   w.stream.seekp(0);
   w.stream.write(reinterpret_cast<const char*>(h), kHeaderBytes);
   w.stream.close();
@@ -283,25 +273,27 @@ ReflectanceFile::ReflectanceFile(fs::path path) : path_(std::move(path)) {
     const uint8_t* h = data_;
     if (std::memcmp(h, kFileMagic, 8) != 0)
       fail("header", "the magic \"SRFREFL\" (not a reflectance file)");
-    const uint32_t stored_crc = Load<uint32_t>(h + kHHeaderCrc), crc = Crc32(h, kHHeaderCrc);
+    const uint32_t stored_crc = LoadBytes<uint32_t>(h + kHHeaderCrc), crc = Crc32(h, kHHeaderCrc);
     if (stored_crc != crc)
       fail("header", fmt::format("CRC-32 {:08x}, computed {:08x} (damaged)", stored_crc, crc));
-    const uint32_t version = Load<uint32_t>(h + kHVersion);
+    const uint32_t version = LoadBytes<uint32_t>(h + kHVersion);
     if (version != kReflectanceFormatVersion)
       fail("header", fmt::format("format version {}, got {}", kReflectanceFormatVersion, version));
-    if (Load<uint32_t>(h + kHHeaderBytes) != kHeaderBytes)
-      fail("header", fmt::format("header_bytes 64, got {}", Load<uint32_t>(h + kHHeaderBytes)));
-    if (Load<uint32_t>(h + kHChannels) != 3 || Load<uint32_t>(h + kHFlags) != 0)
+    if (LoadBytes<uint32_t>(h + kHHeaderBytes) != kHeaderBytes)
+      fail("header",
+           fmt::format("header_bytes 64, got {}", LoadBytes<uint32_t>(h + kHHeaderBytes)));
+    if (LoadBytes<uint32_t>(h + kHChannels) != 3 || LoadBytes<uint32_t>(h + kHFlags) != 0)
       fail("header", "3 channels and flags 0");
-    const uint32_t views = Load<uint32_t>(h + kHViews), lamps = Load<uint32_t>(h + kHLamps),
-                   block = Load<uint32_t>(h + kHBlock);
+    const uint32_t views = LoadBytes<uint32_t>(h + kHViews),
+                   lamps = LoadBytes<uint32_t>(h + kHLamps),
+                   block = LoadBytes<uint32_t>(h + kHBlock);
     if (views > kMaxViews)
       fail("header", fmt::format("at most {} views, got {}", kMaxViews, views));
     if (lamps < 1 || lamps > uint32_t(kMaxLamps))
       fail("header", fmt::format("1..{} lamps, got {}", kMaxLamps, lamps));
     if (block < 1 || block > 64) fail("header", fmt::format("a block size 1..64, got {}", block));
-    const uint64_t table_offset = Load<uint64_t>(h + kHTableOffset),
-                   table_bytes = Load<uint64_t>(h + kHTableBytes);
+    const uint64_t table_offset = LoadBytes<uint64_t>(h + kHTableOffset),
+                   table_bytes = LoadBytes<uint64_t>(h + kHTableBytes);
     if (table_bytes != uint64_t(views) * kEntryBytes)
       fail("header", fmt::format("a view table of {} bytes for {} views, got {}",
                                  uint64_t(views) * kEntryBytes, views, table_bytes));
@@ -311,7 +303,7 @@ ReflectanceFile::ReflectanceFile(fs::path path) : path_(std::move(path)) {
                                  "(truncated or corrupt)",
                                  size_, table_offset, table_bytes));
     const uint8_t* t = data_ + table_offset;
-    const uint32_t table_crc = Load<uint32_t>(h + kHTableCrc),
+    const uint32_t table_crc = LoadBytes<uint32_t>(h + kHTableCrc),
                    table_computed = Crc32(t, size_t(table_bytes));
     if (table_crc != table_computed)
       fail("view table",
@@ -324,11 +316,11 @@ ReflectanceFile::ReflectanceFile(fs::path path) : path_(std::move(path)) {
     for (uint32_t i = 0; i < views; ++i) {
       const uint8_t* e = t + size_t(i) * kEntryBytes;
       Entry& en = entries_[i];
-      en.offset = Load<uint64_t>(e);
-      en.bytes = Load<uint64_t>(e + 8);
-      en.width = Load<uint32_t>(e + 16);
-      en.height = Load<uint32_t>(e + 20);
-      en.crc = Load<uint32_t>(e + 24);
+      en.offset = LoadBytes<uint64_t>(e);
+      en.bytes = LoadBytes<uint64_t>(e + 8);
+      en.width = LoadBytes<uint32_t>(e + 16);
+      en.height = LoadBytes<uint32_t>(e + 20);
+      en.crc = LoadBytes<uint32_t>(e + 24);
       const std::string field = fmt::format("view {}", i);
       if (en.offset < kHeaderBytes || en.offset % 8 != 0 || en.bytes < kChunkHeaderBytes ||
           !InFile(en.offset, en.bytes, size_))
@@ -364,18 +356,19 @@ void ReflectanceFile::VerifyView(int i) const {
   const uint32_t crc = Crc32(c, size_t(en.bytes));
   if (crc != en.crc) fail(fmt::format("CRC-32 {:08x}, computed {:08x} (damaged)", en.crc, crc));
   if (std::memcmp(c, kChunkMagic, 4) != 0) fail("the chunk magic \"VIEW\"");
-  if (Load<uint32_t>(c + 4) != uint32_t(i))
-    fail(fmt::format("the chunk of view {}, got view {}", i, Load<uint32_t>(c + 4)));
-  const uint32_t w = Load<uint32_t>(c + 8), h = Load<uint32_t>(c + 12);
+  if (LoadBytes<uint32_t>(c + 4) != uint32_t(i))
+    fail(fmt::format("the chunk of view {}, got view {}", i, LoadBytes<uint32_t>(c + 4)));
+  const uint32_t w = LoadBytes<uint32_t>(c + 8), h = LoadBytes<uint32_t>(c + 12);
   if (w != en.width || h != en.height)
     fail(fmt::format("the size {}x{} of the view table, got {}x{}", en.width, en.height, w, h));
   const uint64_t B = uint64_t(block_size_);
-  const uint64_t bx = Load<uint32_t>(c + 16), by = Load<uint32_t>(c + 20);
+  const uint64_t bx = LoadBytes<uint32_t>(c + 16), by = LoadBytes<uint32_t>(c + 20);
   if (bx != (w + B - 1) / B || by != (h + B - 1) / B)
     fail(fmt::format("{}x{} blocks of {} pixels for {}x{}, got {}x{}", (w + B - 1) / B,
                      (h + B - 1) / B, B, w, h, bx, by));
-  const uint64_t grid = bx * by, stored = Load<uint32_t>(c + 24);
-  const uint64_t sigma_count = Load<uint64_t>(c + 32), half_count = Load<uint64_t>(c + 40);
+  const uint64_t grid = bx * by, stored = LoadBytes<uint32_t>(c + 24);
+  const uint64_t sigma_count = LoadBytes<uint64_t>(c + 32),
+                 half_count = LoadBytes<uint64_t>(c + 40);
   if (stored > grid) fail(fmt::format("at most {} stored blocks, got {}", grid, stored));
   // Bound the counts by the chunk before any arithmetic on them.
   if (sigma_count > en.bytes / 4 || half_count > en.bytes / 2)

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "build/bytes.h"
 #include "build/crc32.h"
 #include "core/check.h"
 #include "core/error.h"
@@ -37,17 +38,6 @@ enum : size_t {
   kPChunkCrc = 120,
   kPHeaderCrc = 124,
 };
-
-template <typename T>
-T Load(const char* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-template <typename T>
-void Store(char* p, T v) {
-  std::memcpy(p, &v, sizeof(T));
-}
 
 }  // namespace
 
@@ -109,22 +99,22 @@ void WriteViewPart(const fs::path& path, const ViewPart& p) {
   std::string bytes(kPartHeaderBytes, '\0');
   char* h = bytes.data();
   std::memcpy(h, kPartMagic, 8);
-  Store<uint32_t>(h + kPVersion, kViewPartFormatVersion);
-  Store<uint32_t>(h + kPView, uint32_t(p.view));
-  Store<uint32_t>(h + kPViews, uint32_t(p.num_views));
-  Store<uint32_t>(h + kPShard, uint32_t(p.shard.index));
-  Store<uint32_t>(h + kPShards, uint32_t(p.shard.count));
-  Store<uint32_t>(h + kPLamps, uint32_t(p.lamps));
-  Store<uint32_t>(h + kPBlock, uint32_t(p.block_size));
+  StoreBytes<uint32_t>(h + kPVersion, kViewPartFormatVersion);
+  StoreBytes<uint32_t>(h + kPView, uint32_t(p.view));
+  StoreBytes<uint32_t>(h + kPViews, uint32_t(p.num_views));
+  StoreBytes<uint32_t>(h + kPShard, uint32_t(p.shard.index));
+  StoreBytes<uint32_t>(h + kPShards, uint32_t(p.shard.count));
+  StoreBytes<uint32_t>(h + kPLamps, uint32_t(p.lamps));
+  StoreBytes<uint32_t>(h + kPBlock, uint32_t(p.block_size));
   std::memcpy(h + kPKey, p.key.data(), kKeyChars);
-  Store<uint64_t>(h + kPChunkBytes, p.chunk.size());
-  Store<uint64_t>(h + kPStatsBytes, stats.size());
-  Store<uint32_t>(h + kPChunkCrc, Crc32(p.chunk.data(), p.chunk.size()));
-  Store<uint32_t>(h + kPHeaderCrc, Crc32(h, kPHeaderCrc));
+  StoreBytes<uint64_t>(h + kPChunkBytes, p.chunk.size());
+  StoreBytes<uint64_t>(h + kPStatsBytes, stats.size());
+  StoreBytes<uint32_t>(h + kPChunkCrc, Crc32(p.chunk.data(), p.chunk.size()));
+  StoreBytes<uint32_t>(h + kPHeaderCrc, Crc32(h, kPHeaderCrc));
   bytes.append(reinterpret_cast<const char*>(p.chunk.data()), p.chunk.size());
   bytes += stats;
   char crc[4];
-  Store<uint32_t>(crc, Crc32(stats.data(), stats.size()));
+  StoreBytes<uint32_t>(crc, Crc32(stats.data(), stats.size()));
   bytes.append(crc, 4);
   fs::create_directories(path.parent_path());
   WriteFileAtomic(path, bytes);
@@ -147,22 +137,22 @@ ViewPart ReadViewPart(const fs::path& path, bool header_only) {
   const char* h = bytes.data();
   if (std::memcmp(h, kPartMagic, 8) != 0)
     throw InputError(file, "header", "the magic \"SRFPART\" (not a view part)");
-  if (Load<uint32_t>(h + kPHeaderCrc) != Crc32(h, kPHeaderCrc))
+  if (LoadBytes<uint32_t>(h + kPHeaderCrc) != Crc32(h, kPHeaderCrc))
     throw InputError(file, "header", "a header whose CRC-32 matches (damaged)");
-  if (Load<uint32_t>(h + kPVersion) != kViewPartFormatVersion)
+  if (LoadBytes<uint32_t>(h + kPVersion) != kViewPartFormatVersion)
     throw InputError(file, "version",
                      fmt::format("format version {}, got {}", kViewPartFormatVersion,
-                                 Load<uint32_t>(h + kPVersion)));
+                                 LoadBytes<uint32_t>(h + kPVersion)));
   ViewPart p;
-  p.view = int(Load<uint32_t>(h + kPView));
-  p.num_views = int(Load<uint32_t>(h + kPViews));
-  p.shard.index = int(Load<uint32_t>(h + kPShard));
-  p.shard.count = int(Load<uint32_t>(h + kPShards));
-  p.lamps = int(Load<uint32_t>(h + kPLamps));
-  p.block_size = int(Load<uint32_t>(h + kPBlock));
+  p.view = int(LoadBytes<uint32_t>(h + kPView));
+  p.num_views = int(LoadBytes<uint32_t>(h + kPViews));
+  p.shard.index = int(LoadBytes<uint32_t>(h + kPShard));
+  p.shard.count = int(LoadBytes<uint32_t>(h + kPShards));
+  p.lamps = int(LoadBytes<uint32_t>(h + kPLamps));
+  p.block_size = int(LoadBytes<uint32_t>(h + kPBlock));
   p.key.assign(h + kPKey, kKeyChars);
-  const auto chunk_bytes = Load<uint64_t>(h + kPChunkBytes);
-  const auto stats_bytes = Load<uint64_t>(h + kPStatsBytes);
+  const auto chunk_bytes = LoadBytes<uint64_t>(h + kPChunkBytes);
+  const auto stats_bytes = LoadBytes<uint64_t>(h + kPStatsBytes);
   if (p.num_views < 1 || p.view >= p.num_views || p.shard.count < 1 ||
       p.shard.index >= p.shard.count || p.view % p.shard.count != p.shard.index)
     throw InputError(file, "header", "a view of its shard, inside the scan's views (damaged)");
@@ -173,10 +163,10 @@ ViewPart ReadViewPart(const fs::path& path, bool header_only) {
                      fmt::format("{} bytes from its header's sizes, the file has {} (truncated)",
                                  kPartHeaderBytes + chunk_bytes + stats_bytes + 4, bytes.size()));
   const char* c = h + kPartHeaderBytes;
-  if (Crc32(c, chunk_bytes) != Load<uint32_t>(h + kPChunkCrc))
+  if (Crc32(c, chunk_bytes) != LoadBytes<uint32_t>(h + kPChunkCrc))
     throw InputError(file, "chunk", "a chunk whose CRC-32 matches (damaged)");
   const char* st = c + chunk_bytes;
-  if (Crc32(st, stats_bytes) != Load<uint32_t>(st + stats_bytes))
+  if (Crc32(st, stats_bytes) != LoadBytes<uint32_t>(st + stats_bytes))
     throw InputError(file, "stats", "statistics whose CRC-32 matches (damaged)");
   p.chunk.assign(reinterpret_cast<const uint8_t*>(c), reinterpret_cast<const uint8_t*>(st));
   try {
