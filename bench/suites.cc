@@ -530,7 +530,8 @@ void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
   so.target_height_m =
       sim::TargetPoseInAcq(*world->true_rig().target, world->config().target_pose).translation.z();
   calibrate::ScanCalibrationResult res;
-  const double t_stage = once([&] { res = calibrate::CalibrateScan(scan_dir, so, true); });
+  const double t_stage =
+      once([&] { res = calibrate::CalibrateScan(scan_dir, so, Force::kAlways); });
   const sim::TruthComparison e = sim::CompareWithTruth(*world, res.rig);
   rep->AddFigure(tag + ": srf calibrate SCAN, whole stage", t_stage, "s");
   rep->AddFigure(tag + ": target detection", res.detection_s, "s");

@@ -269,7 +269,7 @@ std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Sc
 
 }  // namespace
 
-BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force,
+BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, Force force,
                      const BuildSteps& steps) {
   CheckOptions(options);
   ScanFolder scan = ScanFolder::Open(scan_root);
@@ -286,7 +286,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
                                                     : steps.reflectance;
     if (!wanted) return;
     StageRecord rec = scan.BeginStage(name, opts, inputs);
-    if (!force && scan.IsUpToDate(rec)) {
+    if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
       report.skipped.push_back(name);
       return;
     }
@@ -376,7 +376,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
 }
 
 BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
-                               const Shard& shard, bool force) {
+                               const Shard& shard, Force force) {
   CheckOptions(options);
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count)
     throw InputError("<flags>", "--shard",
@@ -407,7 +407,7 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
     part.key = ViewPartKey(options.pca, v, s.views, digests);
     keys[std::to_string(v)] = part.key;
     const fs::path path = scan.Path(ViewPartPath(v));
-    if (!force && fs::is_regular_file(path)) {
+    if (force == Force::kIfStale && fs::is_regular_file(path)) {
       try {
         const ViewPart old = ReadViewPart(path);
         if (old.key == part.key && old.shard.count == shard.count) {

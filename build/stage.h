@@ -21,6 +21,7 @@
 #include "build/pca.h"
 #include "build/silhouette.h"
 #include "build/surfels.h"
+#include "core/force.h"
 #include "core/fs.h"
 #include "core/shard.h"
 
@@ -65,8 +66,8 @@ struct BuildSteps {
   bool Parse(const std::string& list);
 };
 
-BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, bool force,
-                     const BuildSteps& steps = {});
+BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options,
+                     Force force = Force::kIfStale, const BuildSteps& steps = {});
 
 struct BuildShardReport {
   Shard shard;
@@ -79,9 +80,9 @@ struct BuildShardReport {
 // Shard `shard` of the compression: every view v with v % N == I into srf/parts/ (build/shard.h),
 // then the shard's marker. Needs build-silhouettes to have run (InputError saying how
 // otherwise); takes no scan lock and leaves scan.json alone. A view whose part is current is
-// kept unless `force`.
+// kept unless `force` is kAlways.
 BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
-                               const Shard& shard, bool force);
+                               const Shard& shard, Force force = Force::kIfStale);
 
 // Relative paths of a view's files (docs/FORMATS.md): hdr image of lamp direction d, background
 // plate, silhouette, visibility map.

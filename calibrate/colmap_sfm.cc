@@ -143,7 +143,7 @@ ColmapModel TransformModel(const ColmapModel& model, const Similarity3d& d) {
   return out;
 }
 
-ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions& o, bool force) {
+ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions& o, Force force) {
   if (const std::string e = o.Check(); !e.empty())
     throw InputError("<options>", "calibrate --method colmap", e);
   ScanFolder scan = ScanFolder::Open(root);
@@ -179,7 +179,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   std::vector<std::string> inputs = {"rig.yaml", "hdr"};
   if (calibrated) inputs.emplace_back("calib/rig.json");
   StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
-  if (!force && scan.IsUpToDate(rec)) {
+  if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
     out.skipped = true;
     return out;
   }

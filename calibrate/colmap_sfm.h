@@ -41,6 +41,7 @@
 
 #include "calibrate/colmap.h"
 #include "core/calibrated_rig.h"
+#include "core/force.h"
 #include "core/fs.h"
 #include "core/geometry.h"
 
@@ -117,6 +118,6 @@ struct ColmapSfmResult {
 };
 
 ColmapSfmResult ColmapCalibrateScan(const fs::path& scan_root, const ColmapSfmOptions& options,
-                                    bool force);
+                                    Force force = Force::kIfStale);
 
 }  // namespace srf::calibrate

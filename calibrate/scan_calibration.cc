@@ -176,7 +176,7 @@ bool OrderChessboardCorners(const cv::Mat& gray, const PatternSpec& spec, Detect
 }
 
 ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationOptions& o,
-                                    bool force) {
+                                    Force force) {
   if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
@@ -215,7 +215,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
   StageRecord rec = scan.BeginStage("calibrate", opts, inputs);
   ScanCalibrationResult out;
-  if (!force && scan.IsUpToDate(rec)) {
+  if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
     out.skipped = true;
     out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
     return out;

@@ -31,6 +31,7 @@
 #include "calibrate/pattern.h"
 #include "calibrate/rig_ba.h"
 #include "core/calibrated_rig.h"
+#include "core/force.h"
 #include "core/fs.h"
 #include "core/image.h"
 
@@ -87,6 +88,7 @@ struct ScanCalibrationResult {
 };
 
 ScanCalibrationResult CalibrateScan(const fs::path& scan_root,
-                                    const ScanCalibrationOptions& options, bool force);
+                                    const ScanCalibrationOptions& options,
+                                    Force force = Force::kIfStale);
 
 }  // namespace srf::calibrate

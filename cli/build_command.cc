@@ -28,7 +28,7 @@ int RunBuild(const BuildArgs& a) {
     if (!a.steps.empty() || a.merge)
       throw InputError("<flags>", "--shard", "no --steps or --merge with it (a shard compresses)");
     const build::BuildShardReport report =
-        build::RunBuildShard(a.scan, options, ParseShard(a.shard, "--shard"), a.force);
+        build::RunBuildShard(a.scan, options, ParseShard(a.shard, "--shard"), ForceIf(a.force));
     fmt::print("{}", report.Summary());
     return 0;
   }
@@ -39,7 +39,7 @@ int RunBuild(const BuildArgs& a) {
                                  "reflectance, got \"{}\"",
                                  a.steps));
   steps.require_parts = a.merge;
-  const build::BuildReport report = build::RunBuild(a.scan, options, a.force, steps);
+  const build::BuildReport report = build::RunBuild(a.scan, options, ForceIf(a.force), steps);
   fmt::print("{}", report.Summary());
   return 0;
 }

@@ -55,7 +55,7 @@ int RunColmap(const ScanArgs& a) {
   calibrate::ColmapSfmOptions options = a.colmap_defaults;
   ApplyOptionFlags(a.colmap_flags, &options);
   CheckOptions(options, "<command line>");
-  const auto r = calibrate::ColmapCalibrateScan(a.scan, options, a.force);
+  const auto r = calibrate::ColmapCalibrateScan(a.scan, options, ForceIf(a.force));
   if (r.skipped) {
     fmt::print("calibrate --method colmap: up to date (use --force to rerun)\n");
     return 0;
@@ -92,7 +92,7 @@ int RunScan(const ScanArgs& a) {
   calibrate::ScanCalibrationOptions options = a.defaults;
   ApplyOptionFlags(a.flags, &options);
   CheckOptions(options, "<command line>");
-  const auto r = calibrate::CalibrateScan(a.scan, options, a.force);
+  const auto r = calibrate::CalibrateScan(a.scan, options, ForceIf(a.force));
   if (r.skipped) {
     fmt::print("calibrate: up to date (use --force to rerun)\n");
     return 0;

@@ -234,7 +234,8 @@ int Run(const RunArgs& a) {
     StageRow row{"calibrate", in_range(1) ? "" : "not run (--from/--to)", 0, ""};
     const auto t0 = std::chrono::steady_clock::now();
     if (in_range(1)) {
-      const auto r = calibrate::CalibrateScan(scan, calib, upstream_ran || forced.count(1));
+      const auto r =
+          calibrate::CalibrateScan(scan, calib, ForceIf(upstream_ran || forced.count(1)));
       row.status = r.skipped ? "skipped" : "ran";
       if (!r.skipped) {
         upstream_ran = true;
@@ -262,7 +263,7 @@ int Run(const RunArgs& a) {
     const auto t0 = std::chrono::steady_clock::now();
     if (in_range(2)) {
       const build::BuildReport r =
-          build::RunBuild(scan, build_options, upstream_ran || forced.count(2));
+          build::RunBuild(scan, build_options, ForceIf(upstream_ran || forced.count(2)));
       row.status = r.ran.empty() ? "skipped" : "ran";
       if (!r.ran.empty()) {
         upstream_ran = true;

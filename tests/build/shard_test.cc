@@ -63,33 +63,33 @@ bool Mentions(const VerifyReport& r, const std::string& what) {
 
 TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
   const fs::path single = root_ / "single", sharded = root_ / "sharded";
-  const BuildReport one = RunBuild(single, options_, false);
+  const BuildReport one = RunBuild(single, options_, Force::kIfStale);
   ASSERT_TRUE(one.compressed);
   const int views = int(one.pca.views.size());
   ASSERT_EQ(views, 18);
 
   // A shard before the silhouettes exist says what to run first.
   try {
-    RunBuildShard(sharded, options_, {0, 3}, false);
+    RunBuildShard(sharded, options_, {0, 3}, Force::kIfStale);
     FAIL() << "a shard ran without silhouettes";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("--steps silhouettes"), std::string::npos) << e.what();
   }
   BuildSteps first;
   ASSERT_TRUE(first.Parse("silhouettes"));
-  RunBuild(sharded, options_, false, first);
+  RunBuild(sharded, options_, Force::kIfStale, first);
 
   // Shard 2 with other options: its parts are stale for the real run and must not be merged.
   BuildOptions other = options_;
   other.pca.pca_error = 0.05;
-  EXPECT_EQ(RunBuildShard(sharded, other, {2, 3}, false).pca.views.size(), 6u);
+  EXPECT_EQ(RunBuildShard(sharded, other, {2, 3}, Force::kIfStale).pca.views.size(), 6u);
   // Then shards 1 and 2 (2 rerun with the right options), not 0.
-  EXPECT_EQ(RunBuildShard(sharded, options_, {1, 3}, false).views,
+  EXPECT_EQ(RunBuildShard(sharded, options_, {1, 3}, Force::kIfStale).views,
             (std::vector<int>{1, 4, 7, 10, 13, 16}));
-  const BuildShardReport rerun = RunBuildShard(sharded, options_, {2, 3}, false);
+  const BuildShardReport rerun = RunBuildShard(sharded, options_, {2, 3}, Force::kIfStale);
   EXPECT_EQ(rerun.pca.views.size(), 6u);  // the stale parts are compressed again
   EXPECT_EQ(rerun.reused, 0);
-  const BuildShardReport again = RunBuildShard(sharded, options_, {2, 3}, false);
+  const BuildShardReport again = RunBuildShard(sharded, options_, {2, 3}, Force::kIfStale);
   EXPECT_EQ(again.reused, 6);  // now current: kept
   EXPECT_TRUE(again.pca.views.empty());
 
@@ -103,7 +103,7 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
   BuildSteps merge;
   merge.require_parts = true;
   try {
-    RunBuild(sharded, options_, false, merge);
+    RunBuild(sharded, options_, Force::kIfStale, merge);
     FAIL() << "merged without shard 0";
   } catch (const RuntimeError& e) {
     EXPECT_NE(std::string(e.what()).find("shard 0/3 (views 0,3,6,9,12,15)"), std::string::npos)
@@ -112,7 +112,7 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
   EXPECT_FALSE(fs::exists(sharded / kReflectanceFileName));
 
   // A damaged part of a finished shard is reported as that shard missing.
-  RunBuildShard(sharded, options_, {0, 3}, false);
+  RunBuildShard(sharded, options_, {0, 3}, Force::kIfStale);
   const fs::path part = sharded / ViewPartPath(4);
   const std::string good = ReadFile(part);
   std::string bad = good;
@@ -124,7 +124,7 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
   vr = VerifyScan(sharded);
   EXPECT_TRUE(vr.ok()) << vr.Summary();
 
-  const BuildReport merged = RunBuild(sharded, options_, false, merge);
+  const BuildReport merged = RunBuild(sharded, options_, Force::kIfStale, merge);
   EXPECT_EQ(merged.views_from_parts, views);
   // The refused merge ran the hull and surfels before it reached the compression.
   EXPECT_EQ(merged.ran, (std::vector<std::string>{"build-reflectance"}));
@@ -142,10 +142,10 @@ TEST_F(ShardedBuild, APlainBuildMergesTheFinishedShardsAndCompressesTheRest) {
   const fs::path single = root_ / "single", sharded = root_ / "sharded";
   BuildSteps until;
   ASSERT_TRUE(until.Parse("silhouettes,hull"));
-  RunBuild(single, options_, false);
-  RunBuild(sharded, options_, false, until);
-  RunBuildShard(sharded, options_, {1, 4}, false);
-  const BuildReport r = RunBuild(sharded, options_, false);
+  RunBuild(single, options_, Force::kIfStale);
+  RunBuild(sharded, options_, Force::kIfStale, until);
+  RunBuildShard(sharded, options_, {1, 4}, Force::kIfStale);
+  const BuildReport r = RunBuild(sharded, options_, Force::kIfStale);
   EXPECT_EQ(r.views_from_parts, 5);  // views 1, 5, 9, 13, 17
   EXPECT_EQ(r.ran, (std::vector<std::string>{"build-surfels", "build-reflectance"}));
   EXPECT_EQ(ReadFile(sharded / kReflectanceFileName), ReadFile(single / kReflectanceFileName));

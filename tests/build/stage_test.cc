@@ -106,7 +106,7 @@ fs::path* BuildStage::dir_ = nullptr;
 TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   BuildOptions o;
   o.hull.depth = 6;
-  const BuildReport r = RunBuild(*dir_, o, false);
+  const BuildReport r = RunBuild(*dir_, o, Force::kIfStale);
   std::printf("%s", r.Summary().c_str());
   EXPECT_EQ(r.ran.size(), 4u);
   for (const char* f :
@@ -130,7 +130,7 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
       if (mask.at<uint8_t>(y, x)) ++inside, covered += depth.at(x, y, 0) > 0;
   EXPECT_GE(double(covered), 0.98 * double(inside));
   // Unchanged: every step is skipped; verify finds nothing wrong.
-  const BuildReport again = RunBuild(*dir_, o, false);
+  const BuildReport again = RunBuild(*dir_, o, Force::kIfStale);
   EXPECT_TRUE(again.ran.empty());
   EXPECT_EQ(again.skipped.size(), 4u);
   VerifyReport vr = VerifyScan(*dir_);
@@ -138,7 +138,7 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   EXPECT_GT(vr.files_checked, 18 * 24);
   // A changed option reruns its step and what follows only when their inputs changed.
   o.pca.pca_error = 0.02;
-  const BuildReport pca_only = RunBuild(*dir_, o, false);
+  const BuildReport pca_only = RunBuild(*dir_, o, Force::kIfStale);
   ASSERT_EQ(pca_only.ran.size(), 1u);
   EXPECT_EQ(pca_only.ran[0], "build-reflectance");
 
@@ -156,7 +156,7 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
       << summary;
   EXPECT_NE(summary.find("view "), std::string::npos) << summary;  // the chunk's CRC names it
   // --force rebuilds everything and the scan verifies again.
-  const BuildReport forced = RunBuild(*dir_, o, true);
+  const BuildReport forced = RunBuild(*dir_, o, Force::kAlways);
   EXPECT_EQ(forced.ran.size(), 4u);
   vr = VerifyScan(*dir_);
   EXPECT_TRUE(vr.ok()) << vr.Summary();
@@ -167,7 +167,7 @@ TEST(BuildStageInput, WithoutCalibrationSaysToRunCalibrate) {
   fs::remove_all(dir);
   ScanFolder::Create(dir);
   try {
-    RunBuild(dir, {}, false);
+    RunBuild(dir, {}, Force::kIfStale);
     FAIL() << "built without calibration";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("srf calibrate"), std::string::npos) << e.what();

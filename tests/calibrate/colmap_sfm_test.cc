@@ -84,7 +84,7 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   const fs::path dir = MakeGraffitiScan("srf_colmap_sfm_test");
   const std::string rig_digest = Sha256File(dir / "calib/rig.json");
   ColmapSfmOptions o;
-  const ColmapSfmResult r = ColmapCalibrateScan(dir, o, false);
+  const ColmapSfmResult r = ColmapCalibrateScan(dir, o, Force::kIfStale);
   ASSERT_FALSE(r.skipped);
   std::printf(
       "point_triangulator (true poses): %d points, %lld observations, %.3f px (COLMAP), %.3f px "
@@ -122,13 +122,13 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   const ColmapModel aligned = ReadColmapText(dir / "calib/colmap_sfm");
   EXPECT_EQ(int(aligned.images.size()), r.registered);
   // Unchanged inputs and options: up to date.
-  EXPECT_TRUE(ColmapCalibrateScan(dir, o, false).skipped);
+  EXPECT_TRUE(ColmapCalibrateScan(dir, o, Force::kIfStale).skipped);
 
   // Without colmap in PATH, a clear error naming the program, and the last run's output kept.
   const std::string path = std::getenv("PATH");
   setenv("PATH", "/nonexistent", 1);
   try {
-    ColmapCalibrateScan(dir, o, true);
+    ColmapCalibrateScan(dir, o, Force::kAlways);
     ADD_FAILURE() << "ran without colmap";
   } catch (const RuntimeError& e) {
     EXPECT_NE(std::string(e.what()).find("'colmap'"), std::string::npos) << e.what();

@@ -91,7 +91,7 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   ScanCalibrationOptions o;
   o.target_height_m = scan.target_height_m;
   o.intrinsics_dir = TrueIntrinsics(scan).string();
-  const ScanCalibrationResult r = CalibrateScan(scan.dir, o, false);
+  const ScanCalibrationResult r = CalibrateScan(scan.dir, o, Force::kIfStale);
   ASSERT_FALSE(r.skipped);
   ASSERT_TRUE(r.lamps_calibrated);
   const sim::TruthComparison e = sim::CompareWithTruth(*scan.world, r.rig);
@@ -125,13 +125,13 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   EXPECT_FALSE(ReadPng(scan.dir / "calib/residuals.png").empty());
   EXPECT_TRUE(fs::exists(scan.dir / "calib/colmap/images.txt"));
   EXPECT_NE(ReadFile(scan.dir / "calib/ceres.txt").find("Solver Summary"), std::string::npos);
-  EXPECT_TRUE(CalibrateScan(scan.dir, o, false).skipped);
+  EXPECT_TRUE(CalibrateScan(scan.dir, o, Force::kIfStale).skipped);
 
   // Without the target's height the table top comes from the sphere resting on it (its centre
   // one radius above): the same rig, origin included, as with the true height given.
   ScanCalibrationOptions from_sphere = o;
   from_sphere.target_height_m = -1;
-  const ScanCalibrationResult a = CalibrateScan(scan.dir, from_sphere, false);
+  const ScanCalibrationResult a = CalibrateScan(scan.dir, from_sphere, Force::kIfStale);
   ASSERT_FALSE(a.skipped);  // an option changed
   EXPECT_EQ(a.table_top_source, "mirror sphere");
   EXPECT_NEAR(a.target_height_m, scan.target_height_m, 3e-4);
@@ -175,7 +175,7 @@ TEST(ScanCalibration, TooFewStepsFailWithAReason) {
   ScanCalibrationOptions o;
   o.target_height_m = scan.target_height_m;
   try {
-    CalibrateScan(scan.dir, o, false);
+    CalibrateScan(scan.dir, o, Force::kIfStale);
     FAIL() << "expected a degeneracy error";
   } catch (const RuntimeError& e) {
     EXPECT_NE(std::string(e.what()).find("degenerate"), std::string::npos) << e.what();
