@@ -213,7 +213,7 @@ CaptureOptions OptionsFromJournal(const json& j, const std::string& file) {
       throw InputError(file, fmt::format("options.{}", key), "expected a value");
     const json& v = j[key];
     bool ok = false;
-    if constexpr (std::is_same_v<T, std::string>)
+    if constexpr (std::is_same_v<T, std::string> || NamedEnum<T>)
       ok = v.is_string();
     else if constexpr (std::is_same_v<T, bool>)
       ok = v.is_boolean();
@@ -222,7 +222,10 @@ CaptureOptions OptionsFromJournal(const json& j, const std::string& file) {
     else
       ok = v.is_number();
     if (!ok) throw InputError(file, fmt::format("options.{}", key), "expected a value of its type");
-    field = v.get<T>();
+    if constexpr (NamedEnum<T>)
+      field = EnumFromName<T>(v.get<std::string>(), file, fmt::format("options.{}", key));
+    else
+      field = v.get<T>();
   });
   if (const std::string m = o.Check(); !m.empty()) throw InputError(file, "options", m);
   return o;
@@ -637,7 +640,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
                           .dump());
     g.raw[c].push_back(file);
   };
-  if (options_.bracket == "fixed") {
+  if (options_.bracket == BracketMode::kFixed) {
     std::vector<int> all(C);
     for (int c = 0; c < C; ++c) all[c] = c;
     for (double t : options_.FixedExposures()) {
@@ -902,7 +905,7 @@ CaptureSummary Capturer::Run() {
         });
     HomeAxes();
     MeasureResponse();
-    recover_on_control_thread_ = options_.bracket != "fixed";
+    recover_on_control_thread_ = options_.bracket != BracketMode::kFixed;
     if (recover_on_control_thread_) RecoverResponses();
   } catch (...) {
     control_error = std::current_exception();

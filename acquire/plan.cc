@@ -50,7 +50,6 @@ const char* UnitKindName(UnitKind k) {
 }
 
 std::string CaptureOptions::Check() const {
-  if (bracket != "fixed" && bracket != "adaptive") return "bracket: expected fixed or adaptive";
   if (max_exposures < 1 || max_exposures > 16) return "max_exposures: expected 1..16";
   std::stringstream in(exposures_us);
   std::string item;
@@ -130,7 +129,7 @@ CapturePlan PlanCapture(const Rig& rig, const CaptureOptions& o) {
       for (int l = 0; l < lamps; ++l) plan.units.push_back({UnitKind::kObject, s, a, l});
 
   const std::vector<double> fixed = o.FixedExposures();
-  const int per_bracket = o.bracket == "fixed" ? int(fixed.size()) : o.max_exposures;
+  const int per_bracket = o.bracket == BracketMode::kFixed ? int(fixed.size()) : o.max_exposures;
   // Bracket time: the fixed times, or for an adaptive bracket the geometric series from the
   // cameras' shortest to longest exposure (an upper bound on what metering will choose).
   double bracket_s = 0, readout = 0;
@@ -140,7 +139,7 @@ CapturePlan PlanCapture(const Rig& rig, const CaptureOptions& o) {
     emin = std::min(emin, c.exposure_min_us * 1e-6);
     emax = std::max(emax, c.exposure_max_us * 1e-6);
   }
-  if (o.bracket == "fixed") {
+  if (o.bracket == BracketMode::kFixed) {
     for (double t : fixed) bracket_s += t + readout;
   } else {
     const double ratio = per_bracket > 1 ? std::pow(emax / emin, 1.0 / (per_bracket - 1)) : 1;
@@ -184,9 +183,10 @@ std::string DescribePlan(const Rig& rig, const CapturePlan& p, const CaptureOpti
     const int64_t n = p.Count(k);
     if (n) s += fmt::format("  {:<14} {:>8} brackets\n", UnitKindName(k), n);
   }
-  s += fmt::format("  bracket: {} ({} exposures{})\n", o.bracket,
-                   o.bracket == "fixed" ? int(o.FixedExposures().size()) : o.max_exposures,
-                   o.bracket == "fixed" ? ": " + o.exposures_us + " us" : " at most");
+  s += fmt::format(
+      "  bracket: {} ({} exposures{})\n", NameOf(o.bracket),
+      o.bracket == BracketMode::kFixed ? int(o.FixedExposures().size()) : o.max_exposures,
+      o.bracket == BracketMode::kFixed ? ": " + o.exposures_us + " us" : " at most");
   s += fmt::format("  exposures      {:>8} (all cameras)\n", p.exposures);
   s += fmt::format("  raw data       {:>12}{}\n", Bytes(double(p.raw_bytes)),
                    o.keep_raw ? " (kept)" : " (merged as it goes, not kept)");

@@ -16,12 +16,19 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/rig.h"
 
 namespace srf::acquire {
 
+enum class BracketMode { kFixed, kAdaptive };
+inline constexpr EnumName<BracketMode> kBracketModeNames[] = {
+    {BracketMode::kFixed, "fixed", "the times of exposures_us"},
+    {BracketMode::kAdaptive, "adaptive", "chosen per unit from a metering exposure"}};
+constexpr std::span<const EnumName<BracketMode>> NamesOf(BracketMode) { return kBracketModeNames; }
+
 struct CaptureOptions {
-  std::string bracket = "fixed";  // "fixed" (the exposures below) or "adaptive"
+  BracketMode bracket = BracketMode::kFixed;
   std::string exposures_us = "1000,4000,16000,64000";  // fixed bracket; the paper's four
   int max_exposures = 6;                               // adaptive: most exposures per bracket
   bool targets = true;         // capture the calibration target and mirror sphere
@@ -34,7 +41,7 @@ struct CaptureOptions {
   int queue_depth = 2;         // units in flight between capture, merge and write
   template <typename V>
   void Visit(V&& v) {
-    v("bracket", bracket, "fixed or adaptive exposure brackets");
+    v("bracket", bracket, "exposure brackets");
     v("exposures_us", exposures_us, "comma-separated exposure times of the fixed bracket");
     v("max_exposures", max_exposures, "adaptive: most exposures per bracket");
     v("targets", targets, "capture the calibration target and mirror sphere");

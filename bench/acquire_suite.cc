@@ -58,7 +58,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   fixed.keep_raw = true;  // OpenCV's baseline needs the brackets
   const acquire::CaptureSummary f = RunCapture(rig, dir.path / "fixed", fixed);
   acquire::CaptureOptions adaptive = fixed;
-  adaptive.bracket = "adaptive";
+  adaptive.bracket = acquire::BracketMode::kAdaptive;
   adaptive.keep_raw = false;
   const acquire::CaptureSummary a = RunCapture(rig, dir.path / "adaptive", adaptive);
 

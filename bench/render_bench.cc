@@ -245,13 +245,13 @@ BENCHMARK(BM_Splat)
 // fresh renderer (nothing reused between frames). Arguments: preset (0 fast, 1 balanced, 2 best),
 // surfel count, surfels per shading batch (0: the preset's).
 void BM_DollFrame(benchmark::State& state) {
-  const char* presets[] = {"fast", "balanced", "best"};
   const srf::fs::path file =
       srf::fs::temp_directory_path() / fmt::format("srf_render_bench_frame_{}.srfr", ::getpid());
   srf::render::RenderScene scene = srf::bench::DollScaleScene(int(state.range(1)), file);
   const srf::render::FrameSpec frame = srf::bench::DollScaleFrame();
   srf::render::RenderOptions options;
-  srf::render::RenderOptions::FromPreset(presets[state.range(0)], &options);
+  srf::render::RenderOptions::FromPreset(srf::render::kRenderPresetNames[state.range(0)].value,
+                                         &options);
   if (state.range(2) > 0) options.batch_surfels = int(state.range(2));
   srf::Image image;
   srf::render::FrameStats stats;

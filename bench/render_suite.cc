@@ -33,11 +33,15 @@
 namespace srf::bench {
 namespace {
 
+using render::DirectionMapping;
 using render::FrameRenderer;
 using render::FrameSpec;
 using render::FrameStats;
+using render::kDirectionMappingNames;
+using render::kRenderPresetNames;
 using render::LightSample;
 using render::RenderOptions;
+using render::RenderPreset;
 using render::RenderScene;
 
 FrameSpec ViewFrame(const RenderScene& scene, int view) {
@@ -135,12 +139,12 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
         fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
     p.error = std::sqrt(se / std::max(n, 1.0)) / peak;
     p.temporal_error = std::sqrt(se_t / std::max(n_t, 1.0)) / peak;
-    for (const char* name : {"fast", "balanced", "best"}) {
+    for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
       RenderOptions preset;
-      RenderOptions::FromPreset(name, &preset);
+      RenderOptions::FromPreset(named.value, &preset);
       if (preset.k_views == ro.k_views && preset.k_lamps == ro.k_lamps &&
           preset.cutoff_sigmas == ro.cutoff_sigmas && preset.low_pass == ro.low_pass)
-        p.preset = name;
+        p.preset = named.name;
     }
     out.points.push_back(p);
   }
@@ -203,10 +207,9 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
   rep->AddFigure("trade-off: settings on the error front (time ignored)", double(errors.size()),
                  "settings");
   const std::vector<int> suggested = ChoosePresets(points, front);
-  const char* names[3] = {"fast", "balanced", "best"};
   for (size_t i = 0; i < suggested.size(); ++i) {
     const TradeOffPoint& p = points[suggested[i]];
-    const char* name = names[suggested.size() == 3 ? i : (i == 0 ? 0 : 2)];
+    const char* name = kRenderPresetNames[suggested.size() == 3 ? i : (i == 0 ? 0 : 2)].name;
     spdlog::info("bench: the front suggests {} = {} ({:.3f} s, {:.2f} dB, temporal {:.2f} dB)",
                  name, p.label, p.seconds, db(p.error), db(p.temporal_error));
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): time", name, p.label), p.seconds, "s");
@@ -215,7 +218,8 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): temporal PSNR", name, p.label),
                    db(p.temporal_error), "dB");
   }
-  for (const char* name : names) {
+  for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+    const char* name = named.name;
     bool found = false, on_front = false;
     for (size_t i = 0; i < points.size(); ++i)
       if (points[i].preset == name) {
@@ -280,12 +284,12 @@ TradeOff AccuracyPart(SuiteReport* rep) {
   const int cam = std::min(1, cams - 1), step = steps / 2, lamp = cr.NumLampDirections() / 2 + 1;
   const int view = cr.ViewIndex(cam, step);
   RenderOptions ro;  // the default (balanced) for the mapping, invariance and stress figures
-  const std::vector<std::string> presets = {"fast", "balanced", "best"};
 
   // 1. A captured view under a captured lamp.
-  for (const std::string& preset : presets) {
+  for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+    const std::string preset = named.name;
     RenderOptions po;
-    RenderOptions::FromPreset(preset, &po);
+    RenderOptions::FromPreset(named.value, &po);
     FrameSpec f = ViewFrame(scene, view);
     f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
     FrameRenderer r(scene, po);
@@ -293,7 +297,8 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     r.Render(f, &img);
     const Image truth = world->RenderView(cam, step, lamp, false, &alpha);
     AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "issue 8");
+                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 38 : 0,
+                "issue 8");
   }
   // 2. A novel view (between two cameras and two table steps) under a novel point light.
   {
@@ -308,14 +313,16 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     Image alpha;
     const Image truth = TruthImage(world->tracer(), f.camera.intrinsics, f.camera.cam_from_object,
                                    light, lamp_intensity, &alpha);
-    for (const std::string& preset : presets) {
+    for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+      const std::string preset = named.name;
       RenderOptions po;
-      RenderOptions::FromPreset(preset, &po);
+      RenderOptions::FromPreset(named.value, &po);
       FrameRenderer r(scene, po);
       Image img;
       r.Render(f, &img);
       AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "issue 8");
+                  render::testing::ObjectMask(alpha),
+                  named.value == RenderPreset::kBalanced ? 30 : 0, "issue 8");
     }
     // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
     // views, the light ±20°, over 8 frames.
@@ -351,15 +358,17 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
     Image alpha;
     const Image truth = sim::RenderWarpedView(*world, f.warp, cam, step, lamp, &alpha);
-    for (const std::string& preset : presets) {
+    for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+      const std::string preset = named.name;
       RenderOptions po;
-      RenderOptions::FromPreset(preset, &po);
+      RenderOptions::FromPreset(named.value, &po);
       FrameRenderer r(scene, po);
       Image img;
       const FrameStats st = r.Render(f, &img);
       AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0, "issue 8");
-      if (preset == "balanced")
+                  render::testing::ObjectMask(alpha),
+                  named.value == RenderPreset::kBalanced ? 28 : 0, "issue 8");
+      if (named.value == RenderPreset::kBalanced)
         rep->AddFigure("sinusoidal warp: impostor fall-backs",
                        double(st.impostor.surfels - st.impostor.regular), "surfels");
     }
@@ -389,8 +398,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     // stretch that lamp leaves 515 of the braid's 529 pixels in shadow).
     const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
     const std::vector<Eigen::Vector3d>& lights = cr.lamp_in_acq[bstep];
-    const std::vector<std::string> mappings = {"rigid", "rigid_bisector", "inverse_jacobian",
-                                               "none"};
+    const std::span<const EnumName<DirectionMapping>> mappings = kDirectionMappingNames;
     for (const auto& [wname, warp] : std::vector<std::pair<std::string, Warp>>{
              {"shear", Warp({shear})}, {"stretch", Warp({stretch})}}) {
       const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
@@ -432,7 +440,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
         }
         for (size_t m = 0; m < mappings.size(); ++m) {
           RenderOptions mo = ro;
-          mo.mapping = mappings[m];
+          mo.mapping = mappings[m].value;
           FrameRenderer r(scene, mo);
           Image img;
           r.Render(f, &img);
@@ -456,7 +464,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
       auto psnr = [](double e, double n) { return 10 * std::log10(n / std::max(e, 1e-30)); };
       const std::string nl = fmt::format("{} lights", lights.size());
       for (size_t m = 0; m < mappings.size(); ++m) {
-        const std::string& mapping = mappings[m];
+        const std::string mapping = mappings[m].name;
         rep->AddFigure(
             fmt::format("{}: mapping {}: PSNR on the braid, lit, {}", wname, mapping, nl),
             psnr(se[m].lit, count.lit), "dB");
@@ -591,16 +599,17 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
                  double(scene.reflectance->file_bytes()) / (1 << 20), "MiB");
   rep->AddFigure("threads", ThreadCount(), "threads");
   double heap = 0;
-  for (const char* preset : {"fast", "balanced", "best"}) {
+  for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+    const char* preset = named.name;
     RenderOptions ro;
-    RenderOptions::FromPreset(preset, &ro);
+    RenderOptions::FromPreset(named.value, &ro);
     FrameRenderer r(scene, ro);
     Image img;
     FrameStats st;
     const double t = MedianSeconds(o.repeats, [&] { st = r.Render(f, &img); });
     heap = std::max(heap, HeapMiB());  // with the renderer and its buffers alive
     const std::string tag = fmt::format("preset {}", preset);
-    if (std::string(preset) == "balanced") {
+    if (named.value == RenderPreset::kBalanced) {
       rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 1.0,
                      "issue 8 (doll scale with --doll)");
       // The machine is shared: CPU seconds of one more frame over all threads, and the load.

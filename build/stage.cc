@@ -41,25 +41,37 @@ std::string VisibilityPath(const std::string& cam, int step) {
   return fmt::format("hull/visibility/{}/s{:03}.exr", cam, step);
 }
 
+std::string StepRecordName(BuildStep step) { return std::string("build-") + NameOf(step); }
+
 bool BuildSteps::Parse(const std::string& list) {
   silhouettes = hull = surfels = reflectance = false;
   std::stringstream in(list);
   std::string name;
   bool any = false;
   while (std::getline(in, name, ',')) {
-    if (name == "silhouettes")
-      silhouettes = true;
-    else if (name == "hull")
-      hull = true;
-    else if (name == "surfels")
-      surfels = true;
-    else if (name == "reflectance")
-      reflectance = true;
-    else
-      return false;
+    BuildStep step{};
+    if (!ParseName(name, &step)) return false;
+    (step == BuildStep::kSilhouettes ? silhouettes
+     : step == BuildStep::kHull      ? hull
+     : step == BuildStep::kSurfels   ? surfels
+                                     : reflectance) = true;
     any = true;
   }
   return any;
+}
+
+bool BuildSteps::Wants(BuildStep step) const {
+  switch (step) {
+    case BuildStep::kSilhouettes:
+      return silhouettes;
+    case BuildStep::kHull:
+      return hull;
+    case BuildStep::kSurfels:
+      return surfels;
+    case BuildStep::kReflectance:
+      return reflectance;
+  }
+  return false;
 }
 
 std::string BuildShardReport::Summary() const {
@@ -277,14 +289,11 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
   const Scan s = LoadScan(scan);
   BuildReport report;
   const StageRecord* current = nullptr;  // the record of the step that runs, for its inputs
-  auto step = [&](const std::string& name, const nlohmann::json& opts,
+  auto step = [&](BuildStep which, const nlohmann::json& opts,
                   const std::vector<std::string>& inputs, const std::vector<std::string>& outputs,
                   const std::function<void()>& run) {
-    const bool wanted = name == "build-silhouettes" ? steps.silhouettes
-                        : name == "build-hull"      ? steps.hull
-                        : name == "build-surfels"   ? steps.surfels
-                                                    : steps.reflectance;
-    if (!wanted) return;
+    if (!steps.Wants(which)) return;
+    const std::string name = StepRecordName(which);
     StageRecord rec = scan.BeginStage(name, opts, inputs);
     if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
       report.skipped.push_back(name);
@@ -296,11 +305,11 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
     report.ran.push_back(name);
   };
 
-  step("build-silhouettes", OptionsToJson(options.silhouette),
+  step(BuildStep::kSilhouettes, OptionsToJson(options.silhouette),
        {"calib/rig.json", "hdr", "background"}, {"hull/masks", "hull/masks.png"},
        [&] { Silhouettes(scan, s, options.silhouette); });
 
-  step("build-hull", OptionsToJson(options.hull), {"calib/rig.json", "hull/masks"},
+  step(BuildStep::kHull, OptionsToJson(options.hull), {"calib/rig.json", "hull/masks"},
        {"hull/hull.ply"}, [&] {
          const std::vector<SilhouetteView> views = LoadSilhouetteViews(scan, s);
          const VisualHull hull = CarveHull(views, options.hull);
@@ -314,8 +323,8 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
          report.hull_faces = mesh.NumFaces();
        });
 
-  step("build-surfels", OptionsToJson(options.surfel), {"calib/rig.json", "hull/hull.ply", "hdr"},
-       {"hull/surfels.ply", "hull/visibility"}, [&] {
+  step(BuildStep::kSurfels, OptionsToJson(options.surfel),
+       {"calib/rig.json", "hull/hull.ply", "hdr"}, {"hull/surfels.ply", "hull/visibility"}, [&] {
          const TriangleMeshF mesh = ReadMeshPly(scan.Path("hull/hull.ply"));
          if (mesh.cell_size <= 0 && options.surfel.spacing <= 0 && options.surfel.surfels <= 0)
            throw InputError(scan.Path("hull/hull.ply").string(), "cell_size",
@@ -362,7 +371,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
          WriteSurfelsPly(scan.Path("hull/surfels.ply"), surfels);
        });
 
-  step("build-reflectance", OptionsToJson(options.pca), {"calib/rig.json", "hull/masks", "hdr"},
+  step(BuildStep::kReflectance, OptionsToJson(options.pca), {"calib/rig.json", "hull/masks", "hdr"},
        {kReflectanceFileName}, [&] {
          report.pca = PcaReport{};
          report.pca.options = options.pca;
@@ -383,7 +392,7 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
                      fmt::format("I/N with 0 <= I < N, got {}", shard.Name()));
   const ScanFolder scan = ScanFolder::Open(scan_root);
   const Scan s = LoadScan(scan);
-  const nlohmann::json* silhouettes = scan.LastRecord("build-silhouettes");
+  const nlohmann::json* silhouettes = scan.LastRecord(StepRecordName(BuildStep::kSilhouettes));
   if (!silhouettes || silhouettes->value("status", "") != "ok")
     throw InputError(scan.Path("scan.json").string(), "build-silhouettes",
                      fmt::format("the silhouettes before a shard compresses: run `srf build {} "

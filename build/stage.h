@@ -21,6 +21,7 @@
 #include "build/pca.h"
 #include "build/silhouette.h"
 #include "build/surfels.h"
+#include "core/enum_names.h"
 #include "core/force.h"
 #include "core/fs.h"
 #include "core/shard.h"
@@ -56,14 +57,25 @@ struct BuildReport {
   std::string Summary() const;
 };
 
+// The steps in their order; each is the stage record "build-<name>".
+enum class BuildStep { kSilhouettes, kHull, kSurfels, kReflectance };
+inline constexpr EnumName<BuildStep> kBuildStepNames[] = {{BuildStep::kSilhouettes, "silhouettes"},
+                                                          {BuildStep::kHull, "hull"},
+                                                          {BuildStep::kSurfels, "surfels"},
+                                                          {BuildStep::kReflectance, "reflectance"}};
+constexpr std::span<const EnumName<BuildStep>> NamesOf(BuildStep) { return kBuildStepNames; }
+// "build-silhouettes", ...: the step's stage record in scan.json.
+std::string StepRecordName(BuildStep step);
+
 // Which steps a run takes (all by default) and how build-reflectance treats shard parts.
 struct BuildSteps {
   bool silhouettes = true, hull = true, surfels = true, reflectance = true;
   // build-reflectance takes every view from a current part and fails (RuntimeError naming the
   // missing shards) when one has none, instead of compressing it here.
   bool require_parts = false;
-  // "silhouettes,hull,surfels,reflectance" (any subset); false for an unknown name.
+  // A comma-separated list of step names (any subset); false for an unknown name.
   bool Parse(const std::string& list);
+  bool Wants(BuildStep step) const;
 };
 
 BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options,

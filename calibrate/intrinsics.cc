@@ -154,7 +154,7 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<Detection>& detections,
                                      const IntrinsicsOptions& o) {
   IntrinsicsResult r;
   r.options = o;
-  r.pattern = fmt::format("{}:{}x{}:{}", spec.type, spec.cols, spec.rows, spec.square_m);
+  r.pattern = fmt::format("{}:{}x{}:{}", NameOf(spec.type), spec.cols, spec.rows, spec.square_m);
   std::vector<View> views;
   for (const auto& d : detections) {
     if (!d.ok) {
@@ -236,7 +236,7 @@ IntrinsicsResult CalibrateIntrinsicsFromFolder(const std::string& folder, const 
     throw InputError(folder, "", "no images (.png, .jpg, .tif, .bmp) in the folder");
   std::vector<Detection> detections(files.size());
   std::vector<cv::Size> sizes(files.size());
-  Progress progress("detect " + spec.type, int64_t(files.size()));
+  Progress progress(std::string("detect ") + NameOf(spec.type), int64_t(files.size()));
   ParallelFor(int64_t(files.size()), [&](int64_t i, int) {
     const cv::Mat img = cv::imread(files[i].string(), cv::IMREAD_GRAYSCALE);
     const std::string label = files[i].filename().string();

@@ -147,8 +147,6 @@ struct AxisPointPrior {
 }  // namespace
 
 std::string LampOptions::Check() const {
-  if (lamp_model != "near" && lamp_model != "distant")
-    return "lamp_model: expected near or distant";
   if (!(arm_prior_deg > 0)) return "arm_prior_deg: expected > 0";
   if (!(ray_sigma_deg > 0)) return "ray_sigma_deg: expected > 0";
   if (!(min_highlight_snr > 0)) return "min_highlight_snr: expected > 0";
@@ -364,7 +362,7 @@ LampFit FitLamps(const std::vector<LampRay>& rays, const ArmModelInput& arm, con
   const int L = arm.lamps, A = int(arm.arm_deg.size()), D = L * A;
   if (L < 1 || A < 1 || int(arm.nominal_lamp.size()) != D)
     throw InputError("<lamps>", "arm model", "lamps, arm positions and nominal lamps to agree");
-  const bool near = o.lamp_model == "near";
+  const bool near = o.lamp_model == LampModel::kNear;
   LampFit fit;
   fit.lamp_model = o.lamp_model;
   fit.rays_per_direction.assign(D, 0);

@@ -30,6 +30,7 @@
 
 #include <Eigen/Core>
 
+#include "core/calibrated_rig.h"
 #include "core/camera.h"
 #include "core/geometry.h"
 #include "core/image.h"
@@ -37,15 +38,15 @@
 namespace srf::calibrate {
 
 struct LampOptions {
-  std::string lamp_model = "near";  // "near" (positions) or "distant" (directions)
-  double arm_prior_deg = 0.5;       // sigma of the arm stepper's reading
-  double ray_sigma_deg = 0.3;       // expected noise of one reflected ray (its residuals' unit)
-  double min_highlight_snr = 8;     // a highlight's peak over the noise of the image
-  double max_axis_sigma_deg = 2;    // above this the arm axis counts as undetermined
-  bool refine_sphere = true;        // refine the sphere's centre from its silhouette
+  LampModel lamp_model = LampModel::kNear;
+  double arm_prior_deg = 0.5;     // sigma of the arm stepper's reading
+  double ray_sigma_deg = 0.3;     // expected noise of one reflected ray (its residuals' unit)
+  double min_highlight_snr = 8;   // a highlight's peak over the noise of the image
+  double max_axis_sigma_deg = 2;  // above this the arm axis counts as undetermined
+  bool refine_sphere = true;      // refine the sphere's centre from its silhouette
   template <typename V>
   void Visit(V&& v) {
-    v("lamp_model", lamp_model, "near (lamp positions) or distant (lamp directions)");
+    v("lamp_model", lamp_model, "what the mirror sphere calibrates");
     v("arm_prior_deg", arm_prior_deg, "sigma of the lamp arm stepper's angle reading");
     v("ray_sigma_deg", ray_sigma_deg, "expected angular noise of one reflected ray");
     v("min_highlight_snr", min_highlight_snr, "a highlight's least peak over the image noise");
@@ -115,7 +116,7 @@ struct ArmModelInput {
 };
 
 struct LampFit {
-  std::string lamp_model;
+  LampModel lamp_model = LampModel::kNear;
   // Per direction d: position (near) or unit direction (distant), in the frame.
   std::vector<Eigen::Vector3d> lamp;
   std::vector<int> rays_per_direction;

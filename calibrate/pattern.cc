@@ -50,9 +50,9 @@ PatternSpec PatternSpec::Parse(const std::string& text, const std::string& where
       "expected chessboard:COLSxROWS:SQUARE_M (inner corners) or "
       "charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (squares)";
   PatternSpec s;
-  s.type = parts[0];
-  if (!((s.type == "chessboard" && parts.size() == 3) ||
-        (s.type == "charuco" && (parts.size() == 4 || parts.size() == 5))))
+  if (!ParseName(parts[0], &s.type) ||
+      !((s.type == TargetType::kChessboard && parts.size() == 3) ||
+        (s.type == TargetType::kCharuco && (parts.size() == 4 || parts.size() == 5))))
     throw InputError(where, "", fmt::format("{}, got \"{}\"", usage, text));
   char x = 0;
   int consumed = 0;
@@ -73,7 +73,7 @@ PatternSpec PatternSpec::Parse(const std::string& text, const std::string& where
     return v;
   };
   s.square_m = number(parts[2]);
-  if (s.type == "charuco") {
+  if (s.type == TargetType::kCharuco) {
     s.marker_m = number(parts[3]);
     if (s.marker_m >= s.square_m)
       throw InputError(where, "", "charuco: expected MARKER_M smaller than SQUARE_M");
@@ -84,13 +84,13 @@ PatternSpec PatternSpec::Parse(const std::string& text, const std::string& where
 }
 
 int PatternSpec::NumCorners() const {
-  return type == "chessboard" ? cols * rows : (cols - 1) * (rows - 1);
+  return type == TargetType::kChessboard ? cols * rows : (cols - 1) * (rows - 1);
 }
 
 std::vector<cv::Point3f> TargetPoints(const PatternSpec& spec, const std::vector<int>& ids) {
   std::vector<cv::Point3f> pts;
   pts.reserve(ids.size());
-  if (spec.type == "chessboard") {
+  if (spec.type == TargetType::kChessboard) {
     for (int id : ids)
       pts.emplace_back(float((id % spec.cols) * spec.square_m),
                        float((id / spec.cols) * spec.square_m), 0.f);
@@ -113,7 +113,7 @@ Detection DetectPattern(const cv::Mat& image, const PatternSpec& spec, const std
     cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
   else
     gray = image;
-  if (spec.type == "chessboard") {
+  if (spec.type == TargetType::kChessboard) {
     std::vector<cv::Point2f> corners;
     const bool found = cv::findChessboardCorners(
         gray, cv::Size(spec.cols, spec.rows), corners,

@@ -8,12 +8,14 @@
 
 #include <opencv2/core.hpp>
 
+#include "core/rig.h"
+
 namespace srf::calibrate {
 
 struct PatternSpec {
-  std::string type = "chessboard";  // "chessboard" or "charuco"
-  int cols = 9;                     // chessboard: inner corners across; charuco: squares across
-  int rows = 6;                     // chessboard: inner corners down;   charuco: squares down
+  TargetType type = TargetType::kChessboard;
+  int cols = 9;  // chessboard: inner corners across; charuco: squares across
+  int rows = 6;  // chessboard: inner corners down;   charuco: squares down
   double square_m = 0.025;
   double marker_m = 0;                     // charuco: marker side
   std::string dictionary = "DICT_4X4_50";  // charuco

@@ -156,7 +156,7 @@ cv::Mat ToneMapForDetection(const Image& image) {
 }
 
 bool OrderChessboardCorners(const cv::Mat& gray, const PatternSpec& spec, Detection* d) {
-  if (spec.type != "chessboard" || (spec.cols + spec.rows) % 2 == 0) return false;
+  if (spec.type != TargetType::kChessboard || (spec.cols + spec.rows) % 2 == 0) return false;
   const int n = spec.cols * spec.rows;
   if (int(d->corners.size()) != n || spec.cols < 2 || spec.rows < 2) return false;
   // The front of a board seen by a camera keeps its handedness: x along a row and y down the
@@ -248,7 +248,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
           const cv::Mat gray = ToneMapForDetection(img);
           d = DetectPattern(gray, spec, rel);
           if (d.ok) {
-            if (spec.type == "chessboard" && !OrderChessboardCorners(gray, spec, &d) &&
+            if (spec.type == TargetType::kChessboard && !OrderChessboardCorners(gray, spec, &d) &&
                 (spec.cols + spec.rows) % 2 == 1) {
               d.ok = false;
               d.reason = "the board's corner squares could not be told apart (orientation)";
@@ -388,7 +388,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     out.lamps_s = now() - t0;
     for (const auto& r : out.lamps.rejected) out.rejected.push_back(r);
     lamp0 = out.lamps.fit.lamp;
-    cr.lamp_model = o.lamp_model == "near" ? LampModel::kNear : LampModel::kDistant;
+    cr.lamp_model = o.lamp_model;
   }
   for (int s = 0; s < ns; ++s) {
     const Rigid3d acq_from_acq0 =
@@ -462,7 +462,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
                       {"azimuth_deg", std::atan2(u.y(), u.x()) / kDeg}});
     }
     rep["lamps"] = {
-        {"model", f.lamp_model},
+        {"model", NameOf(f.lamp_model)},
         {"source", "mirror sphere"},
         {"sphere_centre_m", {out.lamps.centre.x(), out.lamps.centre.y(), out.lamps.centre.z()}},
         {"rim_rms_px", out.lamps.rim_rms_px},

@@ -31,11 +31,22 @@
 #include "calibrate/pattern.h"
 #include "calibrate/rig_ba.h"
 #include "core/calibrated_rig.h"
+#include "core/enum_names.h"
 #include "core/force.h"
 #include "core/fs.h"
 #include "core/image.h"
 
 namespace srf::calibrate {
+
+// How `srf calibrate SCAN` finds the rig: CalibrateScan below, or ColmapCalibrateScan
+// (calibrate/colmap_sfm.h).
+enum class CalibrationMethod { kTarget, kColmap };
+inline constexpr EnumName<CalibrationMethod> kCalibrationMethodNames[] = {
+    {CalibrationMethod::kTarget, "target", "the rig from the target and sphere captures"},
+    {CalibrationMethod::kColmap, "colmap", "COLMAP's structure from motion on hdr/"}};
+constexpr std::span<const EnumName<CalibrationMethod>> NamesOf(CalibrationMethod) {
+  return kCalibrationMethodNames;
+}
 
 struct ScanCalibrationOptions {
   bool refine_intrinsics = false;  // see rig_ba.h: undetermined from one small target
@@ -44,7 +55,7 @@ struct ScanCalibrationOptions {
   double huber_px = 1.5;
   double target_height_m = -1;  // corner 0's height above the table top; -1: from the sphere
   double max_rms_px = 3.0;
-  std::string lamp_model = "near";
+  LampModel lamp_model = LampModel::kNear;
   double arm_prior_deg = 0.5;
   double min_highlight_snr = 8;
   bool refine_sphere = true;
@@ -58,7 +69,7 @@ struct ScanCalibrationOptions {
     v("target_height_m", target_height_m,
       "height of the target's corner 0 above the table (-1: from the mirror sphere resting on it)");
     v("max_rms_px", max_rms_px, "largest plausible reprojection RMS of the rig BA");
-    v("lamp_model", lamp_model, "near (lamp positions) or distant (lamp directions)");
+    v("lamp_model", lamp_model, "what the mirror sphere calibrates");
     v("arm_prior_deg", arm_prior_deg, "sigma of the lamp arm stepper's angle reading");
     v("min_highlight_snr", min_highlight_snr, "a highlight's least peak over the image noise");
     v("refine_sphere", refine_sphere, "refine the mirror sphere's centre from its silhouette");

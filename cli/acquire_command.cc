@@ -129,7 +129,7 @@ std::vector<Registered> RegisterAcquire(CLI::App* parent) {
       const std::string name = key;
       app->add_option_function<std::string>(
           FlagName(key), [a, name](const std::string& v) { a->flags.given[name] = v; },
-          fmt::format("{} (default: {})", help, field));
+          FlagHelp(help, field));
     }
   });
   return {{app, [a] { return RunAcquire(*a); }}};

@@ -35,9 +35,8 @@ int RunBuild(const BuildArgs& a) {
   build::BuildSteps steps;
   if (!a.steps.empty() && !steps.Parse(a.steps))
     throw InputError("<flags>", "--steps",
-                     fmt::format("a comma-separated list of silhouettes, hull, surfels and "
-                                 "reflectance, got \"{}\"",
-                                 a.steps));
+                     fmt::format("a comma-separated list of {}, got \"{}\"",
+                                 NameList<build::BuildStep>(" and "), a.steps));
   steps.require_parts = a.merge;
   const build::BuildReport report = build::RunBuild(a.scan, options, ForceIf(a.force), steps);
   fmt::print("{}", report.Summary());
@@ -55,7 +54,8 @@ std::vector<Registered> RegisterBuild(CLI::App* parent) {
   app->add_option("scan", args->scan, "the scan folder")->required();
   app->add_flag("--force", args->force, "rerun every step even when it is up to date");
   app->add_option("--steps", args->steps,
-                  "run only these steps: silhouettes,hull,surfels,reflectance (comma-separated)");
+                  fmt::format("run only these steps: {} (comma-separated)",
+                              NameList<build::BuildStep>(" and ")));
   app->add_option("--shard", args->shard,
                   "compress only views v % N == I into srf/parts/ (I/N, or \"slurm\" in an "
                   "array task); merge with a plain build or --merge");

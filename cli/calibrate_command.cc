@@ -43,7 +43,7 @@ int RunIntrinsics(const IntrinsicsArgs& a) {
 
 struct ScanArgs {
   std::string scan;
-  std::string method = "target";
+  std::string method = NameOf(calibrate::CalibrationMethod::kTarget);
   bool force = false;
   calibrate::ScanCalibrationOptions defaults;
   OptionFlags flags;
@@ -83,12 +83,15 @@ int RunColmap(const ScanArgs& a) {
 int RunScan(const ScanArgs& a) {
   if (a.scan.empty())
     throw InputError("<command line>", "SCAN", "a scan folder, or the intrinsics subcommand");
+  const auto method =
+      EnumFromName<calibrate::CalibrationMethod>(a.method, "<command line>", "--method");
+  const bool colmap = method == calibrate::CalibrationMethod::kColmap;
   // Each method's options belong to it: one given with the other method is an error.
-  const OptionFlags& other = a.method == "colmap" ? a.flags : a.colmap_flags;
+  const OptionFlags& other = colmap ? a.flags : a.colmap_flags;
   if (!other.given.empty())
     throw InputError("<command line>", FlagName(other.given.begin()->first),
                      fmt::format("an option of the other method than --method {}", a.method));
-  if (a.method == "colmap") return RunColmap(a);
+  if (colmap) return RunColmap(a);
   calibrate::ScanCalibrationOptions options = a.defaults;
   ApplyOptionFlags(a.flags, &options);
   CheckOptions(options, "<command line>");
@@ -104,7 +107,7 @@ int RunScan(const ScanArgs& a) {
                r.ba.camera_rms_px[c], r.ba.intrinsics[c].fx(), 1e3 * r.ba.position_sigma_m[c]);
   if (r.lamps_calibrated)
     fmt::print("lamps ({}): {} directions, ray spread {:.3f} deg, sphere rim RMS {:.3f} px{}\n",
-               r.lamps.fit.lamp_model, r.lamps.fit.lamp.size(), r.lamps.fit.spread_deg,
+               NameOf(r.lamps.fit.lamp_model), r.lamps.fit.lamp.size(), r.lamps.fit.spread_deg,
                r.lamps.rim_rms_px,
                r.lamps.fit.arm_model_used ? ", arm model" : "; " + r.lamps.fit.arm_note);
   else
@@ -126,13 +129,13 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
                   "ceres.txt, colmap/)");
   cal->add_flag("--force", scan_args->force, "rerun even when calib/ is up to date");
   cal->add_option("--method", scan_args->method,
-                  "target: the rig from the target and sphere captures; colmap: COLMAP's "
-                  "structure from motion on hdr/ (all lamps summed) with point_triangulator on "
-                  "the reference poses, aligned to calib/rig.json, or to rig.yaml's nominal rig "
-                  "when there is none and then written as calib/rig.json when every view "
-                  "registers and agrees (--colmap-max-median-mm); writes calib/colmap_report.json "
-                  "and calib/colmap_sfm/")
-      ->check(CLI::IsMember({"target", "colmap"}))
+                  NameHelp<calibrate::CalibrationMethod>() +
+                      ". COLMAP's runs on hdr/ (all lamps summed) with point_triangulator on "
+                      "the reference poses, aligned to calib/rig.json, or to rig.yaml's nominal "
+                      "rig when there is none and then written as calib/rig.json when every view "
+                      "registers and agrees (--colmap-max-median-mm); it writes "
+                      "calib/colmap_report.json and calib/colmap_sfm/")
+      ->check(CLI::IsMember(Names<calibrate::CalibrationMethod>()))
       ->capture_default_str();
   AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
   AddOptionFlags(cal, scan_args->colmap_defaults, &scan_args->colmap_flags);

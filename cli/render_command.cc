@@ -34,9 +34,8 @@ bool ParsePair(const std::string& s, char sep, int* a, int* b) {
 
 int Render(RenderCommandArgs& a) {
   render::RenderOptions options;
-  if (!render::RenderOptions::FromPreset(a.preset, &options))
-    throw InputError("<flags>", "--preset",
-                     fmt::format("fast, balanced or best, got \"{}\"", a.preset));
+  render::RenderOptions::FromPreset(
+      EnumFromName<render::RenderPreset>(a.preset, "<flags>", "--preset"), &options);
   if (!a.config.empty()) OptionsFromYaml(YamlMap::LoadFile(a.config), a.config, "", &options);
   ApplyOptionFlags(a.flags, &options);
   if (std::string m = options.Check(); !m.empty()) throw InputError("<flags>", "", m);
@@ -88,7 +87,9 @@ std::vector<Registered> RegisterRender(CLI::App* parent) {
                 "--shard 0/N), gather render.json and encode --video");
   cmd->add_option("--frame", a->still, "render one still at this time in seconds")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--preset", a->preset, "fast, balanced (default) or best: k, batch and filters");
+  cmd->add_option("--preset", a->preset,
+                  fmt::format("{} (default: balanced): k, batch and filters",
+                              NameList<render::RenderPreset>()));
   cmd->add_option("--config", a->config, "render options YAML (flags override it)");
   cmd->add_option("--exposure", a->job.exposure, "PNG tone mapping exposure in stops");
   AddOptionFlags(cmd, render::RenderOptions{}, &a->flags);

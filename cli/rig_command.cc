@@ -30,7 +30,7 @@ int RigShow(const std::string& path) {
     fmt::print("  lamp arm: {} backend, positions {} deg\n", rig.lamp_arm->backend,
                fmt::join(rig.lamp_arm->positions_deg, ", "));
   if (rig.target)
-    fmt::print("  target: {} {}x{}, {:.4f} m squares\n", rig.target->type, rig.target->cols,
+    fmt::print("  target: {} {}x{}, {:.4f} m squares\n", NameOf(rig.target->type), rig.target->cols,
                rig.target->rows, rig.target->square_m);
   if (rig.mirror_sphere)
     fmt::print("  mirror sphere: radius {:.4f} m\n", rig.mirror_sphere->radius_m);

@@ -159,7 +159,7 @@ int Run(const RunArgs& a) {
   calibrate::ScanCalibrationOptions calib;
   build::BuildOptions build_options;
   render::RenderOptions render_options;
-  render::RenderOptions::FromPreset("balanced", &render_options);
+  render::RenderOptions::FromPreset(render::RenderPreset::kBalanced, &render_options);
   StageOptions("acquire", a, config, &capture);
   StageOptions("calibrate", a, config, &calib);
   StageOptions("build", a, config, &build_options);

@@ -135,7 +135,7 @@ std::string CalibratedRigToJson(const CalibratedRig& rig) {
   j["views"] = views;
   j["lamps_per_position"] = rig.lamps_per_position;
   j["arm_positions"] = rig.arm_positions;
-  j["lamp_model"] = rig.lamp_model == LampModel::kDistant ? "distant" : "near";
+  j["lamp_model"] = NameOf(rig.lamp_model);
   json lamps = json::array();
   for (const auto& set : rig.lamp_in_acq) {
     json row = json::array();
@@ -202,12 +202,8 @@ CalibratedRig CalibratedRigFromJson(const std::string& text, const std::string& 
   rig.lamps_per_position = Int(j, "lamps_per_position", file, "", 0, 4096);
   rig.arm_positions = Int(j, "arm_positions", file, "", 0, 4096);
   const json& model = Member(j, "lamp_model", file, "");
-  if (model == "distant")
-    rig.lamp_model = LampModel::kDistant;
-  else if (model == "near")
-    rig.lamp_model = LampModel::kNear;
-  else
-    throw InputError(file, "lamp_model", "expected \"distant\" or \"near\"");
+  if (!model.is_string() || !ParseName(model.get<std::string>(), &rig.lamp_model))
+    throw InputError(file, "lamp_model", "expected " + NameList<LampModel>());
   const json& lamps = Member(j, "lamp_in_acq", file, "");
   if (!lamps.is_array() || int(lamps.size()) != rig.steps)
     throw InputError(file, "lamp_in_acq", "expected one list per table step");

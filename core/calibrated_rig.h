@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 
 #include "core/camera.h"
+#include "core/enum_names.h"
 #include "core/fs.h"
 #include "core/geometry.h"
 #include "core/rig.h"
@@ -30,6 +31,10 @@ struct CalibratedCamera {
 };
 
 enum class LampModel { kDistant, kNear };
+inline constexpr EnumName<LampModel> kLampModelNames[] = {
+    {LampModel::kNear, "near", "lamp positions"},
+    {LampModel::kDistant, "distant", "lamp directions"}};
+constexpr std::span<const EnumName<LampModel>> NamesOf(LampModel) { return kLampModelNames; }
 
 struct CalibratedRig {
   std::vector<CalibratedCamera> cameras;

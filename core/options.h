@@ -17,7 +17,8 @@
 // flag per field (--depth, names with '_' become '-') on a CLI11 app; ApplyOptionFlags copies the
 // flags the user gave over the config values (flags win); OptionsToJson writes the effective
 // options beside a stage's output. Supported field types: bool, int, int64_t, uint64_t, double,
-// std::string.
+// std::string, and enums with a name table (core/enum_names.h): read and written by name, their
+// flag's help listing the names.
 
 #include <map>
 #include <string>
@@ -27,6 +28,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "core/enum_names.h"
 #include "core/error.h"
 #include "core/yaml_map.h"
 
@@ -39,11 +41,16 @@ inline std::string FlagName(const std::string& key) {
   return "--" + f;
 }
 
-// Parses a flag's text into a field, with the same checks as a YAML scalar.
+// Parses the text of option `key`'s flag into a field, with the same checks as a YAML scalar. An
+// enum's error names the key, as a config file's does; others name the flag.
 template <typename T>
-void ParseFlagValue(const std::string& flag, const std::string& text, T* out) {
-  YAML::Node n(text);
-  *out = ConvertScalar<T>(n, "<command line>", flag);
+void ParseFlagValue(const std::string& key, const std::string& text, T* out) {
+  if constexpr (NamedEnum<T>) {
+    *out = EnumFromName<T>(text, "<command line>", key);
+  } else {
+    YAML::Node n(text);
+    *out = ConvertScalar<T>(n, "<command line>", FlagName(key));
+  }
 }
 
 template <typename Options>
@@ -52,7 +59,13 @@ void OptionsFromYaml(const YAML::Node& node, const std::string& file, const std:
   YamlMap m(node, file, path);
   options->Visit([&](const char* key, auto& field, const char*) {
     using T = std::decay_t<decltype(field)>;
-    field = m.Get<T>(key, field);
+    if constexpr (NamedEnum<T>) {
+      const auto text = m.Get<std::string>(key, std::string(NameOf(field)));
+      if (!ParseName(text, &field))
+        throw m.ErrorAt(key, fmt::format("expected {}, got \"{}\"", NameList<T>(), text));
+    } else {
+      field = m.Get<T>(key, field);
+    }
   });
   m.Finish();
 }
@@ -62,26 +75,37 @@ struct OptionFlags {
   std::map<std::string, std::string> given;
 };
 
+// A field's help with its default; an enum's with each name and what it means.
+template <typename T>
+std::string FlagHelp(const char* help, const T& field) {
+  std::string def;
+  if constexpr (NamedEnum<T>)
+    return fmt::format("{}: {} (default: {})", help, NameHelp<T>(), NameOf(field));
+  else if constexpr (std::is_same_v<T, std::string>)
+    def = field;
+  else if constexpr (std::is_same_v<T, bool>)
+    def = field ? "true" : "false";
+  else
+    def = fmt::format("{}", field);
+  return fmt::format("{} (default: {})", help, def.empty() ? "\"\"" : def);
+}
+
 template <typename Options>
 void AddOptionFlags(CLI::App* app, const Options& defaults, OptionFlags* flags) {
   Options copy = defaults;
   copy.Visit([&](const char* key, auto& field, const char* help) {
     using T = std::decay_t<decltype(field)>;
-    std::string def;
-    if constexpr (std::is_same_v<T, std::string>)
-      def = field;
-    else if constexpr (std::is_same_v<T, bool>)
-      def = field ? "true" : "false";
-    else
-      def = fmt::format("{}", field);
     const std::string name = key;
-    app->add_option_function<std::string>(
-           FlagName(key), [flags, name](const std::string& v) { flags->given[name] = v; },
-           fmt::format("{} (default: {})", help, def.empty() ? "\"\"" : def))
-        ->type_name(std::is_same_v<T, bool>       ? "BOOL"
-                    : std::is_integral_v<T>       ? "INT"
-                    : std::is_floating_point_v<T> ? "NUM"
-                                                  : "TEXT");
+    CLI::Option* option = app->add_option_function<std::string>(
+        FlagName(key), [flags, name](const std::string& v) { flags->given[name] = v; },
+        FlagHelp(help, field));
+    if constexpr (NamedEnum<T>)
+      option->type_name(NameList<T>("|"));
+    else
+      option->type_name(std::is_same_v<T, bool>       ? "BOOL"
+                        : std::is_integral_v<T>       ? "INT"
+                        : std::is_floating_point_v<T> ? "NUM"
+                                                      : "TEXT");
   });
 }
 
@@ -89,7 +113,7 @@ template <typename Options>
 void ApplyOptionFlags(const OptionFlags& flags, Options* options) {
   options->Visit([&](const char* key, auto& field, const char*) {
     auto it = flags.given.find(key);
-    if (it != flags.given.end()) ParseFlagValue(FlagName(key), it->second, &field);
+    if (it != flags.given.end()) ParseFlagValue(key, it->second, &field);
   });
 }
 
@@ -97,7 +121,12 @@ template <typename Options>
 nlohmann::json OptionsToJson(const Options& options) {
   nlohmann::json j = nlohmann::json::object();
   Options copy = options;
-  copy.Visit([&](const char* key, auto& field, const char*) { j[key] = field; });
+  copy.Visit([&](const char* key, auto& field, const char*) {
+    if constexpr (NamedEnum<std::decay_t<decltype(field)>>)
+      j[key] = NameOf(field);
+    else
+      j[key] = field;
+  });
   return j;
 }
 
@@ -107,7 +136,10 @@ std::string OptionsToYaml(const Options& options) {
   out << YAML::BeginMap;
   Options copy = options;
   copy.Visit([&](const char* key, auto& field, const char*) {
-    out << YAML::Key << key << YAML::Value << field;
+    if constexpr (NamedEnum<std::decay_t<decltype(field)>>)
+      out << YAML::Key << key << YAML::Value << NameOf(field);
+    else
+      out << YAML::Key << key << YAML::Value << field;
   });
   out << YAML::EndMap;
   return out.c_str();

@@ -241,12 +241,14 @@ Rig ParseRig(const YAML::Node& root, const std::string& file) {
   if (auto b = top.OptionalMap("backlight")) rig.backlight = ParseLine(*b, sim ? "sim" : "gpiod");
   if (auto t = top.OptionalMap("target")) {
     TargetConfig tc;
-    tc.type = t->Get<std::string>("type");
-    RequireOneOf(*t, "type", tc.type, {"chessboard", "charuco"});
+    const auto type = t->Get<std::string>("type");
+    if (!ParseName(type, &tc.type))
+      throw t->ErrorAt(
+          "type", fmt::format("expected one of {}, got \"{}\"", NameList<TargetType>(", "), type));
     tc.cols = t->Get<int>("cols", Check::kPositive);
     tc.rows = t->Get<int>("rows", Check::kPositive);
     tc.square_m = t->Get<double>("square_m", Check::kPositive);
-    if (tc.type == "charuco") {
+    if (tc.type == TargetType::kCharuco) {
       tc.marker_m = t->Get<double>("marker_m", Check::kPositive);
       tc.dictionary = t->Get<std::string>("dictionary");
     }

@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "core/camera.h"
+#include "core/enum_names.h"
 #include "core/fs.h"
 #include "core/geometry.h"
 
@@ -95,9 +96,14 @@ struct LampConfig {
   Eigen::Vector3d PositionInRig(double arm_deg) const;
 };
 
+enum class TargetType { kChessboard, kCharuco };
+inline constexpr EnumName<TargetType> kTargetTypeNames[] = {{TargetType::kChessboard, "chessboard"},
+                                                            {TargetType::kCharuco, "charuco"}};
+constexpr std::span<const EnumName<TargetType>> NamesOf(TargetType) { return kTargetTypeNames; }
+
 struct TargetConfig {
-  std::string type = "chessboard";  // "chessboard" or "charuco"
-  int cols = 9;                     // inner corners across (chessboard) or squares (charuco)
+  TargetType type = TargetType::kChessboard;
+  int cols = 9;  // inner corners across (chessboard) or squares (charuco)
   int rows = 6;
   double square_m = 0.025;
   double marker_m = 0;     // charuco only

@@ -21,6 +21,11 @@ double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
+// The two rigid mappings take directions through L itself; they differ in the impostor frames.
+bool DirectionsByL(DirectionMapping m) {
+  return m == DirectionMapping::kRigidL || m == DirectionMapping::kRigidBisector;
+}
+
 }  // namespace
 
 // ---- scene ----
@@ -111,49 +116,31 @@ std::string RenderOptions::Check() const {
     return fmt::format("cutoff_sigmas must be in [1, 4], got {}", cutoff_sigmas);
   if (!(depth_tolerance_rel >= 0 && depth_tolerance_rel < 1))
     return fmt::format("depth_tolerance_rel must be in [0, 1), got {}", depth_tolerance_rel);
-  if (mapping != "rigid" && mapping != "rigid_bisector" && mapping != "inverse_jacobian" &&
-      mapping != "none")
-    return fmt::format(
-        "mapping must be rigid, rigid_bisector, inverse_jacobian or none, got \"{}\"", mapping);
-  if (mode != "color" && mode != "stretch" && mode != "view_field" && mode != "lamp_field")
-    return fmt::format("mode must be color, stretch, view_field or lamp_field, got \"{}\"", mode);
   return {};
 }
 
-DirectionMapping RenderOptions::Mapping() const {
-  if (mapping == "inverse_jacobian") return DirectionMapping::kInverseJacobian;
-  if (mapping == "none") return DirectionMapping::kNone;
-  return DirectionMapping::kRigidL;
-}
-
-RenderMode RenderOptions::Mode() const {
-  if (mode == "stretch") return RenderMode::kStretchAnisotropy;
-  if (mode == "view_field") return RenderMode::kViewField;
-  if (mode == "lamp_field") return RenderMode::kLampField;
-  return RenderMode::kColor;
-}
-
-bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
+void RenderOptions::FromPreset(RenderPreset preset, RenderOptions* o) {
   // From the trade-off sweep of `srf bench --suite render` (issue 9): each lies on the Pareto
   // front of run time (doll-scale rig) against the error of each frame and the temporal error
   // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
   // best: four views, two lamps (no setting is more accurate in both measures); balanced: four
   // views and the nearest lamp, the knee the sweep suggested in three of four runs here.
-  if (name == "fast") {
-    o->k_views = 1;
-    o->k_lamps = 2;
-  } else if (name == "balanced") {
-    o->k_views = 4;
-    o->k_lamps = 1;
-  } else if (name == "best") {
-    o->k_views = 4;
-    o->k_lamps = 2;
-  } else {
-    return false;
+  switch (preset) {
+    case RenderPreset::kFast:
+      o->k_views = 1;
+      o->k_lamps = 2;
+      break;
+    case RenderPreset::kBalanced:
+      o->k_views = 4;
+      o->k_lamps = 1;
+      break;
+    case RenderPreset::kBest:
+      o->k_views = 4;
+      o->k_lamps = 2;
+      break;
   }
   o->low_pass = true;
   o->cutoff_sigmas = 2.0;
-  return true;
 }
 
 std::string FrameStats::Summary() const {
@@ -245,8 +232,8 @@ struct FrameRenderer::OpScratch {
 FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& options)
     : scene_(scene),
       options_(options),
-      mapping_(options.Mapping()),
-      mode_(options.Mode()),
+      mapping_(options.mapping),
+      mode_(options.mode),
       shader_(*scene.reflectance, {options.cache_blocks,
                                    options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive}) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
@@ -261,7 +248,7 @@ void FrameRenderer::ComputeDirectionMaps(const Warp& warp) {
   ParallelFor(n, [&](int64_t i, int) {
     normal_.col(i) = frames_.AcqFromObject(i).transpose() * scene_.n0.col(i);
   });
-  if (mapping_ == DirectionMapping::kRigidL) {
+  if (DirectionsByL(mapping_)) {
     direction_map_.resize(9, 0);
     return;
   }
@@ -380,6 +367,7 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   }
   std::vector<ShadingOp>& ops = ops_;
   const bool lookups = mode_ == RenderMode::kColor;
+  const bool by_l = DirectionsByL(mapping_);
   for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
     const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));
     const auto t0 = std::chrono::steady_clock::now();
@@ -390,9 +378,8 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
         if (skip_[i]) continue;
         const Eigen::Vector3d p = frames_.p.col(i), p0 = s.surfels.p0.col(i);
         const Eigen::Matrix3d m =
-            mapping_ == DirectionMapping::kRigidL
-                ? Eigen::Matrix3d(frames_.AcqFromObject(i))
-                : Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix3d>(direction_map_.col(i).data()));
+            by_l ? Eigen::Matrix3d(frames_.AcqFromObject(i))
+                 : Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix3d>(direction_map_.col(i).data()));
         const Eigen::Vector3d v_acq = m * (eye - p).normalized();
         const double footprint = options_.resolution_term ? (eye - p).norm() / f_out : 0.0;
         s.views->Blend(
@@ -523,7 +510,8 @@ FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
   auto t = std::chrono::steady_clock::now();
   if (!(have_frame_ && frame.warp_still)) {
     ImpostorOptions io;
-    if (options_.mapping == "rigid_bisector") io.construction = FrameConstruction::kBisector;
+    if (mapping_ == DirectionMapping::kRigidBisector)
+      io.construction = FrameConstruction::kBisector;
     stats.impostor = ComputeImpostorFrames(frame.warp, scene_.surfels, io, &frames_);
     ComputeDirectionMaps(frame.warp);
   } else {

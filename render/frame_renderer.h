@@ -43,6 +43,7 @@
 #include "build/reflectance_file.h"
 #include "core/calibrated_rig.h"
 #include "core/camera.h"
+#include "core/enum_names.h"
 #include "core/fs.h"
 #include "core/geometry.h"
 #include "core/image.h"
@@ -82,8 +83,35 @@ struct SceneOptions {
 // InputError naming the file for anything missing or inconsistent.
 RenderScene LoadRenderScene(const fs::path& scan_root, const SceneOptions& options);
 
-enum class DirectionMapping { kRigidL, kInverseJacobian, kNone };
+// How the eye's and the lights' directions are taken back to the capture's (the ablation above).
+enum class DirectionMapping { kRigidL, kRigidBisector, kInverseJacobian, kNone };
+inline constexpr EnumName<DirectionMapping> kDirectionMappingNames[] = {
+    {DirectionMapping::kRigidL, "rigid", "the paper's L, polar tangents"},
+    {DirectionMapping::kRigidBisector, "rigid_bisector", "L with eqs. 8-9 on the surfel's basis"},
+    {DirectionMapping::kInverseJacobian, "inverse_jacobian"},
+    {DirectionMapping::kNone, "none"}};
+constexpr std::span<const EnumName<DirectionMapping>> NamesOf(DirectionMapping) {
+  return kDirectionMappingNames;
+}
+
+// What a frame shows: the relit colour, or a diagnostic picture that reads no reflectance.
 enum class RenderMode { kColor, kStretchAnisotropy, kViewField, kLampField };
+inline constexpr EnumName<RenderMode> kRenderModeNames[] = {
+    {RenderMode::kColor, "color"},
+    {RenderMode::kStretchAnisotropy, "stretch", "anisotropy"},
+    {RenderMode::kViewField, "view_field"},
+    {RenderMode::kLampField, "lamp_field"}};
+constexpr std::span<const EnumName<RenderMode>> NamesOf(RenderMode) { return kRenderModeNames; }
+
+// k, batch, cache and filter settings from the trade-off sweep (RenderOptions::FromPreset).
+enum class RenderPreset { kFast, kBalanced, kBest };
+inline constexpr EnumName<RenderPreset> kRenderPresetNames[] = {
+    {RenderPreset::kFast, "fast"},
+    {RenderPreset::kBalanced, "balanced"},
+    {RenderPreset::kBest, "best"}};
+constexpr std::span<const EnumName<RenderPreset>> NamesOf(RenderPreset) {
+  return kRenderPresetNames;
+}
 
 struct RenderOptions {
   int k_views = 4;              // ULR views per surfel (the balanced preset)
@@ -95,8 +123,8 @@ struct RenderOptions {
   double cutoff_sigmas = 2.0;   // EWA cut-off radius (render/splat.h)
   bool low_pass = true;         // EWA's one-pixel low-pass filter
   double depth_tolerance_rel = 0.01;  // fuzzy depth test and the visibility pass
-  std::string mapping = "rigid";      // rigid | rigid_bisector | inverse_jacobian | none
-  std::string mode = "color";         // color | stretch | view_field | lamp_field
+  DirectionMapping mapping = DirectionMapping::kRigidL;
+  RenderMode mode = RenderMode::kColor;
 
   template <typename V>
   void Visit(V&& v) {
@@ -109,17 +137,12 @@ struct RenderOptions {
     v("cutoff_sigmas", cutoff_sigmas, "EWA splat cut-off radius in standard deviations");
     v("low_pass", low_pass, "EWA one-pixel low-pass filter");
     v("depth_tolerance_rel", depth_tolerance_rel, "fuzzy depth test tolerance, fraction of depth");
-    v("mapping", mapping,
-      "direction mapping: rigid (the paper's L, polar tangents), rigid_bisector (L with eqs. 8-9 "
-      "on the surfel's basis), inverse_jacobian, none");
-    v("mode", mode, "picture: color, stretch (anisotropy), view_field, lamp_field");
+    v("mapping", mapping, "direction mapping");
+    v("mode", mode, "picture");
   }
   std::string Check() const;
-  DirectionMapping Mapping() const;
-  RenderMode Mode() const;
-  // k, batch, cache and filter settings of a preset: fast, balanced (the defaults), best.
-  // Returns false for an unknown name.
-  static bool FromPreset(const std::string& name, RenderOptions* options);
+  // k, batch, cache and filter settings of a preset (balanced: the defaults).
+  static void FromPreset(RenderPreset preset, RenderOptions* options);
 };
 
 // The camera of one frame, in object space.

@@ -75,10 +75,10 @@ void Blur(Image* img, double psf_px) {
 }  // namespace
 
 Rigid3d TargetPoseInAcq(const TargetConfig& target, const TargetPose& pose) {
-  if (target.type != "chessboard")
-    throw InputError(
-        "<rig>", "target.type",
-        fmt::format("a chessboard (the simulator does not render \"{}\" targets)", target.type));
+  if (target.type != TargetType::kChessboard)
+    throw InputError("<rig>", "target.type",
+                     fmt::format("a chessboard (the simulator does not render \"{}\" targets)",
+                                 NameOf(target.type)));
   const double t = pose.tilt_deg * kDeg, a = pose.yaw_deg * kDeg;
   const Eigen::Vector3d front(std::cos(t) * std::cos(a), std::cos(t) * std::sin(a), std::sin(t));
   // OpenCV's board frame: z into the board (away from a viewer of the front), x horizontal (to

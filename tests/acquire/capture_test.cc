@@ -98,7 +98,7 @@ TEST(Capture, AdaptiveBracketsTakeFewerExposuresAndStayAccurate) {
   WriteText(dir.path / "tiny.yaml", TinyRigYaml());
   SimBench bench(dir.path / "tiny.yaml");
   CaptureOptions o = NoTargets();
-  o.bracket = "adaptive";
+  o.bracket = BracketMode::kAdaptive;
   const fs::path scan = dir.path / "scan";
   const CaptureSummary s = Capture(bench.Request(scan, o, false));
   std::printf("adaptive: %lld exposures taken, %lld merged, fixed four: %lld\n",

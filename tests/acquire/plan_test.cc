@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
+#include "core/options.h"
+
 namespace srf::acquire {
 namespace {
 
@@ -58,8 +61,12 @@ TEST(Plan, OptionsChecked) {
   o.exposures_us = "1000,abc";
   EXPECT_NE(o.Check().find("abc"), std::string::npos);
   o.exposures_us = "1000";
-  o.bracket = "auto";
-  EXPECT_NE(o.Check().find("bracket"), std::string::npos);
+  try {
+    ParseFlagValue("bracket", "auto", &o.bracket);
+    FAIL() << "expected an error for bracket \"auto\"";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bracket"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/options.h"
 #include "core/rig.h"
 
 namespace srf::calibrate {
@@ -105,7 +106,7 @@ TEST(Lamps, NearLampsFromNoisyRaysThroughTheArmModel) {
 TEST(Lamps, DistantLampsAsDirections) {
   const RayWorld w = MakeRays(0.2, -1, 200);
   LampOptions o;
-  o.lamp_model = "distant";
+  o.lamp_model = LampModel::kDistant;
   const LampFit f = FitLamps(w.rays, w.arm, o);
   ASSERT_TRUE(f.arm_model_used) << f.arm_note;
   for (const auto& l : f.lamp) EXPECT_NEAR(l.norm(), 1, 1e-9);
@@ -118,7 +119,7 @@ TEST(Lamps, DistantLampsAsDirections) {
 // direction over its cameras.
 TEST(Lamps, NearlyCollinearLampsOnTheArmAxisStillGiveTheirDirections) {
   const RayWorld w = MakeRays(0.3, 89.95);
-  for (const char* model : {"near", "distant"}) {
+  for (const LampModel model : {LampModel::kNear, LampModel::kDistant}) {
     LampOptions o;
     o.lamp_model = model;
     const LampFit f = FitLamps(w.rays, w.arm, o);
@@ -127,7 +128,7 @@ TEST(Lamps, NearlyCollinearLampsOnTheArmAxisStillGiveTheirDirections) {
     }
     for (const auto& l : f.lamp) ASSERT_TRUE(l.allFinite());
     // Distant directions from the sphere differ from those from the origin by up to R / d.
-    EXPECT_LT(MaxDirectionErrorDeg(w, f), std::string(model) == "near" ? 0.3 : 1.5) << model;
+    EXPECT_LT(MaxDirectionErrorDeg(w, f), model == LampModel::kNear ? 0.3 : 1.5) << NameOf(model);
   }
 }
 
@@ -166,8 +167,7 @@ TEST(Lamps, AMissingDirectionWithoutAModelIsDegenerate) {
 TEST(Lamps, OptionsAreChecked) {
   LampOptions o;
   EXPECT_EQ(o.Check(), "");
-  o.lamp_model = "far";
-  EXPECT_NE(o.Check(), "");
+  EXPECT_THROW(ParseFlagValue("lamp_model", "far", &o.lamp_model), InputError);
 }
 
 }  // namespace

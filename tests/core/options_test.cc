@@ -82,5 +82,58 @@ TEST(Options, CheckAndEffectiveOptions) {
   EXPECT_DOUBLE_EQ(back.pca_error, o.pca_error);
 }
 
+enum class Shape { kSphere, kBox };
+inline constexpr EnumName<Shape> kShapeNames[] = {{Shape::kSphere, "sphere", "round"},
+                                                  {Shape::kBox, "box"}};
+constexpr std::span<const EnumName<Shape>> NamesOf(Shape) { return kShapeNames; }
+
+struct ShapeOptions {
+  Shape shape = Shape::kSphere;
+  template <typename V>
+  void Visit(V&& v) {
+    v("shape", shape, "the solid");
+  }
+  std::string Check() const { return {}; }
+};
+
+// An enum field is read, written and listed by the names of its table, and a name not in it is
+// an error that names the key and every name.
+TEST(Options, EnumFieldsByName) {
+  EXPECT_STREQ(NameOf(Shape::kBox), "box");
+  EXPECT_EQ(NameList<Shape>(), "sphere or box");
+  EXPECT_EQ(NameHelp<Shape>(), "sphere (round) or box");
+  ShapeOptions o;
+  OptionsFromYaml(YAML::Load("shape: box"), "c.yaml", "sim", &o);
+  EXPECT_EQ(o.shape, Shape::kBox);
+  EXPECT_EQ(OptionsToJson(o)["shape"], "box");
+  ShapeOptions back;
+  OptionsFromYaml(YAML::Load(OptionsToYaml(o)), "eff.yaml", "", &back);
+  EXPECT_EQ(back.shape, Shape::kBox);
+  try {
+    OptionsFromYaml(YAML::Load("shape: cone"), "c.yaml", "sim", &o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sim.shape: expected sphere or box, got \"cone\""),
+              std::string::npos)
+        << e.what();
+  }
+
+  CLI::App app;
+  OptionFlags flags;
+  AddOptionFlags(&app, ShapeOptions{}, &flags);
+  EXPECT_NE(app.help().find("the solid: sphere (round) or box (default: sphere)"),
+            std::string::npos)
+      << app.help();
+  const char* argv[] = {"srf", "--shape", "cone"};
+  app.parse(3, const_cast<char**>(argv));
+  try {
+    ApplyOptionFlags(flags, &o);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("shape: expected sphere or box"), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace srf

@@ -227,17 +227,18 @@ TEST(FrameRendererTest, BlendingFieldAndStretchPictures) {
   StretchWarp st;
   st.scale = Eigen::Vector3d(1.6, 1, 0.7);
   f.warp = Warp({st});
-  for (const char* mode : {"view_field", "lamp_field", "stretch"}) {
+  for (const RenderMode mode :
+       {RenderMode::kViewField, RenderMode::kLampField, RenderMode::kStretchAnisotropy}) {
     RenderOptions o;
     o.mode = mode;
     FrameRenderer r(fx.scene, o);
     Image img;
     const FrameStats s = r.Render(f, &img);
-    EXPECT_EQ(s.shading.ops, 0) << mode;  // pictures read no reflectance
-    EXPECT_GT(s.splat.covered_pixels, 0) << mode;
+    EXPECT_EQ(s.shading.ops, 0) << NameOf(mode);  // pictures read no reflectance
+    EXPECT_GT(s.splat.covered_pixels, 0) << NameOf(mode);
     double sum = 0;
     for (float x : img.data) sum += x;
-    EXPECT_GT(sum, 0) << mode;
+    EXPECT_GT(sum, 0) << NameOf(mode);
     EXPECT_TRUE(AllFinite(img));
   }
 }

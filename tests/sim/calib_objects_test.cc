@@ -117,7 +117,7 @@ TEST(CalibObjects, TargetPoseFromTheRigFileAndItsChecks) {
   EXPECT_THROW(SmallWorld("{tilt_deg: 120}"), InputError);
   EXPECT_THROW(SmallWorld("{tilted: 10}"), InputError);
   TargetConfig charuco = *world->true_rig().target;
-  charuco.type = "charuco";
+  charuco.type = TargetType::kCharuco;
   EXPECT_THROW(TargetPoseInAcq(charuco, world->config().target_pose), InputError);
 }
 
