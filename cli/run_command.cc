@@ -15,8 +15,6 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <yaml-cpp/yaml.h>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "acquire/capture.h"
 #include "bench/report.h"
@@ -33,7 +31,7 @@
 #include "core/rig.h"
 #include "core/scan.h"
 #include "core/surfels.h"
-#include "render/render_job.h"
+#include "render/render_stage.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -58,21 +56,6 @@ struct RunArgs {
   double exposure = std::nan("");  // PNG tone mapping in stops; NaN: from the scan's images
   bool yes = false, no_video = false;
 };
-
-// Stops that bring the 99.5th percentile of the first captured image half a stop below white (the
-// animation's lights add up): a scan's radiance
-// scale is its sensor's (a captured scan's values are in the hundreds), and a renderer light of
-// intensity 1 gives what a capture lamp gave.
-double AutoExposure(const fs::path& scan, const Rig& rig) {
-  const std::string rel = build::HdrPath(rig.cameras.at(0).id, 0, 0, int(rig.lamps.size()));
-  if (!fs::exists(scan / rel)) return 0;
-  const Image im = ReadExr(scan / rel);
-  std::vector<float> v(im.data.begin(), im.data.end());
-  if (v.empty()) return 0;
-  const size_t k = size_t(0.995 * double(v.size() - 1));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k] > 0 && std::isfinite(v[k]) ? -std::log2(double(v[k])) - 0.5 : 0;
-}
 
 struct StageRow {
   std::string stage, status;
@@ -108,36 +91,6 @@ void StageOptions(const std::string& stage, const RunArgs& a, const YAML::Node& 
 
 double Since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// Up to 12 frames spread over the animation, 256 px wide, four to a row, each with its index.
-void WriteFrameSheet(const std::vector<fs::path>& exr_frames, const fs::path& out) {
-  std::vector<fs::path> pngs;
-  for (const auto& f : exr_frames) pngs.push_back(fs::path(f).replace_extension(".png"));
-  std::sort(pngs.begin(), pngs.end());
-  const size_t n = std::min<size_t>(12, pngs.size());
-  if (n == 0) return;
-  const int w = 256, cols = int(std::min<size_t>(4, n));
-  std::vector<cv::Mat> tiles;
-  int h = 0;
-  for (size_t k = 0; k < n; ++k) {
-    const size_t i = n == 1 ? 0 : k * (pngs.size() - 1) / (n - 1);
-    cv::Mat im = cv::imread(pngs[i].string(), cv::IMREAD_COLOR);
-    if (im.empty())
-      throw RuntimeError(fmt::format("{}: not a readable PNG frame", pngs[i].string()));
-    cv::resize(im, im, cv::Size(w, std::max(1, im.rows * w / im.cols)), 0, 0, cv::INTER_AREA);
-    cv::putText(im, pngs[i].stem().string(), {6, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                cv::Scalar(255, 255, 255), 1);
-    h = std::max(h, im.rows);
-    tiles.push_back(im);
-  }
-  const int rows = int((n + cols - 1) / cols);
-  cv::Mat sheet(rows * h, cols * w, CV_8UC3, cv::Scalar(40, 40, 40));
-  for (size_t k = 0; k < tiles.size(); ++k)
-    tiles[k].copyTo(sheet(cv::Rect(int(k % cols) * w, int(k / cols) * h, w, tiles[k].rows)));
-  std::vector<uint8_t> png;
-  cv::imencode(".png", sheet, png);
-  WriteFileAtomic(out, std::string(png.begin(), png.end()));
 }
 
 int Run(const RunArgs& a) {
@@ -298,51 +251,26 @@ int Run(const RunArgs& a) {
     } else if (a.anim.empty()) {
       row.status = "not run (no --anim)";
     } else {
-      if (!fs::exists(a.anim)) throw InputError(a.anim, "--anim", "an animation file");
-      const std::string stem = fs::path(a.anim).stem().string();
-      frames_dir = scan / "render" / stem;
-      video = a.no_video ? fs::path() : scan / "render" / (stem + ".mp4");
-      sheet = scan / "render" / (stem + "_contact_sheet.png");
-      nlohmann::json opts = OptionsToJson(render_options);
-      opts["animation"] = fs::absolute(a.anim).string();
-      opts["animation_sha256"] = Sha256File(a.anim);
-      opts["video"] = !a.no_video;
-      opts["exposure"] =
-          std::isnan(a.exposure) ? nlohmann::json("auto") : nlohmann::json(a.exposure);
-      const std::vector<std::string> inputs = {"calib/rig.json", "hull/surfels.ply",
-                                               "hull/visibility", "srf/reflectance.srfr"};
-      std::vector<std::string> outputs = {"render/" + stem,
-                                          "render/" + stem + "_contact_sheet.png"};
-      if (!a.no_video) outputs.push_back("render/" + stem + ".mp4");
-      bool up_to_date = false;
-      {
-        ScanLock lock(scan);
-        ScanFolder folder = ScanFolder::Open(scan);
-        up_to_date = !upstream_ran && !forced.count(3) &&
-                     folder.IsUpToDate(folder.BeginStage("render", opts, inputs));
-      }
-      if (up_to_date) {
+      render::RenderStageOptions stage;
+      stage.render = render_options;
+      stage.animation = a.anim;
+      stage.video = !a.no_video;
+      stage.exposure = a.exposure;
+      stage.quiet = IsQuiet();
+      const render::RenderStageResult r =
+          render::RenderScan(scan, stage, ForceIf(upstream_ran || forced.count(3)));
+      frames_dir = r.frames_dir;
+      video = r.video;
+      sheet = r.contact_sheet;
+      if (r.skipped) {
         row.status = "skipped";
       } else {
-        render::RenderJob job;
-        job.scan = scan;
-        job.animation = a.anim;
-        job.out_dir = frames_dir;
-        job.video = video.string();
-        job.quiet = IsQuiet();
-        job.exposure = std::isnan(a.exposure) ? AutoExposure(scan, rig) : a.exposure;
-        ScanLock lock(scan);
-        ScanFolder folder = ScanFolder::Open(scan);
-        StageRecord rec = folder.BeginStage("render", opts, inputs);
-        const render::RenderJobReport r = render::RunRenderJob(job, render_options);
-        WriteFrameSheet(r.images, sheet);
-        folder.FinishStage(rec, outputs);
         double worst = 0, sum = 0;
-        for (const auto& s : r.stats)
+        for (const auto& s : r.job.stats)
           worst = std::max(worst, s.seconds_total), sum += s.seconds_total;
         row.status = "ran";
-        row.figures = fmt::format("{} frames, {:.2f} s a frame (slowest {:.2f} s)", r.frames,
-                                  sum / std::max<size_t>(1, r.stats.size()), worst);
+        row.figures = fmt::format("{} frames, {:.2f} s a frame (slowest {:.2f} s)", r.job.frames,
+                                  sum / std::max<size_t>(1, r.job.stats.size()), worst);
         upstream_ran = true;
       }
     }

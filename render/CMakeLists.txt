@@ -3,5 +3,7 @@
 # srf_build for the one header pair it reads the build stage's output through
 # (build/reflectance_file.h, build/pca_block.h; docs/ARCHITECTURE.md section 2).
 add_library(srf_render animation.cc frame_renderer.cc impostor.cc lights.cc render_job.cc
-  shading.cc splat.cc ulr.cc visibility.cc)
-target_link_libraries(srf_render PUBLIC srf_core srf_build PRIVATE nanoflann::nanoflann)
+  render_stage.cc shading.cc splat.cc ulr.cc visibility.cc)
+# opencv_imgproc: the render stage's contact sheet of the frames.
+target_link_libraries(srf_render PUBLIC srf_core srf_build PRIVATE nanoflann::nanoflann
+                      opencv_imgproc)
