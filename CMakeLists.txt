@@ -60,8 +60,8 @@ if(SRF_BUILD_TESTS)
   include(GoogleTest)
 endif()
 
-# Layers: core <- hw, sim, acquire, calibrate, build, render <- cli, bench. Each folder is one
-# library target, so a stage that reaches into another stage fails to link.
+# Layers: core <- hw, sim, acquire, calibrate, build, render <- bench <- pipeline <- cli. Each
+# folder is one library target, so a stage that reaches into another stage fails to link.
 add_subdirectory(core)
 add_subdirectory(hw)
 add_subdirectory(sim)
@@ -70,6 +70,7 @@ add_subdirectory(calibrate)
 add_subdirectory(build)
 add_subdirectory(render)
 add_subdirectory(bench)
+add_subdirectory(pipeline)
 add_subdirectory(cli)
 if(SRF_BUILD_TESTS)
   add_subdirectory(tests)

@@ -43,7 +43,7 @@ namespace srf::calibrate {
 enum class CalibrationMethod { kTarget, kColmap };
 inline constexpr EnumName<CalibrationMethod> kCalibrationMethodNames[] = {
     {CalibrationMethod::kTarget, "target", "the rig from the target and sphere captures"},
-    {CalibrationMethod::kColmap, "colmap", "COLMAP's structure from motion on hdr/"}};
+    {CalibrationMethod::kColmap, "colmap", "COLMAP's structure from motion"}};
 constexpr std::span<const EnumName<CalibrationMethod>> NamesOf(CalibrationMethod) {
   return kCalibrationMethodNames;
 }

@@ -6,19 +6,11 @@
 #include "acquire/capture.h"
 #include "acquire/plan.h"
 #include "cli/command.h"
-#include "cli/stages.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/rig.h"
-#include "hw/devices.h"
-#include "hw/lamp_bank.h"
-#include "hw/safe_stop.h"
-#include "sim/devices/register.h"
-#include "sim/devices/scaled_clock.h"
-#include "sim/register_cameras.h"
-#include "sim/sim_operator.h"
-#include "sim/sim_world.h"
+#include "pipeline/devices.h"
 
 namespace srf::cli {
 namespace {
@@ -30,13 +22,6 @@ struct AcquireArgs {
   acquire::CaptureOptions defaults;
   OptionFlags flags;
 };
-
-bool UsesSim(const Rig& rig) {
-  bool sim = rig.turntable.backend == "sim" || (rig.lamp_arm && rig.lamp_arm->backend == "sim");
-  for (const auto& c : rig.cameras) sim = sim || c.backend == "sim";
-  for (const auto& l : rig.lamps) sim = sim || l.line.backend == "sim";
-  return sim;
-}
 
 int RunAcquire(const AcquireArgs& a) {
   // --quiet here as well as before the command (srf -q acquire): errors only, no progress.
@@ -68,7 +53,7 @@ int RunAcquire(const AcquireArgs& a) {
   req.resume = !a.resume.empty();
   req.options = options;
   req.show_progress = !quiet;
-  const acquire::CaptureSummary s = CaptureOnRig(rig, req, {a.sim_speed, a.yes});
+  const acquire::CaptureSummary s = pipeline::CaptureOnRig(rig, req, {a.sim_speed, a.yes});
   if (!quiet) fmt::print("{}", s.Describe());
   if (s.interrupted) {
     fmt::print(stderr, "srf: interrupted; resume with: {}\n", acquire::ResumeCommand(req.scan));
@@ -78,34 +63,6 @@ int RunAcquire(const AcquireArgs& a) {
 }
 
 }  // namespace
-
-acquire::CaptureSummary CaptureOnRig(const Rig& rig, acquire::CaptureRequest req,
-                                     const DeviceSetup& setup) {
-  hw::InstallSafeStopSignalHandlers();
-  const std::atomic<bool>* stop = acquire::InstallStopOnInterrupt();
-  hw::DeviceRegistry registry = hw::RealBackends();
-  std::shared_ptr<hw::Clock> clock = hw::SystemClock();
-  std::unique_ptr<hw::Operator> op;
-  if (UsesSim(rig)) {
-    if (!(setup.sim_speed >= 1 && setup.sim_speed <= 100))
-      throw InputError("<flags>", "--sim-speed", "a speed-up from 1 to 100");
-    auto world = std::shared_ptr<sim::SimWorld>(sim::SimWorld::FromRig(rig));
-    // One clock for every simulated device: the Tic driver's keep-alive thread and the cameras
-    // sleep on real threads, so a scaled clock (sim/devices/scaled_clock.h), not a stepped one.
-    if (!world->config().realtime) clock = sim::ScaledClock(setup.sim_speed);
-    auto state = std::make_shared<sim::WorldState>(int(rig.lamps.size()));
-    sim::RegisterSimDevices(&registry, rig, state, clock);
-    sim::RegisterSimCameras(&registry, world, state, clock);
-    op = std::make_unique<sim::SimOperator>(state);
-  } else {
-    op = hw::MakeConsoleOperator(setup.yes);
-  }
-  req.registry = &registry;
-  req.clock = clock;
-  req.op = op.get();
-  req.stop = stop;
-  return acquire::Capture(req);
-}
 
 std::vector<Registered> RegisterAcquire(CLI::App* parent) {
   auto a = std::make_shared<AcquireArgs>();

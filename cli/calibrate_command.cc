@@ -130,7 +130,7 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
   cal->add_flag("--force", scan_args->force, "rerun even when calib/ is up to date");
   cal->add_option("--method", scan_args->method,
                   NameHelp<calibrate::CalibrationMethod>() +
-                      ". COLMAP's runs on hdr/ (all lamps summed) with point_triangulator on "
+                      ". COLMAP runs on hdr/ (all lamps summed) with point_triangulator on "
                       "the reference poses, aligned to calib/rig.json, or to rig.yaml's nominal "
                       "rig when there is none and then written as calib/rig.json when every view "
                       "registers and agrees (--colmap-max-median-mm); it writes "

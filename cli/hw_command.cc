@@ -12,19 +12,13 @@
 #include "hw/hw_check.h"
 #include "hw/lamp_bank.h"
 #include "hw/safe_stop.h"
+#include "pipeline/devices.h"
 #include "sim/devices/register.h"
 #include "sim/register_cameras.h"
 #include "sim/sim_world.h"
 
 namespace srf::cli {
 namespace {
-
-bool UsesSim(const Rig& rig) {
-  bool sim = rig.turntable.backend == "sim" || (rig.lamp_arm && rig.lamp_arm->backend == "sim");
-  for (const auto& c : rig.cameras) sim = sim || c.backend == "sim";
-  for (const auto& l : rig.lamps) sim = sim || l.line.backend == "sim";
-  return sim;
-}
 
 int HwList() {
   for (const auto& b : hw::ListBackends()) {
@@ -42,7 +36,7 @@ int HwCheck(const std::string& path, double move_deg) {
   const Rig rig = LoadRig(path);
   hw::InstallSafeStopSignalHandlers();  // Ctrl-C during a blink leaves the lamps off
   hw::DeviceRegistry registry = hw::RealBackends();
-  if (UsesSim(rig)) {
+  if (pipeline::UsesSimulatedDevices(rig)) {
     auto state = std::make_shared<sim::WorldState>(rig.lamps.size());
     sim::RegisterSimDevices(&registry, rig, state, hw::SystemClock());
     // Simulated cameras need the rig's sim section (its scene); a rig that simulates only some

@@ -86,7 +86,7 @@ int Render(RenderCommandArgs& a) {
   if (a.job.out_dir.empty()) return RenderStage(a, options);
   if (a.force || a.no_video)
     throw InputError("<flags>", a.force ? "--force" : "--no-video",
-                     "no --out: these belong to the scan's render stage");
+                     "only without --out (it belongs to the scan's render stage)");
   render::RenderJob& job = a.job;
   job.exposure = std::isnan(a.exposure) ? 0 : a.exposure;
   if (!a.frames.empty() && !ParsePair(a.frames, ':', &job.first, &job.end))

@@ -1,53 +1,26 @@
-// srf run --rig R --out SCAN [--anim A]: acquire, calibrate, build and render in order, each
-// stage skipped when its last successful record in SCAN/scan.json has the same options, inputs
-// and tool version (core/scan.h). A stage that runs makes every later stage run too, as a
-// changed node does in Meshroom's cache. Acquisition is never repeated into a scan that holds a
-// finished capture (that would throw a capture away); an unfinished one is resumed from its
-// journal. Ends with a table of the stages and, when render ran, the paths of the MP4, a
-// contact sheet of the frames and the report page.
+// srf run --rig R --out SCAN [--anim A]: acquire, calibrate, build and render in order
+// (pipeline/pipeline.h: each stage skipped when up to date, a stage that ran makes the later ones
+// run, a capture resumed from its journal and never repeated into a finished scan). Ends with a
+// table of the stages and, when render was asked for, the paths of the MP4, a contact sheet of
+// the frames and the report page.
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <optional>
-#include <set>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
-#include <yaml-cpp/yaml.h>
 
-#include "acquire/capture.h"
-#include "bench/report.h"
-#include "build/stage.h"
-#include "calibrate/scan_calibration.h"
 #include "cli/command.h"
-#include "cli/stages.h"
-#include "core/calibrated_rig.h"
+#include "core/enum_names.h"
 #include "core/error.h"
-#include "core/fs.h"
-#include "core/image.h"
-#include "core/log.h"
 #include "core/options.h"
-#include "core/rig.h"
-#include "core/scan.h"
-#include "core/surfels.h"
-#include "render/render_stage.h"
-#include "sim/sim_world.h"
-#include "sim/target_captures.h"
-#include "sim/truth_compare.h"
+#include "pipeline/pipeline.h"
 
 namespace srf::cli {
 namespace {
 
-const std::vector<std::string> kStages = {"acquire", "calibrate", "build", "render"};
-
-int StageIndex(const std::string& name, const std::string& flag) {
-  const auto it = std::find(kStages.begin(), kStages.end(), name);
-  if (it == kStages.end())
-    throw InputError("<flags>", flag,
-                     fmt::format("acquire, calibrate, build or render, got \"{}\"", name));
-  return int(it - kStages.begin());
-}
+using pipeline::Stage;
+using pipeline::StageStatus;
 
 struct RunArgs {
   std::string rig, out, anim, from = "acquire", to = "render", config;
@@ -57,244 +30,105 @@ struct RunArgs {
   bool yes = false, no_video = false;
 };
 
-struct StageRow {
-  std::string stage, status;
-  double seconds = 0;
-  std::string figures;
-};
-
-// The options of one stage: defaults, then the run config's section, then --set stage.key=value.
-template <typename Options>
-void StageOptions(const std::string& stage, const RunArgs& a, const YAML::Node& config,
-                  Options* o) {
-  if (config && config[stage]) OptionsFromYaml(config[stage], a.config, stage, o);
-  OptionFlags flags;
-  for (const std::string& s : a.set) {
-    const size_t dot = s.find('.'), eq = s.find('=');
-    if (dot == std::string::npos || eq == std::string::npos || eq < dot)
-      throw InputError("<flags>", "--set", fmt::format("STAGE.KEY=VALUE, got \"{}\"", s));
-    const std::string st = s.substr(0, dot), key = s.substr(dot + 1, eq - dot - 1);
-    StageIndex(st, "--set");
-    if (st != stage) continue;
-    bool known = false;
-    Options copy = *o;
-    copy.Visit([&](const char* k, auto&, const char*) { known = known || key == k; });
-    if (!known)
-      throw InputError("<flags>", "--set",
-                       fmt::format("an option of {} (`srf {} --help` lists them), got \"{}\"",
-                                   stage, stage, key));
-    flags.given[key] = s.substr(eq + 1);
+// The status column: a stage that did not run says which flag left it out.
+std::string StatusText(Stage stage, StageStatus status) {
+  if (status == StageStatus::kNoAnimation) return "not run (no --anim)";
+  if (status != StageStatus::kNotRequested) return NameOf(status);
+  switch (stage) {
+    case Stage::kAcquire:
+      return "not run (--from)";
+    case Stage::kRender:
+      return "not run (--to)";
+    default:
+      return "not run (--from/--to)";
   }
-  ApplyOptionFlags(flags, o);
-  CheckOptions(*o, a.config.empty() ? "<flags>" : a.config);
 }
 
-double Since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+// The figures column: the numbers of a stage that ran, against the truth on simulated rigs.
+std::string Figures(const pipeline::PipelineReport& r, Stage stage) {
+  std::string f;
+  switch (stage) {
+    case Stage::kAcquire: {
+      const pipeline::AcquireResult& a = r.acquire;
+      if (a.status == StageStatus::kRan || a.status == StageStatus::kResumed)
+        f = fmt::format("{} units ({} resumed), software {:.2f} % of device time", a.units,
+                        a.units_resumed, 100 * a.software_s / std::max(1e-9, a.device_s));
+      break;
+    }
+    case Stage::kCalibrate: {
+      const pipeline::CalibrateResult& c = r.calibrate;
+      if (c.status != StageStatus::kRan) break;
+      f = fmt::format("reprojection RMS {:.3f} px, {} of {} targets", c.rms_px, c.targets_found,
+                      c.target_images);
+      if (c.lamps_calibrated) f += fmt::format(", lamp ray spread {:.3f} deg", c.lamp_spread_deg);
+      if (c.truth)
+        f += fmt::format(
+            "; vs truth: camera centre {:.2f} mm, rotation {:.3f} deg, "
+            "lamps {:.3f} deg",
+            1e3 * c.truth->centre_m, c.truth->rotation_deg, c.truth->lamp_deg);
+      break;
+    }
+    case Stage::kBuild: {
+      const pipeline::BuildResult& b = r.build;
+      if (b.status != StageStatus::kRan) break;
+      f = fmt::format("steps run: {}", fmt::join(b.steps_run, ", "));
+      if (b.surfels > 0) f += fmt::format("; {} surfels", b.surfels);
+      if (b.compressed)
+        f += fmt::format("; compression {:.1f}x, worst block error {:.2e}", b.compression_ratio,
+                         b.worst_block_error);
+      if (b.hull_truth)
+        f +=
+            fmt::format("; vs truth: {:.2f} % of the surface outside the hull (99th pct {:.2f} mm)",
+                        100 * b.hull_truth->Fraction(), 1e3 * b.hull_truth->outside_p99_m);
+      break;
+    }
+    case Stage::kRender: {
+      const pipeline::RenderResult& d = r.render;
+      if (d.status == StageStatus::kRan)
+        f = fmt::format("{} frames, {:.2f} s a frame (slowest {:.2f} s)", d.frames, d.mean_frame_s,
+                        d.slowest_frame_s);
+      break;
+    }
+  }
+  return f;
+}
+
+void PrintTable(const pipeline::PipelineReport& r) {
+  size_t wide = 6;
+  for (const EnumName<Stage>& s : pipeline::kStageNames)
+    wide = std::max(wide, StatusText(s.value, r.Stages()[size_t(s.value)]->status).size());
+  fmt::print("\n{:<10} {:<{}} {:>8}  {}\n", "stage", "status", wide, "seconds", "figures");
+  for (const EnumName<Stage>& s : pipeline::kStageNames) {
+    const pipeline::StageResult& row = *r.Stages()[size_t(s.value)];
+    fmt::print("{:<10} {:<{}} {:>8.1f}  {}\n", s.name, StatusText(s.value, row.status), wide,
+               row.seconds, Figures(r, s.value));
+  }
+  fmt::print("total {:.1f} s\n", r.seconds);
+  const pipeline::RenderResult& d = r.render;
+  if (!d.video.empty() && fs::exists(d.video)) fmt::print("video:         {}\n", d.video.string());
+  if (!d.contact_sheet.empty() && fs::exists(d.contact_sheet))
+    fmt::print("contact sheet: {}\n", d.contact_sheet.string());
+  fmt::print("report:        {}\n", r.report_page.string());
 }
 
 int Run(const RunArgs& a) {
-  const int from = StageIndex(a.from, "--from"), to = StageIndex(a.to, "--to");
-  if (from > to) throw InputError("<flags>", "--from", "a stage not after --to");
-  std::set<int> forced;
-  for (const auto& f : a.force) forced.insert(StageIndex(f, "--force"));
-  if (forced.count(0))
-    throw InputError("<flags>", "--force",
-                     "calibrate, build or render: a finished capture is never repeated into the "
-                     "same scan (capture into a new --out folder)");
-  YAML::Node config;
-  if (!a.config.empty()) {
-    if (!fs::exists(a.config)) throw InputError(a.config, "", "a run config file (YAML)");
-    config = YAML::LoadFile(a.config);
-    for (const auto& kv : config) StageIndex(kv.first.as<std::string>(), "<config section>");
+  pipeline::PipelineOptions o;
+  o.rig = a.rig;
+  o.animation = a.anim;
+  o.from = EnumFromName<Stage>(a.from, "<flags>", "--from");
+  o.to = EnumFromName<Stage>(a.to, "<flags>", "--to");
+  for (const std::string& f : a.force) o.force.insert(EnumFromName<Stage>(f, "<flags>", "--force"));
+  pipeline::SetStageOptions(a.config, a.set, &o);
+  o.video = !a.no_video;
+  o.exposure = a.exposure;
+  o.devices = {a.sim_speed, a.yes};
+  CheckOptions(o, "<flags>");
+  const pipeline::PipelineReport r = pipeline::RunPipeline(a.out, o);
+  if (r.Interrupted()) {
+    fmt::print(stderr, "srf: interrupted; run the same `srf run` again to resume\n");
+    return 130;
   }
-  acquire::CaptureOptions capture;
-  calibrate::ScanCalibrationOptions calib;
-  build::BuildOptions build_options;
-  render::RenderOptions render_options;
-  render::RenderOptions::FromPreset(render::RenderPreset::kBalanced, &render_options);
-  StageOptions("acquire", a, config, &capture);
-  StageOptions("calibrate", a, config, &calib);
-  StageOptions("build", a, config, &build_options);
-  StageOptions("render", a, config, &render_options);
-
-  const fs::path scan = a.out;
-  const Rig rig = LoadRig(a.rig);
-  const bool simulated = rig.sim.IsDefined();
-  std::vector<StageRow> rows;
-  bool upstream_ran = false;
-  auto in_range = [&](int s) { return s >= from && s <= to; };
-  auto t_all = std::chrono::steady_clock::now();
-
-  // Acquire.
-  {
-    StageRow row{"acquire", "not run (--from)", 0, ""};
-    const auto t0 = std::chrono::steady_clock::now();
-    const bool have_manifest = fs::exists(scan / "scan.json");
-    const nlohmann::json* rec = nullptr;
-    std::optional<ScanFolder> folder;
-    if (have_manifest) {
-      folder.emplace(ScanFolder::Open(scan));
-      rec = folder->LastRecord("acquire");
-    }
-    const bool finished = rec && rec->value("status", "") == "ok";
-    if (in_range(0)) {
-      if (finished) {
-        const bool same_rig = ReadFile(a.rig) == ReadFile(scan / "rig.yaml");
-        if (!same_rig ||
-            !folder->IsUpToDate(folder->BeginStage("acquire", OptionsToJson(capture), {"rig.yaml"}),
-                                /*same_tool=*/false))
-          throw InputError(
-              scan.string(), "acquire",
-              fmt::format(
-                  "a capture made with this rig file and these capture options; {} "
-                  "(capture into a new --out folder, or run --from calibrate)",
-                  same_rig ? "its options or files differ" : "its rig.yaml differs from " + a.rig));
-        row.status = "skipped";
-      } else {
-        acquire::CaptureRequest req;
-        req.rig_path = a.rig;
-        req.scan = scan;
-        req.resume = fs::exists(scan / "journal.jsonl");
-        // A resumed capture runs on the scan's own rig file: the devices must be the same ones.
-        if (req.resume && ReadFile(a.rig) != ReadFile(scan / "rig.yaml"))
-          throw InputError(
-              scan.string(), "rig.yaml",
-              "the rig file given with --rig, to resume its capture (it differs from " + a.rig +
-                  ")");
-        req.options = capture;
-        req.show_progress = !IsQuiet();
-        const acquire::CaptureSummary s = CaptureOnRig(rig, req, {a.sim_speed, a.yes});
-        row.status = req.resume ? "resumed" : "ran";
-        row.figures =
-            fmt::format("{} units ({} resumed), software {:.2f} % of device time", s.units_total,
-                        s.units_resumed, 100 * s.software_s / std::max(1e-9, s.device_model_s));
-        if (s.interrupted) {
-          fmt::print(stderr, "srf: interrupted; run the same `srf run` again to resume\n");
-          return 130;
-        }
-        upstream_ran = true;
-      }
-    } else if (!finished) {
-      throw InputError(scan.string(), "acquire", "a finished capture before --from " + a.from);
-    }
-    row.seconds = Since(t0);
-    rows.push_back(row);
-  }
-
-  // Calibrate.
-  {
-    StageRow row{"calibrate", in_range(1) ? "" : "not run (--from/--to)", 0, ""};
-    const auto t0 = std::chrono::steady_clock::now();
-    if (in_range(1)) {
-      const auto r =
-          calibrate::CalibrateScan(scan, calib, ForceIf(upstream_ran || forced.count(1)));
-      row.status = r.skipped ? "skipped" : "ran";
-      if (!r.skipped) {
-        upstream_ran = true;
-        row.figures = fmt::format("reprojection RMS {:.3f} px, {} of {} targets", r.ba.rms_px,
-                                  r.detected, r.images);
-        if (r.lamps_calibrated)
-          row.figures += fmt::format(", lamp ray spread {:.3f} deg", r.lamps.fit.spread_deg);
-        if (simulated) {
-          auto world = sim::SimWorld::FromRig(rig);
-          const sim::TruthComparison e = sim::CompareWithTruth(*world, r.rig);
-          row.figures += fmt::format(
-              "; vs truth: camera centre {:.2f} mm, rotation {:.3f} deg, "
-              "lamps {:.3f} deg",
-              1e3 * e.centre_m, e.rotation_deg, e.lamp_deg);
-        }
-      }
-    }
-    row.seconds = Since(t0);
-    rows.push_back(row);
-  }
-
-  // Build.
-  {
-    StageRow row{"build", in_range(2) ? "" : "not run (--from/--to)", 0, ""};
-    const auto t0 = std::chrono::steady_clock::now();
-    if (in_range(2)) {
-      const build::BuildReport r =
-          build::RunBuild(scan, build_options, ForceIf(upstream_ran || forced.count(2)));
-      row.status = r.ran.empty() ? "skipped" : "ran";
-      if (!r.ran.empty()) {
-        upstream_ran = true;
-        row.figures = fmt::format("steps run: {}", fmt::join(r.ran, ", "));
-        if (r.surfels > 0) row.figures += fmt::format("; {} surfels", r.surfels);
-        if (r.compressed)
-          row.figures += fmt::format("; compression {:.1f}x, worst block error {:.2e}",
-                                     r.pca.total.Ratio(), r.pca.total.worst_block_error);
-        if (simulated && fs::exists(scan / "hull/surfels.ply")) {
-          auto world = sim::SimWorld::FromRig(rig);
-          const sim::TruthComparison e =
-              sim::CompareWithTruth(*world, LoadCalibratedRig(scan / "calib/rig.json"));
-          const sim::HullTruthComparison h = CompareScanHull(
-              scan, *world, LoadCalibratedRig(scan / "calib/rig.json"), e.est_from_true);
-          row.figures += fmt::format(
-              "; vs truth: {:.2f} % of the surface outside the hull (99th pct {:.2f} mm)",
-              100 * h.Fraction(), 1e3 * h.outside_p99_m);
-        }
-      }
-    }
-    row.seconds = Since(t0);
-    rows.push_back(row);
-  }
-
-  // Render.
-  fs::path video, sheet, frames_dir;
-  {
-    StageRow row{"render", "", 0, ""};
-    const auto t0 = std::chrono::steady_clock::now();
-    if (!in_range(3)) {
-      row.status = "not run (--to)";
-    } else if (a.anim.empty()) {
-      row.status = "not run (no --anim)";
-    } else {
-      render::RenderStageOptions stage;
-      stage.render = render_options;
-      stage.animation = a.anim;
-      stage.video = !a.no_video;
-      stage.exposure = a.exposure;
-      stage.quiet = IsQuiet();
-      const render::RenderStageResult r =
-          render::RenderScan(scan, stage, ForceIf(upstream_ran || forced.count(3)));
-      frames_dir = r.frames_dir;
-      video = r.video;
-      sheet = r.contact_sheet;
-      if (r.skipped) {
-        row.status = "skipped";
-      } else {
-        double worst = 0, sum = 0;
-        for (const auto& s : r.job.stats)
-          worst = std::max(worst, s.seconds_total), sum += s.seconds_total;
-        row.status = "ran";
-        row.figures = fmt::format("{} frames, {:.2f} s a frame (slowest {:.2f} s)", r.job.frames,
-                                  sum / std::max<size_t>(1, r.job.stats.size()), worst);
-        upstream_ran = true;
-      }
-    }
-    row.seconds = Since(t0);
-    rows.push_back(row);
-  }
-
-  // The report page, when anything changed or it is missing.
-  const fs::path index = scan / "report/index.html";
-  if (upstream_ran || !fs::exists(index)) {
-    bench::ReportOptions ro;
-    if (!frames_dir.empty() && fs::is_directory(frames_dir)) ro.frames = frames_dir.string();
-    bench::WriteReport(scan, ro);
-  }
-
-  size_t wide = 6;
-  for (const auto& r : rows) wide = std::max(wide, r.status.size());
-  fmt::print("\n{:<10} {:<{}} {:>8}  {}\n", "stage", "status", wide, "seconds", "figures");
-  for (const auto& r : rows)
-    fmt::print("{:<10} {:<{}} {:>8.1f}  {}\n", r.stage, r.status, wide, r.seconds, r.figures);
-  fmt::print("total {:.1f} s\n", Since(t_all));
-  if (!video.empty() && fs::exists(video)) fmt::print("video:         {}\n", video.string());
-  if (!sheet.empty() && fs::exists(sheet)) fmt::print("contact sheet: {}\n", sheet.string());
-  fmt::print("report:        {}\n", index.string());
+  PrintTable(r);
   return 0;
 }
 
@@ -310,12 +144,13 @@ std::vector<Registered> RegisterRun(CLI::App* parent) {
   app->add_option("--out", a->out, "the scan folder (created, resumed or brought up to date)")
       ->required();
   app->add_option("--anim", a->anim, "animation to render (configs/anims/*.yaml)");
-  app->add_option("--from", a->from, "first stage to run: acquire, calibrate, build, render");
+  app->add_option("--from", a->from, fmt::format("first stage to run: {}", NameList<Stage>(", ")));
   app->add_option("--to", a->to, "last stage to run");
   app->add_option("--force", a->force, "rerun this stage (and every later one); repeatable");
   app->add_option("--config", a->config,
-                  "YAML with a section of options per stage (acquire:, calibrate:, build:, "
-                  "render:; the keys of each stage's flags)");
+                  fmt::format("YAML with a section of options per stage ({}; the keys of each "
+                              "stage's flags)",
+                              NameList<Stage>(", ")));
   app->add_option("--set", a->set, "one option of one stage, STAGE.KEY=VALUE; repeatable");
   app->add_option("--sim-speed", a->sim_speed,
                   "simulated rigs: how many times faster than real time the devices run");

@@ -6,18 +6,15 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 
-#include "build/stage.h"
 #include "cli/command.h"
-#include "cli/stages.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
-#include "core/surfels.h"
 #include "core/warp.h"
+#include "pipeline/truth.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -156,7 +153,7 @@ int SimCompare(const CompareArgs& a) {
       e.rotation_deg, 1e3 * e.centre_m, 100 * e.focal_rel, e.lamp_deg);
   if (fs::exists(root / "hull/surfels.ply")) {
     const sim::HullTruthComparison h =
-        CompareScanHull(root, *world, est, e.est_from_true, a.stride);
+        pipeline::CompareScanHull(root, *world, est, e.est_from_true, a.stride);
     j["hull"] = {{"true_points", h.points},
                  {"outside", h.outside},
                  {"outside_fraction", h.Fraction()},
@@ -183,21 +180,6 @@ int SimCompare(const CompareArgs& a) {
 }
 
 }  // namespace
-
-sim::HullTruthComparison CompareScanHull(const fs::path& scan, sim::SimWorld& world,
-                                         const CalibratedRig& rig, const Rigid3d& est_from_true,
-                                         int stride) {
-  std::vector<cv::Mat> masks;
-  for (int v = 0; v < rig.NumViews(); ++v) {
-    const fs::path p =
-        scan / build::MaskPath(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
-    cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
-    if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
-    masks.push_back(m);
-  }
-  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / "hull/surfels.ply"),
-                                   est_from_true, stride);
-}
 
 std::vector<Registered> RegisterSim(CLI::App* parent) {
   CLI::App* sim = parent->add_subcommand("sim", "The simulated rig: render ground truth");

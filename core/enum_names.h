@@ -61,11 +61,11 @@ bool ParseName(std::string_view text, E* value) {
 
 namespace internal {
 template <NamedEnum E>
-std::string JoinNames(bool with_help, std::string_view last) {
+std::string JoinNames(bool with_help, std::string_view sep, std::string_view last) {
   const std::span<const EnumName<E>> names = NamesOf(E{});
   std::string s;
   for (size_t i = 0; i < names.size(); ++i) {
-    if (i > 0) s += i + 1 == names.size() ? std::string(last) : std::string(", ");
+    if (i > 0) s += i + 1 == names.size() ? last : sep;
     s += names[i].name;
     if (with_help && names[i].help) s += std::string(" (") + names[i].help + ")";
   }
@@ -81,16 +81,16 @@ std::vector<std::string> Names() {
   return names;
 }
 
-// "a, b or c".
+// "a, b or c"; NameList<E>("|", "|"): "a|b|c".
 template <NamedEnum E>
-std::string NameList(std::string_view last = " or ") {
-  return internal::JoinNames<E>(false, last);
+std::string NameList(std::string_view last = " or ", std::string_view sep = ", ") {
+  return internal::JoinNames<E>(false, sep, last);
 }
 
 // "a (what a means), b or c": the list with each value's help.
 template <NamedEnum E>
 std::string NameHelp() {
-  return internal::JoinNames<E>(true, " or ");
+  return internal::JoinNames<E>(true, ", ", " or ");
 }
 
 // The value named `text`; InputError(file, field, "expected a, b or c, got ...") otherwise.

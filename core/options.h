@@ -100,7 +100,7 @@ void AddOptionFlags(CLI::App* app, const Options& defaults, OptionFlags* flags) 
         FlagName(key), [flags, name](const std::string& v) { flags->given[name] = v; },
         FlagHelp(help, field));
     if constexpr (NamedEnum<T>)
-      option->type_name(NameList<T>("|"));
+      option->type_name(NameList<T>("|", "|"));
     else
       option->type_name(std::is_same_v<T, bool>       ? "BOOL"
                         : std::is_integral_v<T>       ? "INT"

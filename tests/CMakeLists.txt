@@ -30,9 +30,10 @@ srf_add_test(srf_render_tests
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
 add_dependencies(srf_cli_tests srf)
-# srf run end to end on a three-camera copy of the small rig (about a minute and a half).
-srf_add_test(srf_run_tests SOURCES cli/run_test.cc LIBS srf_core LABEL e2e)
-add_dependencies(srf_run_tests srf)
+# The chain (pipeline/pipeline.h) end to end on a three-camera copy of the small rig, its capture
+# first killed inside `srf run`, and `srf run`'s table (about a minute and a half).
+srf_add_test(srf_pipeline_tests SOURCES pipeline/pipeline_test.cc LIBS srf_pipeline LABEL e2e)
+add_dependencies(srf_pipeline_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/bracket_test.cc acquire/hdr_test.cc acquire/journal_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)
 
