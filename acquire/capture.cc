@@ -579,7 +579,7 @@ void Capturer::RecoverResponses() {
   const std::vector<bool>& have = response_frames_->have;
   const std::vector<Bracket>& dense = response_frames_->dense;
   std::vector<HdrOptions> hdr_options(C);
-  ParallelFor(C, [&](int64_t c, int) {
+  ParallelFor(C, [&](int64_t c) {
     if (have[c]) return;  // journaled before an interruption; the frames were the same
     HdrOptions& ho = hdr_options[c];
     ho.saturation_level = SaturationLevel(rig_.cameras[c]);
@@ -773,7 +773,7 @@ void Capturer::WriteUnit(Merged& m) {
     fs::create_directories((scan_root_ / stems[c]).parent_path());
   }
   // The cameras' images are encoded and written side by side.
-  ParallelFor(C, [&](int64_t c, int) {
+  ParallelFor(C, [&](int64_t c) {
     Image& img = m.hdr[c].radiance;
     img.metadata["camera"] = rig_.cameras[c].id;
     img.metadata["unit"] = UnitKindName(u.kind);

@@ -107,7 +107,7 @@ inline render::RenderScene DollScaleScene(int n, const fs::path& file) {
   scene.reflectance = std::make_unique<build::ReflectanceFile>(file);
   // A convex sphere: view i sees a surfel exactly when it faces the camera.
   scene.visibility = render::SurfelVisibility(n, scene.rig.NumViews());
-  ParallelFor(n, [&](int64_t i, int) {
+  ParallelFor(n, [&](int64_t i) {
     for (int v = 0; v < scene.rig.NumViews(); ++v) {
       const bool sees =
           scene.n0.col(i).dot(scene.rig.cam_from_acq[v].Center() - scene.surfels.p0.col(i)) > 0;

@@ -57,9 +57,8 @@ void IntrinsicsSuite(const BenchOptions& o, SuiteReport* rep) {
     throw RuntimeError("bench intrinsics: opencv-doc images missing (scripts/install-deps)");
   std::vector<calibrate::Detection> dets(images.size());
   const double t_detect = MedianSeconds(o.repeats, [&] {
-    ParallelFor(int64_t(images.size()), [&](int64_t i, int) {
-      dets[i] = calibrate::DetectPattern(images[i], spec, names[i]);
-    });
+    ParallelFor(int64_t(images.size()),
+                [&](int64_t i) { dets[i] = calibrate::DetectPattern(images[i], spec, names[i]); });
   });
   std::vector<std::vector<cv::Point3f>> obj;
   std::vector<std::vector<cv::Point2f>> img;
@@ -487,7 +486,7 @@ void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
         cv::imread((views / fmt::format("view_{:02}.png", v)).string(), cv::IMREAD_GRAYSCALE));
   std::vector<calibrate::Detection> dets(images.size());
   const double t_detect = MedianSeconds(o.repeats, [&] {
-    ParallelFor(int64_t(images.size()), [&](int64_t i, int) {
+    ParallelFor(int64_t(images.size()), [&](int64_t i) {
       dets[i] = calibrate::DetectPattern(images[i], spec, fmt::format("view {}", i));
     });
   });

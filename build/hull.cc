@@ -500,7 +500,7 @@ class SurfaceNets {
     // a corner shared by cells takes the largest value.
     const bool lists = hull_.boundary_views.size() == hull_.boundary.size();
     std::vector<std::pair<uint64_t, float>> corner(hull_.boundary.size() * 8);
-    ParallelFor(int64_t(hull_.boundary.size()), [&](int64_t n, int) {
+    ParallelFor(int64_t(hull_.boundary.size()), [&](int64_t n) {
       int64_t i, j, k;
       VisualHull::Unpack(hull_.boundary[n], &i, &j, &k);
       for (int c = 0; c < 8; ++c) {

@@ -234,7 +234,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
 void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions& o) {
   Progress progress("silhouettes", s.views);
   std::vector<cv::Mat> previews(size_t(s.views)), thumbs(size_t(s.views));
-  ParallelFor(s.views, [&](int64_t v, int) {
+  ParallelFor(s.views, [&](int64_t v) {
     const std::string bg_rel = BackgroundPath(s.Cam(int(v)), s.Step(int(v)));
     const Image bg = ReadExr(scan.Path(bg_rel));
     const CameraIntrinsics& k = s.rig.Intrinsics(int(v));
@@ -258,9 +258,9 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
 
 std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Scan& s) {
   std::vector<cv::Mat> masks(size_t(s.views));
-  ParallelFor(s.views, [&](int64_t v, int) { masks[v] = LoadMask(scan, s, int(v)); });
+  ParallelFor(s.views, [&](int64_t v) { masks[v] = LoadMask(scan, s, int(v)); });
   std::vector<SilhouetteView> views(size_t(s.views));
-  ParallelFor(s.views, [&](int64_t v, int) {
+  ParallelFor(s.views, [&](int64_t v) {
     views[v] = SilhouetteView(s.rig.Intrinsics(int(v)), s.rig.cam_from_acq[v], masks[v]);
     masks[v].release();
   });
@@ -331,7 +331,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
          for (int first = 0; first < s.views; first += batch) {
            const int n = std::min(batch, s.views - first);
            std::vector<Image> depth(static_cast<size_t>(n)), mean(static_cast<size_t>(n));
-           ParallelFor(n, [&](int64_t b, int) {
+           ParallelFor(n, [&](int64_t b) {
              const int v = first + int(b);
              depth[b] = splatters[s.rig.CameraOfView(v)].Render(surfels, s.rig.cam_from_acq[v]);
              WriteExr(scan.Path(VisibilityPath(s.Cam(v), s.Step(v))), depth[b],

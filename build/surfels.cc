@@ -40,7 +40,7 @@ void DenseSamples(const TriangleMeshF& mesh, double delta, Samples* s) {
     throw InputError("<surfels>", "spacing", "a spacing giving fewer than 2^31 dense samples");
   s->xyz.resize(size_t(total) * 3);
   s->normal.resize(size_t(total) * 3);
-  ParallelFor(nf, [&](int64_t f, int) {
+  ParallelFor(nf, [&](int64_t f) {
     const int32_t* t = &mesh.faces[3 * f];
     const Eigen::Vector3d a = mesh.Vertex(t[0]), b = mesh.Vertex(t[1]), c = mesh.Vertex(t[2]);
     const Eigen::Map<const Eigen::Vector3f> na(&mesh.normal[3 * t[0]]), nb(&mesh.normal[3 * t[1]]),
@@ -89,7 +89,7 @@ SurfelSet SampleSurfels(const TriangleMeshF& mesh, double spacing, double overla
   for (int64_t i = 0; i < n; ++i)
     lo = lo.cwiseMin(Eigen::Map<const Eigen::Vector3f>(&s.xyz[3 * i]));
   s.keyed.resize(size_t(n));
-  ParallelFor(n, [&](int64_t i, int) {
+  ParallelFor(n, [&](int64_t i) {
     uint64_t key = 0;
     for (int d = 0; d < 3; ++d)
       key = (key << 21) |
@@ -106,7 +106,7 @@ SurfelSet SampleSurfels(const TriangleMeshF& mesh, double spacing, double overla
   SurfelSet out;
   out.Resize(m);
   if (normals) normals->resize(3, m);
-  ParallelFor(m, [&](int64_t g, int) {
+  ParallelFor(m, [&](int64_t g) {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero(), nsum = Eigen::Vector3d::Zero();
     for (int64_t k = group_start[g]; k < group_start[g + 1]; ++k) {
       const uint32_t i = s.keyed[k].second;
@@ -186,7 +186,7 @@ void SurfelColourer::AddView(const CameraIntrinsics& camera, const Rigid3d& cam_
   CHECK(mean_rgb.width == camera.width && depth.width == camera.width);
   const Eigen::Matrix3d r = cam_from_acq.RotationMatrix();
   const Eigen::Vector3d centre = cam_from_acq.Center();
-  ParallelFor(surfels_.size(), [&](int64_t i, int) {
+  ParallelFor(surfels_.size(), [&](int64_t i) {
     const Eigen::Vector3d p = surfels_.p0.col(i);
     const Eigen::Vector3d n = surfels_.Normal(i);
     const Eigen::Vector3d to_cam = (centre - p).normalized();

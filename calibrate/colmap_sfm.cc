@@ -193,7 +193,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   // Images: every lamp direction summed, so the texture is lit wherever a lamp reaches it.
   {
     Progress progress("colmap images", out.views);
-    ParallelFor(out.views, [&](int64_t v, int) {
+    ParallelFor(out.views, [&](int64_t v) {
       const int c = ref.CameraOfView(int(v)), s = ref.StepOfView(int(v));
       const std::string& cam = ref.cameras[c].id;
       Image sum;

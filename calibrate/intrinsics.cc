@@ -237,7 +237,7 @@ IntrinsicsResult CalibrateIntrinsicsFromFolder(const std::string& folder, const 
   std::vector<Detection> detections(files.size());
   std::vector<cv::Size> sizes(files.size());
   Progress progress("detect " + spec.type, int64_t(files.size()));
-  ParallelFor(int64_t(files.size()), [&](int64_t i, int) {
+  ParallelFor(int64_t(files.size()), [&](int64_t i) {
     const cv::Mat img = cv::imread(files[i].string(), cv::IMREAD_GRAYSCALE);
     const std::string label = files[i].filename().string();
     if (img.empty()) {

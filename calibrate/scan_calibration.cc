@@ -231,7 +231,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   std::vector<Detection> det(size_t(nc) * ns);
   {
     Progress progress("target detection", int64_t(nc) * ns);
-    ParallelFor(int64_t(nc) * ns, [&](int64_t i, int) {
+    ParallelFor(int64_t(nc) * ns, [&](int64_t i) {
       const int c = int(i % nc), s = int(i / nc);
       const std::string rel = fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s);
       Detection& d = det[i];

@@ -7,3 +7,5 @@ target_link_libraries(srf_core PUBLIC
   yaml-cpp::yaml-cpp nlohmann_json::nlohmann_json CLI11::CLI11 Threads::Threads)
 # fs.cc's SHA-256; core/fs.h does not expose OpenSSL.
 target_link_libraries(srf_core PRIVATE OpenSSL::Crypto)
+# parallel.cc's loops; core/parallel.h does not expose TBB.
+target_link_libraries(srf_core PRIVATE TBB::tbb)

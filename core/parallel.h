@@ -1,71 +1,133 @@
 #pragma once
-// The one parallel loop of the project. Work [0, n) is cut into as many contiguous chunks as there
-// are threads, chunk t always goes to thread t, so any per-thread reduction is identical from run
-// to run for a given thread count (DESIGN.md section 3). Scratch is made once per thread, never in
-// the loop body.
+// The parallel loops of the project, run by oneTBB on at most ThreadCount() threads. The body
+// says which partition a loop gets:
 //
-//   ParallelFor(n, [&](int64_t i, int thread) { out[i] = f(in[i]); });
-//   ParallelForWithScratch<Buffers>(n, [&](Buffers& s, int64_t i, int thread) { ... });
+//   ParallelFor(n, [&](int64_t i) { out[i] = f(in[i]); });
+//     Independent items, work stealing: any thread runs any item, so the body must not depend on
+//     which one does (it writes out[i], or files of its own; nothing it shares with other items).
 //
-// An exception thrown by a body stops the other threads at their next item and is rethrown.
+//   ParallelFor(n, [&](int64_t i, int chunk) { partial[chunk] += g(i); });
+//   ParallelForWithScratch<Buffers>(n, [&](Buffers& s, int64_t i, int chunk) { ... });
+//   ParallelForChunks(n, [&](int64_t begin, int64_t end, int chunk) { ... });
+//     A static partition: [0, n) is cut into NumChunks(n) contiguous chunks (ChunkRange), chunk c
+//     always gets the same items in the same order, so any per-chunk reduction is identical from
+//     run to run for a given thread count. The chunk index is not a thread's: one thread may run
+//     two chunks one after the other. Scratch is made once per chunk, never in the loop body.
+//
+// An exception thrown by a body stops the loop: the other threads stop at their next item
+// (ParallelForChunks, whose body is a whole chunk: at their next chunk) and the call rethrows the
+// first exception, with its own type. A loop inside another loop's body shares the threads (no
+// thread is started per call); while it waits it runs only its own items, never its caller's.
+// SetThreadCount is not to be called while a loop runs.
 
 #include <atomic>
 #include <cstdint>
-#include <exception>
-#include <functional>
-#include <mutex>
-#include <thread>
-#include <vector>
+#include <memory>
+#include <type_traits>
 
 namespace srf {
 
-// Threads used by ParallelFor; 0 (the default) means all hardware threads. Set from --threads.
+// Threads used by the loops; 0 (the default) means all hardware threads. Set from --threads.
 void SetThreadCount(int threads);
 int ThreadCount();
 
 // Number of chunks used for n items: min(ThreadCount(), n), at least 1.
 int NumChunks(int64_t n);
 
-template <typename Body>
-void ParallelForChunks(int64_t n, Body&& body /* (int64_t begin, int64_t end, int thread) */) {
-  if (n <= 0) return;
-  const int chunks = NumChunks(n);
-  if (chunks == 1) {
-    body(int64_t(0), n, 0);
-    return;
-  }
-  std::exception_ptr error;
-  std::mutex error_mu;
-  std::vector<std::thread> threads;
-  threads.reserve(chunks - 1);
-  auto run = [&](int t) {
-    const int64_t begin = n * t / chunks, end = n * (t + 1) / chunks;
-    try {
-      body(begin, end, t);
-    } catch (...) {
-      std::lock_guard lock(error_mu);
-      if (!error) error = std::current_exception();
-    }
-  };
-  for (int t = 1; t < chunks; ++t) threads.emplace_back(run, t);
-  run(0);
-  for (auto& th : threads) th.join();
-  if (error) std::rethrow_exception(error);
+// Items [begin, end) of a loop.
+struct IndexRange {
+  int64_t begin = 0, end = 0;
+};
+
+// Chunk `chunk` (0 <= chunk < NumChunks(n)) of the static partition of [0, n):
+// [n chunk / C, n (chunk + 1) / C) with C = NumChunks(n); chunk sizes differ by one at most.
+IndexRange ChunkRange(int64_t n, int chunk);
+
+namespace detail {
+
+inline IndexRange ChunkOf(int64_t n, int chunks, int chunk) {
+  return {n * chunk / chunks, n * (chunk + 1) / chunks};
 }
 
+// A borrowed range body (begin, end, chunk), called on the loop's threads; its callable outlives
+// the loop.
+class RangeRef {
+ public:
+  template <typename F>
+  explicit RangeRef(F& f)
+      : callable_(std::addressof(f)), call_([](void* c, int64_t begin, int64_t end, int chunk) {
+          (*static_cast<F*>(c))(begin, end, chunk);
+        }) {}
+  void operator()(int64_t begin, int64_t end, int chunk) const {
+    call_(callable_, begin, end, chunk);
+  }
+
+ private:
+  void* callable_;
+  void (*call_)(void*, int64_t, int64_t, int);
+};
+
+// range(ChunkOf(n, chunks, c), c) for every chunk c, one task per chunk (static partition).
+// A range that throws sets *stop; chunks not started by then are skipped.
+void RunChunks(int64_t n, int chunks, RangeRef range, std::atomic<bool>* stop);
+// range(begin, end, -1) over subranges that cover [0, n) once, split by work stealing.
+void RunStealing(int64_t n, RangeRef range, std::atomic<bool>* stop);
+
+// The loop over a range's items, which stops at the next item once another range has thrown.
+template <typename Item>
+void Items(int64_t begin, int64_t end, const std::atomic<bool>& stop, Item&& item) {
+  for (int64_t i = begin; i < end && !stop.load(std::memory_order_relaxed); ++i) item(i);
+}
+
+// range over the chunks of [0, n): on the calling thread when there is one chunk.
+template <typename Range>
+void Chunked(int64_t n, std::atomic<bool>* stop, Range& range) {
+  if (n <= 0) return;
+  const int chunks = NumChunks(n);
+  if (chunks == 1)
+    range(int64_t(0), n, 0);
+  else
+    RunChunks(n, chunks, RangeRef(range), stop);
+}
+
+}  // namespace detail
+
 template <typename Body>
-void ParallelFor(int64_t n, Body&& body /* (int64_t i, int thread) */) {
-  ParallelForChunks(n, [&](int64_t begin, int64_t end, int t) {
-    for (int64_t i = begin; i < end; ++i) body(i, t);
-  });
+void ParallelForChunks(int64_t n, Body&& body /* (int64_t begin, int64_t end, int chunk) */) {
+  std::atomic<bool> stop{false};
+  detail::Chunked(n, &stop, body);
+}
+
+// body(i) (work stealing) or body(i, chunk) (static partition), as the header describes.
+template <typename Body>
+void ParallelFor(int64_t n, Body&& body) {
+  constexpr bool kByChunk = std::is_invocable_v<Body&, int64_t, int>;
+  static_assert(kByChunk || std::is_invocable_v<Body&, int64_t>,
+                "ParallelFor's body takes (int64_t i) or (int64_t i, int chunk)");
+  std::atomic<bool> stop{false};
+  if constexpr (kByChunk) {
+    auto range = [&](int64_t begin, int64_t end, int chunk) {
+      detail::Items(begin, end, stop, [&](int64_t i) { body(i, chunk); });
+    };
+    detail::Chunked(n, &stop, range);
+  } else {
+    auto range = [&](int64_t begin, int64_t end, int) { detail::Items(begin, end, stop, body); };
+    if (n <= 0) return;
+    if (n == 1 || ThreadCount() == 1)
+      range(0, n, 0);
+    else
+      detail::RunStealing(n, detail::RangeRef(range), &stop);
+  }
 }
 
 template <typename Scratch, typename Body>
-void ParallelForWithScratch(int64_t n, Body&& body /* (Scratch&, int64_t i, int thread) */) {
-  ParallelForChunks(n, [&](int64_t begin, int64_t end, int t) {
+void ParallelForWithScratch(int64_t n, Body&& body /* (Scratch&, int64_t i, int chunk) */) {
+  std::atomic<bool> stop{false};
+  auto range = [&](int64_t begin, int64_t end, int chunk) {
     Scratch scratch{};
-    for (int64_t i = begin; i < end; ++i) body(scratch, i, t);
-  });
+    detail::Items(begin, end, stop, [&](int64_t i) { body(scratch, i, chunk); });
+  };
+  detail::Chunked(n, &stop, range);
 }
 
 }  // namespace srf

@@ -258,7 +258,7 @@ FrameRenderer::~FrameRenderer() = default;
 void FrameRenderer::ComputeDirectionMaps(const Warp& warp) {
   const int64_t n = scene_.surfels.size();
   normal_.resize(3, n);
-  ParallelFor(n, [&](int64_t i, int) {
+  ParallelFor(n, [&](int64_t i) {
     normal_.col(i) = frames_.AcqFromObject(i).transpose() * scene_.n0.col(i);
   });
   if (mapping_ == DirectionMapping::kRigidL) {
@@ -266,7 +266,7 @@ void FrameRenderer::ComputeDirectionMaps(const Warp& warp) {
     return;
   }
   direction_map_.resize(9, n);
-  ParallelFor(n, [&](int64_t i, int) {
+  ParallelFor(n, [&](int64_t i) {
     Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
     if (mapping_ == DirectionMapping::kInverseJacobian) {
       // J = (u, v, w) R0ᵀ with w = (Ψ(p0 + ε n0) − Ψ(p0 − ε n0)) / 2ε, as eq. 6 for u and v.

@@ -170,7 +170,7 @@ void MapDirections(const ImpostorFrames& frames, std::span<const int64_t> surfel
                    const Eigen::Matrix3Xd& in_object, Eigen::Matrix3Xd* in_acq) {
   CHECK(int64_t(surfel.size()) == in_object.cols());
   in_acq->resize(3, in_object.cols());
-  ParallelFor(in_object.cols(), [&](int64_t k, int) {
+  ParallelFor(in_object.cols(), [&](int64_t k) {
     in_acq->col(k) = frames.AcqFromObject(surfel[k]) * in_object.col(k);
   });
 }

@@ -123,7 +123,7 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
       SortKeys(keys_.data() + a, b - a, max_key, &radix_scratch_[t]);
     });
     sorted_.resize(n);
-    ParallelFor(n, [&](int64_t j, int) { sorted_[j] = ops[uint32_t(keys_[j])]; });
+    ParallelFor(n, [&](int64_t j) { sorted_[j] = ops[uint32_t(keys_[j])]; });
     ops.swap(sorted_);
   }
 

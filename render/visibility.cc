@@ -64,8 +64,8 @@ SurfelVisibility SurfelVisibility::FromDepthMaps(const CalibratedRig& rig,
     const Eigen::Vector3d centre = cam_from_acq.Center();
     const int bit = v & 63;
     const auto word = size_t(v >> 6);
-    // Each surfel's words are written by one thread only (chunks are disjoint), one view at a time.
-    ParallelFor(p0.cols(), [&](int64_t s, int) {
+    // Each surfel's words are written by its own item only, one view at a time.
+    ParallelFor(p0.cols(), [&](int64_t s) {
       const Eigen::Vector3d p = p0.col(s);
       const Eigen::Vector3d x = cam_from_acq * p;
       Eigen::Vector2d uv;

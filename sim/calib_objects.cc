@@ -46,7 +46,7 @@ std::shared_ptr<const std::vector<Eigen::Vector3d>> PixelRays(const CameraIntrin
       if (same(c)) return rays;
   }
   auto rays = std::make_shared<std::vector<Eigen::Vector3d>>(size_t(camera.width) * camera.height);
-  ParallelFor(camera.height, [&](int64_t y, int) {
+  ParallelFor(camera.height, [&](int64_t y) {
     for (int x = 0; x < camera.width; ++x)
       (*rays)[size_t(y) * camera.width + x] =
           camera.Unproject(Eigen::Vector2d(x, double(y))).normalized();
@@ -120,7 +120,7 @@ Image RenderTarget(const CameraIntrinsics& camera, const Rigid3d& cam_from_acq,
     return true;
   };
   constexpr double kOffsets[2] = {-0.25, 0.25};
-  ParallelFor(h, [&](int64_t y, int) {
+  ParallelFor(h, [&](int64_t y) {
     for (int x = 0; x < w; ++x) {
       const Eigen::Vector3d& r = rays[size_t(y) * w + x];
       Eigen::Vector3d ddx, ddy;
@@ -198,7 +198,7 @@ Image RenderMirrorSphere(const CameraIntrinsics& camera, const Rigid3d& cam_from
   const Eigen::Vector3d c_dir = c_cam / dist;
   const double alpha = std::asin(radius / dist);
   const Eigen::Vector3f mirror = Eigen::Vector3f::Constant(kMirrorReflectance * room_radiance);
-  ParallelFor(h, [&](int64_t y, int) {
+  ParallelFor(h, [&](int64_t y) {
     for (int x = 0; x < w; ++x) {
       const Eigen::Vector3d& r = rays[size_t(y) * w + x];
       Eigen::Vector3d ddx, ddy;

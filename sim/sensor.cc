@@ -202,7 +202,7 @@ cv::Mat Sensor::ExposeRaw(const Image& radiance, double exposure_s, double gain_
   }
   const int channels = (mono || bayer) ? 1 : 3;
   cv::Mat dn(h, w, CV_MAKETYPE(CV_32F, channels));
-  ParallelFor(h, [&](int64_t y, int) {
+  ParallelFor(h, [&](int64_t y) {
     Rng rng(MixSeed(seed, uint64_t(y)));
     float* out = dn.ptr<float>(int(y));
     for (int x = 0; x < w; ++x) {

@@ -352,7 +352,7 @@ struct Tracer::Impl {
     r->x.resize(n);
     r->y.resize(n);
     r->z.resize(n);
-    ParallelFor(c.height, [&](int64_t y, int) {
+    ParallelFor(c.height, [&](int64_t y) {
       for (int x = 0; x < c.width; ++x)
         for (int s = 0; s < spp; ++s) {
           const size_t i = (size_t(y) * c.width + x) * spp + s;
@@ -506,7 +506,7 @@ void Tracer::TraceView(const CameraIntrinsics& camera, const Rigid3d& cam_from_a
   const Eigen::Matrix3d rot = acq_from_cam.RotationMatrix();
   const Impl& impl = *impl_;
   const auto rays = impl_->RaysFor(camera, spp);
-  ParallelFor(h, [&](int64_t y, int) {
+  ParallelFor(h, [&](int64_t y) {
     RTCIntersectContext ctx;
     for (int x = 0; x < w; ++x) {
       int hits = 0;
@@ -600,7 +600,7 @@ void ShadeSamples(const Tracer::Impl& impl, const Scene& scene, const ViewGeomet
                   const Eigen::Vector3f& intensity, float* rgb, Light&& light) {
   const Eigen::Vector3d c = v.camera_center_in_acq;
   const float inv_spp = 1.f / v.spp;
-  ParallelFor(v.height, [&](int64_t y, int) {
+  ParallelFor(v.height, [&](int64_t y) {
     RTCIntersectContext ctx;
     for (int x = 0; x < v.width; ++x) {
       Eigen::Vector3f sum = Eigen::Vector3f::Zero();

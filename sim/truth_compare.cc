@@ -97,7 +97,7 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   // A sample near the rim of its pixel rounds to the next pixel, diagonally at most sqrt 2 away.
   constexpr double kTolerancePx = 1.5;
   std::vector<double> distance(truth_points.size(), 0.0);
-  ParallelFor(int64_t(truth_points.size()), [&](int64_t i, int) {
+  ParallelFor(int64_t(truth_points.size()), [&](int64_t i) {
     double worst = 0;
     for (int v = 0; v < rig.NumViews(); ++v) {
       const CameraIntrinsics& K = rig.Intrinsics(v);
