@@ -14,7 +14,8 @@ endif()
 
 # Micro-benchmarks (Google Benchmark). Whole-stage run time against error is
 # `srf bench` (the srf_bench library above). Run: out/bench/srf_micro_bench --benchmark_out=FILE.json
-add_executable(srf_micro_bench core_bench.cc)
+# parallel_bench.cc: core/parallel.h's loops against the loop they replaced, side by side.
+add_executable(srf_micro_bench core_bench.cc parallel_bench.cc)
 target_link_libraries(srf_micro_bench PRIVATE srf_core opencv_calib3d benchmark::benchmark benchmark::benchmark_main)
 
 # SHA-256 of a 1 GB file: the old scalar implementation against OpenSSL, side by side.
