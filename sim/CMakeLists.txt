@@ -6,6 +6,8 @@ add_library(srf_sim
   truth_scan.cc calib_objects.cc target_captures.cc truth_compare.cc)
 target_link_libraries(srf_sim PUBLIC srf_core srf_hw embree opencv_imgproc opencv_imgcodecs
                       PkgConfig::ARAVIS)
+# nanoflann (header-only) for truth_compare.cc's nearest true point; no nanoflann type in a header.
+target_link_libraries(srf_sim PRIVATE nanoflann::nanoflann)
 # Where bare scene names resolve when the rig file sits outside configs/rigs (a scan folder).
 target_compile_definitions(srf_sim PRIVATE SRF_CONFIG_DIR="${CMAKE_SOURCE_DIR}/configs")
 add_subdirectory(devices)

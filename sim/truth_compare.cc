@@ -1,12 +1,11 @@
 #include "sim/truth_compare.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <unordered_map>
 #include <vector>
 
 #include <fmt/format.h>
+#include <nanoflann.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
@@ -16,48 +15,37 @@
 namespace srf::sim {
 namespace {
 
-// Points binned in a uniform grid of cell g; Nearest searches the 27 cells around a query, so
-// it finds every point within g.
-class PointGrid {
+// The nearest of a set of points (nanoflann's k-d tree over them).
+class NearestPoint {
  public:
-  PointGrid(const std::vector<Eigen::Vector3d>& points, double g) : points_(points), g_(g) {
-    for (size_t i = 0; i < points.size(); ++i) cells_[Key(points[i])].push_back(int64_t(i));
+  explicit NearestPoint(const std::vector<Eigen::Vector3d>& points)
+      : cloud_{&points}, index_(3, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+    index_.buildIndex();
   }
-  // Index of the nearest point within g (-1 when none) and its squared distance.
-  int64_t Nearest(const Eigen::Vector3d& p, double* d2) const {
-    const Key3 c = Cell(p);
-    int64_t best = -1;
-    double bd = g_ * g_;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = cells_.find(Pack({c[0] + dx, c[1] + dy, c[2] + dz}));
-          if (it == cells_.end()) continue;
-          for (int64_t q : it->second) {
-            const double d = (points_[q] - p).squaredNorm();
-            if (d < bd) bd = d, best = q;
-          }
-        }
-    *d2 = bd;
-    return best;
+  NearestPoint(const NearestPoint&) = delete;  // the index holds the address of cloud_
+  NearestPoint& operator=(const NearestPoint&) = delete;
+  // The squared distance from p to the nearest point (the set is not empty).
+  double Distance2(const Eigen::Vector3d& p) const {
+    uint32_t index = 0;
+    double d2 = 0;
+    index_.knnSearch(p.data(), 1, &index, &d2);
+    return d2;
   }
 
  private:
-  using Key3 = std::array<int64_t, 3>;
-  Key3 Cell(const Eigen::Vector3d& p) const {
-    return {int64_t(std::floor(p.x() / g_)), int64_t(std::floor(p.y() / g_)),
-            int64_t(std::floor(p.z() / g_))};
-  }
-  static uint64_t Pack(const Key3& k) {
-    // 21 bits per axis: cells of a millimetre cover +-1 km.
-    auto u = [](int64_t v) { return uint64_t(v + (int64_t(1) << 20)) & ((uint64_t(1) << 21) - 1); };
-    return u(k[0]) | (u(k[1]) << 21) | (u(k[2]) << 42);
-  }
-  uint64_t Key(const Eigen::Vector3d& p) const { return Pack(Cell(p)); }
-
-  const std::vector<Eigen::Vector3d>& points_;
-  double g_;
-  std::unordered_map<uint64_t, std::vector<int64_t>> cells_;
+  struct Cloud {
+    const std::vector<Eigen::Vector3d>* points;
+    size_t kdtree_get_point_count() const { return points->size(); }
+    double kdtree_get_pt(size_t i, size_t d) const { return (*points)[i][Eigen::Index(d)]; }
+    template <class Box>
+    bool kdtree_get_bbox(Box&) const {
+      return false;
+    }
+  };
+  Cloud cloud_;
+  nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3,
+                                      uint32_t>
+      index_;
 };
 
 }  // namespace
@@ -128,15 +116,22 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   std::vector<double> radii(surfels.radius.data(), surfels.radius.data() + surfels.size());
   std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
   out.reach_m = 4 * radii[radii.size() / 2];
-  const PointGrid truth_grid(truth_points, out.reach_m);
+  // A surfel farther than the reach from every true point sits over a concavity the hull cannot
+  // follow; it is counted, not averaged.
   double sum = 0;
   int64_t near = 0;
-  for (int64_t i = 0; i < surfels.size(); ++i) {
-    double d2 = 0;
-    if (truth_grid.Nearest(surfels.p0.col(i), &d2) >= 0)
-      sum += std::sqrt(d2), ++near;
-    else
-      ++out.surfels_far;
+  if (truth_points.empty()) {
+    out.surfels_far = surfels.size();
+  } else {
+    const NearestPoint nearest(truth_points);
+    const double reach2 = out.reach_m * out.reach_m;
+    for (int64_t i = 0; i < surfels.size(); ++i) {
+      const double d2 = nearest.Distance2(surfels.p0.col(i));
+      if (d2 < reach2)
+        sum += std::sqrt(d2), ++near;
+      else
+        ++out.surfels_far;
+    }
   }
   out.surfel_mean_m = near ? sum / double(near) : 0;
   return out;
