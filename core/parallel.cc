@@ -3,7 +3,6 @@
 #include <pthread.h>
 
 #include <algorithm>
-#include <map>
 #include <mutex>
 #include <thread>
 
@@ -31,14 +30,14 @@ size_t DefaultThreadStack() {
   return bytes;
 }
 
-// One arena per thread count used, kept for the process (an idle arena holds no thread; the
-// worker threads are TBB's, shared by all arenas). TBB's worker pool has default_concurrency()
-// threads; a larger count raises it, so that --threads above the hardware threads still gets
-// its threads. A smaller count never lowers it: other users of TBB in the process (Embree's
-// builders) keep their default.
-class Arenas {
+// What TBB is told once for all arenas: the worker threads' stack, and a worker pool large
+// enough for the largest thread count asked for. TBB's pool has default_concurrency() threads; a
+// larger count raises it, so that --threads above the hardware threads still gets its threads. A
+// smaller count never lowers it: other users of TBB in the process (Embree's builders) keep
+// their default.
+class Controls {
  public:
-  tbb::task_arena& For(int threads) {
+  void Prepare(int threads) {
     std::lock_guard lock(mu_);
     if (!stack_) {
       const size_t bytes = DefaultThreadStack();
@@ -47,39 +46,64 @@ class Arenas {
             std::make_unique<tbb::global_control>(tbb::global_control::thread_stack_size, bytes);
     }
     if (threads > tbb::info::default_concurrency() && threads > raised_) {
-      parallelism_.reset();  // two controls of one setting: the smallest would apply
+      parallelism_.reset();  // of two controls of one setting the smallest would apply
       parallelism_ = std::make_unique<tbb::global_control>(
           tbb::global_control::max_allowed_parallelism, size_t(threads));
       raised_ = threads;
     }
-    std::unique_ptr<tbb::task_arena>& arena = arenas_[threads];
-    if (!arena) arena = std::make_unique<tbb::task_arena>(threads);
-    return *arena;
   }
 
  private:
   std::mutex mu_;
-  std::map<int, std::unique_ptr<tbb::task_arena>> arenas_;
   std::unique_ptr<tbb::global_control> stack_, parallelism_;
   int raised_ = 0;
 };
 
-Arenas& AllArenas() {
-  static auto* arenas = new Arenas;  // never destroyed: loops may run during static teardown
-  return *arenas;
+Controls& GlobalControls() {
+  static auto* controls = new Controls;  // never destroyed: a thread may start a loop at exit
+  return *controls;
 }
 
-// Runs f in the arena of ThreadCount() threads. Isolated: while f waits for its tasks, this
-// thread runs only f's, never a task of a loop it is nested in (whose per-chunk state this
-// thread is in the middle of using).
+// Each thread that starts a loop has an arena of its own, of ThreadCount() threads, which it
+// joins for the loop: its loop always runs at least on itself, as a loop that started its own
+// threads did, however many other threads run loops (capture's camera, merge and simulated
+// camera threads do at once). Sharing one arena, a caller would wait for a free slot or behind
+// other loops' tasks. The workers are TBB's pool, shared by all arenas.
+struct ThreadArena {
+  int threads = 0;
+  std::unique_ptr<tbb::task_arena> arena;
+};
+thread_local ThreadArena t_arena;
+// Above 0 while this thread runs a range of a loop: a loop started there is nested, and runs in
+// the arena the thread is in.
+thread_local int t_depth = 0;
+
+// Runs f in the loop's arena. Isolated: while f waits for its tasks, this thread runs only f's,
+// never a task of a loop it is nested in (whose per-chunk state it is in the middle of using).
 template <typename F>
 void InArena(F&& f) {
-  AllArenas().For(ThreadCount()).execute([&] { tbb::this_task_arena::isolate(f); });
+  if (t_depth > 0) {
+    tbb::this_task_arena::isolate(f);
+    return;
+  }
+  const int threads = ThreadCount();
+  if (!t_arena.arena || t_arena.threads != threads) {
+    GlobalControls().Prepare(threads);
+    t_arena.arena = std::make_unique<tbb::task_arena>(threads);
+    t_arena.threads = threads;
+  }
+  t_arena.arena->execute([&] { tbb::this_task_arena::isolate(f); });
 }
 
 // A range that throws stops the loop's other ranges at their next item.
 void Guarded(const detail::RangeRef& range, int64_t begin, int64_t end, int chunk,
              std::atomic<bool>* stop) {
+  struct Depth {
+    Depth() { ++t_depth; }
+    ~Depth() { --t_depth; }
+    Depth(const Depth&) = delete;
+    Depth& operator=(const Depth&) = delete;
+  } depth;
   try {
     range(begin, end, chunk);
   } catch (...) {

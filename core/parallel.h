@@ -16,9 +16,11 @@
 //
 // An exception thrown by a body stops the loop: the other threads stop at their next item
 // (ParallelForChunks, whose body is a whole chunk: at their next chunk) and the call rethrows the
-// first exception, with its own type. A loop inside another loop's body shares the threads (no
-// thread is started per call); while it waits it runs only its own items, never its caller's.
-// SetThreadCount is not to be called while a loop runs.
+// first exception, with its own type. No thread is started per call: TBB's worker threads serve
+// every loop, and the thread that calls a loop always runs it too, whatever other threads' loops
+// keep the workers busy. A loop inside another loop's body runs on that loop's threads; while
+// it waits it runs only its own items, never its caller's. SetThreadCount is not to be called
+// while a loop runs.
 
 #include <atomic>
 #include <cstdint>

@@ -1,6 +1,7 @@
 #include "core/parallel.h"
 
 #include <atomic>
+#include <chrono>
 #include <mutex>
 #include <numeric>
 #include <set>
@@ -175,6 +176,37 @@ TEST(Parallel, NestedLoopsCoverEveryItemAndKeepTheirChunks) {
     });
   EXPECT_TRUE(std::all_of(hits.begin(), hits.end(), [](int h) { return h == 1; }));
   EXPECT_EQ(partial, again);
+  SetThreadCount(0);
+}
+
+// A loop started by one thread while another thread's loop keeps every thread of its own busy
+// runs anyway, on its own thread at least (capture's camera threads run loops while the merge
+// runs its own): the busy loop's items wait for it, for 20 s at the most.
+TEST(Parallel, ALoopOfAnotherThreadRunsWhileOneKeepsItsThreadsBusy) {
+  SetThreadCount(2);
+  std::atomic<bool> other_done{false}, timed_out{false};
+  std::thread busy([&] {
+    ParallelFor(4, [&](int64_t) {
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (!other_done.load()) {
+        if (std::chrono::steady_clock::now() > deadline) {
+          timed_out = true;
+          return;
+        }
+        std::this_thread::yield();
+      }
+    });
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the busy loop has started
+  std::vector<int> hits(1000, 0);
+  std::thread other([&] {
+    ParallelFor(1000, [&](int64_t i) { ++hits[size_t(i)]; });
+    other_done = true;
+  });
+  other.join();
+  busy.join();
+  EXPECT_FALSE(timed_out.load());
+  EXPECT_TRUE(std::all_of(hits.begin(), hits.end(), [](int h) { return h == 1; }));
   SetThreadCount(0);
 }
 
