@@ -1,5 +1,5 @@
 #pragma once
-// Adaptive exposure brackets (DESIGN.md 5.3): meter, then choose the fewest exposure times such
+// Adaptive exposure brackets: meter, then choose the fewest exposure times such
 // that every sample (pixel and channel) that matters is well exposed in at least one of them.
 //
 // With the camera's response g = ln f^-1 (acquire/hdr.h), a sample of radiance E is well exposed

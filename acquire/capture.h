@@ -1,5 +1,5 @@
 #pragma once
-// The capture (DESIGN.md 5.3, issue 5): runs a plan (acquire/plan.h) on a rig's devices and
+// The capture (ARCHITECTURE.md section 7): runs a plan (acquire/plan.h) on a rig's devices and
 // writes the scan folder's capture files (docs/FORMATS.md, "The scan folder's files").
 //
 // Pipeline: three threads with bounded queues between them, so the devices set the pace.

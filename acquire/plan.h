@@ -1,5 +1,5 @@
 #pragma once
-// The capture plan (DESIGN.md 5.3): what will be captured, in which order, how much data it
+// The capture plan: what will be captured, in which order, how much data it
 // makes and how long the devices will take.
 //
 // Order: the background pass (object absent: per table step, one plate with every lamp on, and

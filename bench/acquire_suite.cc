@@ -71,9 +71,9 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   AddBreakdown(tag + ", fixed", f, rep);
   AddBreakdown(tag + ", adaptive", a, rep);
   rep->AddTarget(tag + ": software share of capture time, fixed bracket + raw", Share(f), "%",
-                 "<=", 5, "issue 5");
+                 "<=", 5, "capture target");
   rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
-                 "issue 5");
+                 "capture target");
   rep->AddFigure(tag + ": exposures, fixed four", double(f.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (taken)", double(a.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (merged)", double(a.exposures_kept), "exposures");
@@ -91,15 +91,15 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   });
   const Accuracy cv = OpenCvAccuracy(fscan);
   rep->AddTarget(tag + ": median relative radiance error, well-exposed object samples", ours.well,
-                 "", "<=", 0.02, "issue 5");
+                 "", "<=", 0.02, "capture target");
   rep->AddFigure(tag + ": median relative radiance error, other object samples", ours.other, "");
   rep->AddTarget(tag + ": median relative radiance error, adaptive, well exposed", ad.well, "",
-                 "<=", 0.02, "issue 5");
+                 "<=", 0.02, "capture target");
   rep->AddFigure(tag + ": median relative radiance error, OpenCV Debevec, well exposed", cv.well,
                  "");
   rep->AddFigure(tag + ": median relative radiance error, OpenCV Debevec, others", cv.other, "");
   rep->AddTarget(tag + ": radiance error ours / OpenCV Debevec", ours.well / cv.well, "x", "<=", 1,
-                 "issue 5");
+                 "capture target");
 
   // Merge throughput on one object bracket of camera 0, on the 8-bit data OpenCV takes.
   nlohmann::json line;

@@ -3,7 +3,7 @@
 // Run: out/bench/srf_build_bench --benchmark_out=build_bench.json
 //
 // Compression is counted in stored blocks per second. Decoding follows the renderer's sorted
-// shading operations (DESIGN.md 5.6): many pixels of one block under one lamp combination, then
+// shading operations (render/shading.h): many pixels of one block under one lamp combination, then
 // the next block; counted in pixel lookups per second.
 
 #include <random>

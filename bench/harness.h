@@ -1,7 +1,7 @@
 #pragma once
 // `srf bench`: whole-stage benchmarks that measure run time against error and write one results
-// file (DESIGN.md section 6). A suite measures figures (a value with its unit) and checks
-// targets (a figure against the bound a stage issue names, with `met`). Timings are medians of
+// file (ARCHITECTURE.md section 12). A suite measures figures (a value with its unit) and checks
+// targets (a figure against a bound, with `met`). Timings are medians of
 // repeated runs; a comparison with a baseline (OpenCV, a brute-force method) is a ratio of
 // medians measured side by side in the same process, never against a number from another run.
 //
@@ -40,7 +40,7 @@ struct Target {
   std::string name, unit, op;  // op: "<=" or ">="
   double value = 0, target = 0;
   bool met = false;
-  std::string source;  // the issue or document that sets it
+  std::string source;  // what sets the bound: the paper, a stage's target, a property
 };
 
 class SuiteReport {

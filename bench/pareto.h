@@ -1,5 +1,5 @@
 #pragma once
-// Run time against error (issue 9 item 3): the Pareto front of measured settings and its plot.
+// Run time against error: the Pareto front of measured settings and its plot.
 // A setting is on the front when no other setting is at least as fast and at least as accurate
 // in every error measured, and strictly better in one of them. Two errors may be measured: the
 // error of each frame and the temporal error (of the change from one frame to the next, which

@@ -1,5 +1,5 @@
 #pragma once
-// The renderer's doll-scale speed workload on synthetic data (DESIGN.md 6: ~530k surfels, 432
+// The renderer's doll-scale speed workload on synthetic data (the paper's doll: ~530k surfels, 432
 // views, 60 lamps, 5 point lights, 512x512), shared by `srf bench --suite render --doll` (the
 // figures and targets) and srf_render_bench's BM_DollFrame (a frame in a loop, for profiling).
 // Synthetic because speed does not depend on the reflectance values: a convex sphere of the

@@ -75,7 +75,7 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
   rep->AddFigure(name + ": SSIM on object pixels", ssim, "");
 }
 
-// Issue 9 item 3: run time against error over the settings that cost time (views and lamps
+// Run time against error over the settings that cost time (views and lamps
 // blended, the splat cut-off). The errors come from a short animation of novel views under a
 // moving novel point light on the small rig's scan, against the simulator's truth: the error of
 // each frame and the temporal error (of the change between consecutive frames, where popping
@@ -228,7 +228,7 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
                        db(points[i].temporal_error), "dB");
       }
     rep->AddTarget(fmt::format("trade-off: preset {} lies on the Pareto front", name),
-                   found && on_front ? 1 : 0, "", ">=", 1, "issue 9");
+                   found && on_front ? 1 : 0, "", ">=", 1, "render trade-off target");
   }
   if (!o.out_dir.empty()) {
     const std::string what =
@@ -252,7 +252,8 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
 
 TradeOff AccuracyPart(SuiteReport* rep) {
   TradeOff sweep;
-  // The small reference rig (DESIGN.md 6): 72 views, 24 lamp directions, 256×256, the doll.
+  // The small reference rig (configs/rigs/sim-small.yaml): 72 views, 24 lamp directions, 256×256,
+  // the doll.
   const std::string yaml = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
   Rig rig = ParseRig(YAML::Load(yaml), "bench-rig.yaml");
   rig.source = fs::path(SRF_SOURCE_DIR) / "configs/rigs/bench-rig.yaml";
@@ -293,7 +294,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     r.Render(f, &img);
     const Image truth = world->RenderView(cam, step, lamp, false, &alpha);
     AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "issue 8");
+                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "render target");
   }
   // 2. A novel view (between two cameras and two table steps) under a novel point light.
   {
@@ -315,7 +316,8 @@ TradeOff AccuracyPart(SuiteReport* rep) {
       Image img;
       r.Render(f, &img);
       AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "issue 8");
+                  render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0,
+                  "render target");
     }
     // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
     // views, the light ±20°, over 8 frames.
@@ -358,7 +360,8 @@ TradeOff AccuracyPart(SuiteReport* rep) {
       Image img;
       const FrameStats st = r.Render(f, &img);
       AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0, "issue 8");
+                  render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0,
+                  "render target");
       if (preset == "balanced")
         rep->AddFigure("sinusoidal warp: impostor fall-backs",
                        double(st.impostor.surfels - st.impostor.regular), "surfels");
@@ -481,7 +484,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
           continue;
         }
         rep->AddTarget(fmt::format("{}: L minus {} on the braid, lit pixels", wname, mapping),
-                       d_lit, "dB", ">=", 0, "issue 8 (L must be best)");
+                       d_lit, "dB", ">=", 0, "L must be best");
         rep->AddFigure(fmt::format("{}: L minus {} on the braid, shadowed pixels", wname, mapping),
                        d_shadow, "dB");
         rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping), d_object, "dB");
@@ -514,7 +517,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
     const std::vector<uint8_t> all(ia.pixels(), 1);
     rep->AddTarget("rigid invariance: PSNR moved against still",
                    std::min(200.0, render::testing::ObjectPsnr(ib, ia, all)), "dB", ">=", 50,
-                   "issue 8");
+                   "render target");
   }
   // 6. Stress: fold, collapse, mirror; a light on the surface; every view occluded for some
   //    surfels; object scales 1e-3 and 1e3.
@@ -543,7 +546,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
       relaxed += st.view_blend.relaxed;
     }
     rep->AddTarget("stress warps: non-finite pixels or colours", double(non_finite), "", "<=", 0,
-                   "issue 8");
+                   "render target");
     rep->AddFigure("stress warps: impostor fall-backs", double(fallbacks), "surfels");
     rep->AddFigure("stress warps: light skips (on or behind the surface)", double(light_skips),
                    "pairs");
@@ -602,7 +605,7 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     const std::string tag = fmt::format("preset {}", preset);
     if (std::string(preset) == "balanced") {
       rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 1.0,
-                     "issue 8 (doll scale with --doll)");
+                     "render target (doll scale with --doll)");
       // The machine is shared: CPU seconds of one more frame over all threads, and the load.
       const double cpu0 = ProcessCpuSeconds();
       r.Render(f, &img);
@@ -668,7 +671,7 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     rep->AddFigure("ULR brute force / indexed", tb / ti, "x");
   }
   rep->AddFigure("peak resident memory (reflectance file mapped)", PeakRssMiB(), "MiB");
-  rep->AddTarget("heap in use while rendering", heap, "MiB", "<=", 1024, "issue 8");
+  rep->AddTarget("heap in use while rendering", heap, "MiB", "<=", 1024, "render target");
   rep->AddFigure("visibility bits", double(scene.visibility.bytes()) / (1 << 20), "MiB");
   TradeOffTimes(o, scene, f, n, sweep, rep);
   scene.reflectance.reset();

@@ -1,6 +1,6 @@
 #pragma once
 // `srf report SCAN`: one static HTML page a person opens to see a scan — what each stage made and
-// how well (issue 9 item 7). Pictures rather than numbers where a person would rather look:
+// how well. Pictures rather than numbers where a person would rather look:
 // contact sheets of the captured views and background plates, the recovered response curves,
 // the calibration's residual plot, the silhouettes, the surfels seen from three sides, the
 // compression error maps, rendered frames, and the benchmark's tables and plots.

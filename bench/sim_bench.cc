@@ -1,4 +1,4 @@
-// The tracer's whole-rig benchmark (issue 3): renders every view under every lamp direction of
+// The tracer's whole-rig benchmark: renders every view under every lamp direction of
 // a simulated rig, the way a capture uses the simulator (primary hits traced once per view, then
 // one shade per lamp), and writes the timings to a JSON results file.
 //

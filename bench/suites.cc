@@ -87,9 +87,10 @@ void IntrinsicsSuite(const BenchOptions& o, SuiteReport* rep) {
   rep->AddFigure("RMS ours", ours.rms_px, "px");
   rep->AddFigure("RMS OpenCV", cv_rms, "px");
   rep->AddTarget("intrinsics RMS vs OpenCV, relative difference",
-                 std::abs(ours.rms_px / cv_rms - 1), "", "<=", 0.02, "issue 6");
+                 std::abs(ours.rms_px / cv_rms - 1), "", "<=", 0.02, "calibration target");
   rep->AddTarget("focal length vs OpenCV, relative difference",
-                 std::abs(ours.camera.fx() / K.at<double>(0, 0) - 1), "", "<=", 0.005, "issue 6");
+                 std::abs(ours.camera.fx() / K.at<double>(0, 0) - 1), "", "<=", 0.005,
+                 "calibration target");
 }
 
 // PCA compression on the synthetic textured, glossy sphere (tests/build/synthetic_reflectance.h).
@@ -118,9 +119,9 @@ void PcaSuite(const BenchOptions& o, SuiteReport* rep) {
     rep->AddFigure(tag + ": blocks per second", double(report.total.blocks) / t, "blocks/s");
     if (target == 0.01) {
       rep->AddTarget("compression ratio at the default error target", report.total.Ratio(), "x",
-                     ">=", 10, "issue 7 (paper: at least 10x)");
+                     ">=", 10, "paper: at least 10x");
       rep->AddTarget("blocks missing the error target", double(report.total.target_missed_blocks),
-                     "blocks", "<=", 0, "issue 7");
+                     "blocks", "<=", 0, "build target");
     }
   }
   rep->AddFigure("workload", double(views * lamps), "views x lamps (synthetic sphere)");
@@ -141,11 +142,10 @@ void ImpostorSuite(const BenchOptions& o, SuiteReport* rep) {
   rep->AddFigure("surfels", n, "surfels");
   rep->AddFigure("impostor frames per second", n / t, "surfels/s");
   rep->AddFigure("fall-backs", double(stats.surfels - stats.regular), "surfels");
-  rep->AddTarget("non-finite frames", double(stats.non_finite), "surfels", "<=", 0,
-                 "issue 8 (never a NaN)");
+  rep->AddTarget("non-finite frames", double(stats.non_finite), "surfels", "<=", 0, "never a NaN");
 }
 
-// The build stage on simulated rigs (issue 7): carving time against views x depth on the small
+// The build stage on simulated rigs: carving time against views x depth on the small
 // and the doll-scale rig, hull accuracy against the simulator's truth, and the compression and
 // decoding of a simulated small scan.
 struct TrueMasks {
@@ -236,7 +236,7 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
   const auto [out_true, worst_true] = Outside(hull, views, points);
   rep->AddFigure("doll: true surface points tested", double(points.size()), "points");
   rep->AddTarget("doll, true calibration: true surface points outside the hull", double(out_true),
-                 "points", "<=", 0, "issue 7 (a visual hull contains the object)");
+                 "points", "<=", 0, "a visual hull contains the object");
   const build::TriangleMeshF mesh = build::ExtractHullSurface(hull, views);
   const SurfelSet surfels = build::SampleSurfels(mesh, hull.CellSize());
   {
@@ -311,7 +311,7 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
     const double cells = sum / double(ss.size()) / shull.CellSize();
     rep->AddFigure("sphere: finest cell", shull.CellSize() * 1e3, "mm");
     rep->AddTarget("sphere: mean surfel distance to the true surface", cells, "finest cells",
-                   "<=", 1, "issue 7");
+                   "<=", 1, "build target");
     int outside = 0;
     const int n = 20000;
     const double golden = M_PI * (3 - std::sqrt(5.0));
@@ -323,7 +323,7 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
               Eigen::Vector3d(r * std::cos(golden * i), r * std::sin(golden * i), z));
     }
     rep->AddTarget("sphere, true calibration: surface points outside the hull", outside, "points",
-                   "<=", 0, "issue 7");
+                   "<=", 0, "build target");
     fs::remove_all(dir);
   }
 
@@ -367,9 +367,9 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
                      fmt::format("x at {:.2f} dB", report.views[v].Psnr()));
     rep->AddFigure("small scan: PSNR over all views' mask pixels", report.total.Psnr(), "dB");
     rep->AddTarget("small scan: compression ratio at the default error target",
-                   report.total.Ratio(), "x", ">=", 10, "issue 7 (paper: at least 10x)");
+                   report.total.Ratio(), "x", ">=", 10, "paper: at least 10x");
     rep->AddTarget("small scan: blocks missing the error target",
-                   double(report.total.target_missed_blocks), "blocks", "<=", 0, "issue 7");
+                   double(report.total.target_missed_blocks), "blocks", "<=", 0, "build target");
     rep->AddFigure("small scan: compression throughput", double(data.size()) / t, "views/s");
     rep->AddFigure("small scan: compression input rate", report.total.raw_bytes / t / 1e6,
                    "MB/s (float RGB)");
@@ -442,7 +442,7 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
   double doll_time = 0;
   CarvingTimes(once, "doll scale", doll.rig, doll.masks, {4, 1}, {6, 7, 8}, rep, &doll_time);
   rep->AddTarget("doll scale: carving 432 views at 256^3", doll_time, "s", "<=", 20,
-                 "issue 7 (2 cores)");
+                 "build target (2 cores)");
 }
 
 // The calibration stage on the simulated rig: target and sphere captures rendered through the
@@ -516,7 +516,8 @@ void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
   rep->AddFigure(tag + ": intrinsics time ratio ours / cv::calibrateCamera", t_ours / t_cv, "x");
   rep->AddFigure(tag + ": intrinsics RMS", ours.rms_px, "px");
   rep->AddTarget(tag + ": intrinsics focal error (20 hand-held views)",
-                 std::abs(ours.camera.fx() / truth2.fx() - 1), "", "<=", 0.001, "issue 6");
+                 std::abs(ours.camera.fx() / truth2.fx() - 1), "", "<=", 0.001,
+                 "calibration target");
 
   // The rig stage with every camera's intrinsics known (the rig BA measured on its own).
   const fs::path intr = base / "true_intrinsics";
@@ -538,9 +539,12 @@ void CalibrateScale(const BenchOptions& o, bool doll, SuiteReport* rep) {
   rep->AddFigure(tag + ": lamps (sphere, highlights, arm model)", res.lamps_s, "s");
   rep->AddFigure(tag + ": target views used", double(res.detected), "views");
   rep->AddFigure(tag + ": reprojection RMS", res.ba.rms_px, "px");
-  rep->AddTarget(tag + ": camera rotation error", e.rotation_deg, "deg", "<=", 0.05, "issue 6");
-  rep->AddTarget(tag + ": camera centre error", 1e3 * e.centre_m, "mm", "<=", 0.5, "issue 6");
-  rep->AddTarget(tag + ": lamp direction error", e.lamp_deg, "deg", "<=", 0.5, "issue 6");
+  rep->AddTarget(tag + ": camera rotation error", e.rotation_deg, "deg", "<=", 0.05,
+                 "calibration target");
+  rep->AddTarget(tag + ": camera centre error", 1e3 * e.centre_m, "mm", "<=", 0.5,
+                 "calibration target");
+  rep->AddTarget(tag + ": lamp direction error", e.lamp_deg, "deg", "<=", 0.5,
+                 "calibration target");
   fs::remove_all(base);
 }
 

@@ -1,4 +1,4 @@
-# srf_build: the build stage (DESIGN.md section 5.5): silhouettes, visual hull, surfels,
+# srf_build: the build stage: silhouettes, visual hull, surfels,
 # visibility, PCA compression of the reflectance images and the reflectance file (srf/), the
 # `srf build` steps and `srf verify`. Depends on core only.
 add_library(srf_build pca.cc reflectance_file.cc silhouette.cc hull.cc mesh_ply.cc

@@ -1,5 +1,5 @@
 #pragma once
-// The visual hull by octree carving (DESIGN.md 5.5), and its surface.
+// The visual hull by octree carving, and its surface.
 //
 // Each silhouette is turned into a signed distance sd(u) in pixels (negative inside the mask,
 // the boundary half-way between an inside and an outside pixel centre; exact Euclidean distance

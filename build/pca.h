@@ -1,5 +1,5 @@
 #pragma once
-// PCA compression of a view's reflectance images, after Matusik et al. (DESIGN.md section 5.5).
+// PCA compression of a view's reflectance images, after Matusik et al.
 //
 // Input: one view's HDR images under all L lamps (RGB float) and the view's object mask. The
 // image is cut into B x B blocks (edge blocks padded with zeros, which cost nothing: a zero

@@ -1,5 +1,5 @@
 #pragma once
-// Silhouettes of the object per view (DESIGN.md 5.5), from the difference to the background
+// Silhouettes of the object per view, from the difference to the background
 // plate, over every lamp of the view.
 //
 // The plate (background/<cam>/sSSS.exr) shows the empty table with every lamp on, so under a

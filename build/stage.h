@@ -1,5 +1,5 @@
 #pragma once
-// `srf build SCAN`: the build stage's steps on a calibrated scan (DESIGN.md 5.5), each a stage
+// `srf build SCAN`: the build stage's steps on a calibrated scan, each a stage
 // record in scan.json that is skipped when its options and inputs are unchanged and its outputs
 // intact (core/scan.h), unless forced:
 //

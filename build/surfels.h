@@ -1,5 +1,5 @@
 #pragma once
-// Surfels on the hull's surface (DESIGN.md 5.5): positions, normals, tangent frames stored as
+// Surfels on the hull's surface: positions, normals, tangent frames stored as
 // modified Rodrigues parameters (core/surfels.h), radii that close the surface, and reference
 // colours from the images.
 //

@@ -1,5 +1,5 @@
 #pragma once
-// Visibility per view (DESIGN.md 5.5): the depth along the camera's z axis of the nearest
+// Visibility per view: the depth along the camera's z axis of the nearest
 // surfel disc at each pixel (0 where no surfel), hull/visibility/<cam>/sSSS.exr (float Y). The
 // renderer's ULR drops a view whose depth at a point's pixel is clearly in front of the point.
 //

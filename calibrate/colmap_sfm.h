@@ -1,7 +1,7 @@
 #pragma once
 // `srf calibrate SCAN --method colmap`: COLMAP's structure from motion on the object images, a
-// second calibration aligned to the table frame and a check of ours on natural features
-// (DESIGN.md 5.4). COLMAP 3.8 is a program: every step runs through RunProcess (core/process.h),
+// second calibration aligned to the table frame and a check of ours on natural features.
+// COLMAP 3.8 is a program: every step runs through RunProcess (core/process.h),
 // CPU only (`--SiftExtraction.use_gpu 0 --SiftMatching.use_gpu 0`).
 //
 // The reference rig is calib/rig.json (the target calibration, or the simulator's truth), or the

@@ -1,5 +1,5 @@
 #pragma once
-// Lamp positions and directions from a mirror sphere (DESIGN.md 5.4).
+// Lamp positions and directions from a mirror sphere.
 //
 // The sphere (known radius R, nominal centre) stands on the table at step 0 and is captured once
 // per arm position and lamp by every camera, whose poses the rig adjustment has found.

@@ -1,5 +1,5 @@
 #pragma once
-// The turntable rig bundle adjustment (DESIGN.md 5.4): all cameras of the rig see a planar target
+// The turntable rig bundle adjustment: all cameras of the rig see a planar target
 // standing on the turntable at many table steps.
 //
 // Model. The acq frame turns with the table: origin on the table axis, z along it. At table step

@@ -1,5 +1,5 @@
 #pragma once
-// `srf calibrate SCAN`: the calibration stage of a scan folder (DESIGN.md 5.4, docs/FORMATS.md).
+// `srf calibrate SCAN`: the calibration stage of a scan folder (docs/FORMATS.md).
 //
 // Reads rig.yaml (the nominal rig: the start of every unknown), targets/target/<cam>/sSSS.exr
 // (the target at every table step) and targets/sphere/<cam>/aAA_lLL.exr (the mirror sphere at

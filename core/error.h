@@ -1,5 +1,6 @@
 #pragma once
-// The typed errors thrown at library boundaries (the second error tier, DESIGN.md section 3).
+// The typed errors thrown at library boundaries (ARCHITECTURE.md section 3; CHECK is the first
+// tier, for bugs).
 //
 //   InputError   bad input from outside: a file, a field, what was expected. Exit code 2.
 //   DeviceError  a device failed or timed out; names the device. Exit code 1.

@@ -1,7 +1,7 @@
 #pragma once
 // Rigid transforms and rotation storage.
 //
-// Naming (DESIGN.md section 3): a transform is dst_from_src and maps a point p_in_src to
+// Naming (ARCHITECTURE.md section 3): a transform is dst_from_src and maps a point p_in_src to
 // p_in_dst = dst_from_src * p_in_src. Composition reads right to left:
 //   cam_from_acq = cam_from_rig * rig_from_acq.
 //
@@ -71,7 +71,7 @@ inline void TransformPoint(const T* q_xyzw, const T* t, const T* p, T* out) {
 //
 // The paper stores R0 as the Rodrigues vector k tan(theta/2), which is unbounded near 180 degrees:
 // for a surfel whose normal points down (-z), every frame (u0, v0, n0) is a half-turn, so that
-// form cannot be used (DESIGN.md 5.5). We store modified Rodrigues parameters instead,
+// form cannot be used. We store modified Rodrigues parameters instead,
 //   sigma = k tan(theta/4) = q_vec / (1 + q_w),
 // choosing the quaternion sign with q_w >= 0 (the "shadow set" switch), so |sigma| <= 1 always
 // and the map back, q = ((1 - |s|^2), 2 s) / (1 + |s|^2), never divides by less than 1.

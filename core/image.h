@@ -35,7 +35,8 @@ enum class ExrPixelType { kHalf, kFloat };
 inline constexpr size_t kMaxImageSamples = size_t(1) << 30;
 
 // Writes a 1-channel (Y) or 3-channel (R, G, B) image atomically (core/fs.h). Half floats by
-// default (DESIGN.md section 3); values beyond half's range (65504) are clamped by OpenEXR.
+// default (an 11-bit significand: 0.05% relative rounding); values beyond half's range (65504) are
+// clamped by OpenEXR.
 void WriteExr(const fs::path& path, const Image& image, ExrPixelType type = ExrPixelType::kHalf);
 // Reads Y, or R, G, B (any other channel set is an InputError), as float.
 Image ReadExr(const fs::path& path);

@@ -1,7 +1,7 @@
 #pragma once
 // The one parallel loop of the project. Work [0, n) is cut into as many contiguous chunks as there
 // are threads, chunk t always goes to thread t, so any per-thread reduction is identical from run
-// to run for a given thread count (DESIGN.md section 3). Scratch is made once per thread, never in
+// to run for a given thread count. Scratch is made once per thread, never in
 // the loop body.
 //
 //   ParallelFor(n, [&](int64_t i, int thread) { out[i] = f(in[i]); });

@@ -1,5 +1,6 @@
 #pragma once
-// The scan folder (DESIGN.md section 4): one folder per object that every stage reads and writes.
+// The scan folder (ARCHITECTURE.md section 4): one folder per object that every stage reads and
+// writes.
 //
 //   ScanFolder scan = ScanFolder::Create("doll/", rig_yaml_text);  // or ScanFolder::Open
 //   ScanLock lock(scan);                          // one writer at a time

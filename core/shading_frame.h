@@ -2,7 +2,7 @@
 // The rigid rotation of a surface frame under a warp: the paper's local impostor
 // parameterization, eqs. 7–10. One construction for both users: the renderer feeds it tangents
 // from central differences (eq. 6), the simulator's truth feeds it the exact Jacobian
-// (DESIGN.md 5.2), so the two agree by construction for the same rest frame and construction.
+// (sim/warped_truth.h), so the two agree by construction for the same rest frame and construction.
 //
 // Given the rest frame R0 = (u0, v0, n0) at p0 (acquisition space) and the warped tangents
 // u = J u0, v = J v0 at p* = Ψ(p0):

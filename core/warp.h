@@ -1,5 +1,5 @@
 #pragma once
-// Warps Ψ: R³ → R³ of the impostor geometry (paper eq. 1, DESIGN.md 5.6), shared by the
+// Warps Ψ: R³ → R³ of the impostor geometry (paper eq. 1), shared by the
 // simulator's truth and the renderer.
 //
 // A warp maps a point in the acquisition frame to object space: p* = Ψ(p0). Every warp type is a

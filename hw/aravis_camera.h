@@ -1,5 +1,5 @@
 #pragma once
-// The Aravis camera back end (GigE Vision, USB3 Vision) behind hw::Camera (DESIGN.md 5.1).
+// The Aravis camera back end (GigE Vision, USB3 Vision) behind hw::Camera.
 //
 // At open ExposureAuto and GainAuto are turned Off where the camera has them (SFNC names; Aravis
 // 0.8 arvcamera.c arv_camera_is_exposure_auto_available / arv_camera_set_exposure_time_auto and

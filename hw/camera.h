@@ -1,5 +1,5 @@
 #pragma once
-// A camera of the rig (DESIGN.md 5.1). Back ends: Aravis (GigE Vision, USB3 Vision) and the
+// A camera of the rig. Back ends: Aravis (GigE Vision, USB3 Vision) and the
 // simulator. Every call that talks to the device has a timeout; every failure throws
 // DeviceError (or its TimeoutError) naming the camera.
 //

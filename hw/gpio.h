@@ -1,5 +1,5 @@
 #pragma once
-// GPIO output lines for lamps, the backlight and camera triggers (DESIGN.md 5.1). The real
+// GPIO output lines for lamps, the backlight and camera triggers. The real
 // transport wraps libgpiod 1.6 or 2.x (hw/gpio_gpiod.h); the simulator implements a chip. Lines
 // are requested as outputs with a consumer name and released when the object goes.
 

@@ -1,5 +1,5 @@
 #pragma once
-// A stepper-driven rotation axis: the turntable or the lamp arm (DESIGN.md 5.1). Back ends: the
+// A stepper-driven rotation axis: the turntable or the lamp arm. Back ends: the
 // Pololu Tic over a USB control-transfer transport (hw/usb.h), and the simulator's Tic behind the
 // same transport. Positions are axis degrees (gearing, steps per revolution and direction from
 // the rig file are applied by the driver). Failures throw DeviceError naming the axis.

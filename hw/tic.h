@@ -1,5 +1,5 @@
 #pragma once
-// The Pololu Tic stepper driver (DESIGN.md 5.1) behind StepperAxis, over any
+// The Pololu Tic stepper driver behind StepperAxis, over any
 // UsbControlTransport: libusb for a real Tic (hw/usb_libusb.h), the simulated Tic in tests.
 //
 // Units: axis degrees in the interface; the Tic counts microsteps, speed in microsteps per

@@ -1,4 +1,4 @@
-# srf_render: the renderer stage (DESIGN.md 5.6). Depends on srf_core, plus the header-only
+# srf_render: the renderer stage. Depends on srf_core, plus the header-only
 # nanoflann for the k-d tree of ulr.cc (kept private: no nanoflann type in a header), and on
 # srf_build for the one header pair it reads the build stage's output through
 # (build/reflectance_file.h, build/pca_block.h; docs/ARCHITECTURE.md section 2).

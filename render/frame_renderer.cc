@@ -134,7 +134,7 @@ RenderMode RenderOptions::Mode() const {
 }
 
 bool RenderOptions::FromPreset(const std::string& name, RenderOptions* o) {
-  // From the trade-off sweep of `srf bench --suite render` (issue 9): each lies on the Pareto
+  // From the trade-off sweep of `srf bench --suite render`: each lies on the Pareto
   // front of run time (doll-scale rig) against the error of each frame and the temporal error
   // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
   // best: four views, two lamps (no setting is more accurate in both measures); balanced: four

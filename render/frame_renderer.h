@@ -1,5 +1,5 @@
 #pragma once
-// One frame of a deformed surface reflectance field (paper sections IV–V, DESIGN.md 5.6):
+// One frame of a deformed surface reflectance field (paper sections IV–V):
 //
 //   impostor   p* = Ψ(p0), tangents by central differences, L (render/impostor.h)
 //   visibility which surfels reach the image: in the frustum, facing the camera (outward normal

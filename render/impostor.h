@@ -3,7 +3,7 @@
 //
 // Per surfel the rest state is fixed (Table I): the position p0 and the tangent frame
 // R0 = (u0, v0, n0) in the acquisition frame, R0 stored as modified Rodrigues parameters
-// (DESIGN.md 5.5, core/geometry.h), and the surfel radius. For a frame's warp Ψ this computes
+// (core/geometry.h), and the surfel radius. For a frame's warp Ψ this computes
 //   p* = Ψ(p0),
 //   u = (Ψ(p0 + εu0) − Ψ(p0 − εu0)) / 2ε,  v likewise   (eq. 6, in double, ε = fraction · radius)
 //   w = (Ψ(p0 + εn0) − Ψ(p0 − εn0)) / 2ε                (only to detect mirroring, det J < 0)

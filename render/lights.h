@@ -1,5 +1,5 @@
 #pragma once
-// The lights of a rendered frame (paper section V-C, eq. 11; DESIGN.md 5.6), keyed over time.
+// The lights of a rendered frame (paper section V-C, eq. 11), keyed over time.
 //
 // The reflectance field holds radiance under the capture lamps, so a light's strength is given
 // relative to a capture lamp, and the renderer scales each lookup by

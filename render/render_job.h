@@ -1,5 +1,5 @@
 #pragma once
-// `srf render`: an animation of a scan rendered to frames (DESIGN.md 5.6, "Output").
+// `srf render`: an animation of a scan rendered to frames.
 //
 //   DIR/frame_NNNNN.exr   linear RGB, half float (frame index N of the animation)
 //   DIR/frame_NNNNN.png   tone-mapped 8-bit sRGB (core/image.h TonemapToSrgb8, `exposure` stops)

@@ -1,5 +1,5 @@
 #pragma once
-// Deferred, sorted shading (paper section V-C, Table II; DESIGN.md 5.6). Every reflectance lookup
+// Deferred, sorted shading (paper section V-C, Table II). Every reflectance lookup
 // of a frame is one shading operation: the target surfel, the view and lamp of the reflectance
 // image, the look-up position in that view (pixels, OpenCV centres) and an RGB weight (the ULR
 // view weight × the lamp weight × the light's colour and attenuation, eq. 11). Operations are

@@ -1,8 +1,8 @@
 #pragma once
 // Unstructured lumigraph blending (Buehler et al. 2001, "Unstructured Lumigraph Rendering",
-// section 4) over the captured views and over each view's lamps (paper section V-B, DESIGN.md
-// 5.6). A query comes from the impostor (render/impostor.h) already in the acquisition frame:
-// the rest position p0 and the mapped directions L v*, L l*.
+// section 4) over the captured views and over each view's lamps (paper section V-B). A query comes
+// from the impostor (render/impostor.h) already in the acquisition frame: the rest position p0 and
+// the mapped directions L v*, L l*.
 //
 // Views. The penalty of view i at p0 for the desired unit direction v is
 //   p_i = angle(c_i − p0, v) + α · max(0, ρ_i / ρ − 1),   ρ_i = |c_i − p0| / f_i,
@@ -42,7 +42,7 @@
 // bit for bit.
 //
 // Index: a k-d tree (nanoflann) over the unit directions u_i from the object centre o to the
-// camera centres, not the rig's camera × step grid: calibration (DESIGN.md 5.4) moves cameras and
+// camera centres, not the rig's camera × step grid: calibration moves cameras and
 // step angles off the nominal grid, and the tree needs no assumption about where they are. The
 // penalty uses the direction from p0, not o; with r = |p0 − o| and d_min the nearest camera's
 // distance from o, angle(c_i − p0, u_i) ≤ asin(r / d_min) =: δ (the sine rule in the triangle
@@ -102,7 +102,7 @@ struct BlendList {
   const BlendEntry& operator[](int i) const { return entries[i]; }
 };
 
-// How many queries took each path (DESIGN.md 5.6: the fall-back taken is counted and reported).
+// How many queries took each path (every fall-back taken is counted and reported).
 struct BlendStats {
   int64_t queries = 0;
   int64_t regular = 0;
@@ -251,8 +251,8 @@ class ViewSet {
   ViewSet(ViewSet&&) noexcept;
   ViewSet& operator=(ViewSet&&) noexcept;
 
-  // The nominal views of a rig, index = id = step · cameras + camera (capture order, DESIGN.md
-  // 5.3: all cameras fire at each step), centred at the point nearest to all optical axes.
+  // The nominal views of a rig, index = id = step · cameras + camera (capture order:
+  // all cameras fire at each step), centred at the point nearest to all optical axes.
   static ViewSet FromRig(const Rig& rig, BlendOptions options = {});
   // The calibrated views (calib/rig.json), index = id = view index of the rig, centred at
   // `centre` (the renderer passes the surfels' centroid).
@@ -307,7 +307,7 @@ class LampSet {
   LampSet(LampSet&&) noexcept;
   LampSet& operator=(LampSet&&) noexcept;
 
-  // Lamp index = arm_position · lamps + lamp (capture order, DESIGN.md 5.3); one group per table
+  // Lamp index = arm_position · lamps + lamp (capture order); one group per table
   // step; direction from `centre` to Rig::LampPositionInAcq. Views as in ViewSet::FromRig.
   static LampSet FromRig(const Rig& rig, const Eigen::Vector3d& centre, BlendOptions options = {});
   // The calibrated lamps: one group per table step, lamp index d = arm_position · L + lamp;

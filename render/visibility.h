@@ -1,5 +1,5 @@
 #pragma once
-// Which captured views see each surfel (DESIGN.md 5.5, 5.6): ULR leaves out a view that does not
+// Which captured views see each surfel: ULR leaves out a view that does not
 // see p0. Matusik et al. stored one visibility bit per point and image; so does this, made once
 // per scan from the build stage's depth maps (hull/visibility/<cam>/sSSS.exr, the nearest
 // surfel's depth along the camera's z axis, 0 where there is none; docs/FORMATS.md), so a frame

@@ -1,5 +1,5 @@
 # srf_sim: the synthetic world, the ground-truth tracer, the sensor model and the simulated
-# devices behind the hw/ interfaces (DESIGN.md 5.2).
+# devices behind the hw/ interfaces.
 add_library(srf_sim
   material.cc mesh_io.cc scene.cc tracer.cc sensor.cc sim_config.cc sim_world.cc
   virtual_clock.cc sim_camera.cc gv_fake_camera.cc register_cameras.cc warped_truth.cc

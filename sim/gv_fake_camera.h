@@ -1,5 +1,5 @@
 #pragma once
-// A simulated camera served through the real GigE Vision path (issue 3 item 7): an in-process
+// A simulated camera served through the real GigE Vision path: an in-process
 // Aravis fake GigE Vision camera (arv_gv_fake_camera_new) whose image generator is replaced
 // (arv_fake_camera_set_fill_pattern) by the simulator, so a GigE Vision client (the Aravis back
 // end in hw/) receives the simulated scene over real GVCP/GVSP traffic on loopback.
@@ -11,9 +11,9 @@
 // formats; its Width and Height should be set by the client to the rig camera's size (a larger
 // buffer is padded with black). Noise is seeded per capture unit as in SimCamera, so a frame is
 // the one SimCamera gives for the same world state and settings. A software trigger is answered
-// within 5 ms (the fake looks for one at 200 Hz). One fake per address (DESIGN.md 5.1): several
-// fakes need several local addresses, e.g. 127.0.0.1..N on the loopback of a private network
-// namespace (tests/acquire/private_loopback.h).
+// within 5 ms (the fake looks for one at 200 Hz). One fake per address (two fakes on one address
+// answer each other's discovery): several fakes need several local addresses, e.g. 127.0.0.1..N on
+// the loopback of a private network namespace (tests/acquire/private_loopback.h).
 //
 // Auto modes: ExposureAuto (added to the description, register 0x140) and GainAuto (Aravis's,
 // register 0x114) start Continuous when sim.camera_auto (the default), as many cameras ship;

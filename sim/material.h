@@ -1,5 +1,5 @@
 #pragma once
-// Spatially varying BRDFs of the simulated objects (DESIGN.md 5.2), evaluated in a local surface
+// Spatially varying BRDFs of the simulated objects, evaluated in a local surface
 // frame: x along the tangent t, y = n x t, z along the normal n. Directions wi (to the light) and
 // wo (to the viewer) are unit vectors in that frame; EvalBrdf returns f(wi, wo) per RGB channel,
 // without the cosine. Reflected radiance is L = f * E with irradiance E = I cos(theta_i) / d^2.

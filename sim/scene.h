@@ -1,5 +1,5 @@
 #pragma once
-// A simulated object on the turntable (DESIGN.md 5.2): parts, each one or more shapes (their
+// A simulated object on the turntable: parts, each one or more shapes (their
 // union) with one material, placed in the acq frame (origin on the table axis at the table top,
 // z up, metres). Scenes are YAML files in configs/scenes/; the schema is
 // here and in configs/scenes/doll.yaml, which uses nearly every key.

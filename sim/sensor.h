@@ -1,5 +1,5 @@
 #pragma once
-// The camera sensor model (DESIGN.md 5.2): radiance in, digital numbers out.
+// The camera sensor model: radiance in, digital numbers out.
 //
 //   electrons  e  = Poisson(L * electrons_per_radiance_s * t) + Normal(0, read_noise_e)
 //   signal     x  = e * 10^(gain_db / 20) / full_well_e, clipped at 1 (saturation)

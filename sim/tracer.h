@@ -1,5 +1,5 @@
 #pragma once
-// The ground-truth ray tracer (DESIGN.md 5.2), on Embree 3. Analytic solids are Embree user
+// The ground-truth ray tracer, on Embree 3. Analytic solids are Embree user
 // geometry intersected in closed form (sphere, ellipsoid, cylinder, box) or by sphere tracing
 // their exact distance function (torus); meshes are Embree triangles with smooth normals.
 //
@@ -9,7 +9,7 @@
 // ray and a BRDF evaluation per lit sample. A pixel is the box-filtered mean of its samples, in
 // linear radiance; the backdrop (or the backlit plate) fills the samples that miss the object.
 //
-// Warps (DESIGN.md 5.6, issue 3 item 4) plug in through SurfaceMap: with one, TraceView stores
+// Warps plug in through SurfaceMap: with one, TraceView stores
 // the hit in the deformed space p* for shadow rays, and evaluates the material at the
 // undeformed point p0 in the frame rotated by L(p0), i.e. shading uses L^T n0 and L^T t0 so that
 // f(p0; L l*, L v*) is what is computed.

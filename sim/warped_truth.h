@@ -1,5 +1,5 @@
 #pragma once
-// The simulator's truth for a deformed frame (DESIGN.md 5.2, issue 3 item 4): the scene warped by
+// The simulator's truth for a deformed frame: the scene warped by
 // a core/warp.h warp, each surface point's original material evaluated in the frame rotated by
 // the rigid rotation L the paper derives from the warp (eqs. 7-10), here from the exact Jacobian
 // (core/shading_frame.h: the same construction the renderer applies to central differences).

@@ -88,7 +88,7 @@ target_compile_definitions(srf_fuzz_seeds PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE
 srf_add_test(srf_bench_tests SOURCES bench/report_test.cc bench/pareto_test.cc
   LIBS srf_bench srf_sim)
 
-# The numerical stress suite (issue 9 item 5): bounds at the edges, run in CI.
+# The numerical stress suite: bounds at the edges, run in CI.
 srf_add_test(srf_stress_tests SOURCES stress/stress_test.cc
   LIBS srf_acquire srf_build srf_render srf_core)
 

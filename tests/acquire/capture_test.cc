@@ -135,7 +135,7 @@ TEST(Capture, CameraTimeoutsAreRetried) {
   EXPECT_TRUE(DataFiles(dir.path / "scan") == DataFiles(ReferenceScan()));
 }
 
-// Cameras as they ship (issue 17 item 4): the simulated cameras start with ExposureAuto and
+// Cameras as they ship: the simulated cameras start with ExposureAuto and
 // GainAuto Continuous (sim.camera_auto, on by default, as in ReferenceScan), and left on they
 // would expose at their own values. The driver turns both off at open, so the scan is the one of
 // cameras shipped with them off, to the byte.

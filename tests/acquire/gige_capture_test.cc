@@ -53,7 +53,7 @@ double Seconds(std::chrono::steady_clock::time_point since) {
 }
 
 TEST(GigeCapture, SmallRigThroughSixFakeCamerasMatchesTheSimulatedCameras) {
-  // First, before any thread starts: six fakes need six addresses (DESIGN.md 5.1).
+  // First, before any thread starts: six fakes need six addresses (ARCHITECTURE.md section 6).
   const std::string netns = testing::EnterPrivateLoopback(6);
   ASSERT_EQ(netns, "") << "no private loopback for the six fake cameras";
 

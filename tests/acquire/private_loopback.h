@@ -1,6 +1,6 @@
 #pragma once
 // A network namespace of the test's own, whose loopback carries 127.0.0.1 .. 127.0.0.N: room for
-// N fake GigE Vision cameras, one per address (two fakes on one address collide, DESIGN.md 5.1),
+// N fake GigE Vision cameras, one per address (two fakes on one address collide),
 // and no port shared with any other process, so tests using it need no RESOURCE_LOCK.
 //
 // unshare(CLONE_NEWNET) moves the calling thread, and every thread it starts afterwards, into a

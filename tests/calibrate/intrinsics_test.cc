@@ -111,7 +111,7 @@ TEST(Intrinsics, RecoversSyntheticTruthWithNoise) {
   EXPECT_TRUE(r.rejected.empty());
 }
 
-// Issue 6's focal target at the issue's 0.3 px detection noise: 25 views leave sigma(fx) at
+// The focal target (0.1 %, bench/suites.cc) at 0.3 px detection noise: 25 views leave sigma(fx) at
 // about 0.17 %; it falls as 1/sqrt(views): 100 views give sigma about 0.09-0.10 % and errors of
 // 0.042, 0.016, 0.038 % (seeds 31-33, measured once; the test runs seed 31, 17 s).
 TEST(Intrinsics, FocalWithinATenthOfAPercentFromAHundredViewsAtThreeTenthsOfAPixel) {

@@ -152,8 +152,9 @@ TEST(RigBa, RecoversTheSimulatedRig) {
   EXPECT_LT(step_err, 0.2);
 }
 
-// Issue 6's targets at its 0.3 px detection noise on the doll-scale rig (1360x1032, f = 3800 px:
-// 1 px is about 0.26 mm at 1 m), 72 steps, intrinsics from a separate calibration.
+// The calibration targets (bench/suites.cc) at 0.3 px detection noise on the doll-scale rig
+// (1360x1032, f = 3800 px: 1 px is about 0.26 mm at 1 m), 72 steps, intrinsics from a separate
+// calibration.
 TEST(RigBa, RecoversTheDollScaleRigAtThreeTenthsOfAPixel) {
   const World w = MakeWorld(0.3, 30, 26, 0, "sim-doll.yaml");
   ASSERT_GT(w.obs.size(), 100u);

@@ -182,7 +182,7 @@ TEST(Cli, SimRenderWritesLinearTruth) {
 namespace srf {
 namespace {
 
-// The deformed truth (issue 3 item 4): the paper's wave on the doll changes the image, keeps it
+// The deformed truth (sim/warped_truth.h): the paper's wave on the doll changes the image, keeps it
 // finite, and records the warp in the EXR.
 TEST(Cli, SimRenderWithAWarpRendersTheDeformedTruth) {
   const fs::path dir = fs::temp_directory_path() / fmt::format("srf_cli_warp_{}", ::getpid());

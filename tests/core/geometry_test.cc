@@ -107,7 +107,7 @@ TEST(Mrp, SinglePrecisionStorageStaysBelow1e6) {
 }
 
 TEST(Mrp, TanHalfRodriguesWouldBlowUp) {
-  // The reason for MRP (DESIGN.md 5.5): |k tan(theta/2)| for a frame whose normal is 179 degrees
+  // The reason for MRP (core/geometry.h): |k tan(theta/2)| for a frame whose normal is 179 degrees
   // from +z exceeds 100, while |MRP| stays <= 1.
   const double t = 179.0 * std::numbers::pi / 180;
   const Eigen::Vector3d n(std::sin(t), 0, std::cos(t));

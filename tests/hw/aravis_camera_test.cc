@@ -246,8 +246,8 @@ TEST(AravisRmem, WarningSaysHowToRaiseTheLimit) {
   EXPECT_GT(ReadRmemMax(), 0);  // this process is in the first network namespace
 }
 
-// Two fake GigE Vision cameras on one address collide (DESIGN.md 5.1), so the second camera is
-// Aravis's in-process Fake interface device; it ignores triggers and runs free.
+// Two fake GigE Vision cameras on one address collide (ARCHITECTURE.md section 6), so the second
+// camera is Aravis's in-process Fake interface device; it ignores triggers and runs free.
 TEST(AravisCamera, SeveralCamerasAtOnce) {
   FakeGvCamera gv("SRFMULA1");
   ASSERT_TRUE(gv.running());
@@ -404,7 +404,7 @@ TEST(AravisConvert, PaddedLinesFollowTheStride) {
     EXPECT_NO_THROW(ConvertAravisImage(padded.data(), padded.size() - pad, w, h, pfnc, "t", pad));
     EXPECT_THROW(ConvertAravisImage(padded.data(), padded.size() - pad - 1, w, h, pfnc, "t", pad),
                  DeviceError);
-    // What ignoring the padding gives (the driver before issue 17): other pixels.
+    // What ignoring the padding gives (as the driver once did): other pixels.
     const cv::Mat sheared = ConvertAravisImage(padded.data(), padded.size(), w, h, pfnc, "t");
     EXPECT_GT(cv::norm(sheared, want, cv::NORM_INF), 0) << pfnc;
   }

@@ -1,6 +1,6 @@
 // The frame renderer on a tiny simulated scan (tests/render/sim_scan_fixture.h): accuracy against
 // the simulator's truth, sorted against naive shading, rigid invariance, object scale, and the
-// stress cases of issue 8 (folding, collapsing, mirroring warps; a light on the surface; every
+// stress cases (folding, collapsing, mirroring warps; a light on the surface; every
 // view occluded): no NaN or Inf, fall-backs counted.
 
 #include <cmath>

@@ -309,7 +309,7 @@ parts:
 }
 
 TEST(Tracer, RigidWarpTruthEqualsMovedCameraAndLamp) {
-  // Warp invariance (issue 3): the truth of the scene warped by a rigid motion W, seen from
+  // Warp invariance: the truth of the scene warped by a rigid motion W, seen from
   // camera C with lamp P, equals the unwarped truth seen from C W with lamp W^-1 P.
   const Scene scene = WarpTestScene();
   const Rigid3d W(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),

@@ -1,4 +1,4 @@
-// The numerical stress suite (issue 9 item 5): inputs at the edges where a method's arithmetic
+// The numerical stress suite: inputs at the edges where a method's arithmetic
 // breaks — orientations over the whole sphere, near-singular and mirroring warps, degenerate
 // ULR configurations, HDR pixels with no usable exposure, rank-deficient and constant PCA
 // blocks, object scales from 1e-3 to 1e3 m, and single against double precision where single is
