@@ -143,111 +143,95 @@ ColmapModel TransformModel(const ColmapModel& model, const Similarity3d& d) {
   return out;
 }
 
-ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions& o, bool force) {
-  if (const std::string e = o.Check(); !e.empty())
-    throw InputError("<options>", "calibrate --method colmap", e);
-  ScanFolder scan = ScanFolder::Open(root);
-  ScanLock lock(root);
-  const Rig rig = LoadRig(scan.Path("rig.yaml"));
-  // Before anything of an earlier run is removed.
-  if (FindProgram("colmap").empty())
-    throw RuntimeError(
-        "the program 'colmap' is not installed (Debian package 'colmap'; scripts/install-deps "
-        "installs it)");
-  if (!fs::is_directory(scan.Path("hdr")))
-    throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
+namespace {
 
-  // The reference: calib/rig.json, unless an earlier run of this method wrote it (the file still
-  // has the digest that run recorded).
-  ColmapSfmResult out;
+// The reference the COLMAP result is compared with: calib/rig.json, unless an earlier run of this
+// method wrote it (the file still has the digest that run recorded); else the rig file's nominal
+// poses. Sets out->reference and out->views; returns whether calib/rig.json is the reference.
+bool ChooseReference(const ScanFolder& scan, const Rig& rig, CalibratedRig* ref,
+                     ColmapSfmResult* out) {
   const bool have_rig = fs::exists(scan.Path("calib/rig.json"));
   const nlohmann::json* last = scan.LastRecord(kStage);
   const bool ours = have_rig && last && last->contains("outputs") &&
                     (*last)["outputs"].contains("calib/rig.json") &&
                     (*last)["outputs"]["calib/rig.json"] == Sha256File(scan.Path("calib/rig.json"));
   const bool calibrated = have_rig && !ours;
-  const CalibratedRig ref =
-      calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
-  out.reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
-  const int nc = ref.NumCameras(), ns = ref.steps, nd = ref.NumLampDirections();
-  if (nc != int(rig.cameras.size()) || ns != rig.turntable.steps ||
-      nd != int(rig.lamps.size()) * rig.NumArmPositions())
+  *ref = calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
+  out->reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
+  if (ref->NumCameras() != int(rig.cameras.size()) || ref->steps != rig.turntable.steps ||
+      ref->NumLampDirections() != int(rig.lamps.size()) * rig.NumArmPositions())
     throw InputError(scan.Path("calib/rig.json").string(), "cameras",
                      "the cameras, steps and lamps of rig.yaml");
-  out.views = ref.NumViews();
+  out->views = ref->NumViews();
+  return calibrated;
+}
 
-  std::vector<std::string> inputs = {"rig.yaml", "hdr"};
-  if (calibrated) inputs.emplace_back("calib/rig.json");
-  StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
-  if (!force && scan.IsUpToDate(rec)) {
-    out.skipped = true;
-    return out;
-  }
-  const double t0 = Now();
-  const fs::path dir = scan.Path("calib/colmap_sfm");
-  const fs::path work = dir / "work";
-  std::error_code ec;
-  fs::remove_all(dir, ec);
-  fs::create_directories(work / "images");
-
-  // Images: every lamp direction summed, so the texture is lit wherever a lamp reaches it.
-  {
-    Progress progress("colmap images", out.views);
-    ParallelFor(out.views, [&](int64_t v, int) {
-      const int c = ref.CameraOfView(int(v)), s = ref.StepOfView(int(v));
-      const std::string& cam = ref.cameras[c].id;
-      Image sum;
-      for (int d = 0; d < nd; ++d) {
-        const int lamps = int(rig.lamps.size());
-        const fs::path p =
-            scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps, d % lamps));
-        if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
-        Image img = ReadExr(p);
-        if (sum.data.empty()) {
-          sum = std::move(img);
-          continue;
-        }
-        if (img.width != sum.width || img.height != sum.height || img.channels != sum.channels)
-          throw InputError(p.string(), "size", "the size of the view's other images");
-        for (size_t i = 0; i < sum.data.size(); ++i) sum.data[i] += img.data[i];
+// One PNG per view for COLMAP: every lamp direction summed, so the texture is lit wherever a lamp
+// reaches it.
+void WriteViewImages(const ScanFolder& scan, const Rig& rig, const CalibratedRig& ref,
+                     const fs::path& images) {
+  const int views = ref.NumViews(), nd = ref.NumLampDirections();
+  Progress progress("colmap images", views);
+  ParallelFor(views, [&](int64_t v, int) {
+    const int c = ref.CameraOfView(int(v)), s = ref.StepOfView(int(v));
+    const std::string& cam = ref.cameras[c].id;
+    Image sum;
+    for (int d = 0; d < nd; ++d) {
+      const int lamps = int(rig.lamps.size());
+      const fs::path p =
+          scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps, d % lamps));
+      if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
+      Image img = ReadExr(p);
+      if (sum.data.empty()) {
+        sum = std::move(img);
+        continue;
       }
-      if (sum.data.empty()) throw InputError(scan.Path("hdr").string(), "hdr", "lamp images");
-      WritePng(work / "images" / ViewName(cam, s), ToneMapForDetection(sum));
-      progress.Advance();
-    });
-  }
+      if (img.width != sum.width || img.height != sum.height || img.channels != sum.channels)
+        throw InputError(p.string(), "size", "the size of the view's other images");
+      for (size_t i = 0; i < sum.data.size(); ++i) sum.data[i] += img.data[i];
+    }
+    if (sum.data.empty()) throw InputError(scan.Path("hdr").string(), "hdr", "lamp images");
+    WritePng(images / ViewName(cam, s), ToneMapForDetection(sum));
+    progress.Advance();
+  });
+}
 
-  // Features, one extraction per rig camera so each COLMAP camera gets that camera's intrinsics.
+// Features, one extraction per rig camera so each COLMAP camera gets that camera's intrinsics,
+// then exhaustive matching.
+void ExtractAndMatch(const CalibratedRig& ref, const ColmapSfmOptions& o, const fs::path& work) {
   const std::string db = (work / "database.db").string();
   const std::string images = (work / "images").string();
-  {
-    Progress progress("colmap features and matches", nc + 1);
-    for (int c = 0; c < nc; ++c) {
-      const CameraIntrinsics& k = ref.cameras[c].intrinsics;
-      std::string list, params;
-      for (int s = 0; s < ns; ++s) list += ViewName(ref.cameras[c].id, s) + "\n";
-      for (double p : k.ColmapParams())
-        params += fmt::format("{}{:.17g}", params.empty() ? "" : ",", p);
-      const fs::path list_path = work / fmt::format("list_{}.txt", ref.cameras[c].id);
-      WriteFileAtomic(list_path, list);
-      Colmap({"feature_extractor", "--database_path", db, "--image_path", images,
-              "--image_list_path", list_path.string(), "--ImageReader.camera_model",
-              k.ColmapModel(), "--ImageReader.single_camera", "1", "--ImageReader.camera_params",
-              params, "--SiftExtraction.use_gpu", "0", "--SiftExtraction.max_num_features",
-              std::to_string(o.max_features)},
-             work / fmt::format("feature_extractor_{}.log", ref.cameras[c].id));
-      progress.Advance();
-    }
-    Colmap({"exhaustive_matcher", "--database_path", db, "--SiftMatching.use_gpu", "0"},
-           work / "exhaustive_matcher.log");
+  const int nc = ref.NumCameras();
+  Progress progress("colmap features and matches", nc + 1);
+  for (int c = 0; c < nc; ++c) {
+    const CameraIntrinsics& k = ref.cameras[c].intrinsics;
+    std::string list, params;
+    for (int s = 0; s < ref.steps; ++s) list += ViewName(ref.cameras[c].id, s) + "\n";
+    for (double p : k.ColmapParams())
+      params += fmt::format("{}{:.17g}", params.empty() ? "" : ",", p);
+    const fs::path list_path = work / fmt::format("list_{}.txt", ref.cameras[c].id);
+    WriteFileAtomic(list_path, list);
+    Colmap({"feature_extractor", "--database_path", db, "--image_path", images, "--image_list_path",
+            list_path.string(), "--ImageReader.camera_model", k.ColmapModel(),
+            "--ImageReader.single_camera", "1", "--ImageReader.camera_params", params,
+            "--SiftExtraction.use_gpu", "0", "--SiftExtraction.max_num_features",
+            std::to_string(o.max_features)},
+           work / fmt::format("feature_extractor_{}.log", ref.cameras[c].id));
     progress.Advance();
   }
-  const auto db_images = ReadDatabaseImages(work / "database.db");
+  Colmap({"exhaustive_matcher", "--database_path", db, "--SiftMatching.use_gpu", "0"},
+         work / "exhaustive_matcher.log");
+  progress.Advance();
+}
 
-  // The reference as a COLMAP model with the database's ids.
+// The reference as a COLMAP model with the database's ids; view_of_image maps a COLMAP image id
+// to its view.
+ColmapModel ReferenceModel(const CalibratedRig& ref, const fs::path& work,
+                           std::map<int, int>* view_of_image) {
+  const std::string db = (work / "database.db").string();
+  const auto db_images = ReadDatabaseImages(work / "database.db");
   ColmapModel reference;
-  std::map<int, int> view_of_image;  // COLMAP image id -> view
-  for (int v = 0; v < out.views; ++v) {
+  for (int v = 0; v < ref.NumViews(); ++v) {
     const int c = ref.CameraOfView(v), s = ref.StepOfView(v);
     const std::string name = ViewName(ref.cameras[c].id, s);
     const auto it = db_images.find(name);
@@ -265,8 +249,236 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     im.name = name;
     im.cam_from_world = ref.cam_from_acq[v];
     reference.images[im.id] = im;
-    view_of_image[im.id] = v;
+    (*view_of_image)[im.id] = v;
   }
+  return reference;
+}
+
+// COLMAP's point_triangulator with the reference poses held fixed: its reprojection error and
+// ours, and how far COLMAP moved the poses.
+nlohmann::json Triangulate(const CalibratedRig& ref, const ColmapModel& reference,
+                           const std::map<int, int>& view_of_image, const fs::path& work,
+                           ColmapSfmResult* out) {
+  const std::string db = (work / "database.db").string();
+  fs::create_directories(work / "triangulated");
+  Colmap({"point_triangulator", "--database_path", db, "--image_path", (work / "images").string(),
+          "--input_path", (work / "reference").string(), "--output_path",
+          (work / "triangulated").string()},
+         work / "point_triangulator.log");
+  ColmapConvert(work / "triangulated", work / "triangulated_txt", "TXT",
+                work / "model_converter_triangulated.log");
+  const ColmapModel tri = ReadColmapText(work / "triangulated_txt");
+  out->triangulated_points = int(tri.points.size());
+  out->triangulated_error_px = MeanObservationError(tri, &out->triangulated_observations);
+  // Our own projection of every observation: reference intrinsics and poses, pixel centres at
+  // (0, 0) (COLMAP's at (0.5, 0.5)).
+  double sum = 0;
+  int64_t n = 0;
+  for (const auto& [id, p] : tri.points)
+    for (const auto& [image_id, idx] : p.track) {
+      const auto v = view_of_image.find(image_id);
+      const ColmapImage& im = tri.images.at(image_id);
+      if (v == view_of_image.end() || idx < 0 || idx >= int(im.points2d.size())) continue;
+      Eigen::Vector2d uv;
+      if (!ref.Intrinsics(v->second).Project(ref.cam_from_acq[v->second] * p.xyz, &uv)) continue;
+      sum += (uv - (im.points2d[idx] - Eigen::Vector2d(0.5, 0.5))).norm();
+      ++n;
+    }
+  out->triangulated_own_error_px = n > 0 ? sum / double(n) : 0;
+  for (const auto& [id, im] : tri.images)
+    out->triangulated_pose_change_m = std::max(
+        out->triangulated_pose_change_m,
+        (im.cam_from_world.Center() - reference.images.at(id).cam_from_world.Center()).norm());
+  return {{"points", out->triangulated_points},
+          {"observations", out->triangulated_observations},
+          {"mean_reprojection_px", out->triangulated_error_px},
+          {"own_mean_reprojection_px", out->triangulated_own_error_px},
+          {"pose_change_m", out->triangulated_pose_change_m}};
+}
+
+// COLMAP's mapper; returns its largest model (out->models, registered, points, error set).
+ColmapModel RunMapper(const ColmapSfmOptions& o, const fs::path& work, ColmapSfmResult* out) {
+  fs::create_directories(work / "sparse");
+  std::vector<std::string> args = {"mapper",
+                                   "--database_path",
+                                   (work / "database.db").string(),
+                                   "--image_path",
+                                   (work / "images").string(),
+                                   "--output_path",
+                                   (work / "sparse").string(),
+                                   "--Mapper.min_num_matches",
+                                   std::to_string(o.min_matches)};
+  if (!o.refine_intrinsics)
+    for (const char* f : {"--Mapper.ba_refine_focal_length", "--Mapper.ba_refine_extra_params"})
+      args.insert(args.end(), {f, "0"});
+  Colmap(args, work / "mapper.log");
+  ColmapModel best;
+  for (int m = 0; fs::is_directory(work / "sparse" / std::to_string(m)); ++m) {
+    const fs::path txt = work / fmt::format("sparse_txt/{}", m);
+    ColmapConvert(work / "sparse" / std::to_string(m), txt, "TXT",
+                  work / fmt::format("model_converter_sparse_{}.log", m));
+    ColmapModel model = ReadColmapText(txt);
+    ++out->models;
+    if (model.images.size() > best.images.size()) best = std::move(model);
+  }
+  if (best.images.empty())
+    throw RuntimeError(fmt::format("colmap mapper reconstructed no model from {} views; see {}",
+                                   out->views, (work / "mapper.log").string()));
+  out->registered = int(best.images.size());
+  out->mapper_points = int(best.points.size());
+  out->mapper_error_px = MeanObservationError(best, nullptr);
+  return best;
+}
+
+// The mapper's model aligned to the reference by its camera centres, with the agreement per view.
+// A misregistered view (a mirror or turned pose the mapper settled on) would pull the fit: refit
+// on the views within 3x the median distance (at least 1 mm), three times.
+ColmapModel AlignToReference(const ColmapModel& best, const CalibratedRig& ref,
+                             const std::map<int, int>& view_of_image, const fs::path& work,
+                             ColmapSfmResult* out, nlohmann::json* outliers) {
+  std::vector<Eigen::Vector3d> src, dst;
+  std::vector<int> views;
+  for (const auto& [id, im] : best.images) {
+    const auto v = view_of_image.find(id);
+    if (v == view_of_image.end())
+      throw RuntimeError(fmt::format("colmap mapper registered an unknown image {}", im.name));
+    src.push_back(im.cam_from_world.Center());
+    dst.push_back(ref.cam_from_acq[v->second].Center());
+    views.push_back(v->second);
+  }
+  const int n = int(src.size());
+  std::vector<char> inlier(n, 1);
+  std::vector<double> err(n);
+  for (int round = 0; round < 3; ++round) {
+    std::vector<Eigen::Vector3d> a, b;
+    for (int i = 0; i < n; ++i)
+      if (inlier[i]) a.push_back(src[i]), b.push_back(dst[i]);
+    out->acq_from_colmap = AlignPoints(a, b, (work / "sparse").string());
+    for (int i = 0; i < n; ++i) err[i] = (out->acq_from_colmap * src[i] - dst[i]).norm();
+    std::vector<double> sorted = err;
+    std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+    out->centre_median_mm = 1e3 * sorted[n / 2];
+    const double limit = std::max(3 * sorted[n / 2], 1e-3);
+    for (int i = 0; i < n; ++i) inlier[i] = err[i] <= limit;
+  }
+  ColmapModel aligned = TransformModel(best, out->acq_from_colmap);
+  double sq = 0, rot = 0;
+  int i = 0;
+  *outliers = nlohmann::json::array();
+  for (const auto& [id, im] : aligned.images) {
+    const Rigid3d& r = ref.cam_from_acq[views[i]];
+    const double a = AngleDeg(im.cam_from_world.rotation, r.rotation);
+    if (!inlier[i]) {
+      outliers->push_back({{"image", im.name}, {"centre_mm", 1e3 * err[i]}, {"rotation_deg", a}});
+      ++i;
+      continue;
+    }
+    ++out->inliers;
+    sq += err[i] * err[i];
+    out->centre_max_mm = std::max(out->centre_max_mm, 1e3 * err[i]);
+    rot += a;
+    out->rotation_max_deg = std::max(out->rotation_max_deg, a);
+    ++i;
+  }
+  out->centre_rms_mm = 1e3 * std::sqrt(sq / double(out->inliers));
+  out->rotation_mean_deg = rot / double(out->inliers);
+  return aligned;
+}
+
+nlohmann::json MapperReport(const ColmapSfmResult& out, const nlohmann::json& outliers) {
+  const Eigen::Quaterniond q(out.acq_from_colmap.rotation);
+  return {{"models", out.models},
+          {"registered", out.registered},
+          {"points", out.mapper_points},
+          {"mean_reprojection_px", out.mapper_error_px},
+          {"scale", out.acq_from_colmap.scale},
+          {"acq_from_colmap_rotation_xyzw", {q.x(), q.y(), q.z(), q.w()}},
+          {"acq_from_colmap_translation_m",
+           {out.acq_from_colmap.translation.x(), out.acq_from_colmap.translation.y(),
+            out.acq_from_colmap.translation.z()}},
+          {"inliers", out.inliers},
+          {"outliers", outliers},
+          {"centre_median_mm", out.centre_median_mm},
+          {"centre_rms_mm", out.centre_rms_mm},
+          {"centre_max_mm", out.centre_max_mm},
+          {"rotation_mean_deg", out.rotation_mean_deg},
+          {"rotation_max_deg", out.rotation_max_deg}};
+}
+
+// Why calib/rig.json is not written from COLMAP's poses, or "" when it is: a calibration of its
+// own only where the scan has none and COLMAP posed every view.
+std::string RigRefusal(bool calibrated, const ColmapSfmOptions& o, const ColmapSfmResult& out) {
+  if (calibrated) return "kept calib/rig.json (the reference)";
+  if (!o.mapper) return "no mapper run: calib/rig.json not written";
+  if (out.inliers < out.views)
+    return fmt::format(
+        "COLMAP registered {} of {} views, {} agreeing with the nominal rig: calib/rig.json not "
+        "written",
+        out.registered, out.views, out.inliers);
+  if (out.centre_median_mm > o.max_median_mm)
+    return fmt::format(
+        "COLMAP's camera centres are {:.1f} mm from the nominal rig's (median; more than "
+        "colmap_max_median_mm {}): calib/rig.json not written",
+        out.centre_median_mm, o.max_median_mm);
+  return "";
+}
+
+// The nominal rig with COLMAP's aligned poses (and intrinsics, when refined).
+CalibratedRig RigFromColmap(const CalibratedRig& ref, const ColmapModel& aligned,
+                            const std::map<int, int>& view_of_image, bool refine_intrinsics,
+                            const fs::path& dir) {
+  CalibratedRig cr = ref;
+  for (const auto& [id, im] : aligned.images) {
+    const int v = view_of_image.at(id);
+    cr.cam_from_acq[v] = im.cam_from_world;
+    if (refine_intrinsics) {
+      const ColmapCamera& cc = aligned.cameras.at(im.camera_id);
+      cr.cameras[ref.CameraOfView(v)].intrinsics = CameraIntrinsics::FromColmap(
+          cc.model, cc.params, cc.width, cc.height, (dir / "cameras.txt").string());
+    }
+  }
+  if (const std::string e = cr.Check(); !e.empty())
+    throw RuntimeError("the rig from COLMAP's poses is not valid: " + e);
+  return cr;
+}
+
+}  // namespace
+
+ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions& o, bool force) {
+  if (const std::string e = o.Check(); !e.empty())
+    throw InputError("<options>", "calibrate --method colmap", e);
+  ScanFolder scan = ScanFolder::Open(root);
+  ScanLock lock(root);
+  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  // Before anything of an earlier run is removed.
+  if (FindProgram("colmap").empty())
+    throw RuntimeError(
+        "the program 'colmap' is not installed (Debian package 'colmap'; scripts/install-deps "
+        "installs it)");
+  if (!fs::is_directory(scan.Path("hdr")))
+    throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
+
+  ColmapSfmResult out;
+  CalibratedRig ref;
+  const bool calibrated = ChooseReference(scan, rig, &ref, &out);
+  std::vector<std::string> inputs = {"rig.yaml", "hdr"};
+  if (calibrated) inputs.emplace_back("calib/rig.json");
+  StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
+  if (!force && scan.IsUpToDate(rec)) {
+    out.skipped = true;
+    return out;
+  }
+  const double t0 = Now();
+  const fs::path dir = scan.Path("calib/colmap_sfm");
+  const fs::path work = dir / "work";
+  std::error_code ec;
+  fs::remove_all(dir, ec);
+  fs::create_directories(work / "images");
+
+  WriteViewImages(scan, rig, ref, work / "images");
+  ExtractAndMatch(ref, o, work);
+  std::map<int, int> view_of_image;  // COLMAP image id -> view
+  const ColmapModel reference = ReferenceModel(ref, work, &view_of_image);
   WriteColmapText(reference, work / "reference");
 
   nlohmann::json rep;
@@ -276,172 +488,21 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   rep["reference"] = out.reference;
   rep["views"] = out.views;
   rep["options"] = OptionsToJson(o);
-
-  if (o.triangulate) {
-    fs::create_directories(work / "triangulated");
-    Colmap({"point_triangulator", "--database_path", db, "--image_path", images, "--input_path",
-            (work / "reference").string(), "--output_path", (work / "triangulated").string()},
-           work / "point_triangulator.log");
-    ColmapConvert(work / "triangulated", work / "triangulated_txt", "TXT",
-                  work / "model_converter_triangulated.log");
-    const ColmapModel tri = ReadColmapText(work / "triangulated_txt");
-    out.triangulated_points = int(tri.points.size());
-    out.triangulated_error_px = MeanObservationError(tri, &out.triangulated_observations);
-    // Our own projection of every observation: reference intrinsics and poses, pixel centres at
-    // (0, 0) (COLMAP's at (0.5, 0.5)).
-    double sum = 0;
-    int64_t n = 0;
-    for (const auto& [id, p] : tri.points)
-      for (const auto& [image_id, idx] : p.track) {
-        const auto v = view_of_image.find(image_id);
-        const ColmapImage& im = tri.images.at(image_id);
-        if (v == view_of_image.end() || idx < 0 || idx >= int(im.points2d.size())) continue;
-        Eigen::Vector2d uv;
-        if (!ref.Intrinsics(v->second).Project(ref.cam_from_acq[v->second] * p.xyz, &uv)) continue;
-        sum += (uv - (im.points2d[idx] - Eigen::Vector2d(0.5, 0.5))).norm();
-        ++n;
-      }
-    out.triangulated_own_error_px = n > 0 ? sum / double(n) : 0;
-    for (const auto& [id, im] : tri.images)
-      out.triangulated_pose_change_m = std::max(
-          out.triangulated_pose_change_m,
-          (im.cam_from_world.Center() - reference.images.at(id).cam_from_world.Center()).norm());
-    rep["triangulation"] = {{"points", out.triangulated_points},
-                            {"observations", out.triangulated_observations},
-                            {"mean_reprojection_px", out.triangulated_error_px},
-                            {"own_mean_reprojection_px", out.triangulated_own_error_px},
-                            {"pose_change_m", out.triangulated_pose_change_m}};
-  }
-
+  if (o.triangulate) rep["triangulation"] = Triangulate(ref, reference, view_of_image, work, &out);
   ColmapModel aligned;
   if (o.mapper) {
-    fs::create_directories(work / "sparse");
-    std::vector<std::string> args = {"mapper",
-                                     "--database_path",
-                                     db,
-                                     "--image_path",
-                                     images,
-                                     "--output_path",
-                                     (work / "sparse").string(),
-                                     "--Mapper.min_num_matches",
-                                     std::to_string(o.min_matches)};
-    if (!o.refine_intrinsics)
-      for (const char* f : {"--Mapper.ba_refine_focal_length", "--Mapper.ba_refine_extra_params"})
-        args.insert(args.end(), {f, "0"});
-    Colmap(args, work / "mapper.log");
-    ColmapModel best;
-    for (int m = 0; fs::is_directory(work / "sparse" / std::to_string(m)); ++m) {
-      const fs::path txt = work / fmt::format("sparse_txt/{}", m);
-      ColmapConvert(work / "sparse" / std::to_string(m), txt, "TXT",
-                    work / fmt::format("model_converter_sparse_{}.log", m));
-      ColmapModel model = ReadColmapText(txt);
-      ++out.models;
-      if (model.images.size() > best.images.size()) best = std::move(model);
-    }
-    if (best.images.empty())
-      throw RuntimeError(fmt::format("colmap mapper reconstructed no model from {} views; see {}",
-                                     out.views, (work / "mapper.log").string()));
-    out.registered = int(best.images.size());
-    out.mapper_points = int(best.points.size());
-    out.mapper_error_px = MeanObservationError(best, nullptr);
-    std::vector<Eigen::Vector3d> src, dst;
-    std::vector<int> views;
-    for (const auto& [id, im] : best.images) {
-      const auto v = view_of_image.find(id);
-      if (v == view_of_image.end())
-        throw RuntimeError(fmt::format("colmap mapper registered an unknown image {}", im.name));
-      src.push_back(im.cam_from_world.Center());
-      dst.push_back(ref.cam_from_acq[v->second].Center());
-      views.push_back(v->second);
-    }
-    // A misregistered view (a mirror or turned pose the mapper settled on) would pull the fit:
-    // refit on the views within 3x the median distance (at least 1 mm), three times.
-    const int n = int(src.size());
-    std::vector<char> inlier(n, 1);
-    std::vector<double> err(n);
-    for (int round = 0; round < 3; ++round) {
-      std::vector<Eigen::Vector3d> a, b;
-      for (int i = 0; i < n; ++i)
-        if (inlier[i]) a.push_back(src[i]), b.push_back(dst[i]);
-      out.acq_from_colmap = AlignPoints(a, b, (work / "sparse").string());
-      for (int i = 0; i < n; ++i) err[i] = (out.acq_from_colmap * src[i] - dst[i]).norm();
-      std::vector<double> sorted = err;
-      std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
-      out.centre_median_mm = 1e3 * sorted[n / 2];
-      const double limit = std::max(3 * sorted[n / 2], 1e-3);
-      for (int i = 0; i < n; ++i) inlier[i] = err[i] <= limit;
-    }
-    aligned = TransformModel(best, out.acq_from_colmap);
-    double sq = 0, rot = 0;
-    int i = 0;
-    nlohmann::json outliers = nlohmann::json::array();
-    for (const auto& [id, im] : aligned.images) {
-      const Rigid3d& r = ref.cam_from_acq[views[i]];
-      const double a = AngleDeg(im.cam_from_world.rotation, r.rotation);
-      if (!inlier[i]) {
-        outliers.push_back({{"image", im.name}, {"centre_mm", 1e3 * err[i]}, {"rotation_deg", a}});
-        ++i;
-        continue;
-      }
-      ++out.inliers;
-      sq += err[i] * err[i];
-      out.centre_max_mm = std::max(out.centre_max_mm, 1e3 * err[i]);
-      rot += a;
-      out.rotation_max_deg = std::max(out.rotation_max_deg, a);
-      ++i;
-    }
-    out.centre_rms_mm = 1e3 * std::sqrt(sq / double(out.inliers));
-    out.rotation_mean_deg = rot / double(out.inliers);
+    nlohmann::json outliers;
+    aligned = AlignToReference(RunMapper(o, work, &out), ref, view_of_image, work, &out, &outliers);
     WriteColmapText(aligned, dir);
-    const Eigen::Quaterniond q(out.acq_from_colmap.rotation);
-    rep["mapper"] = {{"models", out.models},
-                     {"registered", out.registered},
-                     {"points", out.mapper_points},
-                     {"mean_reprojection_px", out.mapper_error_px},
-                     {"scale", out.acq_from_colmap.scale},
-                     {"acq_from_colmap_rotation_xyzw", {q.x(), q.y(), q.z(), q.w()}},
-                     {"acq_from_colmap_translation_m",
-                      {out.acq_from_colmap.translation.x(), out.acq_from_colmap.translation.y(),
-                       out.acq_from_colmap.translation.z()}},
-                     {"inliers", out.inliers},
-                     {"outliers", outliers},
-                     {"centre_median_mm", out.centre_median_mm},
-                     {"centre_rms_mm", out.centre_rms_mm},
-                     {"centre_max_mm", out.centre_max_mm},
-                     {"rotation_mean_deg", out.rotation_mean_deg},
-                     {"rotation_max_deg", out.rotation_max_deg}};
+    rep["mapper"] = MapperReport(out, outliers);
   }
 
-  // A calibration of its own only where the scan has none and COLMAP posed every view.
   std::vector<std::string> outputs = {"calib/colmap_report.json", "calib/colmap_sfm"};
-  if (calibrated) {
-    out.rig_note = "kept calib/rig.json (the reference)";
-  } else if (!o.mapper) {
-    out.rig_note = "no mapper run: calib/rig.json not written";
-  } else if (out.inliers < out.views) {
-    out.rig_note = fmt::format(
-        "COLMAP registered {} of {} views, {} agreeing with the nominal rig: calib/rig.json not "
-        "written",
-        out.registered, out.views, out.inliers);
-  } else if (out.centre_median_mm > o.max_median_mm) {
-    out.rig_note = fmt::format(
-        "COLMAP's camera centres are {:.1f} mm from the nominal rig's (median; more than "
-        "colmap_max_median_mm {}): calib/rig.json not written",
-        out.centre_median_mm, o.max_median_mm);
-  } else {
-    CalibratedRig cr = ref;
-    for (const auto& [id, im] : aligned.images) {
-      const int v = view_of_image.at(id);
-      cr.cam_from_acq[v] = im.cam_from_world;
-      if (o.refine_intrinsics) {
-        const ColmapCamera& cc = aligned.cameras.at(im.camera_id);
-        cr.cameras[ref.CameraOfView(v)].intrinsics = CameraIntrinsics::FromColmap(
-            cc.model, cc.params, cc.width, cc.height, (dir / "cameras.txt").string());
-      }
-    }
-    if (const std::string e = cr.Check(); !e.empty())
-      throw RuntimeError("the rig from COLMAP's poses is not valid: " + e);
-    WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
+  out.rig_note = RigRefusal(calibrated, o, out);
+  if (out.rig_note.empty()) {
+    WriteFileAtomic(
+        scan.Path("calib/rig.json"),
+        CalibratedRigToJson(RigFromColmap(ref, aligned, view_of_image, o.refine_intrinsics, dir)));
     outputs.emplace_back("calib/rig.json");
     out.rig_written = true;
     out.rig_note = "wrote calib/rig.json from COLMAP's poses aligned to the nominal rig";

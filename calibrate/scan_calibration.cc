@@ -175,13 +175,18 @@ bool OrderChessboardCorners(const cv::Mat& gray, const PatternSpec& spec, Detect
   return true;
 }
 
-ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationOptions& o,
-                                    bool force) {
-  if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
-  ScanFolder scan = ScanFolder::Open(root);
-  ScanLock lock(root);
-  Rig rig = LoadRig(scan.Path("rig.yaml"));
-  const std::string rig_file = scan.Path("rig.yaml").string();
+namespace {
+
+double SteadyNow() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string TargetImage(const Rig& rig, int camera, int step) {
+  return fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[camera].id, step);
+}
+
+// The rig's target as the detector's pattern; InputError when the rig names none.
+PatternSpec TargetPattern(const Rig& rig, const std::string& rig_file) {
   if (!rig.target)
     throw InputError(rig_file, "target", "a calibration target (type, cols, rows, square_m)");
   PatternSpec spec;
@@ -191,83 +196,76 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   spec.square_m = rig.target->square_m;
   spec.marker_m = rig.target->marker_m;
   if (!rig.target->dictionary.empty()) spec.dictionary = rig.target->dictionary;
-  if (!fs::is_directory(scan.Path("targets/target")))
-    throw InputError(scan.Path("targets/target").string(), "targets/target",
-                     "the target captures (srf acquire captures them)");
-  std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
-  // Intrinsics from a separate calibration per camera, held fixed (or refined) by the rig BA.
-  std::string intrinsics_digest;
-  if (!o.intrinsics_dir.empty())
-    for (auto& cam : rig.cameras) {
-      const fs::path p = fs::path(o.intrinsics_dir) / (cam.id + ".json");
-      const CameraIntrinsics k = LoadCameraJson(p);
-      if (k.width != cam.intrinsics.width || k.height != cam.intrinsics.height)
-        throw InputError(p.string(), "width",
-                         fmt::format("the rig's {}x{} for camera {}", cam.intrinsics.width,
-                                     cam.intrinsics.height, cam.id));
-      cam.intrinsics = k;
-      intrinsics_digest += Sha256File(p);
-    }
-  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
-  if (have_sphere) inputs.emplace_back("targets/sphere");
-  nlohmann::json opts = OptionsToJson(o);
-  // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
-  if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
-  StageRecord rec = scan.BeginStage("calibrate", opts, inputs);
-  ScanCalibrationResult out;
-  if (!force && scan.IsUpToDate(rec)) {
-    out.skipped = true;
-    out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
-    return out;
-  }
+  return spec;
+}
 
-  auto now = [] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
-        .count();
-  };
-  double t0 = now();
-  // Detection, in parallel over views.
+// Intrinsics from a separate calibration per camera (held fixed or refined by the rig BA) in
+// place of the rig file's; returns the concatenated digests of the files read ("" for none).
+std::string LoadIntrinsicsDir(const std::string& dir, Rig* rig) {
+  std::string digests;
+  if (dir.empty()) return digests;
+  for (auto& cam : rig->cameras) {
+    const fs::path p = fs::path(dir) / (cam.id + ".json");
+    const CameraIntrinsics k = LoadCameraJson(p);
+    if (k.width != cam.intrinsics.width || k.height != cam.intrinsics.height)
+      throw InputError(p.string(), "width",
+                       fmt::format("the rig's {}x{} for camera {}", cam.intrinsics.width,
+                                   cam.intrinsics.height, cam.id));
+    cam.intrinsics = k;
+    digests += Sha256File(p);
+  }
+  return digests;
+}
+
+// One target image: read, checked against the rig's image size, tone mapped and detected.
+Detection DetectTargetImage(const ScanFolder& scan, const Rig& rig, const PatternSpec& spec, int c,
+                            int s) {
+  const std::string rel = TargetImage(rig, c, s);
+  Detection d;
+  d.image = rel;
+  if (!fs::exists(scan.Path(rel))) {
+    d.reason = "missing";
+    return d;
+  }
+  const Image img = ReadExr(scan.Path(rel));
+  const auto& K = rig.cameras[c].intrinsics;
+  if (img.width != K.width || img.height != K.height) {
+    d.reason =
+        fmt::format("{}x{} image, the rig says {}x{}", img.width, img.height, K.width, K.height);
+    return d;
+  }
+  const cv::Mat gray = ToneMapForDetection(img);
+  d = DetectPattern(gray, spec, rel);
+  if (d.ok && spec.type == "chessboard" && !OrderChessboardCorners(gray, spec, &d) &&
+      (spec.cols + spec.rows) % 2 == 1) {
+    d.ok = false;
+    d.reason = "the board's corner squares could not be told apart (orientation)";
+  }
+  return d;
+}
+
+// Every target image (view i = step * cameras + camera), in parallel over views; the images
+// without a usable detection go to out->rejected, the others become observations.
+std::vector<RigObservation> DetectTargets(const ScanFolder& scan, const Rig& rig,
+                                          const PatternSpec& spec, ScanCalibrationResult* out) {
   const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;
   std::vector<Detection> det(size_t(nc) * ns);
   {
     Progress progress("target detection", int64_t(nc) * ns);
     ParallelFor(int64_t(nc) * ns, [&](int64_t i, int) {
-      const int c = int(i % nc), s = int(i / nc);
-      const std::string rel = fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s);
-      Detection& d = det[i];
-      d.image = rel;
-      if (!fs::exists(scan.Path(rel))) {
-        d.reason = "missing";
-      } else {
-        const Image img = ReadExr(scan.Path(rel));
-        const auto& K = rig.cameras[c].intrinsics;
-        if (img.width != K.width || img.height != K.height) {
-          d.reason = fmt::format("{}x{} image, the rig says {}x{}", img.width, img.height, K.width,
-                                 K.height);
-        } else {
-          const cv::Mat gray = ToneMapForDetection(img);
-          d = DetectPattern(gray, spec, rel);
-          if (d.ok) {
-            if (spec.type == "chessboard" && !OrderChessboardCorners(gray, spec, &d) &&
-                (spec.cols + spec.rows) % 2 == 1) {
-              d.ok = false;
-              d.reason = "the board's corner squares could not be told apart (orientation)";
-            }
-          }
-        }
-      }
+      det[i] = DetectTargetImage(scan, rig, spec, int(i % nc), int(i / nc));
       progress.Advance();
     });
     progress.Finish();
   }
   std::vector<RigObservation> obs;
   for (size_t i = 0; i < det.size(); ++i) {
-    ++out.images;
+    ++out->images;
     if (!det[i].ok) {
-      out.rejected.emplace_back(det[i].image, det[i].reason);
+      out->rejected.emplace_back(det[i].image, det[i].reason);
       continue;
     }
-    ++out.detected;
+    ++out->detected;
     RigObservation ob;
     ob.camera = int(i % nc);
     ob.step = int(i / nc);
@@ -275,124 +273,140 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     ob.ids = det[i].ids;
     obs.push_back(std::move(ob));
   }
-  spdlog::info("target found in {} of {} images", out.detected, out.images);
+  spdlog::info("target found in {} of {} images", out->detected, out->images);
+  return obs;
+}
 
-  out.detection_s = now() - t0;
-  t0 = now();
-  out.ba = CalibrateRig(rig, spec, obs, o.RigBa());
-  // Views far worse than the rest (a corner pulled by an oblique view or a neighbouring square)
-  // are rejected and the adjustment repeated once without them.
-  {
-    std::vector<double> rms;
-    for (const auto& ob : obs)
-      if (out.ba.view_rms_px[ob.camera][ob.step] >= 0)
-        rms.push_back(out.ba.view_rms_px[ob.camera][ob.step]);
-    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
-    const double limit = std::max(3 * rms[rms.size() / 2], 0.05);
-    std::vector<RigObservation> kept;
-    for (const auto& ob : obs) {
-      const double v = out.ba.view_rms_px[ob.camera][ob.step];
-      if (v > limit)
-        out.rejected.emplace_back(
-            fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[ob.camera].id, ob.step),
-            fmt::format("reprojection RMS {:.3f} px, above 3x the median", v));
-      else
-        kept.push_back(ob);
-    }
-    if (kept.size() < obs.size()) {
-      obs = std::move(kept);
-      out.ba = CalibrateRig(rig, spec, obs, o.RigBa());
+// The rig bundle adjustment. Views far worse than the rest (a corner pulled by an oblique view or
+// a neighbouring square) are rejected and the adjustment repeated once without them.
+void AdjustRig(const Rig& rig, const PatternSpec& spec, const RigBaOptions& options,
+               std::vector<RigObservation>* obs, ScanCalibrationResult* out) {
+  out->ba = CalibrateRig(rig, spec, *obs, options);
+  std::vector<double> rms;
+  for (const auto& ob : *obs)
+    if (out->ba.view_rms_px[ob.camera][ob.step] >= 0)
+      rms.push_back(out->ba.view_rms_px[ob.camera][ob.step]);
+  std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+  const double limit = std::max(3 * rms[rms.size() / 2], 0.05);
+  std::vector<RigObservation> kept;
+  for (const auto& ob : *obs) {
+    const double v = out->ba.view_rms_px[ob.camera][ob.step];
+    if (v > limit)
+      out->rejected.emplace_back(TargetImage(rig, ob.camera, ob.step),
+                                 fmt::format("reprojection RMS {:.3f} px, above 3x the median", v));
+    else
+      kept.push_back(ob);
+  }
+  if (kept.size() < obs->size()) {
+    *obs = std::move(kept);
+    out->ba = CalibrateRig(rig, spec, *obs, options);
+  }
+}
+
+// The mirror sphere's images per camera, by lamp direction (arm position * lamps + lamp), and
+// their names; read once: they set the table top and the lamps.
+struct SphereCaptures {
+  std::vector<SphereImages> images;             // one per camera; empty without captures
+  std::vector<std::vector<std::string>> names;  // [camera][direction]
+};
+
+SphereCaptures ReadSphereCaptures(const ScanFolder& scan, const Rig& rig, bool have_sphere) {
+  const int nc = int(rig.cameras.size()), L = int(rig.lamps.size()), A = rig.NumArmPositions();
+  SphereCaptures sc;
+  sc.images.resize(have_sphere && L > 0 ? nc : 0);
+  sc.names.resize(sc.images.size());
+  if (sc.images.empty()) return sc;
+  Progress progress("mirror sphere images", int64_t(nc) * L * A);
+  for (int c = 0; c < nc; ++c) {
+    sc.images[c].by_direction.resize(size_t(L) * A);
+    for (int d = 0; d < L * A; ++d) {
+      const std::string rel =
+          fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
+      sc.names[c].push_back(rel);
+      if (fs::exists(scan.Path(rel))) sc.images[c].by_direction[d] = ReadExr(scan.Path(rel));
+      progress.Advance();
     }
   }
-  out.rig_ba_s = now() - t0;
+  progress.Finish();
+  return sc;
+}
 
-  // The mirror sphere's images, once: they set the table top (below) and the lamps.
-  const int L = int(rig.lamps.size()), A = rig.NumArmPositions();
-  std::vector<SphereImages> sphere_images(have_sphere && L > 0 ? nc : 0);
-  std::vector<std::vector<std::string>> sphere_names(sphere_images.size());
-  if (!sphere_images.empty()) {
-    Progress progress("mirror sphere images", int64_t(nc) * L * A);
-    for (int c = 0; c < nc; ++c) {
-      sphere_images[c].by_direction.resize(size_t(L) * A);
-      for (int d = 0; d < L * A; ++d) {
-        const std::string rel =
-            fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
-        sphere_names[c].push_back(rel);
-        if (fs::exists(scan.Path(rel))) sphere_images[c].by_direction[d] = ReadExr(scan.Path(rel));
-        progress.Advance();
-      }
-    }
-    progress.Finish();
-  }
-  auto sphere_cameras = [&] {
-    std::vector<SphereCamera> cams(nc);
-    for (int c = 0; c < nc; ++c) cams[c] = {out.ba.intrinsics[c], out.ba.CamFromAcq(c, 0)};
-    return cams;
-  };
-  // The table top. The adjustment put the origin at the height of the target's corner 0; where
-  // that height was not given, the sphere, which rests on the table top, gives it: its centre is
-  // one radius above the table.
-  out.target_height_m = std::max(0.0, o.target_height_m);
-  out.table_top_source = o.target_height_m >= 0 ? "target_height_m option" : "target corner 0";
-  if (o.target_height_m < 0 && !sphere_images.empty()) {
-    const auto cams = sphere_cameras();
+std::vector<SphereCamera> SphereCameras(const RigBaResult& ba, int cameras) {
+  std::vector<SphereCamera> cams(cameras);
+  for (int c = 0; c < cameras; ++c) cams[c] = {ba.intrinsics[c], ba.CamFromAcq(c, 0)};
+  return cams;
+}
+
+// The table top. The adjustment put the origin at the height of the target's corner 0; where
+// that height was not given, the sphere, which rests on the table top, gives it: its centre is
+// one radius above the table.
+void PlaceTableTop(const Rig& rig, double target_height_m, const SphereCaptures& sphere,
+                   ScanCalibrationResult* out) {
+  const int nc = int(rig.cameras.size());
+  out->target_height_m = std::max(0.0, target_height_m);
+  out->table_top_source = target_height_m >= 0 ? "target_height_m option" : "target corner 0";
+  if (target_height_m < 0 && !sphere.images.empty()) {
+    const auto cams = SphereCameras(out->ba, nc);
     std::vector<std::vector<Eigen::Vector2d>> rims(nc);
     for (int c = 0; c < nc; ++c) {
-      const Image med = MedianOverLamps(sphere_images[c]);
+      const Image med = MedianOverLamps(sphere.images[c]);
       if (med.width > 0) rims[c] = SphereRim(med);
     }
     double rms_px = 0;
     const Eigen::Vector3d centre = RefineSphereCentre(
         cams, rims, rig.mirror_sphere->radius_m, SphereCentreFromRimCentroids(cams, rims), &rms_px);
     const double dz = centre.z() - rig.mirror_sphere->radius_m;
-    MoveOriginAlongAxis(dz, &out.ba);
-    out.target_height_m = -dz;
-    out.table_top_source = "mirror sphere";
+    MoveOriginAlongAxis(dz, &out->ba);
+    out->target_height_m = -dz;
+    out->table_top_source = "mirror sphere";
     spdlog::info("table top from the mirror sphere: the target's corner 0 is {:.1f} mm above it",
                  -1e3 * dz);
-  } else if (o.target_height_m < 0) {
+  } else if (target_height_m < 0) {
     spdlog::warn(
         "no mirror sphere captures: the origin is at the target's corner 0, taken to lie on the "
         "table top (give --target-height-m to place it)");
   }
-  for (const auto& [c, s] : out.ba.dropped_edge_on)
-    out.rejected.emplace_back(fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s),
-                              "target seen nearly edge-on");
+}
 
-  // The calibrated rig.
-  CalibratedRig& cr = out.rig;
-  for (int c = 0; c < nc; ++c) cr.cameras.push_back({rig.cameras[c].id, out.ba.intrinsics[c]});
+// The calibrated rig: cameras and table steps from the adjustment; lamps from the mirror sphere
+// when it was captured (else the rig file's), in the acq frame of every step.
+void AssembleRig(const Rig& rig, const ScanCalibrationOptions& o, const SphereCaptures& sphere,
+                 ScanCalibrationResult* out) {
+  const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;
+  const int L = int(rig.lamps.size()), A = rig.NumArmPositions();
+  CalibratedRig& cr = out->rig;
+  for (int c = 0; c < nc; ++c) cr.cameras.push_back({rig.cameras[c].id, out->ba.intrinsics[c]});
   cr.steps = ns;
-  cr.table_deg = out.ba.step_deg;
+  cr.table_deg = out->ba.step_deg;
   for (int s = 0; s < ns; ++s)
-    for (int c = 0; c < nc; ++c) cr.cam_from_acq.push_back(out.ba.CamFromAcq(c, s));
+    for (int c = 0; c < nc; ++c) cr.cam_from_acq.push_back(out->ba.CamFromAcq(c, s));
   cr.lamps_per_position = L;
   cr.arm_positions = A;
   // Lamps in the acq frame of step 0 (the sphere's), then turned into every step's acq frame.
   std::vector<Eigen::Vector3d> lamp0(size_t(L) * A);
-  const Rigid3d rig_from_acq0 = RotationAboutZ(out.ba.step_deg[0] * kDeg);
+  const Rigid3d rig_from_acq0 = RotationAboutZ(out->ba.step_deg[0] * kDeg);
   for (int k = 0; k < A; ++k)
     for (int j = 0; j < L; ++j)
       lamp0[k * L + j] = rig_from_acq0.Inverse() * rig.lamps[j].PositionInRig(rig.ArmDeg(k));
   cr.lamp_model = LampModel::kNear;
-  if (!sphere_images.empty()) {
+  if (!sphere.images.empty()) {
     ArmModelInput arm;
     arm.lamps = L;
     for (int k = 0; k < A; ++k) arm.arm_deg.push_back(rig.ArmDeg(k));
     arm.nominal_lamp = lamp0;
     const Eigen::Vector3d centre0 = rig_from_acq0.Inverse() * rig.mirror_sphere->center_m;
-    t0 = now();
-    out.lamps = CalibrateLamps(sphere_cameras(), sphere_images, sphere_names,
-                               rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
-    out.lamps_calibrated = true;
-    out.lamps_s = now() - t0;
-    for (const auto& r : out.lamps.rejected) out.rejected.push_back(r);
-    lamp0 = out.lamps.fit.lamp;
+    const double t0 = SteadyNow();
+    out->lamps = CalibrateLamps(SphereCameras(out->ba, nc), sphere.images, sphere.names,
+                                rig.mirror_sphere->radius_m, centre0, arm, o.Lamps());
+    out->lamps_calibrated = true;
+    out->lamps_s = SteadyNow() - t0;
+    for (const auto& r : out->lamps.rejected) out->rejected.push_back(r);
+    lamp0 = out->lamps.fit.lamp;
     cr.lamp_model = o.lamp_model == "near" ? LampModel::kNear : LampModel::kDistant;
   }
   for (int s = 0; s < ns; ++s) {
     const Rigid3d acq_from_acq0 =
-        RotationAboutZ(out.ba.step_deg[s] * kDeg).Inverse() * rig_from_acq0;
+        RotationAboutZ(out->ba.step_deg[s] * kDeg).Inverse() * rig_from_acq0;
     std::vector<Eigen::Vector3d> l;
     l.reserve(lamp0.size());
     for (const auto& p : lamp0)
@@ -402,9 +416,61 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   }
   if (const std::string e = cr.Check(); !e.empty())
     throw RuntimeError("calibration produced an inconsistent rig: " + e);
+}
 
-  // The report.
-  nlohmann::json& rep = out.report;
+nlohmann::json CamerasReport(const Rig& rig, const RigBaResult& ba) {
+  nlohmann::json cameras = nlohmann::json::array();
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const auto& K = ba.intrinsics[c];
+    int used = 0;
+    for (double v : ba.view_rms_px[c]) used += v >= 0;
+    cameras.push_back({{"id", rig.cameras[c].id},
+                       {"rms_px", ba.camera_rms_px[c]},
+                       {"views", used},
+                       {"fx", K.fx()},
+                       {"fy", K.fy()},
+                       {"cx", K.cx()},
+                       {"cy", K.cy()},
+                       {"distortion", std::vector<double>(K.params.begin() + 4, K.params.end())},
+                       {"position_sigma_m", ba.position_sigma_m[c]},
+                       {"focal_sigma_rel", ba.focal_sigma_rel[c]}});
+  }
+  return cameras;
+}
+
+nlohmann::json LampsReport(const ScanCalibrationResult& out, int directions, bool have_sphere) {
+  if (!out.lamps_calibrated)
+    return {{"model", "near"},
+            {"source", have_sphere ? "rig file (no lamps)"
+                                   : "rig file (no mirror sphere captures in targets/sphere)"}};
+  const LampFit& f = out.lamps.fit;
+  nlohmann::json dirs = nlohmann::json::array();
+  for (int d = 0; d < directions; ++d) {
+    const Eigen::Vector3d u = f.lamp[d].normalized();
+    dirs.push_back({{"direction", d},
+                    {"rays", f.rays_per_direction[d]},
+                    {"elevation_deg", std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg},
+                    {"azimuth_deg", std::atan2(u.y(), u.x()) / kDeg}});
+  }
+  return {{"model", f.lamp_model},
+          {"source", "mirror sphere"},
+          {"sphere_centre_m", {out.lamps.centre.x(), out.lamps.centre.y(), out.lamps.centre.z()}},
+          {"rim_rms_px", out.lamps.rim_rms_px},
+          {"spread_deg", f.spread_deg},
+          {"arm_model_used", f.arm_model_used},
+          {"arm_note", f.arm_note},
+          {"arm_axis", {f.axis.x(), f.axis.y(), f.axis.z()}},
+          {"arm_axis_sigma_deg", f.axis_sigma_deg},
+          {"arm_deg", f.arm_deg},
+          {"directions", dirs}};
+}
+
+// calib/report.json: the adjustment's figures, every camera and view, the table, the lamps, the
+// rejected images and the options.
+nlohmann::json CalibrationReport(const Rig& rig, const ScanCalibrationResult& out,
+                                 const nlohmann::json& opts, bool have_sphere) {
+  const int nc = int(rig.cameras.size()), ns = rig.turntable.steps;
+  nlohmann::json rep;
   rep["format"] = "srfkit-calibration-report";
   rep["format_version"] = 1;
   rep["method"] = "target";
@@ -423,23 +489,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
       {"tilt_from_nominal_deg", std::atan2(nominal_axis.cross(out.ba.axis_in_cam0).norm(),
                                            nominal_axis.dot(out.ba.axis_in_cam0)) /
                                     kDeg}};
-  rep["cameras"] = nlohmann::json::array();
-  for (int c = 0; c < nc; ++c) {
-    const auto& K = out.ba.intrinsics[c];
-    int used = 0;
-    for (double v : out.ba.view_rms_px[c]) used += v >= 0;
-    rep["cameras"].push_back(
-        {{"id", rig.cameras[c].id},
-         {"rms_px", out.ba.camera_rms_px[c]},
-         {"views", used},
-         {"fx", K.fx()},
-         {"fy", K.fy()},
-         {"cx", K.cx()},
-         {"cy", K.cy()},
-         {"distortion", std::vector<double>(K.params.begin() + 4, K.params.end())},
-         {"position_sigma_m", out.ba.position_sigma_m[c]},
-         {"focal_sigma_rel", out.ba.focal_sigma_rel[c]}});
-  }
+  rep["cameras"] = CamerasReport(rig, out.ba);
   rep["views"] = nlohmann::json::array();
   for (int s = 0; s < ns; ++s)
     for (int c = 0; c < nc; ++c)
@@ -451,42 +501,22 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   rep["table_deg"] = out.ba.step_deg;
   rep["table_top"] = {{"source", out.table_top_source},
                       {"target_corner0_height_m", out.target_height_m}};
-  if (out.lamps_calibrated) {
-    const LampFit& f = out.lamps.fit;
-    nlohmann::json dirs = nlohmann::json::array();
-    for (int d = 0; d < L * A; ++d) {
-      const Eigen::Vector3d u = f.lamp[d].normalized();
-      dirs.push_back({{"direction", d},
-                      {"rays", f.rays_per_direction[d]},
-                      {"elevation_deg", std::asin(std::clamp(u.z(), -1.0, 1.0)) / kDeg},
-                      {"azimuth_deg", std::atan2(u.y(), u.x()) / kDeg}});
-    }
-    rep["lamps"] = {
-        {"model", f.lamp_model},
-        {"source", "mirror sphere"},
-        {"sphere_centre_m", {out.lamps.centre.x(), out.lamps.centre.y(), out.lamps.centre.z()}},
-        {"rim_rms_px", out.lamps.rim_rms_px},
-        {"spread_deg", f.spread_deg},
-        {"arm_model_used", f.arm_model_used},
-        {"arm_note", f.arm_note},
-        {"arm_axis", {f.axis.x(), f.axis.y(), f.axis.z()}},
-        {"arm_axis_sigma_deg", f.axis_sigma_deg},
-        {"arm_deg", f.arm_deg},
-        {"directions", dirs}};
-  } else {
-    rep["lamps"] = {
-        {"model", "near"},
-        {"source", have_sphere ? "rig file (no lamps)"
-                               : "rig file (no mirror sphere captures in targets/sphere)"}};
-  }
+  rep["lamps"] = LampsReport(out, int(rig.lamps.size()) * rig.NumArmPositions(), have_sphere);
   rep["rejected"] = nlohmann::json::array();
   for (const auto& [img, why] : out.rejected)
     rep["rejected"].push_back({{"image", img}, {"reason", why}});
   rep["options"] = opts;
+  return rep;
+}
 
-  // Outputs.
-  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
-  WriteFileAtomic(scan.Path("calib/report.json"), rep.dump(2) + "\n");
+// calib/: rig.json, report.json, ceres.txt, residuals.png and the COLMAP text model.
+std::vector<std::string> WriteCalibration(const ScanFolder& scan, const Rig& rig,
+                                          const PatternSpec& spec,
+                                          const std::vector<RigObservation>& obs,
+                                          const ScanCalibrationResult& out) {
+  const int ns = rig.turntable.steps;
+  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(out.rig));
+  WriteFileAtomic(scan.Path("calib/report.json"), out.report.dump(2) + "\n");
   std::string ceres = "# rig bundle adjustment\n" + out.ba.report;
   WriteFileAtomic(scan.Path("calib/ceres.txt"), ceres);
   WritePng(scan.Path("calib/residuals.png"),
@@ -496,8 +526,51 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
       intr, ns, [&](int c, int s) { return fmt::format("{}/s{:03}.png", rig.cameras[c].id, s); },
       [&](int c, int s) { return out.ba.CamFromAcq(c, s); });
   WriteColmapText(model, scan.Path("calib/colmap"));
-  scan.FinishStage(rec, {"calib/rig.json", "calib/report.json", "calib/ceres.txt",
-                         "calib/residuals.png", "calib/colmap"});
+  return {"calib/rig.json", "calib/report.json", "calib/ceres.txt", "calib/residuals.png",
+          "calib/colmap"};
+}
+
+}  // namespace
+
+ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationOptions& o,
+                                    bool force) {
+  if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
+  ScanFolder scan = ScanFolder::Open(root);
+  ScanLock lock(root);
+  Rig rig = LoadRig(scan.Path("rig.yaml"));
+  const PatternSpec spec = TargetPattern(rig, scan.Path("rig.yaml").string());
+  if (!fs::is_directory(scan.Path("targets/target")))
+    throw InputError(scan.Path("targets/target").string(), "targets/target",
+                     "the target captures (srf acquire captures them)");
+  std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
+  const std::string intrinsics_digest = LoadIntrinsicsDir(o.intrinsics_dir, &rig);
+  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
+  if (have_sphere) inputs.emplace_back("targets/sphere");
+  nlohmann::json opts = OptionsToJson(o);
+  // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
+  if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
+  StageRecord rec = scan.BeginStage("calibrate", opts, inputs);
+  ScanCalibrationResult out;
+  if (!force && scan.IsUpToDate(rec)) {
+    out.skipped = true;
+    out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+    return out;
+  }
+
+  double t0 = SteadyNow();
+  std::vector<RigObservation> obs = DetectTargets(scan, rig, spec, &out);
+  out.detection_s = SteadyNow() - t0;
+  t0 = SteadyNow();
+  AdjustRig(rig, spec, o.RigBa(), &obs, &out);
+  out.rig_ba_s = SteadyNow() - t0;
+
+  const SphereCaptures sphere = ReadSphereCaptures(scan, rig, have_sphere);
+  PlaceTableTop(rig, o.target_height_m, sphere, &out);
+  for (const auto& [c, s] : out.ba.dropped_edge_on)
+    out.rejected.emplace_back(TargetImage(rig, c, s), "target seen nearly edge-on");
+  AssembleRig(rig, o, sphere, &out);
+  out.report = CalibrationReport(rig, out, opts, have_sphere);
+  scan.FinishStage(rec, WriteCalibration(scan, rig, spec, obs, out));
   return out;
 }
 
