@@ -360,6 +360,155 @@ bool ReflectedRay(const SphereCamera& camera, const Eigen::Vector2d& px,
   return true;
 }
 
+namespace {
+
+// The arm model's parameters: axis a (unit), axis point (z = 0), per-position angle, per-lamp q
+// (near: position at angle 0) or u (distant: direction at angle 0).
+struct ArmParams {
+  double axis[3] = {0, 0, 1}, point[3] = {0, 0, 0};
+  std::vector<double> phi;
+  std::vector<Eigen::Vector3d> q;
+};
+
+// One ray's residual on its lamp; phi is the angle block it turns by. Residuals are in units of
+// the ray's expected noise, so that the stepper's prior weighs right.
+void AddRayResidual(const LampRay& r, bool near, double ray_sigma, ArmParams* p, double* phi,
+                    double* q, ceres::Problem* problem) {
+  const double w = r.weight / ray_sigma;
+  if (near)
+    problem->AddResidualBlock(
+        new ceres::AutoDiffCostFunction<NearRay, 3, 3, 3, 1, 3>(new NearRay(r, w)),
+        new ceres::HuberLoss(3.0), p->axis, p->point, phi, q);
+  else
+    problem->AddResidualBlock(
+        new ceres::AutoDiffCostFunction<DistantRay, 3, 3, 1, 3>(new DistantRay(r, w)),
+        new ceres::HuberLoss(3.0), p->axis, phi, q);
+}
+
+// A near lamp's distance rests on the nominal one (a sphere cannot tell it); a distant lamp is a
+// unit direction.
+void ConstrainLamp(bool near, const Eigen::Vector3d& nominal, double* q, ceres::Problem* problem) {
+  if (near)
+    problem->AddResidualBlock(
+        new ceres::AutoDiffCostFunction<DistancePrior, 1, 3>(
+            new DistancePrior(nominal.norm(), kDistancePriorRel * nominal.norm())),
+        nullptr, q);
+  else
+    problem->SetManifold(q, new ceres::SphereManifold<3>);
+}
+
+// Every ray on the arm model; with_arm false holds the axis and the angles at their readings.
+bool SolveArmModel(const std::vector<LampRay>& rays, const ArmModelInput& arm, const LampOptions& o,
+                   bool near, bool with_arm, ArmParams* p, ceres::Problem* problem) {
+  const int L = arm.lamps, A = int(arm.arm_deg.size());
+  for (const auto& r : rays) {
+    const int k = r.direction / L, j = r.direction % L;
+    AddRayResidual(r, near, o.ray_sigma_deg * kDeg, p, &p->phi[k], p->q[j].data(), problem);
+  }
+  for (int j = 0; j < L; ++j)
+    if (problem->HasParameterBlock(p->q[j].data()))
+      ConstrainLamp(near, arm.nominal_lamp[j], p->q[j].data(), problem);
+  problem->SetManifold(p->axis, new ceres::SphereManifold<3>);
+  if (near) {
+    problem->SetManifold(p->point, new ceres::SubsetManifold(3, {2}));
+    problem->AddResidualBlock(
+        new ceres::AutoDiffCostFunction<AxisPointPrior, 2, 3>(new AxisPointPrior), nullptr,
+        p->point);
+  }
+  for (int k = 0; k < A; ++k) {
+    if (!problem->HasParameterBlock(&p->phi[k])) continue;
+    if (k == 0 || !with_arm) {
+      problem->SetParameterBlockConstant(&p->phi[k]);
+    } else {
+      problem->AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ScalarPrior, 1, 1>(
+              new ScalarPrior((arm.arm_deg[k] - arm.arm_deg[0]) * kDeg, o.arm_prior_deg * kDeg)),
+          nullptr, &p->phi[k]);
+    }
+  }
+  if (!with_arm) {
+    problem->SetParameterBlockConstant(p->axis);
+    if (near) problem->SetParameterBlockConstant(p->point);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 200;
+  so.function_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-12;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, problem, &summary);
+  return summary.IsSolutionUsable();
+}
+
+// The arm axis's standard deviation in degrees from the solved problem's covariance (in the
+// sphere manifold's tangent space), the ray residuals scaled by their variance.
+double AxisSigmaDeg(double* axis, ceres::Problem* problem) {
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.null_space_rank = -1;
+  ceres::Covariance cov(co);
+  std::vector<std::pair<const double*, const double*>> blocks = {{axis, axis}};
+  double C[4] = {1e9, 0, 0, 1e9};
+  if (cov.Compute(blocks, problem)) cov.GetCovarianceBlockInTangentSpace(axis, axis, C);
+  double cost = 0;
+  problem->Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+  const double dof = std::max(1, problem->NumResiduals() - problem->NumParameters());
+  const double s2 = std::max(1e-12, 2 * cost / dof);
+  return std::sqrt(std::max(0.0, (C[0] + C[3]) * s2)) / kDeg;
+}
+
+// Lamp direction d (arm position · lamps + lamp) from the solved arm model.
+Eigen::Vector3d ModelLamp(const ArmParams& p, int lamps, int d, bool near) {
+  const int k = d / lamps, j = d % lamps;
+  double rel[3], rot[3];
+  for (int i = 0; i < 3; ++i) rel[i] = p.q[j][i] - (near ? p.point[i] : 0.0);
+  Rotate(p.axis, p.phi[k], rel, rot);
+  Eigen::Vector3d l(rot[0], rot[1], rot[2]);
+  if (near) l += Eigen::Vector3d(p.point[0], p.point[1], p.point[2]);
+  return l;
+}
+
+// Without the arm model: each direction from its own rays, the axis held at z and the angle at
+// its reading. Leaves p's axis, point and angles at those readings.
+std::vector<Eigen::Vector3d> FuseDirections(const std::vector<LampRay>& rays,
+                                            const ArmModelInput& arm, const LampOptions& o,
+                                            bool near, const LampFit& fit, ArmParams* p) {
+  const int L = arm.lamps, D = L * int(arm.arm_deg.size());
+  std::vector<Eigen::Vector3d> lamp(D, Eigen::Vector3d::Zero());
+  p->axis[0] = p->axis[1] = 0, p->axis[2] = 1, p->point[0] = p->point[1] = p->point[2] = 0;
+  Eigen::Vector3d q;
+  for (int d = 0; d < D; ++d) {
+    const int k = d / L, j = d % L;
+    if (fit.rays_per_direction[d] == 0)
+      throw RuntimeError(fmt::format(
+          "lamp calibration is degenerate: lamp {} at arm position {} has no highlight in any "
+          "camera and no arm model stands in for it ({})",
+          j, k, fit.arm_note));
+    p->phi[k] = (arm.arm_deg[k] - arm.arm_deg[0]) * kDeg;
+    // Solve this direction alone: its position in the frame, at angle 0.
+    Eigen::Vector3d start = arm.nominal_lamp[d];
+    if (!near) start.normalize();
+    double zero = 0;
+    q = start;
+    ceres::Problem problem;
+    for (const auto& r : rays)
+      if (r.direction == d)
+        AddRayResidual(r, near, o.ray_sigma_deg * kDeg, p, &zero, q.data(), &problem);
+    ConstrainLamp(near, start, q.data(), &problem);
+    problem.SetParameterBlockConstant(p->axis);
+    problem.SetParameterBlockConstant(&zero);
+    if (near) problem.SetParameterBlockConstant(p->point);
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    lamp[d] = q;
+  }
+  return lamp;
+}
+
+}  // namespace
+
 LampFit FitLamps(const std::vector<LampRay>& rays, const ArmModelInput& arm, const LampOptions& o) {
   const int L = arm.lamps, A = int(arm.arm_deg.size()), D = L * A;
   if (L < 1 || A < 1 || int(arm.nominal_lamp.size()) != D)
@@ -373,102 +522,20 @@ LampFit FitLamps(const std::vector<LampRay>& rays, const ArmModelInput& arm, con
       throw InputError("<lamps>", "ray direction", fmt::format("0..{}", D - 1));
     ++fit.rays_per_direction[r.direction];
   }
-  // Ray residuals in units of their expected noise, so that the stepper's prior weighs right.
-  const double ray_sigma = o.ray_sigma_deg * kDeg;
-  auto weight = [&](const LampRay& r) { return r.weight / ray_sigma; };
-
-  // Parameters: axis a (unit), axis point (z = 0), per-position angle, per-lamp q or u.
-  double axis[3] = {0, 0, 1}, point[3] = {0, 0, 0};
-  std::vector<double> phi(A);
-  for (int k = 0; k < A; ++k) phi[k] = (arm.arm_deg[k] - arm.arm_deg[0]) * kDeg;
-  std::vector<Eigen::Vector3d> q(L);
+  ArmParams p;
+  p.phi.resize(A);
+  for (int k = 0; k < A; ++k) p.phi[k] = (arm.arm_deg[k] - arm.arm_deg[0]) * kDeg;
+  p.q.resize(L);
   for (int j = 0; j < L; ++j) {
-    q[j] = arm.nominal_lamp[j];
-    if (!near) q[j].normalize();
+    p.q[j] = arm.nominal_lamp[j];
+    if (!near) p.q[j].normalize();
   }
-
-  auto solve_model = [&](bool with_arm, ceres::Problem* problem) {
-    for (const auto& r : rays) {
-      const int k = r.direction / L, j = r.direction % L;
-      if (near)
-        problem->AddResidualBlock(
-            new ceres::AutoDiffCostFunction<NearRay, 3, 3, 3, 1, 3>(new NearRay(r, weight(r))),
-            new ceres::HuberLoss(3.0), axis, point, &phi[k], q[j].data());
-      else
-        problem->AddResidualBlock(
-            new ceres::AutoDiffCostFunction<DistantRay, 3, 3, 1, 3>(new DistantRay(r, weight(r))),
-            new ceres::HuberLoss(3.0), axis, &phi[k], q[j].data());
-    }
-    for (int j = 0; j < L; ++j) {
-      if (!problem->HasParameterBlock(q[j].data())) continue;
-      if (near)
-        problem->AddResidualBlock(
-            new ceres::AutoDiffCostFunction<DistancePrior, 1, 3>(new DistancePrior(
-                arm.nominal_lamp[j].norm(), kDistancePriorRel * arm.nominal_lamp[j].norm())),
-            nullptr, q[j].data());
-      else
-        problem->SetManifold(q[j].data(), new ceres::SphereManifold<3>);
-    }
-    problem->SetManifold(axis, new ceres::SphereManifold<3>);
-    if (near) {
-      problem->SetManifold(point, new ceres::SubsetManifold(3, {2}));
-      problem->AddResidualBlock(
-          new ceres::AutoDiffCostFunction<AxisPointPrior, 2, 3>(new AxisPointPrior), nullptr,
-          point);
-    }
-    for (int k = 0; k < A; ++k) {
-      if (!problem->HasParameterBlock(&phi[k])) continue;
-      if (k == 0 || !with_arm) {
-        problem->SetParameterBlockConstant(&phi[k]);
-      } else {
-        problem->AddResidualBlock(
-            new ceres::AutoDiffCostFunction<ScalarPrior, 1, 1>(
-                new ScalarPrior((arm.arm_deg[k] - arm.arm_deg[0]) * kDeg, o.arm_prior_deg * kDeg)),
-            nullptr, &phi[k]);
-      }
-    }
-    if (!with_arm) {
-      problem->SetParameterBlockConstant(axis);
-      if (near) problem->SetParameterBlockConstant(point);
-    }
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 200;
-    so.function_tolerance = 1e-12;
-    so.parameter_tolerance = 1e-12;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, problem, &summary);
-    return summary.IsSolutionUsable();
-  };
-
-  auto model_lamp = [&](int d) {
-    const int k = d / L, j = d % L;
-    double rel[3], rot[3];
-    for (int i = 0; i < 3; ++i) rel[i] = q[j][i] - (near ? point[i] : 0.0);
-    Rotate(axis, phi[k], rel, rot);
-    Eigen::Vector3d p(rot[0], rot[1], rot[2]);
-    if (near) p += Eigen::Vector3d(point[0], point[1], point[2]);
-    return p;
-  };
 
   bool used = false;
   if (A >= 2) {
     ceres::Problem problem;
-    if (solve_model(true, &problem)) {
-      // Is the axis determined? Its covariance in the sphere manifold's tangent space.
-      ceres::Covariance::Options co;
-      co.algorithm_type = ceres::DENSE_SVD;
-      co.null_space_rank = -1;
-      ceres::Covariance cov(co);
-      std::vector<std::pair<const double*, const double*>> blocks = {{axis, axis}};
-      double C[4] = {1e9, 0, 0, 1e9};
-      if (cov.Compute(blocks, &problem)) cov.GetCovarianceBlockInTangentSpace(axis, axis, C);
-      // The ray residuals carry unit weight per radian; scale by their variance.
-      double cost = 0;
-      problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
-      const double dof = std::max(1, problem.NumResiduals() - problem.NumParameters());
-      const double s2 = std::max(1e-12, 2 * cost / dof);
-      fit.axis_sigma_deg = std::sqrt(std::max(0.0, (C[0] + C[3]) * s2)) / kDeg;
+    if (SolveArmModel(rays, arm, o, near, true, &p, &problem)) {
+      fit.axis_sigma_deg = AxisSigmaDeg(p.axis, &problem);
       used = std::isfinite(fit.axis_sigma_deg) && fit.axis_sigma_deg < o.max_axis_sigma_deg;
       if (!used)
         fit.arm_note = fmt::format(
@@ -482,58 +549,12 @@ LampFit FitLamps(const std::vector<LampRay>& rays, const ArmModelInput& arm, con
     fit.arm_note = "one arm position: no arm model";
   }
 
-  fit.lamp.assign(D, Eigen::Vector3d::Zero());
   if (used) {
     fit.arm_model_used = true;
-    for (int d = 0; d < D; ++d) fit.lamp[d] = model_lamp(d);
+    fit.lamp.assign(D, Eigen::Vector3d::Zero());
+    for (int d = 0; d < D; ++d) fit.lamp[d] = ModelLamp(p, L, d, near);
   } else {
-    // Per direction, the same residuals with the axis held at z and the angle at its reading.
-    const std::vector<Eigen::Vector3d> q0 = q;
-    axis[0] = axis[1] = 0, axis[2] = 1, point[0] = point[1] = point[2] = 0;
-    for (int d = 0; d < D; ++d) {
-      const int k = d / L, j = d % L;
-      if (fit.rays_per_direction[d] == 0)
-        throw RuntimeError(fmt::format(
-            "lamp calibration is degenerate: lamp {} at arm position {} has no highlight in any "
-            "camera and no arm model stands in for it ({})",
-            j, k, fit.arm_note));
-      phi[k] = (arm.arm_deg[k] - arm.arm_deg[0]) * kDeg;
-      // Solve this direction alone: its position in the frame, at angle 0.
-      Eigen::Vector3d start = arm.nominal_lamp[d];
-      if (!near) start.normalize();
-      std::vector<LampRay> mine;
-      for (const auto& r : rays)
-        if (r.direction == d) mine.push_back(r);
-      double zero = 0;
-      q[j] = start;
-      ceres::Problem problem;
-      for (const auto& r : mine) {
-        if (near)
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<NearRay, 3, 3, 3, 1, 3>(new NearRay(r, weight(r))),
-              new ceres::HuberLoss(3.0), axis, point, &zero, q[j].data());
-        else
-          problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<DistantRay, 3, 3, 1, 3>(new DistantRay(r, weight(r))),
-              new ceres::HuberLoss(3.0), axis, &zero, q[j].data());
-      }
-      if (near)
-        problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<DistancePrior, 1, 3>(
-                new DistancePrior(start.norm(), kDistancePriorRel * start.norm())),
-            nullptr, q[j].data());
-      else
-        problem.SetManifold(q[j].data(), new ceres::SphereManifold<3>);
-      problem.SetParameterBlockConstant(axis);
-      problem.SetParameterBlockConstant(&zero);
-      if (near) problem.SetParameterBlockConstant(point);
-      ceres::Solver::Options so;
-      so.linear_solver_type = ceres::DENSE_QR;
-      ceres::Solver::Summary summary;
-      ceres::Solve(so, &problem, &summary);
-      fit.lamp[d] = q[j];
-    }
-    q = q0;
+    fit.lamp = FuseDirections(rays, arm, o, near, fit, &p);
   }
 
   // Residual angles between the rays and their lamps.
@@ -548,9 +569,9 @@ LampFit FitLamps(const std::vector<LampRay>& rays, const ArmModelInput& arm, con
   }
   fit.rms_deg = n ? std::sqrt(sum / n) / kDeg : 0;
   fit.spread_deg = fit.rms_deg;
-  fit.axis = Eigen::Vector3d(axis[0], axis[1], axis[2]);
-  fit.axis_point = Eigen::Vector3d(point[0], point[1], point[2]);
-  for (int k = 0; k < A; ++k) fit.arm_deg.push_back(arm.arm_deg[0] + phi[k] / kDeg);
+  fit.axis = Eigen::Vector3d(p.axis[0], p.axis[1], p.axis[2]);
+  fit.axis_point = Eigen::Vector3d(p.point[0], p.point[1], p.point[2]);
+  for (int k = 0; k < A; ++k) fit.arm_deg.push_back(arm.arm_deg[0] + p.phi[k] / kDeg);
   for (const auto& l : fit.lamp)
     if (!l.allFinite()) throw RuntimeError("lamp calibration produced a non-finite lamp");
   return fit;
