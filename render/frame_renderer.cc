@@ -202,11 +202,8 @@ Eigen::Vector3f IndexColor(int index) {
   }
 }
 
-// OpScratch is complete before the constructor, which default-constructs its vector.
-namespace {
-
 // One light prepared for a surfel.
-struct SurfelLight {
+struct FrameRenderer::SurfelLight {
   Eigen::Vector3d query;  // the lamp query direction in acq
   double inv_d2 = 0;      // point: 1 / |P − p*|²; directional: 1 / d_c²
   int index = 0;
@@ -215,8 +212,6 @@ struct SurfelLight {
   int step = -1;
   BlendList lamps;
 };
-
-}  // namespace
 
 // The lamp candidates of one (light, lamp group) near the last query direction that needed new
 // ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
@@ -359,26 +354,183 @@ void FrameRenderer::VisibilityPass(const FrameCamera& camera, FrameStats* stats)
   }
 }
 
+// What every surfel of a frame shares.
+struct FrameRenderer::ShadeContext {
+  Eigen::Vector3d eye;
+  double f_out = 0;    // the output camera's focal length in pixels
+  bool near = false;   // lamps at their calibrated positions (else distant)
+  double inv_dc2 = 0;  // directional lights: 1 / d_c²
+  int groups = 0;      // lamp groups
+  double cos_reuse = 0;
+};
+
+// One surfel's place in the frame: p (deformed), p0 (as captured) and the direction map m from
+// the deformed object frame to the acq frame.
+struct FrameRenderer::SurfelGeometry {
+  Eigen::Vector3d p, p0;
+  Eigen::Matrix3d m;
+};
+
+void FrameRenderer::PrepareSurfel(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
+                                  OpScratch& sc, SurfelGeometry* g, BlendList* vb) const {
+  const RenderScene& s = scene_;
+  g->p = frames_.p.col(i);
+  g->p0 = s.surfels.p0.col(i);
+  g->m = mapping_ == DirectionMapping::kRigidL
+             ? Eigen::Matrix3d(frames_.AcqFromObject(i))
+             : Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix3d>(direction_map_.col(i).data()));
+  const Eigen::Vector3d& p = g->p;
+  const Eigen::Matrix3d& m = g->m;
+  const Eigen::Vector3d v_acq = m * (ctx.eye - p).normalized();
+  const double footprint = options_.resolution_term ? (ctx.eye - p).norm() / ctx.f_out : 0.0;
+  s.views->Blend(
+      g->p0, v_acq.normalized(), options_.k_views,
+      [&](int view, bool relaxed) { return s.visibility.Sees(i, view, relaxed); }, vb, &sc.views,
+      footprint);
+  // The lights this surfel faces, with their lamp query directions.
+  sc.lights.clear();
+  for (int li = 0; li < int(frame.lights.size()); ++li) {
+    const LightSample& light = frame.lights[li];
+    SurfelLight sl;
+    sl.index = li;
+    Eigen::Vector3d to_light;
+    if (light.point) {
+      const Eigen::Vector3d d = light.position_or_direction - p;
+      const double d2 = d.squaredNorm();
+      if (!(d2 > 0) || !std::isfinite(d2)) {
+        ++sc.light_skips;  // a light on the surfel: no direction, no finite attenuation
+        continue;
+      }
+      to_light = d / std::sqrt(d2);
+      sl.inv_d2 = 1.0 / d2;
+      const Eigen::Vector3d virtual_light = g->p0 + m * d;
+      sl.query = ctx.near ? Eigen::Vector3d(virtual_light - s.centre) : Eigen::Vector3d(m * d);
+    } else {
+      to_light = light.position_or_direction;
+      sl.inv_d2 = ctx.inv_dc2;
+      sl.query = m * to_light;
+    }
+    if (normal_.col(i).dot(to_light) <= 0) {
+      ++sc.light_skips;
+      continue;
+    }
+    const double qn = sl.query.norm();
+    if (!(qn > 0) || !std::isfinite(qn)) {
+      ++sc.light_skips;
+      continue;
+    }
+    sl.query /= qn;
+    sc.lights.push_back(sl);
+  }
+}
+
+bool FrameRenderer::ProjectIntoView(int view, const Eigen::Vector3d& p0, Eigen::Vector2d* uv,
+                                    OpScratch& sc) const {
+  const Eigen::Vector3d x = scene_.rig.cam_from_acq[view] * p0;
+  if (!(x.z() > 0) || !scene_.rig.Intrinsics(view).Project(x, uv) || !uv->allFinite()) {
+    ++sc.unprojectable;
+    return false;
+  }
+  return true;
+}
+
+void FrameRenderer::BlendLamps(const ShadeContext& ctx, int view, int step, SurfelLight& sl,
+                               OpScratch& sc) const {
+  if (sl.step == step) return;
+  const LampSet& lamps = *scene_.lamps;
+  LampCandidates& lc = sc.lamp_candidates[size_t(sl.index) * ctx.groups + lamps.GroupOfView(view)];
+  if (!lc.built || sl.query.dot(lc.q0) < ctx.cos_reuse) {
+    lc.q0 = sl.query;
+    lc.count = lamps.Candidates(view, sl.query, options_.k_lamps, kLampReuseRad,
+                                int(lc.lamps.size()), lc.lamps.data());
+    lc.built = true;
+  }
+  if (lc.count > 0) {
+    lamps.BlendAmong(view, sl.query, options_.k_lamps, lc.lamps.data(), lc.count, &sl.lamps,
+                     &sc.lamps);
+  } else {
+    lamps.Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
+  }
+  sl.step = step;
+}
+
+void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
+                                   const SurfelGeometry& g, const BlendList& vb,
+                                   OpScratch& sc) const {
+  const RenderScene& s = scene_;
+  for (int e = 0; e < vb.size; ++e) {
+    const int view = vb[e].index;
+    const double vw = vb[e].weight;
+    Eigen::Vector2d uv;
+    if (!ProjectIntoView(view, g.p0, &uv, sc)) continue;
+    const int step = s.rig.StepOfView(view);
+    for (SurfelLight& sl : sc.lights) {
+      BlendLamps(ctx, view, step, sl, sc);
+      const BlendList& lb = sl.lamps;
+      const Eigen::Vector3d& rgb = frame.lights[sl.index].rgb;
+      for (int j = 0; j < lb.size; ++j) {
+        const int lamp = lb[j].index;
+        const double dj2 = ctx.near ? (s.rig.lamp_in_acq[step][lamp] - g.p0).squaredNorm() : 1.0;
+        const double w = vw * lb[j].weight * dj2 * sl.inv_d2;
+        ShadingOp op;
+        op.surfel = int32_t(i);
+        op.view = uint16_t(view);
+        op.lamp = uint16_t(lamp);
+        op.x = float(uv.x());
+        op.y = float(uv.y());
+        for (int c = 0; c < 3; ++c) op.weight[c] = float(w * rgb[c]);
+        sc.ops.push_back(op);
+      }
+    }
+  }
+}
+
+Eigen::Vector3f FrameRenderer::BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
+                                             const BlendList& vb, OpScratch& sc) const {
+  Eigen::Vector3f field = Eigen::Vector3f::Zero();
+  for (int e = 0; e < vb.size; ++e) {
+    const int view = vb[e].index;
+    const double vw = vb[e].weight;
+    if (mode_ == RenderMode::kViewField) {
+      field += float(vw) * IndexColor(view);
+      continue;
+    }
+    // kLampField: the lamp blend of the first light the surfel faces, weighted by the views'.
+    Eigen::Vector2d uv;
+    if (!ProjectIntoView(view, g.p0, &uv, sc)) continue;
+    const int step = scene_.rig.StepOfView(view);
+    for (SurfelLight& sl : sc.lights) {
+      BlendLamps(ctx, view, step, sl, sc);
+      if (&sl != &sc.lights.front()) continue;
+      const BlendList& lb = sl.lamps;
+      for (int j = 0; j < lb.size; ++j) field += float(vw * lb[j].weight) * IndexColor(lb[j].index);
+    }
+  }
+  return field;
+}
+
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
   const RenderScene& s = scene_;
-  const Eigen::Vector3d eye = frame.camera.cam_from_object.Center();
-  const double f_out = 0.5 * (frame.camera.intrinsics.fx() + frame.camera.intrinsics.fy());
-  const bool near = s.rig.lamp_model == LampModel::kNear;
-  const double inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
+  ShadeContext ctx;
+  ctx.eye = frame.camera.cam_from_object.Center();
+  ctx.f_out = 0.5 * (frame.camera.intrinsics.fx() + frame.camera.intrinsics.fy());
+  ctx.near = s.rig.lamp_model == LampModel::kNear;
+  ctx.inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
+  ctx.groups = s.lamps->NumGroups();
+  ctx.cos_reuse = std::cos(kLampReuseRad);
   colours_.setZero(3, n);
   // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
   std::vector<OpScratch>& scratch = op_scratch_;
   scratch.resize(ThreadCount());
-  const int groups = s.lamps->NumGroups();
-  const double cos_reuse = std::cos(kLampReuseRad);
   for (OpScratch& sc : scratch) {
-    sc.lamp_candidates.assign(frame.lights.size() * size_t(groups), LampCandidates{});
+    sc.lamp_candidates.assign(frame.lights.size() * size_t(ctx.groups), LampCandidates{});
     sc.ops.clear();
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;
   }
   std::vector<ShadingOp>& ops = ops_;
+  // The colour mode shades through lookups; the blending-field pictures colour surfels directly.
   const bool lookups = mode_ == RenderMode::kColor;
   for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
     const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));
@@ -386,109 +538,14 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
     ParallelForChunks(end - begin, [&](int64_t a, int64_t b, int t) {
       OpScratch& sc = scratch[t];
       BlendList vb;
+      SurfelGeometry g;
       for (int64_t i = begin + a; i < begin + b; ++i) {
         if (skip_[i]) continue;
-        const Eigen::Vector3d p = frames_.p.col(i), p0 = s.surfels.p0.col(i);
-        const Eigen::Matrix3d m =
-            mapping_ == DirectionMapping::kRigidL
-                ? Eigen::Matrix3d(frames_.AcqFromObject(i))
-                : Eigen::Matrix3d(Eigen::Map<const Eigen::Matrix3d>(direction_map_.col(i).data()));
-        const Eigen::Vector3d v_acq = m * (eye - p).normalized();
-        const double footprint = options_.resolution_term ? (eye - p).norm() / f_out : 0.0;
-        s.views->Blend(
-            p0, v_acq.normalized(), options_.k_views,
-            [&](int view, bool relaxed) { return s.visibility.Sees(i, view, relaxed); }, &vb,
-            &sc.views, footprint);
-        // The lights this surfel faces, with their lamp query directions.
-        sc.lights.clear();
-        for (int li = 0; li < int(frame.lights.size()); ++li) {
-          const LightSample& light = frame.lights[li];
-          SurfelLight sl;
-          sl.index = li;
-          Eigen::Vector3d to_light;
-          if (light.point) {
-            const Eigen::Vector3d d = light.position_or_direction - p;
-            const double d2 = d.squaredNorm();
-            if (!(d2 > 0) || !std::isfinite(d2)) {
-              ++sc.light_skips;  // a light on the surfel: no direction, no finite attenuation
-              continue;
-            }
-            to_light = d / std::sqrt(d2);
-            sl.inv_d2 = 1.0 / d2;
-            const Eigen::Vector3d virtual_light = p0 + m * d;
-            sl.query = near ? Eigen::Vector3d(virtual_light - s.centre) : Eigen::Vector3d(m * d);
-          } else {
-            to_light = light.position_or_direction;
-            sl.inv_d2 = inv_dc2;
-            sl.query = m * to_light;
-          }
-          if (normal_.col(i).dot(to_light) <= 0) {
-            ++sc.light_skips;
-            continue;
-          }
-          const double qn = sl.query.norm();
-          if (!(qn > 0) || !std::isfinite(qn)) {
-            ++sc.light_skips;
-            continue;
-          }
-          sl.query /= qn;
-          sc.lights.push_back(sl);
-        }
-        Eigen::Vector3f field = Eigen::Vector3f::Zero();
-        for (int e = 0; e < vb.size; ++e) {
-          const int view = vb[e].index;
-          const double vw = vb[e].weight;
-          if (mode_ == RenderMode::kViewField) {
-            field += float(vw) * IndexColor(view);
-            continue;
-          }
-          Eigen::Vector2d uv;
-          const Eigen::Vector3d x = s.rig.cam_from_acq[view] * p0;
-          if (!(x.z() > 0) || !s.rig.Intrinsics(view).Project(x, &uv) || !uv.allFinite()) {
-            ++sc.unprojectable;
-            continue;
-          }
-          const int step = s.rig.StepOfView(view);
-          for (SurfelLight& sl : sc.lights) {
-            if (sl.step != step) {
-              LampCandidates& lc =
-                  sc.lamp_candidates[size_t(sl.index) * groups + s.lamps->GroupOfView(view)];
-              if (!lc.built || sl.query.dot(lc.q0) < cos_reuse) {
-                lc.q0 = sl.query;
-                lc.count = s.lamps->Candidates(view, sl.query, options_.k_lamps, kLampReuseRad,
-                                               int(lc.lamps.size()), lc.lamps.data());
-                lc.built = true;
-              }
-              if (lc.count > 0) {
-                s.lamps->BlendAmong(view, sl.query, options_.k_lamps, lc.lamps.data(), lc.count,
-                                    &sl.lamps, &sc.lamps);
-              } else {
-                s.lamps->Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
-              }
-              sl.step = step;
-            }
-            const BlendList& lb = sl.lamps;
-            const Eigen::Vector3d& rgb = frame.lights[sl.index].rgb;
-            for (int j = 0; j < lb.size; ++j) {
-              const int lamp = lb[j].index;
-              const double dj2 = near ? (s.rig.lamp_in_acq[step][lamp] - p0).squaredNorm() : 1.0;
-              const double w = vw * lb[j].weight * dj2 * sl.inv_d2;
-              if (mode_ == RenderMode::kLampField) {
-                if (&sl == &sc.lights.front()) field += float(vw * lb[j].weight) * IndexColor(lamp);
-                continue;
-              }
-              ShadingOp op;
-              op.surfel = int32_t(i);
-              op.view = uint16_t(view);
-              op.lamp = uint16_t(lamp);
-              op.x = float(uv.x());
-              op.y = float(uv.y());
-              for (int c = 0; c < 3; ++c) op.weight[c] = float(w * rgb[c]);
-              sc.ops.push_back(op);
-            }
-          }
-        }
-        if (!lookups) colours_.col(i) = field;
+        PrepareSurfel(frame, ctx, i, sc, &g, &vb);
+        if (lookups)
+          EmitShadingOps(frame, ctx, i, g, vb, sc);
+        else
+          colours_.col(i) = BlendingField(ctx, g, vb, sc);
       }
     });
     ops.clear();

@@ -176,7 +176,23 @@ class FrameRenderer {
  private:
   void ComputeDirectionMaps(const Warp& warp);
   void VisibilityPass(const FrameCamera& camera, FrameStats* stats);
+  // The shading pass: per surfel, the view blend, the lights it faces and either one shading
+  // operation per (view, lamp, light) (colour mode) or the blending field's colour.
+  struct ShadeContext;
+  struct SurfelGeometry;
+  struct SurfelLight;
+  struct OpScratch;
   void ShadeSurfels(const FrameSpec& frame, FrameStats* stats);
+  void PrepareSurfel(const FrameSpec& frame, const ShadeContext& ctx, int64_t i, OpScratch& sc,
+                     SurfelGeometry* g, BlendList* vb) const;
+  bool ProjectIntoView(int view, const Eigen::Vector3d& p0, Eigen::Vector2d* uv,
+                       OpScratch& sc) const;
+  void BlendLamps(const ShadeContext& ctx, int view, int step, SurfelLight& sl,
+                  OpScratch& sc) const;
+  void EmitShadingOps(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
+                      const SurfelGeometry& g, const BlendList& vb, OpScratch& sc) const;
+  Eigen::Vector3f BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
+                                const BlendList& vb, OpScratch& sc) const;
 
   const RenderScene& scene_;
   RenderOptions options_;
@@ -189,7 +205,6 @@ class FrameRenderer {
   std::vector<uint8_t> skip_;
   std::vector<float> zbuffer_;
   // Buffers of the visibility pass and the shading operations, kept between frames.
-  struct OpScratch;
   std::vector<uint8_t> pass_state_;
   std::vector<float> pass_depth_;
   std::vector<int32_t> pass_pixel_;

@@ -238,6 +238,82 @@ std::array<float, 3> StretchColor(double ratio) {
   return {float(2 * t - 1), float(2 - 2 * t), 0.f};
 }
 
+namespace {
+
+// Draws one tile (pixels [tx0, tx1] × [ty0, ty1]) from its splats, sc->splats in surfel order:
+// the nearest depth per pixel, then the splats within the depth tolerance of it blended. Writes
+// every pixel of the tile; returns how many got weight.
+int64_t RasterizeTile(const SplatOptions& options, int tx0, int ty0, int tx1, int ty1,
+                      TileScratch* scratch, SplatImages* out) {
+  TileScratch& sc = *scratch;
+  const int ts = options.tile_size;
+  const float c2 = float(options.cutoff_sigmas * options.cutoff_sigmas);
+  const float tol_rel = float(options.depth_tolerance_rel);
+  const float tol_abs = float(options.depth_tolerance_abs_m);
+  const float inf = std::numeric_limits<float>::infinity();
+  int64_t covered = 0;
+  std::fill(sc.zmin.begin(), sc.zmin.end(), inf);
+  std::fill(sc.w.begin(), sc.w.end(), 0.f);
+  std::fill(sc.rgb.begin(), sc.rgb.end(), 0.f);
+  // pass == 0: nearest depth per pixel; pass == 1: blend the splats within tolerance of it.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (const SplatSetup& s : sc.splats) {
+      const int x0 = std::max(s.x0, tx0), x1 = std::min(s.x1, tx1);
+      const int y0 = std::max(s.y0, ty0), y1 = std::min(s.y1, ty1);
+      for (int y = y0; y <= y1; ++y) {
+        const float dy = float(y) - s.my;
+        // The row's span inside the cut-off: qa dx² + 2 qb dy dx + qc dy² − c² ≤ 0.
+        const float disc = s.qb * s.qb * dy * dy - s.qa * (s.qc * dy * dy - c2);
+        if (!(disc >= 0)) continue;
+        const float root = std::sqrt(disc), centre = s.mx - s.qb * dy / s.qa;
+        // One pixel of slack each side; the test on q below decides, so rounding here
+        // cannot change the result.
+        const int xa = std::max(x0, int(std::floor(centre - root / s.qa)) - 1);
+        const int xb = std::min(x1, int(std::ceil(centre + root / s.qa)) + 1);
+        const int row = (y - ty0) * ts - tx0;
+        for (int x = xa; x <= xb; ++x) {
+          const float dx = float(x) - s.mx;
+          const float q = s.qa * dx * dx + 2.f * s.qb * dx * dy + s.qc * dy * dy;
+          if (!(q <= c2)) continue;
+          const float dz = std::clamp(s.gx * dx + s.gy * dy, -s.z_range, s.z_range);
+          const float z = s.z + dz;
+          float& zmin = sc.zmin[size_t(row + x)];
+          if (pass == 0) {
+            zmin = std::min(zmin, z);
+          } else if (z <= zmin + tol_abs + tol_rel * zmin) {
+            const float w = std::exp(-0.5f * q);
+            sc.w[size_t(row + x)] += w;
+            float* rgb = &sc.rgb[3 * size_t(row + x)];
+            rgb[0] += w * s.r;
+            rgb[1] += w * s.g;
+            rgb[2] += w * s.b;
+          }
+        }
+      }
+    }
+  }
+  for (int y = ty0; y <= ty1; ++y) {
+    for (int x = tx0; x <= tx1; ++x) {
+      const size_t l = size_t((y - ty0) * ts + (x - tx0));
+      const float w = sc.w[l];
+      if (w > 0) {
+        ++covered;
+        const float iw = 1.f / w;
+        for (int ch = 0; ch < 3; ++ch) out->color.at(x, y, ch) = sc.rgb[3 * l + ch] * iw;
+        out->depth.at(x, y, 0) = sc.zmin[l];
+        out->weight.at(x, y, 0) = w;
+      } else {
+        for (int ch = 0; ch < 3; ++ch) out->color.at(x, y, ch) = options.background[ch];
+        out->depth.at(x, y, 0) = 0.f;
+        out->weight.at(x, y, 0) = 0.f;
+      }
+    }
+  }
+  return covered;
+}
+
+}  // namespace
+
 SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
                  const Rigid3d& cam_from_world, const SplatOptions& options, SplatImages* out) {
   const std::string options_error = options.Check();
@@ -321,10 +397,6 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
   fit(&out->color, 3);
   fit(&out->depth, 1);
   fit(&out->weight, 1);
-  const float c2 = float(options.cutoff_sigmas * options.cutoff_sigmas);
-  const float tol_rel = float(options.depth_tolerance_rel);
-  const float tol_abs = float(options.depth_tolerance_abs_m);
-  const float inf = std::numeric_limits<float>::infinity();
   std::vector<int64_t> chunk_covered(size_t(NumChunks(num_tiles)), 0);
   ParallelForChunks(num_tiles, [&](int64_t begin, int64_t end, int thread) {
     TileScratch sc;
@@ -334,66 +406,10 @@ SplatStats Splat(const SplatSurfels& surfels, const CameraIntrinsics& camera,
     for (int64_t tile = begin; tile < end; ++tile) {
       const int tx0 = int(tile % tiles_x) * ts, ty0 = int(tile / tiles_x) * ts;
       const int tx1 = std::min(width, tx0 + ts) - 1, ty1 = std::min(height, ty0 + ts) - 1;
-      std::fill(sc.zmin.begin(), sc.zmin.end(), inf);
-      std::fill(sc.w.begin(), sc.w.end(), 0.f);
-      std::fill(sc.rgb.begin(), sc.rgb.end(), 0.f);
       sc.splats.clear();
       for (int64_t k = offset[size_t(tile)]; k < offset[size_t(tile) + 1]; ++k)
         sc.splats.push_back(setup[size_t(list[size_t(k)])]);  // within the reserved capacity
-      // pass == 0: nearest depth per pixel; pass == 1: blend the splats within tolerance of it.
-      for (int pass = 0; pass < 2; ++pass) {
-        for (const SplatSetup& s : sc.splats) {
-          const int x0 = std::max(s.x0, tx0), x1 = std::min(s.x1, tx1);
-          const int y0 = std::max(s.y0, ty0), y1 = std::min(s.y1, ty1);
-          for (int y = y0; y <= y1; ++y) {
-            const float dy = float(y) - s.my;
-            // The row's span inside the cut-off: qa dx² + 2 qb dy dx + qc dy² − c² ≤ 0.
-            const float disc = s.qb * s.qb * dy * dy - s.qa * (s.qc * dy * dy - c2);
-            if (!(disc >= 0)) continue;
-            const float root = std::sqrt(disc), centre = s.mx - s.qb * dy / s.qa;
-            // One pixel of slack each side; the test on q below decides, so rounding here
-            // cannot change the result.
-            const int xa = std::max(x0, int(std::floor(centre - root / s.qa)) - 1);
-            const int xb = std::min(x1, int(std::ceil(centre + root / s.qa)) + 1);
-            const int row = (y - ty0) * ts - tx0;
-            for (int x = xa; x <= xb; ++x) {
-              const float dx = float(x) - s.mx;
-              const float q = s.qa * dx * dx + 2.f * s.qb * dx * dy + s.qc * dy * dy;
-              if (!(q <= c2)) continue;
-              const float dz = std::clamp(s.gx * dx + s.gy * dy, -s.z_range, s.z_range);
-              const float z = s.z + dz;
-              float& zmin = sc.zmin[size_t(row + x)];
-              if (pass == 0) {
-                zmin = std::min(zmin, z);
-              } else if (z <= zmin + tol_abs + tol_rel * zmin) {
-                const float w = std::exp(-0.5f * q);
-                sc.w[size_t(row + x)] += w;
-                float* rgb = &sc.rgb[3 * size_t(row + x)];
-                rgb[0] += w * s.r;
-                rgb[1] += w * s.g;
-                rgb[2] += w * s.b;
-              }
-            }
-          }
-        }
-      }
-      for (int y = ty0; y <= ty1; ++y) {
-        for (int x = tx0; x <= tx1; ++x) {
-          const size_t l = size_t((y - ty0) * ts + (x - tx0));
-          const float w = sc.w[l];
-          if (w > 0) {
-            ++covered;
-            const float iw = 1.f / w;
-            for (int ch = 0; ch < 3; ++ch) out->color.at(x, y, ch) = sc.rgb[3 * l + ch] * iw;
-            out->depth.at(x, y, 0) = sc.zmin[l];
-            out->weight.at(x, y, 0) = w;
-          } else {
-            for (int ch = 0; ch < 3; ++ch) out->color.at(x, y, ch) = options.background[ch];
-            out->depth.at(x, y, 0) = 0.f;
-            out->weight.at(x, y, 0) = 0.f;
-          }
-        }
-      }
+      covered += RasterizeTile(options, tx0, ty0, tx1, ty1, &sc, out);
     }
     chunk_covered[size_t(thread)] = covered;
   });
