@@ -279,6 +279,12 @@ class Capturer {
 
  private:
   void OpenScan();
+  // Sets up and starts the cameras, energizes and homes the axes, and measures the responses.
+  void StartDevices();
+  // Grabs the units not yet in the journal, in plan order, into the merge queue; stops early on
+  // a pipeline error or a stop request.
+  void GrabPending(const std::vector<int>& pending);
+  void SummarizeTimes(double start, double tail_start, double tail_device_start);
   // Takes the frames for the response (device work); RecoverResponses computes and records the
   // curves from them.
   void MeasureResponse();
@@ -308,7 +314,7 @@ class Capturer {
       double t0;
       double* sum;
       ~Add() { *sum += WallNow() - t0; }
-    } add{t0, &device_call_s_};
+    } add{t0, &times_.device_call_s};
     return f();
   }
 
@@ -332,10 +338,13 @@ class Capturer {
   std::vector<double> exposure_set_us_;  // per camera, what was last set
   double table_deg_ = 0, arm_deg_ = 0;
   std::optional<hw::TableContent> content_;
-  double device_call_s_ = 0, device_model_s_ = 0;
-  double analysis_s_ = 0, queue_wait_s_ = 0;  // control thread
-  double merge_busy_s_ = 0;                   // merge thread
-  double write_busy_s_ = 0;                   // writer thread
+  // Where the time went (CaptureSummary's figures), each sum written by one thread only.
+  struct Times {
+    double device_call_s = 0, device_model_s = 0;
+    double analysis_s = 0, queue_wait_s = 0;  // control thread
+    double merge_busy_s = 0;                  // merge thread
+    double write_busy_s = 0;                  // writer thread
+  } times_;
 
   std::unique_ptr<RawWriter> raw_writer_;
   std::unique_ptr<BoundedQueue<Grabbed>> grabbed_;
@@ -565,7 +574,7 @@ void Capturer::MeasureResponse() {
     }
   }
   SetLamps(std::vector<bool>(rig_.lamps.size(), false), false);
-  device_model_s_ += model;
+  times_.device_model_s += model;
   sum_.retries += retries;  // the response's exposures are camera exposures too
   response_frames_ = std::make_unique<ResponseFrames>();
   response_frames_->have = have;
@@ -694,7 +703,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
       });
       const double t0 = WallNow();
       for (auto& t : analysis) t.join();
-      analysis_s_ += WallNow() - t0;
+      times_.analysis_s += WallNow() - t0;
       for (const auto& e : errors)
         if (e) std::rethrow_exception(e);
     }
@@ -722,7 +731,7 @@ void Capturer::MergeLoop() {
     if (!recover_on_control_thread_) {
       const double t0 = WallNow();
       RecoverResponses();
-      merge_busy_s_ += WallNow() - t0;
+      times_.merge_busy_s += WallNow() - t0;
     }
     while (auto g = grabbed_->Pop()) {
       const double t0 = WallNow();
@@ -731,7 +740,7 @@ void Capturer::MergeLoop() {
       for (size_t c = 0; c < g->brackets.size(); ++c)
         m.hdr.push_back(MergeHdr(g->brackets[c], responses_[c]));
       m.g = std::move(*g);
-      merge_busy_s_ += WallNow() - t0;
+      times_.merge_busy_s += WallNow() - t0;
       if (!merged_->Push(std::move(m))) break;
     }
     merged_->Close();
@@ -825,7 +834,7 @@ void Capturer::WriteLoop() {
     while (auto m = merged_->Pop()) {
       const double t0 = WallNow();
       WriteUnit(*m);
-      write_busy_s_ += WallNow() - t0;
+      times_.write_busy_s += WallNow() - t0;
     }
   } catch (...) {
     {
@@ -867,6 +876,68 @@ void Capturer::Shutdown() noexcept {
   }
 }
 
+void Capturer::StartDevices() {
+  for (size_t c = 0; c < dev_.cameras.size(); ++c) {
+    auto& cam = dev_.cameras[c];
+    Device([&] {
+      cam->SetPixelFormat(rig_.cameras[c].pixel_format);
+      cam->SetRegion({0, 0, rig_.cameras[c].intrinsics.width, rig_.cameras[c].intrinsics.height});
+      cam->SetTriggerMode(dev_.triggers[c] ? hw::TriggerMode::kHardware
+                                           : hw::TriggerMode::kSoftware);
+      cam->StartAcquisition();
+      return 0;
+    });
+  }
+  exposure_set_us_.assign(dev_.cameras.size(), -1);
+  for (hw::StepperAxis* a : {dev_.turntable.get(), dev_.lamp_arm.get()})
+    if (a)
+      Device([&] {
+        a->Energize();
+        return 0;
+      });
+  HomeAxes();
+  MeasureResponse();
+  recover_on_control_thread_ = options_.bracket != "fixed";
+  if (recover_on_control_thread_) RecoverResponses();
+}
+
+void Capturer::GrabPending(const std::vector<int>& pending) {
+  for (int i : pending) {
+    if (abort_) break;
+    if (req_.stop && req_.stop->load()) {
+      sum_.interrupted = true;
+      break;
+    }
+    const CaptureUnit& u = plan_.units[i];
+    if (progress_)
+      progress_->SetNote(u.lamp >= 0
+                             ? fmt::format("{} step {} arm {} lamp {}", UnitKindName(u.kind),
+                                           u.step, u.arm_position, u.lamp)
+                             : fmt::format("{} step {}", UnitKindName(u.kind), u.step));
+    Grabbed g = GrabUnit(i, u);
+    times_.device_model_s += g.device_s;
+    const double t0 = WallNow();
+    const bool pushed = grabbed_->Push(std::move(g));
+    times_.queue_wait_s += WallNow() - t0;
+    if (!pushed) break;
+  }
+}
+
+void Capturer::SummarizeTimes(double start, double tail_start, double tail_device_start) {
+  const double end = WallNow();
+  sum_.wall_s = end - start;
+  sum_.device_call_s = times_.device_call_s;
+  sum_.device_model_s = times_.device_model_s;
+  sum_.software_s = sum_.wall_s - sum_.device_call_s;
+  sum_.analysis_s = times_.analysis_s;
+  sum_.queue_wait_s = times_.queue_wait_s;
+  sum_.tail_s = (end - tail_start) - (times_.device_call_s - tail_device_start);
+  sum_.control_other_s =
+      sum_.software_s - sum_.setup_s - sum_.analysis_s - sum_.queue_wait_s - sum_.tail_s;
+  sum_.merge_busy_s = times_.merge_busy_s;
+  sum_.write_busy_s = times_.write_busy_s;
+}
+
 CaptureSummary Capturer::Run() {
   if (!req_.registry || !req_.clock)
     throw InputError("<request>", "", "expected devices and a clock");
@@ -882,32 +953,11 @@ CaptureSummary Capturer::Run() {
   const double start = WallNow();
   std::exception_ptr control_error;
   try {
-    for (size_t c = 0; c < dev_.cameras.size(); ++c) {
-      auto& cam = dev_.cameras[c];
-      Device([&] {
-        cam->SetPixelFormat(rig_.cameras[c].pixel_format);
-        cam->SetRegion({0, 0, rig_.cameras[c].intrinsics.width, rig_.cameras[c].intrinsics.height});
-        cam->SetTriggerMode(dev_.triggers[c] ? hw::TriggerMode::kHardware
-                                             : hw::TriggerMode::kSoftware);
-        cam->StartAcquisition();
-        return 0;
-      });
-    }
-    exposure_set_us_.assign(dev_.cameras.size(), -1);
-    for (hw::StepperAxis* a : {dev_.turntable.get(), dev_.lamp_arm.get()})
-      if (a)
-        Device([&] {
-          a->Energize();
-          return 0;
-        });
-    HomeAxes();
-    MeasureResponse();
-    recover_on_control_thread_ = options_.bracket != "fixed";
-    if (recover_on_control_thread_) RecoverResponses();
+    StartDevices();
   } catch (...) {
     control_error = std::current_exception();
   }
-  sum_.setup_s = (WallNow() - start) - device_call_s_;
+  sum_.setup_s = (WallNow() - start) - times_.device_call_s;
 
   raw_writer_ = std::make_unique<RawWriter>();
   grabbed_ = std::make_unique<BoundedQueue<Grabbed>>(options_.queue_depth);
@@ -918,48 +968,19 @@ CaptureSummary Capturer::Run() {
   std::thread writer([this] { WriteLoop(); });
   if (!control_error) {
     try {
-      for (int i : pending) {
-        if (abort_) break;
-        if (req_.stop && req_.stop->load()) {
-          sum_.interrupted = true;
-          break;
-        }
-        const CaptureUnit& u = plan_.units[i];
-        if (progress_)
-          progress_->SetNote(u.lamp >= 0
-                                 ? fmt::format("{} step {} arm {} lamp {}", UnitKindName(u.kind),
-                                               u.step, u.arm_position, u.lamp)
-                                 : fmt::format("{} step {}", UnitKindName(u.kind), u.step));
-        Grabbed g = GrabUnit(i, u);
-        device_model_s_ += g.device_s;
-        const double t0 = WallNow();
-        const bool pushed = grabbed_->Push(std::move(g));
-        queue_wait_s_ += WallNow() - t0;
-        if (!pushed) break;
-      }
+      GrabPending(pending);
     } catch (...) {
       control_error = std::current_exception();
     }
   }
-  const double tail_start = WallNow(), tail_device_start = device_call_s_;
+  const double tail_start = WallNow(), tail_device_start = times_.device_call_s;
   grabbed_->Close();
   merger.join();
   writer.join();
   raw_writer_->Close();
   Shutdown();
   if (progress_) progress_->Finish();
-  const double end = WallNow();
-  sum_.wall_s = end - start;
-  sum_.device_call_s = device_call_s_;
-  sum_.device_model_s = device_model_s_;
-  sum_.software_s = sum_.wall_s - sum_.device_call_s;
-  sum_.analysis_s = analysis_s_;
-  sum_.queue_wait_s = queue_wait_s_;
-  sum_.tail_s = (end - tail_start) - (device_call_s_ - tail_device_start);
-  sum_.control_other_s =
-      sum_.software_s - sum_.setup_s - sum_.analysis_s - sum_.queue_wait_s - sum_.tail_s;
-  sum_.merge_busy_s = merge_busy_s_;
-  sum_.write_busy_s = write_busy_s_;
+  SummarizeTimes(start, tail_start, tail_device_start);
 
   const std::exception_ptr error = pipeline_error_ ? pipeline_error_ : control_error;
   const int64_t done = sum_.units_resumed + sum_.units_written;
@@ -971,7 +992,7 @@ CaptureSummary Capturer::Run() {
     } catch (const InputError&) {
       throw;
     } catch (const DeviceError& e) {
-      throw DeviceError(e.device(), std::string(e.what()).substr(e.device().size() + 9) + hint);
+      throw DeviceError(e.device(), e.detail() + hint);
     } catch (const std::exception& e) {
       throw RuntimeError(e.what() + hint);
     }

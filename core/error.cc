@@ -19,7 +19,9 @@ InputError::InputError(std::string file, std::string field, std::string expected
       field_(std::move(field)),
       line_(line) {}
 
-DeviceError::DeviceError(std::string device, const std::string& what)
-    : Error(fmt::format("device {}: {}", device, what)), device_(std::move(device)) {}
+DeviceError::DeviceError(std::string device, std::string detail)
+    : Error(fmt::format("device {}: {}", device, detail)),
+      device_(std::move(device)),
+      detail_(std::move(detail)) {}
 
 }  // namespace srf

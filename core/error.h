@@ -38,11 +38,13 @@ class InputError : public Error {
 
 class DeviceError : public Error {
  public:
-  DeviceError(std::string device, const std::string& what);
+  DeviceError(std::string device, std::string detail);
   const std::string& device() const { return device_; }
+  // The message without the "device NAME: " prefix.
+  const std::string& detail() const { return detail_; }
 
  private:
-  std::string device_;
+  std::string device_, detail_;
 };
 
 // A device call that did not finish in time; a DeviceError so retries can catch either.
