@@ -8,6 +8,7 @@
 #include <nanoflann.hpp>
 
 #include "core/check.h"
+#include "core/point_cloud.h"
 
 namespace srf::render {
 
@@ -50,16 +51,8 @@ BlendStats& BlendStats::operator+=(const BlendStats& o) {
 
 namespace ulr_detail {
 
-// nanoflann's dataset adaptor over an array of unit vectors.
-struct DirectionCloud {
-  const std::vector<Eigen::Vector3d>* points;
-  size_t kdtree_get_point_count() const { return points->size(); }
-  double kdtree_get_pt(size_t i, size_t d) const { return (*points)[i][int(d)]; }
-  template <class Box>
-  bool kdtree_get_bbox(Box&) const {
-    return false;
-  }
-};
+// Unit vectors as a nanoflann dataset.
+using DirectionCloud = PointCloud3d;
 
 class DirectionTree {
  public:

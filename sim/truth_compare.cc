@@ -3,61 +3,51 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <unordered_map>
 #include <vector>
 
 #include <fmt/format.h>
+#include <nanoflann.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/point_cloud.h"
 
 namespace srf::sim {
 namespace {
 
-// Points binned in a uniform grid of cell g; Nearest searches the 27 cells around a query, so
-// it finds every point within g.
-class PointGrid {
+// A k-d tree over the points; Nearest finds the nearest point closer than `reach`.
+class PointTree {
  public:
-  PointGrid(const std::vector<Eigen::Vector3d>& points, double g) : points_(points), g_(g) {
-    for (size_t i = 0; i < points.size(); ++i) cells_[Key(points[i])].push_back(int64_t(i));
+  PointTree(const std::vector<Eigen::Vector3d>& points, double reach)
+      : cloud_{&points}, reach2_(reach * reach), index_(3, cloud_, Params(16)) {
+    index_.buildIndex();
   }
-  // Index of the nearest point within g (-1 when none) and its squared distance.
+  // Index of the nearest point closer than reach (-1 when none) and its squared distance
+  // (reach² when none).
   int64_t Nearest(const Eigen::Vector3d& p, double* d2) const {
-    const Key3 c = Cell(p);
-    int64_t best = -1;
-    double bd = g_ * g_;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = cells_.find(Pack({c[0] + dx, c[1] + dy, c[2] + dz}));
-          if (it == cells_.end()) continue;
-          for (int64_t q : it->second) {
-            const double d = (points_[q] - p).squaredNorm();
-            if (d < bd) bd = d, best = q;
-          }
-        }
+    uint32_t best = 0;
+    double bd = 0;
+    nanoflann::KNNResultSet<double, uint32_t> result(1);
+    result.init(&best, &bd);
+    if (cloud_.points->empty() ||
+        !index_.findNeighbors(result, p.data(), nanoflann::SearchParams()) || !(bd < reach2_)) {
+      *d2 = reach2_;
+      return -1;
+    }
     *d2 = bd;
-    return best;
+    return int64_t(best);
   }
 
  private:
-  using Key3 = std::array<int64_t, 3>;
-  Key3 Cell(const Eigen::Vector3d& p) const {
-    return {int64_t(std::floor(p.x() / g_)), int64_t(std::floor(p.y() / g_)),
-            int64_t(std::floor(p.z() / g_))};
-  }
-  static uint64_t Pack(const Key3& k) {
-    // 21 bits per axis: cells of a millimetre cover +-1 km.
-    auto u = [](int64_t v) { return uint64_t(v + (int64_t(1) << 20)) & ((uint64_t(1) << 21) - 1); };
-    return u(k[0]) | (u(k[1]) << 21) | (u(k[2]) << 42);
-  }
-  uint64_t Key(const Eigen::Vector3d& p) const { return Pack(Cell(p)); }
-
-  const std::vector<Eigen::Vector3d>& points_;
-  double g_;
-  std::unordered_map<uint64_t, std::vector<int64_t>> cells_;
+  using Params = nanoflann::KDTreeSingleIndexAdaptorParams;
+  using Index =
+      nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud3d>,
+                                          PointCloud3d, 3, uint32_t>;
+  PointCloud3d cloud_;
+  double reach2_;
+  Index index_;
 };
 
 }  // namespace
@@ -128,12 +118,12 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   std::vector<double> radii(surfels.radius.data(), surfels.radius.data() + surfels.size());
   std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
   out.reach_m = 4 * radii[radii.size() / 2];
-  const PointGrid truth_grid(truth_points, out.reach_m);
+  const PointTree truth_tree(truth_points, out.reach_m);
   double sum = 0;
   int64_t near = 0;
   for (int64_t i = 0; i < surfels.size(); ++i) {
     double d2 = 0;
-    if (truth_grid.Nearest(surfels.p0.col(i), &d2) >= 0)
+    if (truth_tree.Nearest(surfels.p0.col(i), &d2) >= 0)
       sum += std::sqrt(d2), ++near;
     else
       ++out.surfels_far;
