@@ -250,8 +250,336 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
   }
 }
 
+// The accuracy scene: the small reference rig's simulated scan, loaded for rendering, and the
+// view, step and lamp the figures use.
+struct AccuracyScene {
+  std::unique_ptr<sim::SimWorld> world;
+  RenderScene scene;
+  Eigen::Vector3f lamp_intensity;
+  int cam = 0, step = 0, lamp = 0, view = 0;
+  RenderOptions ro;  // the default (balanced) for the mapping, invariance and stress figures
+  std::vector<std::string> presets = {"fast", "balanced", "best"};
+};
+
+// A captured view under a captured lamp.
+void CapturedViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
+  sim::SimWorld& world = *a.world;
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int cam = a.cam;
+  const int step = a.step;
+  const int lamp = a.lamp;
+  const int view = a.view;
+  const std::vector<std::string>& presets = a.presets;
+  for (const std::string& preset : presets) {
+    RenderOptions po;
+    RenderOptions::FromPreset(preset, &po);
+    FrameSpec f = ViewFrame(scene, view);
+    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
+    FrameRenderer r(scene, po);
+    Image img, alpha;
+    r.Render(f, &img);
+    const Image truth = world.RenderView(cam, step, lamp, false, &alpha);
+    AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
+                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "render target");
+  }
+}
+
+// A novel view (between two cameras and two table steps) under a novel point light.
+TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
+  sim::SimWorld& world = *a.world;
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int steps = a.scene.rig.steps;
+  const int cams = a.scene.rig.NumCameras();
+  const int cam = a.cam;
+  const int step = a.step;
+  const int view = a.view;
+  const Eigen::Vector3f lamp_intensity = a.lamp_intensity;
+  const std::vector<std::string>& presets = a.presets;
+  const Eigen::Vector3d c0 = cr.cam_from_acq[cr.ViewIndex(cam, step)].Center();
+  const Eigen::Vector3d c1 =
+      cr.cam_from_acq[cr.ViewIndex(std::min(cam + 1, cams - 1), (step + 1) % steps)].Center();
+  const Eigen::Vector3d eye = 0.5 * (c0 + c1);
+  FrameSpec f = ViewFrame(scene, view);
+  f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
+  const Eigen::Vector3d light(0.9, -0.7, 1.1);
+  f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+  Image alpha;
+  const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
+                                 light, lamp_intensity, &alpha);
+  for (const std::string& preset : presets) {
+    RenderOptions po;
+    RenderOptions::FromPreset(preset, &po);
+    FrameRenderer r(scene, po);
+    Image img;
+    r.Render(f, &img);
+    AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
+                render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0, "render target");
+  }
+  // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
+  // views, the light ±20°, over 8 frames.
+  std::vector<FrameSpec> frames;
+  std::vector<Image> truths;
+  std::vector<std::vector<uint8_t>> masks;
+  for (int t = 0; t < 8; ++t) {
+    const double u = t / 7.0 - 0.5;
+    const Eigen::AngleAxisd swing(u * 24 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
+    const Eigen::AngleAxisd turn(u * 40 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
+    FrameSpec ft = ViewFrame(scene, view);
+    ft.time_s = t / 24.0;
+    ft.warp_still = t > 0;  // as srf render marks an animation without a warp
+    ft.camera.cam_from_object = Rigid3d::LookAt(swing * eye, {0, 0, 0.1}, {0, 0, 1});
+    const Eigen::Vector3d lt = turn * light;
+    ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
+    Image at;
+    truths.push_back(TruthImage(world.tracer(), ft.camera.intrinsics, ft.camera.cam_from_object, lt,
+                                lamp_intensity, &at));
+    masks.push_back(render::testing::ObjectMask(at));
+    frames.push_back(ft);
+  }
+  return TradeOffErrors(scene, frames, truths, masks);
+}
+
+// The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
+void WaveAccuracy(const AccuracyScene& a, SuiteReport* rep) {
+  sim::SimWorld& world = *a.world;
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int cam = a.cam;
+  const int step = a.step;
+  const int lamp = a.lamp;
+  const int view = a.view;
+  const std::vector<std::string>& presets = a.presets;
+  SinusoidalWarp wave;
+  wave.amplitude_m = 0.05 * 0.23;
+  wave.wavelength_m = 0.12;
+  wave.phase_rad = std::numbers::pi / 2;
+  FrameSpec f = ViewFrame(scene, view);
+  f.warp = Warp({wave});
+  f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
+  Image alpha;
+  const Image truth = sim::RenderWarpedView(world, f.warp, cam, step, lamp, &alpha);
+  for (const std::string& preset : presets) {
+    RenderOptions po;
+    RenderOptions::FromPreset(preset, &po);
+    FrameRenderer r(scene, po);
+    Image img;
+    const FrameStats st = r.Render(f, &img);
+    AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
+                render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0, "render target");
+    if (preset == "balanced")
+      rep->AddFigure("sinusoidal warp: impostor fall-backs",
+                     double(st.impostor.surfels - st.impostor.regular), "surfels");
+  }
+}
+
+// The paper's central claim: L against the normalised inverse Jacobian and no mapping, under
+// shear and stretch, on the braid (anisotropic Ward) and on the whole object.
+void MappingComparison(const AccuracyScene& a, SuiteReport* rep) {
+  sim::SimWorld& world = *a.world;
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int steps = a.scene.rig.steps;
+  const int cam = a.cam;
+  const int step = a.step;
+  const int lamp = a.lamp;
+  const int view = a.view;
+  const Eigen::Vector3f lamp_intensity = a.lamp_intensity;
+  const RenderOptions& ro = a.ro;
+  const int braid_part = world.scene().FindPart("braid");
+  const int braid = braid_part >= 0 ? world.scene().parts[braid_part].material : -1;
+  AffineWarp shear;
+  shear.matrix << 1, 0, 0.6, 0, 1, 0, 0, 0, 1;
+  shear.center_m = {0, 0, 0.12};
+  // Stretched by 1.6 along an axis 45° between x and z: the braid's axis and its
+  // circumference are sheared against each other, so u and v are no longer orthogonal.
+  StretchWarp stretch;
+  stretch.scale = {1.6, 1.0, 1.0};
+  stretch.axes = Eigen::AngleAxisd(std::numbers::pi / 4, Eigen::Vector3d::UnitY());
+  stretch.center_m = {-0.022, 0, 0.17};
+  // The braid hangs at −x: the view from the table's opposite side sees it. Every lamp
+  // direction of that table step lights it in turn; the braid's pixels are split by the truth's
+  // shadow ray at the pixel centre (in the warped scene). Captured reflectance carries the rest
+  // pose's shadows, which no direction mapping moves with the surface (an affine warp maps the
+  // rest ray along J⁻¹ l onto the warped ray along l, so the inverse Jacobian finds the warped
+  // shadows of nearby geometry, L does not): the material's appearance, which the claim is
+  // about, is measured on the lit pixels; the shadowed ones are reported beside. Lamp `lamp`'s
+  // figures on all braid pixels are the single-light measurement this replaced (under the
+  // stretch that lamp leaves 515 of the braid's 529 pixels in shadow).
+  const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
+  const std::vector<Eigen::Vector3d>& lights = cr.lamp_in_acq[bstep];
+  const std::vector<std::string> mappings = {"rigid", "rigid_bisector", "inverse_jacobian", "none"};
+  for (const auto& [wname, warp] : std::vector<std::pair<std::string, Warp>>{
+           {"shear", Warp({shear})}, {"stretch", Warp({stretch})}}) {
+    const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
+    const sim::Tracer warped(world.scene(), world.tracer().options(), &map);
+    // Per mapping: squared errors over the whole object's peak², summed over lights, and the
+    // sample counts, for lit braid, shadowed braid and object pixels.
+    struct Sums {
+      double lit = 0, shadowed = 0, object = 0;
+    };
+    std::vector<Sums> se(mappings.size());
+    Sums count;
+    std::vector<double> single_light_braid(mappings.size());
+    for (size_t li = 0; li < lights.size(); ++li) {
+      const Eigen::Vector3d& light = lights[li];
+      FrameSpec f = ViewFrame(scene, bview);
+      f.warp = warp;
+      f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+      Image alpha;
+      std::vector<int32_t> material;
+      const Image truth = TruthImage(warped, f.camera.intrinsics, f.camera.cam_from_object, light,
+                                     lamp_intensity, &alpha, &material);
+      const std::vector<uint8_t> object = render::testing::ObjectMask(alpha);
+      const double peak = render::testing::MaskPeak(truth, object);
+      if (!(peak > 0)) continue;
+      sim::ViewGeometry g;
+      warped.TraceView(f.camera.intrinsics, f.camera.cam_from_object, &g);
+      // 0: not braid, 1: braid lit, 2: braid shadowed.
+      std::vector<uint8_t> cls(object.size(), 0);
+      for (size_t i = 0; i < object.size(); ++i) {
+        if (!object[i] || material[i] != braid) continue;
+        const size_t k = i * g.spp;
+        const Eigen::Vector3d p(g.px[k], g.py[k], g.pz[k]), n(g.gx[k], g.gy[k], g.gz[k]);
+        cls[i] = (light - p).dot(n) > 0 && !warped.Occluded(p + 1e-4 * n, light) ? 1 : 2;
+      }
+      for (size_t i = 0; i < object.size(); ++i) {
+        count.object += 3 * object[i];
+        count.lit += 3 * (cls[i] == 1);
+        count.shadowed += 3 * (cls[i] == 2);
+      }
+      for (size_t m = 0; m < mappings.size(); ++m) {
+        RenderOptions mo = ro;
+        mo.mapping = mappings[m];
+        FrameRenderer r(scene, mo);
+        Image img;
+        r.Render(f, &img);
+        double braid_se = 0, braid_n = 0;
+        for (size_t i = 0; i < object.size(); ++i) {
+          if (!object[i]) continue;
+          double e = 0;
+          for (int c = 0; c < 3; ++c) {
+            const double d = double(img.data[3 * i + c]) - truth.data[3 * i + c];
+            e += d * d / (peak * peak);
+          }
+          se[m].object += e;
+          if (cls[i] == 1) se[m].lit += e;
+          if (cls[i] == 2) se[m].shadowed += e;
+          if (cls[i]) braid_se += e, braid_n += 3;
+        }
+        if (int(li) == lamp)
+          single_light_braid[m] = 10 * std::log10(braid_n / std::max(braid_se, 1e-30));
+      }
+    }
+    auto psnr = [](double e, double n) { return 10 * std::log10(n / std::max(e, 1e-30)); };
+    const std::string nl = fmt::format("{} lights", lights.size());
+    for (size_t m = 0; m < mappings.size(); ++m) {
+      const std::string& mapping = mappings[m];
+      rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the braid, lit, {}", wname, mapping, nl),
+                     psnr(se[m].lit, count.lit), "dB");
+      rep->AddFigure(
+          fmt::format("{}: mapping {}: PSNR on the braid, shadowed, {}", wname, mapping, nl),
+          psnr(se[m].shadowed, count.shadowed), "dB");
+      rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object, {}", wname, mapping, nl),
+                     psnr(se[m].object, count.object), "dB");
+      rep->AddFigure(
+          fmt::format("{}: mapping {}: PSNR on the braid, lamp {} alone (the earlier measure)",
+                      wname, mapping, lamp),
+          single_light_braid[m], "dB");
+      if (m == 0) continue;
+      const double d_lit = psnr(se[0].lit, count.lit) - psnr(se[m].lit, count.lit);
+      const double d_shadow =
+          psnr(se[0].shadowed, count.shadowed) - psnr(se[m].shadowed, count.shadowed);
+      const double d_object = psnr(se[0].object, count.object) - psnr(se[m].object, count.object);
+      if (mapping == "rigid_bisector") {
+        rep->AddFigure(
+            fmt::format("{}: L minus L with eqs. 8-9 on the surfel basis, braid lit", wname), d_lit,
+            "dB");
+        continue;
+      }
+      rep->AddTarget(fmt::format("{}: L minus {} on the braid, lit pixels", wname, mapping), d_lit,
+                     "dB", ">=", 0, "L must be best");
+      rep->AddFigure(fmt::format("{}: L minus {} on the braid, shadowed pixels", wname, mapping),
+                     d_shadow, "dB");
+      rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping), d_object, "dB");
+    }
+    rep->AddFigure(fmt::format("{}: braid samples lit, {}", wname, nl), count.lit / 3, "px");
+    rep->AddFigure(fmt::format("{}: braid samples shadowed, {}", wname, nl), count.shadowed / 3,
+                   "px");
+  }
+}
+
+// Invariance: a rigid warp with the camera and the light moved by the same motion.
+void RigidInvariance(const AccuracyScene& a, SuiteReport* rep) {
+  const RenderScene& scene = a.scene;
+  const int view = a.view;
+  const RenderOptions& ro = a.ro;
+  FrameSpec base = ViewFrame(scene, view);
+  base.camera.cam_from_object = Rigid3d::LookAt({0.7, -0.6, 0.5}, {0, 0, 0.1}, {0, 0, 1});
+  base.lights.push_back({true, Eigen::Vector3d(0.4, 0.9, 1.0), Eigen::Vector3d::Ones()});
+  RigidWarp rw;
+  rw.rotation = Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.2, -0.3, 1).normalized());
+  rw.translation_m = {0.1, -0.05, 0.02};
+  rw.center_m = {0, 0, 0.1};
+  const Rigid3d object_from_acq(rw.rotation,
+                                rw.center_m + rw.translation_m - rw.rotation * rw.center_m);
+  FrameSpec moved = base;
+  moved.warp = Warp({rw});
+  moved.camera.cam_from_object = base.camera.cam_from_object * object_from_acq.Inverse();
+  for (LightSample& l : moved.lights)
+    l.position_or_direction = object_from_acq * l.position_or_direction;
+  FrameRenderer ra(scene, ro), rb(scene, ro);
+  Image ia, ib;
+  ra.Render(base, &ia);
+  rb.Render(moved, &ib);
+  const std::vector<uint8_t> all(ia.pixels(), 1);
+  rep->AddTarget("rigid invariance: PSNR moved against still",
+                 std::min(200.0, render::testing::ObjectPsnr(ib, ia, all)), "dB", ">=", 50,
+                 "render target");
+}
+
+// Stress: fold, collapse, mirror; a light on the surface; every view occluded for some
+// surfels; object scales 1e-3 and 1e3.
+void StressWarps(const AccuracyScene& a, SuiteReport* rep) {
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int step = a.step;
+  const int view = a.view;
+  const RenderOptions& ro = a.ro;
+  StretchWarp mirror;
+  mirror.scale = {-1, 1, 1};
+  AffineWarp collapse;
+  collapse.matrix = Eigen::Matrix3d::Identity();
+  collapse.matrix(2, 2) = 0;
+  SinusoidalWarp fold;
+  fold.amplitude_m = 0.04;
+  fold.wavelength_m = 0.02;
+  int64_t non_finite = 0, fallbacks = 0, light_skips = 0, nearest = 0, relaxed = 0;
+  for (const Warp& w : {Warp({mirror}), Warp({collapse}), Warp({fold})}) {
+    FrameSpec f = ViewFrame(scene, view);
+    f.warp = w;
+    f.lights.push_back({true, scene.surfels.p0.col(0), Eigen::Vector3d::Ones()});
+    f.lights.push_back({true, cr.lamp_in_acq[step][0], Eigen::Vector3d::Ones()});
+    FrameRenderer r(scene, ro);
+    Image img;
+    const FrameStats st = r.Render(f, &img);
+    non_finite += st.non_finite_pixels + (r.colours().allFinite() ? 0 : 1);
+    fallbacks += st.impostor.surfels - st.impostor.regular;
+    light_skips += st.light_skips;
+    nearest += st.view_blend.nearest;
+    relaxed += st.view_blend.relaxed;
+  }
+  rep->AddTarget("stress warps: non-finite pixels or colours", double(non_finite), "", "<=", 0,
+                 "render target");
+  rep->AddFigure("stress warps: impostor fall-backs", double(fallbacks), "surfels");
+  rep->AddFigure("stress warps: light skips (on or behind the surface)", double(light_skips),
+                 "pairs");
+  rep->AddFigure("stress warps: view fall-backs relaxed + nearest", double(relaxed + nearest),
+                 "queries");
+}
+
 TradeOff AccuracyPart(SuiteReport* rep) {
-  TradeOff sweep;
   // The small reference rig (configs/rigs/sim-small.yaml): 72 views, 24 lamp directions, 256×256,
   // the doll.
   const std::string yaml = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
@@ -274,285 +602,19 @@ TradeOff AccuracyPart(SuiteReport* rep) {
   rep->AddFigure("accuracy scan: compression ratio", made.pca.total.Ratio(), "x");
   rep->AddFigure("accuracy scan: time to make",
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), "s");
-  const RenderScene scene = render::LoadRenderScene(root, {});
-  const CalibratedRig& cr = scene.rig;
-  const Eigen::Vector3f lamp_intensity = world->scene().lamp_intensity;
-  const int steps = cr.steps, cams = cr.NumCameras();
-  const int cam = std::min(1, cams - 1), step = steps / 2, lamp = cr.NumLampDirections() / 2 + 1;
-  const int view = cr.ViewIndex(cam, step);
-  RenderOptions ro;  // the default (balanced) for the mapping, invariance and stress figures
-  const std::vector<std::string> presets = {"fast", "balanced", "best"};
-
-  // 1. A captured view under a captured lamp.
-  for (const std::string& preset : presets) {
-    RenderOptions po;
-    RenderOptions::FromPreset(preset, &po);
-    FrameSpec f = ViewFrame(scene, view);
-    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
-    FrameRenderer r(scene, po);
-    Image img, alpha;
-    r.Render(f, &img);
-    const Image truth = world->RenderView(cam, step, lamp, false, &alpha);
-    AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), preset == "balanced" ? 38 : 0, "render target");
-  }
-  // 2. A novel view (between two cameras and two table steps) under a novel point light.
-  {
-    const Eigen::Vector3d c0 = cr.cam_from_acq[cr.ViewIndex(cam, step)].Center();
-    const Eigen::Vector3d c1 =
-        cr.cam_from_acq[cr.ViewIndex(std::min(cam + 1, cams - 1), (step + 1) % steps)].Center();
-    const Eigen::Vector3d eye = 0.5 * (c0 + c1);
-    FrameSpec f = ViewFrame(scene, view);
-    f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
-    const Eigen::Vector3d light(0.9, -0.7, 1.1);
-    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-    Image alpha;
-    const Image truth = TruthImage(world->tracer(), f.camera.intrinsics, f.camera.cam_from_object,
-                                   light, lamp_intensity, &alpha);
-    for (const std::string& preset : presets) {
-      RenderOptions po;
-      RenderOptions::FromPreset(preset, &po);
-      FrameRenderer r(scene, po);
-      Image img;
-      r.Render(f, &img);
-      AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 30 : 0,
-                  "render target");
-    }
-    // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
-    // views, the light ±20°, over 8 frames.
-    std::vector<FrameSpec> frames;
-    std::vector<Image> truths;
-    std::vector<std::vector<uint8_t>> masks;
-    for (int t = 0; t < 8; ++t) {
-      const double u = t / 7.0 - 0.5;
-      const Eigen::AngleAxisd swing(u * 24 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
-      const Eigen::AngleAxisd turn(u * 40 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
-      FrameSpec ft = ViewFrame(scene, view);
-      ft.time_s = t / 24.0;
-      ft.warp_still = t > 0;  // as srf render marks an animation without a warp
-      ft.camera.cam_from_object = Rigid3d::LookAt(swing * eye, {0, 0, 0.1}, {0, 0, 1});
-      const Eigen::Vector3d lt = turn * light;
-      ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
-      Image at;
-      truths.push_back(TruthImage(world->tracer(), ft.camera.intrinsics, ft.camera.cam_from_object,
-                                  lt, lamp_intensity, &at));
-      masks.push_back(render::testing::ObjectMask(at));
-      frames.push_back(ft);
-    }
-    sweep = TradeOffErrors(scene, frames, truths, masks);
-  }
-  // 3. The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
-  {
-    SinusoidalWarp wave;
-    wave.amplitude_m = 0.05 * 0.23;
-    wave.wavelength_m = 0.12;
-    wave.phase_rad = std::numbers::pi / 2;
-    FrameSpec f = ViewFrame(scene, view);
-    f.warp = Warp({wave});
-    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
-    Image alpha;
-    const Image truth = sim::RenderWarpedView(*world, f.warp, cam, step, lamp, &alpha);
-    for (const std::string& preset : presets) {
-      RenderOptions po;
-      RenderOptions::FromPreset(preset, &po);
-      FrameRenderer r(scene, po);
-      Image img;
-      const FrameStats st = r.Render(f, &img);
-      AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
-                  render::testing::ObjectMask(alpha), preset == "balanced" ? 28 : 0,
-                  "render target");
-      if (preset == "balanced")
-        rep->AddFigure("sinusoidal warp: impostor fall-backs",
-                       double(st.impostor.surfels - st.impostor.regular), "surfels");
-    }
-  }
-  // 4. The paper's central claim: L against the normalised inverse Jacobian and no mapping, under
-  //    shear and stretch, on the braid (anisotropic Ward) and on the whole object.
-  {
-    const int braid_part = world->scene().FindPart("braid");
-    const int braid = braid_part >= 0 ? world->scene().parts[braid_part].material : -1;
-    AffineWarp shear;
-    shear.matrix << 1, 0, 0.6, 0, 1, 0, 0, 0, 1;
-    shear.center_m = {0, 0, 0.12};
-    // Stretched by 1.6 along an axis 45° between x and z: the braid's axis and its
-    // circumference are sheared against each other, so u and v are no longer orthogonal.
-    StretchWarp stretch;
-    stretch.scale = {1.6, 1.0, 1.0};
-    stretch.axes = Eigen::AngleAxisd(std::numbers::pi / 4, Eigen::Vector3d::UnitY());
-    stretch.center_m = {-0.022, 0, 0.17};
-    // The braid hangs at −x: the view from the table's opposite side sees it. Every lamp
-    // direction of that table step lights it in turn; the braid's pixels are split by the truth's
-    // shadow ray at the pixel centre (in the warped scene). Captured reflectance carries the rest
-    // pose's shadows, which no direction mapping moves with the surface (an affine warp maps the
-    // rest ray along J⁻¹ l onto the warped ray along l, so the inverse Jacobian finds the warped
-    // shadows of nearby geometry, L does not): the material's appearance, which the claim is
-    // about, is measured on the lit pixels; the shadowed ones are reported beside. Lamp `lamp`'s
-    // figures on all braid pixels are the single-light measurement this replaced (under the
-    // stretch that lamp leaves 515 of the braid's 529 pixels in shadow).
-    const int bstep = steps / 2, bview = cr.ViewIndex(cam, bstep);
-    const std::vector<Eigen::Vector3d>& lights = cr.lamp_in_acq[bstep];
-    const std::vector<std::string> mappings = {"rigid", "rigid_bisector", "inverse_jacobian",
-                                               "none"};
-    for (const auto& [wname, warp] : std::vector<std::pair<std::string, Warp>>{
-             {"shear", Warp({shear})}, {"stretch", Warp({stretch})}}) {
-      const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
-      const sim::Tracer warped(world->scene(), world->tracer().options(), &map);
-      // Per mapping: squared errors over the whole object's peak², summed over lights, and the
-      // sample counts, for lit braid, shadowed braid and object pixels.
-      struct Sums {
-        double lit = 0, shadowed = 0, object = 0;
-      };
-      std::vector<Sums> se(mappings.size());
-      Sums count;
-      std::vector<double> single_light_braid(mappings.size());
-      for (size_t li = 0; li < lights.size(); ++li) {
-        const Eigen::Vector3d& light = lights[li];
-        FrameSpec f = ViewFrame(scene, bview);
-        f.warp = warp;
-        f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-        Image alpha;
-        std::vector<int32_t> material;
-        const Image truth = TruthImage(warped, f.camera.intrinsics, f.camera.cam_from_object, light,
-                                       lamp_intensity, &alpha, &material);
-        const std::vector<uint8_t> object = render::testing::ObjectMask(alpha);
-        const double peak = render::testing::MaskPeak(truth, object);
-        if (!(peak > 0)) continue;
-        sim::ViewGeometry g;
-        warped.TraceView(f.camera.intrinsics, f.camera.cam_from_object, &g);
-        // 0: not braid, 1: braid lit, 2: braid shadowed.
-        std::vector<uint8_t> cls(object.size(), 0);
-        for (size_t i = 0; i < object.size(); ++i) {
-          if (!object[i] || material[i] != braid) continue;
-          const size_t k = i * g.spp;
-          const Eigen::Vector3d p(g.px[k], g.py[k], g.pz[k]), n(g.gx[k], g.gy[k], g.gz[k]);
-          cls[i] = (light - p).dot(n) > 0 && !warped.Occluded(p + 1e-4 * n, light) ? 1 : 2;
-        }
-        for (size_t i = 0; i < object.size(); ++i) {
-          count.object += 3 * object[i];
-          count.lit += 3 * (cls[i] == 1);
-          count.shadowed += 3 * (cls[i] == 2);
-        }
-        for (size_t m = 0; m < mappings.size(); ++m) {
-          RenderOptions mo = ro;
-          mo.mapping = mappings[m];
-          FrameRenderer r(scene, mo);
-          Image img;
-          r.Render(f, &img);
-          double braid_se = 0, braid_n = 0;
-          for (size_t i = 0; i < object.size(); ++i) {
-            if (!object[i]) continue;
-            double e = 0;
-            for (int c = 0; c < 3; ++c) {
-              const double d = double(img.data[3 * i + c]) - truth.data[3 * i + c];
-              e += d * d / (peak * peak);
-            }
-            se[m].object += e;
-            if (cls[i] == 1) se[m].lit += e;
-            if (cls[i] == 2) se[m].shadowed += e;
-            if (cls[i]) braid_se += e, braid_n += 3;
-          }
-          if (int(li) == lamp)
-            single_light_braid[m] = 10 * std::log10(braid_n / std::max(braid_se, 1e-30));
-        }
-      }
-      auto psnr = [](double e, double n) { return 10 * std::log10(n / std::max(e, 1e-30)); };
-      const std::string nl = fmt::format("{} lights", lights.size());
-      for (size_t m = 0; m < mappings.size(); ++m) {
-        const std::string& mapping = mappings[m];
-        rep->AddFigure(
-            fmt::format("{}: mapping {}: PSNR on the braid, lit, {}", wname, mapping, nl),
-            psnr(se[m].lit, count.lit), "dB");
-        rep->AddFigure(
-            fmt::format("{}: mapping {}: PSNR on the braid, shadowed, {}", wname, mapping, nl),
-            psnr(se[m].shadowed, count.shadowed), "dB");
-        rep->AddFigure(fmt::format("{}: mapping {}: PSNR on the object, {}", wname, mapping, nl),
-                       psnr(se[m].object, count.object), "dB");
-        rep->AddFigure(
-            fmt::format("{}: mapping {}: PSNR on the braid, lamp {} alone (the earlier measure)",
-                        wname, mapping, lamp),
-            single_light_braid[m], "dB");
-        if (m == 0) continue;
-        const double d_lit = psnr(se[0].lit, count.lit) - psnr(se[m].lit, count.lit);
-        const double d_shadow =
-            psnr(se[0].shadowed, count.shadowed) - psnr(se[m].shadowed, count.shadowed);
-        const double d_object = psnr(se[0].object, count.object) - psnr(se[m].object, count.object);
-        if (mapping == "rigid_bisector") {
-          rep->AddFigure(
-              fmt::format("{}: L minus L with eqs. 8-9 on the surfel basis, braid lit", wname),
-              d_lit, "dB");
-          continue;
-        }
-        rep->AddTarget(fmt::format("{}: L minus {} on the braid, lit pixels", wname, mapping),
-                       d_lit, "dB", ">=", 0, "L must be best");
-        rep->AddFigure(fmt::format("{}: L minus {} on the braid, shadowed pixels", wname, mapping),
-                       d_shadow, "dB");
-        rep->AddFigure(fmt::format("{}: L minus {} on the object", wname, mapping), d_object, "dB");
-      }
-      rep->AddFigure(fmt::format("{}: braid samples lit, {}", wname, nl), count.lit / 3, "px");
-      rep->AddFigure(fmt::format("{}: braid samples shadowed, {}", wname, nl), count.shadowed / 3,
-                     "px");
-    }
-  }
-  // 5. Invariance: a rigid warp with the camera and the light moved by the same motion.
-  {
-    FrameSpec base = ViewFrame(scene, view);
-    base.camera.cam_from_object = Rigid3d::LookAt({0.7, -0.6, 0.5}, {0, 0, 0.1}, {0, 0, 1});
-    base.lights.push_back({true, Eigen::Vector3d(0.4, 0.9, 1.0), Eigen::Vector3d::Ones()});
-    RigidWarp rw;
-    rw.rotation = Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.2, -0.3, 1).normalized());
-    rw.translation_m = {0.1, -0.05, 0.02};
-    rw.center_m = {0, 0, 0.1};
-    const Rigid3d object_from_acq(rw.rotation,
-                                  rw.center_m + rw.translation_m - rw.rotation * rw.center_m);
-    FrameSpec moved = base;
-    moved.warp = Warp({rw});
-    moved.camera.cam_from_object = base.camera.cam_from_object * object_from_acq.Inverse();
-    for (LightSample& l : moved.lights)
-      l.position_or_direction = object_from_acq * l.position_or_direction;
-    FrameRenderer a(scene, ro), b(scene, ro);
-    Image ia, ib;
-    a.Render(base, &ia);
-    b.Render(moved, &ib);
-    const std::vector<uint8_t> all(ia.pixels(), 1);
-    rep->AddTarget("rigid invariance: PSNR moved against still",
-                   std::min(200.0, render::testing::ObjectPsnr(ib, ia, all)), "dB", ">=", 50,
-                   "render target");
-  }
-  // 6. Stress: fold, collapse, mirror; a light on the surface; every view occluded for some
-  //    surfels; object scales 1e-3 and 1e3.
-  {
-    StretchWarp mirror;
-    mirror.scale = {-1, 1, 1};
-    AffineWarp collapse;
-    collapse.matrix = Eigen::Matrix3d::Identity();
-    collapse.matrix(2, 2) = 0;
-    SinusoidalWarp fold;
-    fold.amplitude_m = 0.04;
-    fold.wavelength_m = 0.02;
-    int64_t non_finite = 0, fallbacks = 0, light_skips = 0, nearest = 0, relaxed = 0;
-    for (const Warp& w : {Warp({mirror}), Warp({collapse}), Warp({fold})}) {
-      FrameSpec f = ViewFrame(scene, view);
-      f.warp = w;
-      f.lights.push_back({true, scene.surfels.p0.col(0), Eigen::Vector3d::Ones()});
-      f.lights.push_back({true, cr.lamp_in_acq[step][0], Eigen::Vector3d::Ones()});
-      FrameRenderer r(scene, ro);
-      Image img;
-      const FrameStats st = r.Render(f, &img);
-      non_finite += st.non_finite_pixels + (r.colours().allFinite() ? 0 : 1);
-      fallbacks += st.impostor.surfels - st.impostor.regular;
-      light_skips += st.light_skips;
-      nearest += st.view_blend.nearest;
-      relaxed += st.view_blend.relaxed;
-    }
-    rep->AddTarget("stress warps: non-finite pixels or colours", double(non_finite), "", "<=", 0,
-                   "render target");
-    rep->AddFigure("stress warps: impostor fall-backs", double(fallbacks), "surfels");
-    rep->AddFigure("stress warps: light skips (on or behind the surface)", double(light_skips),
-                   "pairs");
-    rep->AddFigure("stress warps: view fall-backs relaxed + nearest", double(relaxed + nearest),
-                   "queries");
-  }
+  AccuracyScene a{std::move(world), render::LoadRenderScene(root, {}), {}};
+  const CalibratedRig& cr = a.scene.rig;
+  a.lamp_intensity = a.world->scene().lamp_intensity;
+  a.cam = std::min(1, cr.NumCameras() - 1);
+  a.step = cr.steps / 2;
+  a.lamp = cr.NumLampDirections() / 2 + 1;
+  a.view = cr.ViewIndex(a.cam, a.step);
+  CapturedViewAccuracy(a, rep);
+  TradeOff sweep = NovelViewAccuracy(a, rep);
+  WaveAccuracy(a, rep);
+  MappingComparison(a, rep);
+  RigidInvariance(a, rep);
+  StressWarps(a, rep);
   fs::remove_all(root);
   return sweep;
 }

@@ -214,6 +214,215 @@ void CarvingTimes(const BenchOptions& o, const std::string& tag, const Calibrate
   }
 }
 
+// Surfel to the nearest true surface sample (a bound on the distance to the surface).
+void SurfelDistances(const build::VisualHull& hull, const SurfelSet& surfels,
+                     const std::vector<Eigen::Vector3d>& points, SuiteReport* rep) {
+  const double g = 0.004;
+  std::map<std::array<int, 3>, std::vector<int>> grid;
+  auto cell_of = [&](const Eigen::Vector3d& p) {
+    return std::array<int, 3>{int(std::floor(p.x() / g)), int(std::floor(p.y() / g)),
+                              int(std::floor(p.z() / g))};
+  };
+  for (size_t k = 0; k < points.size(); ++k) grid[cell_of(points[k])].push_back(int(k));
+  double sum = 0;
+  int64_t counted = 0, far = 0;
+  for (int64_t i = 0; i < surfels.size(); ++i) {
+    const Eigen::Vector3d p = surfels.p0.col(i);
+    const auto c = cell_of(p);
+    double best = 1e300;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
+          if (it == grid.end()) continue;
+          for (int q : it->second) best = std::min(best, (points[q] - p).squaredNorm());
+        }
+    if (best < g * g)
+      sum += std::sqrt(best), ++counted;
+    else
+      ++far;
+  }
+  rep->AddFigure("doll: finest cell", hull.CellSize() * 1e3, "mm");
+  rep->AddFigure("doll: surfels", double(surfels.size()), "surfels");
+  rep->AddFigure("doll: mean surfel distance to the nearest true surface sample (within 4 mm)",
+                 1e3 * sum / double(std::max<int64_t>(counted, 1)), "mm");
+  rep->AddFigure(
+      "doll: surfels farther than 4 mm from any true sample (concavities the hull "
+      "cannot carve)",
+      double(far) / double(surfels.size()), "fraction");
+}
+
+// The nominal calibration (what the rig file says, before calibration) in place of an
+// estimated one: how much of the object falls outside.
+void NominalCalibrationHull(TrueMasks& small, const std::vector<Eigen::Vector3d>& points,
+                            SuiteReport* rep) {
+  const CalibratedRig nominal = CalibratedRig::FromRig(small.world->nominal_rig());
+  const std::vector<build::SilhouetteView> nviews = MakeViews(nominal, small.masks);
+  build::HullOptions nho;
+  try {
+    const build::VisualHull nhull = build::CarveHull(nviews, nho);
+    const auto [n, worst] = Outside(nhull, nviews, points);
+    rep->AddFigure("doll, nominal calibration: true surface points outside the hull",
+                   double(n) / double(points.size()), "fraction");
+    rep->AddFigure("doll, nominal calibration: largest distance outside (silhouette measure)",
+                   worst * 1e3, "mm");
+  } catch (const Error&) {
+    rep->AddFigure("doll, nominal calibration: hull carved away entirely", 1, "flag");
+  }
+}
+
+// Sphere: mean surfel distance against the finest cell.
+void SphereSurfels(const std::string& small_text, const build::HullOptions& ho, SuiteReport* rep) {
+  const fs::path dir = fs::temp_directory_path() / "srf_bench_sphere";
+  const fs::path scene = build::testing::WriteSphereScene(dir);
+  YAML::Node root = YAML::Load(small_text);
+  root["sim"]["scene"] = scene.string();
+  TrueMasks sphere = RenderTrueMasks(YAML::Dump(root));
+  const std::vector<build::SilhouetteView> sviews = MakeViews(sphere.rig, sphere.masks);
+  const build::VisualHull shull = build::CarveHull(sviews, ho);
+  const build::TriangleMeshF smesh = build::ExtractHullSurface(shull, sviews);
+  const SurfelSet ss = build::SampleSurfels(smesh, shull.CellSize());
+  double sum = 0;
+  for (int64_t i = 0; i < ss.size(); ++i)
+    sum += std::abs((ss.p0.col(i) - build::testing::kSphereCentre).norm() -
+                    build::testing::kSphereRadius);
+  const double cells = sum / double(ss.size()) / shull.CellSize();
+  rep->AddFigure("sphere: finest cell", shull.CellSize() * 1e3, "mm");
+  rep->AddTarget("sphere: mean surfel distance to the true surface", cells, "finest cells", "<=", 1,
+                 "build target");
+  int outside = 0;
+  const int n = 20000;
+  const double golden = M_PI * (3 - std::sqrt(5.0));
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
+    outside +=
+        !shull.Contains(build::testing::kSphereCentre +
+                        build::testing::kSphereRadius *
+                            Eigen::Vector3d(r * std::cos(golden * i), r * std::sin(golden * i), z));
+  }
+  rep->AddTarget("sphere, true calibration: surface points outside the hull", outside, "points",
+                 "<=", 0, "build target");
+  fs::remove_all(dir);
+}
+
+// Compression of a simulated small scan: two table steps (12 views), 24 lamps, 256 px, masks
+// from the silhouettes against the rendered plates.
+void CompressionAndDecoding(const BenchOptions& o, TrueMasks& small, SuiteReport* rep) {
+  const int steps[] = {0, 6};
+  struct ViewData {
+    std::vector<Image> lamps;
+    cv::Mat mask;
+  };
+  std::vector<ViewData> data;
+  const int cams = small.rig.NumCameras(), dirs = small.rig.NumLampDirections();
+  for (int s : steps)
+    for (int c = 0; c < cams; ++c) {
+      ViewData d;
+      sim::WorldSnapshot w = small.world->ViewSnapshot(c, s, -1);
+      w.content = hw::TableContent::kEmpty;
+      w.lamps_on.assign(small.world->true_rig().lamps.size(), true);
+      const Image plate = small.world->Render(c, w);
+      build::SilhouetteBuilder b(plate, {});
+      for (int l = 0; l < dirs; ++l) {
+        d.lamps.push_back(small.world->RenderView(c, s, l));
+        b.AddLamp(d.lamps.back(), "bench");
+      }
+      d.mask = b.Finish();
+      data.push_back(std::move(d));
+    }
+  const fs::path file = fs::temp_directory_path() / "srf_bench_reflectance.srfr";
+  build::PcaReport report;
+  const double t = MedianSeconds(std::max(1, o.repeats / 2), [&] {
+    report = build::CompressReflectance(
+        file, int(data.size()),
+        [&](int i) {
+          return build::ReflectanceViewInput{data[i].lamps, data[i].mask};
+        },
+        build::PcaOptions{});
+  });
+  for (size_t v = 0; v < report.views.size(); ++v)
+    rep->AddFigure(fmt::format("small scan view {}: ratio / PSNR", v), report.views[v].Ratio(),
+                   fmt::format("x at {:.2f} dB", report.views[v].Psnr()));
+  rep->AddFigure("small scan: PSNR over all views' mask pixels", report.total.Psnr(), "dB");
+  rep->AddTarget("small scan: compression ratio at the default error target", report.total.Ratio(),
+                 "x", ">=", 10, "paper: at least 10x");
+  rep->AddTarget("small scan: blocks missing the error target",
+                 double(report.total.target_missed_blocks), "blocks", "<=", 0, "build target");
+  rep->AddFigure("small scan: compression throughput", double(data.size()) / t, "views/s");
+  rep->AddFigure("small scan: compression input rate", report.total.raw_bytes / t / 1e6,
+                 "MB/s (float RGB)");
+  // Decoding, the renderer's access pattern: a block's lamp weights folded once, then every
+  // pixel of the block; against folding per pixel (Lookup), side by side.
+  const build::ReflectanceFile rf(file);
+  const build::LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
+  int64_t lookups = 0;
+  double sink = 0;
+  const double t_block = MedianSeconds(o.repeats, [&] {
+    lookups = 0;
+    double a[build::kMaxLamps];
+    float rgb[3];
+    for (int v = 0; v < rf.num_views(); ++v) {
+      const build::ReflectanceView& view = rf.View(v);
+      for (int by = 0; by < view.blocks_y(); ++by)
+        for (int bx = 0; bx < view.blocks_x(); ++bx) {
+          const int32_t slot = view.Slot(bx, by);
+          if (slot < 0) continue;
+          const build::PcaBlock b = view.Block(slot);
+          const double mf = build::FoldWeights(b, w, a);
+          for (int p = 0; p < view.block_size() * view.block_size(); ++p) {
+            build::EvalPixel(b, mf, a, p, rgb);
+            sink += rgb[0];
+            ++lookups;
+          }
+        }
+    }
+  });
+  int64_t lookups2 = 0;
+  const double t_pixel = MedianSeconds(o.repeats, [&] {
+    lookups2 = 0;
+    float rgb[3];
+    for (int v = 0; v < rf.num_views(); ++v) {
+      const build::ReflectanceView& view = rf.View(v);
+      for (int y = 0; y < view.height(); ++y)
+        for (int x = 0; x < view.width(); ++x)
+          if (view.Slot(x / view.block_size(), y / view.block_size()) >= 0) {
+            view.Lookup(x, y, w, rgb);
+            sink += rgb[0];
+            ++lookups2;
+          }
+    }
+  });
+  rep->AddFigure("decode, weights folded per block", double(lookups) / t_block, "lookups/s");
+  rep->AddFigure("decode, weights folded per pixel (Lookup)", double(lookups2) / t_pixel,
+                 "lookups/s");
+  rep->AddFigure("decode: per-block folding speed-up",
+                 (double(lookups) / t_block) / (double(lookups2) / t_pixel), "x");
+  if (sink == 12345.678) rep->AddFigure("sink", sink, "");
+  fs::remove(file);
+}
+
+void DollScaleCarving(const BenchOptions& o, SuiteReport* rep) {
+  // Doll scale: 432 views of 1360 x 1032 (masks from the tracer's alpha at one sample a pixel).
+  YAML::Node doll_root = YAML::LoadFile(SRF_SOURCE_DIR "/configs/rigs/sim-doll.yaml");
+  doll_root["sim"]["samples_per_pixel"] = 1;
+  const auto start = std::chrono::steady_clock::now();
+  TrueMasks doll = RenderTrueMasks(YAML::Dump(doll_root));
+  rep->AddFigure("doll scale: rendering the true masks (not part of carving)",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+                 "s");
+  const auto start_dt = std::chrono::steady_clock::now();
+  const std::vector<build::SilhouetteView> doll_views = MakeViews(doll.rig, doll.masks);
+  rep->AddFigure("doll scale: silhouette distance transforms, all views",
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start_dt).count(),
+                 "s");
+  BenchOptions once = o;
+  once.repeats = 1;
+  double doll_time = 0;
+  CarvingTimes(once, "doll scale", doll.rig, doll.masks, {4, 1}, {6, 7, 8}, rep, &doll_time);
+  rep->AddTarget("doll scale: carving 432 views at 256^3", doll_time, "s", "<=", 20,
+                 "build target (2 cores)");
+}
+
 void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
   const std::string small_text = ReadFile(SRF_SOURCE_DIR "/configs/rigs/sim-small.yaml");
   YAML::Node small_root = YAML::Load(small_text);
@@ -239,210 +448,11 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
                  "points", "<=", 0, "a visual hull contains the object");
   const build::TriangleMeshF mesh = build::ExtractHullSurface(hull, views);
   const SurfelSet surfels = build::SampleSurfels(mesh, hull.CellSize());
-  {
-    // Surfel to the nearest true surface sample (a bound on the distance to the surface).
-    const double g = 0.004;
-    std::map<std::array<int, 3>, std::vector<int>> grid;
-    auto cell_of = [&](const Eigen::Vector3d& p) {
-      return std::array<int, 3>{int(std::floor(p.x() / g)), int(std::floor(p.y() / g)),
-                                int(std::floor(p.z() / g))};
-    };
-    for (size_t k = 0; k < points.size(); ++k) grid[cell_of(points[k])].push_back(int(k));
-    double sum = 0;
-    int64_t counted = 0, far = 0;
-    for (int64_t i = 0; i < surfels.size(); ++i) {
-      const Eigen::Vector3d p = surfels.p0.col(i);
-      const auto c = cell_of(p);
-      double best = 1e300;
-      for (int dx = -1; dx <= 1; ++dx)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dz = -1; dz <= 1; ++dz) {
-            auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
-            if (it == grid.end()) continue;
-            for (int q : it->second) best = std::min(best, (points[q] - p).squaredNorm());
-          }
-      if (best < g * g)
-        sum += std::sqrt(best), ++counted;
-      else
-        ++far;
-    }
-    rep->AddFigure("doll: finest cell", hull.CellSize() * 1e3, "mm");
-    rep->AddFigure("doll: surfels", double(surfels.size()), "surfels");
-    rep->AddFigure("doll: mean surfel distance to the nearest true surface sample (within 4 mm)",
-                   1e3 * sum / double(std::max<int64_t>(counted, 1)), "mm");
-    rep->AddFigure(
-        "doll: surfels farther than 4 mm from any true sample (concavities the hull "
-        "cannot carve)",
-        double(far) / double(surfels.size()), "fraction");
-  }
-  // The nominal calibration (what the rig file says, before calibration) in place of an
-  // estimated one: how much of the object falls outside.
-  {
-    const CalibratedRig nominal = CalibratedRig::FromRig(small.world->nominal_rig());
-    const std::vector<build::SilhouetteView> nviews = MakeViews(nominal, small.masks);
-    build::HullOptions nho;
-    try {
-      const build::VisualHull nhull = build::CarveHull(nviews, nho);
-      const auto [n, worst] = Outside(nhull, nviews, points);
-      rep->AddFigure("doll, nominal calibration: true surface points outside the hull",
-                     double(n) / double(points.size()), "fraction");
-      rep->AddFigure("doll, nominal calibration: largest distance outside (silhouette measure)",
-                     worst * 1e3, "mm");
-    } catch (const Error&) {
-      rep->AddFigure("doll, nominal calibration: hull carved away entirely", 1, "flag");
-    }
-  }
-
-  // Sphere: mean surfel distance against the finest cell.
-  {
-    const fs::path dir = fs::temp_directory_path() / "srf_bench_sphere";
-    const fs::path scene = build::testing::WriteSphereScene(dir);
-    YAML::Node root = YAML::Load(small_text);
-    root["sim"]["scene"] = scene.string();
-    TrueMasks sphere = RenderTrueMasks(YAML::Dump(root));
-    const std::vector<build::SilhouetteView> sviews = MakeViews(sphere.rig, sphere.masks);
-    const build::VisualHull shull = build::CarveHull(sviews, ho);
-    const build::TriangleMeshF smesh = build::ExtractHullSurface(shull, sviews);
-    const SurfelSet ss = build::SampleSurfels(smesh, shull.CellSize());
-    double sum = 0;
-    for (int64_t i = 0; i < ss.size(); ++i)
-      sum += std::abs((ss.p0.col(i) - build::testing::kSphereCentre).norm() -
-                      build::testing::kSphereRadius);
-    const double cells = sum / double(ss.size()) / shull.CellSize();
-    rep->AddFigure("sphere: finest cell", shull.CellSize() * 1e3, "mm");
-    rep->AddTarget("sphere: mean surfel distance to the true surface", cells, "finest cells",
-                   "<=", 1, "build target");
-    int outside = 0;
-    const int n = 20000;
-    const double golden = M_PI * (3 - std::sqrt(5.0));
-    for (int i = 0; i < n; ++i) {
-      const double z = 1 - 2 * (i + 0.5) / n, r = std::sqrt(1 - z * z);
-      outside += !shull.Contains(
-          build::testing::kSphereCentre +
-          build::testing::kSphereRadius *
-              Eigen::Vector3d(r * std::cos(golden * i), r * std::sin(golden * i), z));
-    }
-    rep->AddTarget("sphere, true calibration: surface points outside the hull", outside, "points",
-                   "<=", 0, "build target");
-    fs::remove_all(dir);
-  }
-
-  // Compression of a simulated small scan: two table steps (12 views), 24 lamps, 256 px, masks
-  // from the silhouettes against the rendered plates.
-  {
-    const int steps[] = {0, 6};
-    struct ViewData {
-      std::vector<Image> lamps;
-      cv::Mat mask;
-    };
-    std::vector<ViewData> data;
-    const int cams = small.rig.NumCameras(), dirs = small.rig.NumLampDirections();
-    for (int s : steps)
-      for (int c = 0; c < cams; ++c) {
-        ViewData d;
-        sim::WorldSnapshot w = small.world->ViewSnapshot(c, s, -1);
-        w.content = hw::TableContent::kEmpty;
-        w.lamps_on.assign(small.world->true_rig().lamps.size(), true);
-        const Image plate = small.world->Render(c, w);
-        build::SilhouetteBuilder b(plate, {});
-        for (int l = 0; l < dirs; ++l) {
-          d.lamps.push_back(small.world->RenderView(c, s, l));
-          b.AddLamp(d.lamps.back(), "bench");
-        }
-        d.mask = b.Finish();
-        data.push_back(std::move(d));
-      }
-    const fs::path file = fs::temp_directory_path() / "srf_bench_reflectance.srfr";
-    build::PcaReport report;
-    const double t = MedianSeconds(std::max(1, o.repeats / 2), [&] {
-      report = build::CompressReflectance(
-          file, int(data.size()),
-          [&](int i) {
-            return build::ReflectanceViewInput{data[i].lamps, data[i].mask};
-          },
-          build::PcaOptions{});
-    });
-    for (size_t v = 0; v < report.views.size(); ++v)
-      rep->AddFigure(fmt::format("small scan view {}: ratio / PSNR", v), report.views[v].Ratio(),
-                     fmt::format("x at {:.2f} dB", report.views[v].Psnr()));
-    rep->AddFigure("small scan: PSNR over all views' mask pixels", report.total.Psnr(), "dB");
-    rep->AddTarget("small scan: compression ratio at the default error target",
-                   report.total.Ratio(), "x", ">=", 10, "paper: at least 10x");
-    rep->AddTarget("small scan: blocks missing the error target",
-                   double(report.total.target_missed_blocks), "blocks", "<=", 0, "build target");
-    rep->AddFigure("small scan: compression throughput", double(data.size()) / t, "views/s");
-    rep->AddFigure("small scan: compression input rate", report.total.raw_bytes / t / 1e6,
-                   "MB/s (float RGB)");
-    // Decoding, the renderer's access pattern: a block's lamp weights folded once, then every
-    // pixel of the block; against folding per pixel (Lookup), side by side.
-    const build::ReflectanceFile rf(file);
-    const build::LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
-    int64_t lookups = 0;
-    double sink = 0;
-    const double t_block = MedianSeconds(o.repeats, [&] {
-      lookups = 0;
-      double a[build::kMaxLamps];
-      float rgb[3];
-      for (int v = 0; v < rf.num_views(); ++v) {
-        const build::ReflectanceView& view = rf.View(v);
-        for (int by = 0; by < view.blocks_y(); ++by)
-          for (int bx = 0; bx < view.blocks_x(); ++bx) {
-            const int32_t slot = view.Slot(bx, by);
-            if (slot < 0) continue;
-            const build::PcaBlock b = view.Block(slot);
-            const double mf = build::FoldWeights(b, w, a);
-            for (int p = 0; p < view.block_size() * view.block_size(); ++p) {
-              build::EvalPixel(b, mf, a, p, rgb);
-              sink += rgb[0];
-              ++lookups;
-            }
-          }
-      }
-    });
-    int64_t lookups2 = 0;
-    const double t_pixel = MedianSeconds(o.repeats, [&] {
-      lookups2 = 0;
-      float rgb[3];
-      for (int v = 0; v < rf.num_views(); ++v) {
-        const build::ReflectanceView& view = rf.View(v);
-        for (int y = 0; y < view.height(); ++y)
-          for (int x = 0; x < view.width(); ++x)
-            if (view.Slot(x / view.block_size(), y / view.block_size()) >= 0) {
-              view.Lookup(x, y, w, rgb);
-              sink += rgb[0];
-              ++lookups2;
-            }
-      }
-    });
-    rep->AddFigure("decode, weights folded per block", double(lookups) / t_block, "lookups/s");
-    rep->AddFigure("decode, weights folded per pixel (Lookup)", double(lookups2) / t_pixel,
-                   "lookups/s");
-    rep->AddFigure("decode: per-block folding speed-up",
-                   (double(lookups) / t_block) / (double(lookups2) / t_pixel), "x");
-    if (sink == 12345.678) rep->AddFigure("sink", sink, "");
-    fs::remove(file);
-  }
-
-  if (!o.doll) return;
-  // Doll scale: 432 views of 1360 x 1032 (masks from the tracer's alpha at one sample a pixel).
-  YAML::Node doll_root = YAML::LoadFile(SRF_SOURCE_DIR "/configs/rigs/sim-doll.yaml");
-  doll_root["sim"]["samples_per_pixel"] = 1;
-  const auto start = std::chrono::steady_clock::now();
-  TrueMasks doll = RenderTrueMasks(YAML::Dump(doll_root));
-  rep->AddFigure("doll scale: rendering the true masks (not part of carving)",
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
-                 "s");
-  const auto start_dt = std::chrono::steady_clock::now();
-  const std::vector<build::SilhouetteView> doll_views = MakeViews(doll.rig, doll.masks);
-  rep->AddFigure("doll scale: silhouette distance transforms, all views",
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start_dt).count(),
-                 "s");
-  BenchOptions once = o;
-  once.repeats = 1;
-  double doll_time = 0;
-  CarvingTimes(once, "doll scale", doll.rig, doll.masks, {4, 1}, {6, 7, 8}, rep, &doll_time);
-  rep->AddTarget("doll scale: carving 432 views at 256^3", doll_time, "s", "<=", 20,
-                 "build target (2 cores)");
+  SurfelDistances(hull, surfels, points, rep);
+  NominalCalibrationHull(small, points, rep);
+  SphereSurfels(small_text, ho, rep);
+  CompressionAndDecoding(o, small, rep);
+  if (o.doll) DollScaleCarving(o, rep);
 }
 
 // The calibration stage on the simulated rig: target and sphere captures rendered through the
