@@ -309,6 +309,9 @@ std::string ReportOptions::Check() const {
   return "";
 }
 
+// Above the 150-line limit of .clang-tidy, one of four functions whose split into named steps
+// is not done yet.
+// NOLINTNEXTLINE(readability-function-size)
 ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   const ScanFolder scan = ScanFolder::Open(root);
   const fs::path dir = o.out.empty() ? scan.Path("report") : fs::path(o.out);

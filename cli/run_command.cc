@@ -140,6 +140,9 @@ void WriteFrameSheet(const std::vector<fs::path>& exr_frames, const fs::path& ou
   WriteFileAtomic(out, std::string(png.begin(), png.end()));
 }
 
+// Above the 150-line limit of .clang-tidy, one of four functions whose split into named steps
+// is not done yet.
+// NOLINTNEXTLINE(readability-function-size)
 int Run(const RunArgs& a) {
   const int from = StageIndex(a.from, "--from"), to = StageIndex(a.to, "--to");
   if (from > to) throw InputError("<flags>", "--from", "a stage not after --to");
