@@ -151,14 +151,19 @@ ColmapModel ReadColmapText(const fs::path& dir) {
     im.camera_id = int(r.Integer(t[8], "CAMERA_ID", 1));
     if (!m.cameras.count(im.camera_id))
       throw r.Error("CAMERA_ID", fmt::format("camera {} is not in cameras.txt", im.camera_id));
-    // A name may contain spaces: everything after CAMERA_ID.
+    // A name may contain spaces: everything after CAMERA_ID. The set is what Tokens' operator>>
+    // splits on (isspace in the C locale), so the two agree on where each field ends.
+    constexpr const char* kSpace = " \t\n\v\f\r";
     const std::string& l = lines[i].second;
     size_t pos = 0;
-    for (int k = 0; k < 9; ++k) {
-      pos = l.find_first_not_of(" \t", pos);
-      pos = l.find_first_of(" \t", pos);
+    for (int k = 0; k < 9 && pos != std::string::npos; ++k) {
+      pos = l.find_first_not_of(kSpace, pos);
+      if (pos != std::string::npos) pos = l.find_first_of(kSpace, pos);
     }
-    im.name = l.substr(l.find_first_not_of(" \t", pos));
+    if (pos != std::string::npos) pos = l.find_first_not_of(kSpace, pos);
+    if (pos == std::string::npos) throw r.Error("NAME", "expected an image name after CAMERA_ID");
+    // Trailing whitespace (a CRLF file's \r) is not part of the name.
+    im.name = l.substr(pos, l.find_last_not_of(kSpace) + 1 - pos);
     ++i;
     if (i < lines.size()) {
       r.line = lines[i].first;

@@ -127,6 +127,24 @@ TEST_F(ColmapTest, MalformedFilesNameFileAndLine) {
   expect_error("points3D.txt", "10 20 30 0.5 1 0", "10 20 30 0.5 1", "pairs");
 }
 
+// Fields split on any C-locale whitespace, as operator>> splits them; the name is what follows
+// CAMERA_ID. A vertical tab before the name once sent the name search past the end of the line
+// (found by the colmap fuzz target), and a CRLF file's \r was kept in the name.
+TEST_F(ColmapTest, NameAfterAnyWhitespace) {
+  WriteColmapText(model_, dir_ / "m");
+  const fs::path p = dir_ / "m" / "images.txt";
+  std::string text = ReadFile(p);
+  const size_t at = text.find(" 1 cam0/step001.png");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 19, "\v1\fcam0/step001.png \r");
+  WriteFileAtomic(p, text);
+  const ColmapModel m = ReadColmapText(dir_ / "m");
+  int found = 0;
+  for (const auto& [id, im] : m.images) found += im.name == "cam0/step001.png";
+  EXPECT_EQ(found, 1);
+  EXPECT_EQ(m.images.size(), model_.images.size());
+}
+
 TEST(Process, MissingProgramNamesIt) {
   try {
     RunProcess({"srf-no-such-program", "--help"}, "srf-no-such-package");
