@@ -60,9 +60,10 @@ if(SRF_BUILD_TESTS)
   include(GoogleTest)
 endif()
 
-# Layers: core <- hw, sim, acquire, calibrate, build, render <- cli, bench. Each folder is one
+# Layers: core <- scan, hw <- sim, acquire, calibrate, build, render <- cli, bench. Each folder is one
 # library target, so a stage that reaches into another stage fails to link.
 add_subdirectory(core)
+add_subdirectory(scan)
 add_subdirectory(hw)
 add_subdirectory(sim)
 add_subdirectory(acquire)

@@ -27,7 +27,7 @@
 #include "core/options.h"
 #include "core/parallel.h"
 #include "core/progress.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::acquire {
 namespace {

@@ -20,7 +20,7 @@ target_link_libraries(srf_micro_bench PRIVATE srf_core opencv_calib3d benchmark:
 # SHA-256 of a 1 GB file: the old scalar implementation against OpenSSL, side by side.
 # Run: out/bench/srf_sha256_bench --out sha256-bench.json
 add_executable(srf_sha256_bench sha256_bench.cc)
-target_link_libraries(srf_sha256_bench PRIVATE srf_core)
+target_link_libraries(srf_sha256_bench PRIVATE srf_core srf_scan)
 
 # The capture's kernels: MergeHdr against OpenCV's MergeDebevec, the adaptive bracket's pass.
 # Run: out/bench/srf_acquire_bench

@@ -14,8 +14,8 @@
 #include "core/image.h"
 #include "core/log.h"
 #include "core/rig.h"
-#include "core/scan.h"
 #include "core/surfels.h"
+#include "scan/scan_folder.h"
 
 namespace srf::bench {
 

@@ -22,7 +22,7 @@
 
 #include "core/error.h"
 #include "core/fs.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 #include "tests/core/sha256_reference.h"
 
 namespace {

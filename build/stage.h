@@ -1,7 +1,7 @@
 #pragma once
 // `srf build SCAN`: the build stage's steps on a calibrated scan (DESIGN.md 5.5), each a stage
 // record in scan.json that is skipped when its options and inputs are unchanged and its outputs
-// intact (core/scan.h), unless forced:
+// intact (scan/scan_folder.h), unless forced:
 //
 //   build-silhouettes  calib/rig.json hdr/ background/  ->  hull/masks/, hull/masks.png
 //   build-hull         calib/rig.json hull/masks/       ->  hull/hull.ply

@@ -10,8 +10,8 @@
 #include "build/shard.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
-#include "core/scan.h"
 #include "core/surfels.h"
+#include "scan/scan_folder.h"
 
 namespace srf::build {
 

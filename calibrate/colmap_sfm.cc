@@ -20,7 +20,7 @@
 #include "core/process.h"
 #include "core/progress.h"
 #include "core/rig.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::calibrate {
 namespace {

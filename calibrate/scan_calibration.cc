@@ -16,7 +16,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rig.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::calibrate {
 namespace {

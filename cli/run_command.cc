@@ -1,6 +1,6 @@
 // srf run --rig R --out SCAN [--anim A]: acquire, calibrate, build and render in order, each
 // stage skipped when its last successful record in SCAN/scan.json has the same options, inputs
-// and tool version (core/scan.h). A stage that runs makes every later stage run too, as a
+// and tool version (scan/scan_folder.h). A stage that runs makes every later stage run too, as a
 // changed node does in Meshroom's cache. Acquisition is never repeated into a scan that holds a
 // finished capture (that would throw a capture away); an unfinished one is resumed from its
 // journal. Ends with a table of the stages and, when render ran, the paths of the MP4, a
@@ -31,9 +31,9 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "core/rig.h"
-#include "core/scan.h"
 #include "core/surfels.h"
 #include "render/render_job.h"
+#include "scan/scan_folder.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"

@@ -3,7 +3,7 @@
 #include <fmt/format.h>
 
 #include "cli/command.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::cli {
 namespace {

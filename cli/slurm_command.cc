@@ -6,8 +6,8 @@
 
 #include "cli/command.h"
 #include "core/error.h"
-#include "core/scan.h"
 #include "core/slurm.h"
+#include "scan/scan_folder.h"
 
 namespace srf::cli {
 namespace {

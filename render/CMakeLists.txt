@@ -4,4 +4,4 @@
 # (build/reflectance_file.h, build/pca_block.h; docs/ARCHITECTURE.md section 2).
 add_library(srf_render animation.cc frame_renderer.cc impostor.cc lights.cc render_job.cc
   shading.cc splat.cc ulr.cc visibility.cc)
-target_link_libraries(srf_render PUBLIC srf_core srf_build PRIVATE nanoflann::nanoflann)
+target_link_libraries(srf_render PUBLIC srf_core srf_scan srf_build PRIVATE nanoflann::nanoflann)

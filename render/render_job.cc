@@ -13,7 +13,7 @@
 #include "core/options.h"
 #include "core/process.h"
 #include "core/progress.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::render {
 

@@ -6,7 +6,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "core/progress.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::sim {
 

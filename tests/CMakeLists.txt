@@ -21,8 +21,11 @@ endfunction()
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
           core/options_test.cc core/parallel_test.cc core/progress_test.cc core/rig_test.cc
-          core/scan_test.cc core/warp_test.cc core/calibrated_rig_test.cc core/surfels_test.cc
+          core/warp_test.cc core/calibrated_rig_test.cc core/surfels_test.cc
   LIBS srf_core opencv_calib3d)
+
+# The scan folder: its manifest, stage records and lock.
+srf_add_test(srf_scan_tests SOURCES scan/scan_folder_test.cc LIBS srf_scan)
 
 srf_add_test(srf_render_tests
   SOURCES render/impostor_test.cc render/splat_test.cc render/ulr_test.cc
@@ -119,7 +122,7 @@ srf_add_test(srf_acquire_gige_tests
 srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)
 
 # The sbatch scripts of core/slurm.h and `srf slurm --dry-run` (no cluster).
-srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core)
+srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core srf_scan)
 add_dependencies(srf_slurm_script_tests srf)
 
 # The sharded build and render through a one-node Slurm cluster the test starts and stops

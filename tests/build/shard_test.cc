@@ -11,8 +11,8 @@
 #include "build/stage.h"
 #include "build/verify.h"
 #include "core/error.h"
-#include "core/scan.h"
 #include "core/shard.h"
+#include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 
 namespace srf::build {

@@ -12,7 +12,7 @@
 #include "build/verify.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 
 namespace srf::build {

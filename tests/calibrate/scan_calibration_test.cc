@@ -11,7 +11,7 @@
 
 #include "calibrate/intrinsics.h"
 #include "core/error.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 #include "sim/calib_objects.h"
 #include "sim/target_captures.h"
 #include "sim/truth_scan.h"

@@ -15,7 +15,7 @@ CHECKER = os.path.join(HERE, "..", "..", "scripts", "check_layering")
 RULES = os.path.join(HERE, "allowed_includes.txt")
 FIXTURE = os.path.join(HERE, "fixture")
 PLANTED = ('calibrate/calibrate.cc:3: calibrate -> build: #include "build/hull.h" is not allowed '
-           "(calibrate may include: core)")
+           "(calibrate may include: core scan)")
 
 
 def check(root):

@@ -27,9 +27,9 @@
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
-#include "core/scan.h"
 #include "core/surfels.h"
 #include "render/visibility.h"
+#include "scan/scan_folder.h"
 #include "sim/sim_world.h"
 #include "sim/truth_scan.h"
 

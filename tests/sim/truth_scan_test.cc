@@ -5,7 +5,7 @@
 
 #include "core/error.h"
 #include "core/image.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 namespace srf::sim {
 namespace {

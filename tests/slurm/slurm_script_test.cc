@@ -8,8 +8,8 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/process.h"
-#include "core/scan.h"
 #include "core/slurm.h"
+#include "scan/scan_folder.h"
 
 namespace srf {
 namespace {

@@ -1,4 +1,4 @@
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 #include <fcntl.h>
 #include <sys/file.h>

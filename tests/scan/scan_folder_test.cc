@@ -1,4 +1,4 @@
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
