@@ -27,6 +27,7 @@
 #include "core/options.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::acquire {
@@ -191,15 +192,15 @@ std::string Stem(const Rig& rig, const CaptureUnit& u, int camera) {
   const std::string& id = rig.cameras[camera].id;
   switch (u.kind) {
     case UnitKind::kBackground:
-      return fmt::format("background/{}/s{:03}", id, u.step);
+      return layout::BackgroundStem(id, u.step);
     case UnitKind::kBacklight:
-      return fmt::format("background/{}/s{:03}_backlit", id, u.step);
+      return layout::BacklitStem(id, u.step);
     case UnitKind::kTarget:
-      return fmt::format("targets/target/{}/s{:03}", id, u.step);
+      return layout::TargetStem(id, u.step);
     case UnitKind::kMirrorSphere:
-      return fmt::format("targets/sphere/{}/a{:02}_l{:02}", id, u.arm_position, u.lamp);
+      return layout::SphereStem(id, u.arm_position, u.lamp);
     case UnitKind::kObject:
-      return fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}", id, u.step, u.arm_position, u.lamp);
+      return layout::HdrStem(id, u.step, u.arm_position, u.lamp);
   }
   return {};
 }
@@ -366,8 +367,8 @@ void Capturer::OpenScan() {
                       scan_root_.string(), Bytes(double(need)), Bytes(double(free))));
     scan_.emplace(ScanFolder::Create(scan_root_));
     lock_ = std::make_unique<ScanLock>(scan_root_);
-    WriteFileAtomic(scan_root_ / "rig.yaml", rig_text);
-    journal_.emplace(Journal::Open(scan_root_ / "journal.jsonl"));
+    WriteFileAtomic(scan_root_ / layout::kRig, rig_text);
+    journal_.emplace(Journal::Open(scan_root_ / layout::kJournal));
     journal_->Append({{"type", "header"},
                       {"format", kJournalFormat},
                       {"format_version", 1},
@@ -378,7 +379,7 @@ void Capturer::OpenScan() {
   }
   scan_.emplace(ScanFolder::Open(scan_root_));
   lock_ = std::make_unique<ScanLock>(scan_root_);
-  const fs::path jpath = scan_root_ / "journal.jsonl";
+  const fs::path jpath = scan_root_ / layout::kJournal;
   if (!fs::exists(jpath))
     throw InputError(jpath.string(), "", "expected the capture journal of the scan to resume");
   journal_.emplace(Journal::Open(jpath));
@@ -388,11 +389,11 @@ void Capturer::OpenScan() {
     throw InputError(
         jpath.string(), "header",
         fmt::format("expected a first line with format \"{}\", version 1", kJournalFormat), 1);
-  const std::string rig_text = ReadFile(scan_root_ / "rig.yaml");
+  const std::string rig_text = ReadFile(scan_root_ / layout::kRig);
   if (lines[0].value("rig_sha256", "") != Sha256Hex(rig_text))
-    throw InputError((scan_root_ / "rig.yaml").string(), "",
+    throw InputError((scan_root_ / layout::kRig).string(), "",
                      "expected the rig file the capture started with (its digest differs)");
-  rig_ = LoadRig((scan_root_ / "rig.yaml").string());
+  rig_ = LoadRig((scan_root_ / layout::kRig).string());
   options_ = OptionsFromJournal(lines[0]["options"], jpath.string());
   plan_ = PlanCapture(rig_, options_);
   // Temporaries of a killed writer are not records; a unit whose files went missing is redone.
@@ -590,7 +591,7 @@ void Capturer::RecoverResponses() {
   for (int c = 0; c < C; ++c) {
     if (have[c]) continue;
     const HdrOptions& ho = hdr_options[c];
-    const std::string file = fmt::format("response/{}.json", rig_.cameras[c].id);
+    const std::string file = layout::Response(rig_.cameras[c].id);
     WriteFileAtomic(scan_root_ / file, ResponseToJson(responses_[c]));
     std::vector<double> us;
     for (double t : dense[c].exposure_s) us.push_back(t * 1e6);
@@ -628,7 +629,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
   // exposures are taken; the unit's journal line waits for it (WriteUnit).
   auto keep_raw = [&](int c, const CameraShot& s) {
     if (!options_.keep_raw) return;
-    const std::string file = fmt::format("raw/{}_e{}.png", Stem(rig_, u, c), g.raw[c].size());
+    const std::string file = layout::RawFrame(Stem(rig_, u, c), int(g.raw[c].size()));
     raw_writer_->Post(index, scan_root_ / file, s.image,
                       json{{"exposure_us", s.exposure_s * 1e6},
                            {"gain", s.gain},
@@ -778,18 +779,18 @@ void Capturer::WriteUnit(Merged& m) {
     img.metadata["camera"] = rig_.cameras[c].id;
     img.metadata["unit"] = UnitKindName(u.kind);
     img.metadata["exposures_us"] = json(us[c]).dump();
-    WriteExr(scan_root_ / (stems[c] + ".exr"), img);
+    WriteExr(scan_root_ / layout::Exr(stems[c]), img);
     if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
-      WritePng(scan_root_ / (stems[c] + ".flags.png"), m.hdr[c].flags);
+      WritePng(scan_root_ / layout::FlagsPng(stems[c]), m.hdr[c].flags);
   });
   raw_writer_->Wait(m.g.index);
   json files = json::array(), exposures = json::object(), taken = json::object();
   int64_t saturated = 0, black = 0;
   for (int c = 0; c < C; ++c) {
     const CameraConfig& cc = rig_.cameras[c];
-    files.push_back(stems[c] + ".exr");
+    files.push_back(layout::Exr(stems[c]));
     if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
-      files.push_back(stems[c] + ".flags.png");
+      files.push_back(layout::FlagsPng(stems[c]));
     for (const std::string& raw : m.g.raw[c]) files.push_back(raw);
     exposures[cc.id] = us[c];
     taken[cc.id] = m.g.taken[c];
@@ -876,7 +877,7 @@ CaptureSummary Capturer::Run() {
     if (!done_.count(i)) pending.push_back(i);
   sum_.units_total = int64_t(plan_.units.size());
   sum_.units_resumed = sum_.units_total - int64_t(pending.size());
-  StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {"rig.yaml"});
+  StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {layout::kRig});
 
   dev_ = hw::OpenRig(rig_, *req_.registry, req_.clock);
   const double start = WallNow();
@@ -980,7 +981,8 @@ CaptureSummary Capturer::Run() {
     spdlog::warn("stopped on request{}", hint);
     return sum_;
   }
-  scan_->FinishStage(record, {"journal.jsonl", "response", "background", "targets", "hdr"});
+  scan_->FinishStage(record, {layout::kJournal, layout::kResponses, layout::kBackgrounds,
+                              layout::kTargets, layout::kHdr});
   return sum_;
 }
 

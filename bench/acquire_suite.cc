@@ -14,6 +14,7 @@
 #include "bench/harness.h"
 #include "core/error.h"
 #include "core/image.h"
+#include "scan/layout.h"
 #include "tests/acquire/capture_fixture.h"
 
 namespace srf::bench {
@@ -84,10 +85,10 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   const Rig r = LoadRig(rig.string());
   const fs::path fscan = dir.path / "fixed", ascan = dir.path / "adaptive";
   const Accuracy ours = MeasureAccuracy(fscan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(fscan / (HdrPath(r, c, line) + ".exr"));
+    return ReadExr(fscan / layout::Exr(HdrPath(r, c, line)));
   });
   const Accuracy ad = MeasureAccuracy(ascan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(ascan / (HdrPath(r, c, line) + ".exr"));
+    return ReadExr(ascan / layout::Exr(HdrPath(r, c, line)));
   });
   const Accuracy cv = OpenCvAccuracy(fscan);
   rep->AddTarget(tag + ": median relative radiance error, well-exposed object samples", ours.well,
@@ -103,7 +104,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
 
   // Merge throughput on one object bracket of camera 0, on the 8-bit data OpenCV takes.
   nlohmann::json line;
-  const acquire::Journal journal = acquire::Journal::Open(fscan / "journal.jsonl");
+  const acquire::Journal journal = acquire::Journal::Open(fscan / layout::kJournal);
   for (const auto& l : journal.lines())
     if (l.value("type", "") == "unit" && l["kind"] == "object") {
       line = l;
@@ -113,7 +114,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   std::vector<float> times;
   const auto us = line["exposures_us"][r.cameras[0].id].get<std::vector<double>>();
   for (size_t k = 0; k < us.size(); ++k) {
-    cv::Mat m = ReadPng(fscan / fmt::format("raw/{}_e{}.png", HdrPath(r, 0, line), k)), m8;
+    cv::Mat m = ReadPng(fscan / layout::RawFrame(HdrPath(r, 0, line), int(k))), m8;
     m.convertTo(m8, CV_8U, 255.0 / ((1 << r.cameras[0].bit_depth) - 1));
     b8.images.push_back(m8);
     b8.exposure_s.push_back(us[k] * 1e-6);

@@ -15,6 +15,7 @@
 #include "core/log.h"
 #include "core/rig.h"
 #include "core/surfels.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::bench {
@@ -311,7 +312,7 @@ std::string ReportOptions::Check() const {
 
 ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   const ScanFolder scan = ScanFolder::Open(root);
-  const fs::path dir = o.out.empty() ? scan.Path("report") : fs::path(o.out);
+  const fs::path dir = o.out.empty() ? scan.Path(layout::kReport) : fs::path(o.out);
   Page page(dir);
   const std::string name = fs::absolute(root).lexically_normal().filename().string();
 
@@ -327,15 +328,15 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
                         fmt::format("{:.1f}", s.value("seconds", 0.0)),
                         std::to_string(s.value("outputs", json::object()).size())});
   } catch (const json::exception& e) {
-    throw InputError(scan.Path("scan.json").string(), "stages",
+    throw InputError(scan.Path(layout::kManifest).string(), "stages",
                      fmt::format("expected stage records ({})", e.what()));
   }
   if (stages.empty())
     page.Missing("No stage record", "srf acquire RIG --out " + name);
   else
     page.Table({"stage", "status", "started (UTC)", "seconds", "output files"}, stages);
-  if (fs::exists(scan.Path("rig.yaml"))) {
-    const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  if (fs::exists(scan.Path(layout::kRig))) {
+    const Rig rig = LoadRig(scan.Path(layout::kRig));
     page.Table({"rig", "value"},
                {{"name", rig.name},
                 {"cameras", std::to_string(rig.cameras.size())},
@@ -346,28 +347,28 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   page.EndSection();
 
   page.Section("Captured views");
-  const std::vector<std::string> hdr = scan.ListFiles("hdr");
-  const std::vector<std::string> plates = scan.ListFiles("background");
+  const std::vector<std::string> hdr = scan.ListFiles(layout::kHdr);
+  const std::vector<std::string> plates = scan.ListFiles(layout::kBackgrounds);
   if (!hdr.empty()) {
     // One picture per view: its first lamp direction.
     std::map<std::string, bool> seen;
-    ExrSheet(page, scan, "hdr", hdr, "views", "Every view under its first lamp", o,
+    ExrSheet(page, scan, layout::kHdr, hdr, "views", "Every view under its first lamp", o,
              [&](const std::string& f) {
                const std::string view = f.substr(0, f.rfind("_a"));
                return seen.emplace(view, true).second;
              });
     const std::string first = hdr.front();
     const std::string view = first.substr(0, first.rfind("_a"));
-    ExrSheet(page, scan, "hdr", hdr, "lamps", "One view under every lamp", o,
+    ExrSheet(page, scan, layout::kHdr, hdr, "lamps", "One view under every lamp", o,
              [&](const std::string& f) { return f.rfind(view + "_a", 0) == 0; });
   } else {
     page.Missing("HDR images", "srf acquire RIG --out " + name);
   }
   if (!plates.empty())
-    ExrSheet(page, scan, "background", plates, "backgrounds", "Background plates", o,
+    ExrSheet(page, scan, layout::kBackgrounds, plates, "backgrounds", "Background plates", o,
              [](const std::string&) { return true; });
   std::vector<std::pair<std::string, acquire::ResponseCurve>> curves;
-  for (const std::string& f : scan.ListFiles("response"))
+  for (const std::string& f : scan.ListFiles(layout::kResponses))
     if (f.ends_with(".json"))
       curves.emplace_back(fs::path(f).stem().string(),
                           acquire::ResponseFromJson(ReadFile(scan.Path(f)), scan.Path(f).string()));
@@ -376,21 +377,21 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   page.EndSection();
 
   page.Section("Calibration");
-  if (fs::exists(scan.Path("calib/rig.json"))) {
-    if (fs::exists(scan.Path("calib/report.json"))) {
-      const json r = json::parse(ReadFile(scan.Path("calib/report.json")), nullptr, false);
+  if (fs::exists(scan.Path(layout::kCalibratedRig))) {
+    if (fs::exists(scan.Path(layout::kCalibReport))) {
+      const json r = json::parse(ReadFile(scan.Path(layout::kCalibReport)), nullptr, false);
       if (!r.is_discarded()) page.Table({"quantity", "value"}, NumberRows(r));
     }
-    PngsOf(page, scan, "calib", "calib");
+    PngsOf(page, scan, layout::kCalib, "calib");
   } else {
     page.Missing("The calibration", "srf calibrate " + name);
   }
   page.EndSection();
 
   page.Section("Silhouettes, hull and surfels");
-  if (fs::exists(scan.Path("hull/surfels.ply"))) {
-    PngsOf(page, scan, "hull", "hull");
-    const SurfelSet s = ReadSurfelsPly(scan.Path("hull/surfels.ply"));
+  if (fs::exists(scan.Path(layout::kSurfels))) {
+    PngsOf(page, scan, layout::kHull, "hull");
+    const SurfelSet s = ReadSurfelsPly(scan.Path(layout::kSurfels));
     page.Picture("surfels", SurfelViews(s),
                  fmt::format("{} surfels, nearest to the viewer drawn", s.size()));
   } else {
@@ -399,11 +400,11 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   page.EndSection();
 
   page.Section("Compressed reflectance");
-  if (fs::exists(scan.Path("srf/reflectance.srfr"))) {
-    page.Table({"file", "bytes"},
-               {{"srf/reflectance.srfr",
-                 std::to_string(fs::file_size(scan.Path("srf/reflectance.srfr")))}});
-    PngsOf(page, scan, "srf", "srf");
+  if (fs::exists(scan.Path(layout::kReflectance))) {
+    page.Table(
+        {"file", "bytes"},
+        {{layout::kReflectance, std::to_string(fs::file_size(scan.Path(layout::kReflectance)))}});
+    PngsOf(page, scan, layout::kSrf, "srf");
   } else {
     page.Missing("The reflectance field", "srf build " + name);
   }

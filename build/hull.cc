@@ -13,6 +13,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "scan/layout.h"
 
 namespace srf::build {
 namespace {
@@ -199,7 +200,7 @@ Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, doub
   for (const auto& b2 : boxes)
     if (!b2.isEmpty()) box.extend(b2);
   if (box.isEmpty())
-    throw InputError("calib/rig.json", "cameras", "a region that every camera sees");
+    throw InputError(layout::kCalibratedRig, "cameras", "a region that every camera sees");
   box.min() -= Eigen::Vector3d::Constant(step);
   box.max() += Eigen::Vector3d::Constant(step);
   box.min().z() = std::max(box.min().z(), floor_z - step);
@@ -395,7 +396,7 @@ VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions
   const VisualHull coarse =
       CarveCube(views, options, origin0, side0, std::min(5, options.depth), nullptr);
   if (coarse.KeptCells() == 0)
-    throw InputError("hull/masks", "silhouettes",
+    throw InputError(layout::kMasks, "silhouettes",
                      "silhouettes that agree on some region (nothing survived carving)");
   Eigen::AlignedBox3d box = KeptBox(coarse);
   box.min() -= Eigen::Vector3d::Constant(coarse.CellSize());
@@ -408,7 +409,7 @@ VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions
   hull.common_view = common;
   hull.seconds = Seconds() - start;
   if (hull.KeptCells() == 0)
-    throw InputError("hull/masks", "silhouettes",
+    throw InputError(layout::kMasks, "silhouettes",
                      "silhouettes that agree on some region (nothing survived carving)");
   return hull;
 }

@@ -37,7 +37,6 @@
 namespace srf::build {
 
 inline constexpr uint32_t kReflectanceFormatVersion = 1;
-inline constexpr char kReflectanceFileName[] = "srf/reflectance.srfr";
 
 // Bytes of a view's chunk in the file (chunk header and all arrays).
 uint64_t ViewChunkBytes(const CompressedView& view);

@@ -11,6 +11,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/options.h"
+#include "scan/layout.h"
 
 namespace srf::build {
 
@@ -40,12 +41,6 @@ enum : size_t {
 };
 
 }  // namespace
-
-std::string ViewPartPath(int view) { return fmt::format("{}/v{:06}.srfv", kPartsFolder, view); }
-
-std::string ShardMarkerPath(const Shard& shard) {
-  return fmt::format("{}/shard-{}-of-{}.json", kPartsFolder, shard.index, shard.count);
-}
 
 std::string ViewPartKey(const PcaOptions& options, int view, int num_views,
                         const std::map<std::string, std::string>& input_digests) {
@@ -178,7 +173,7 @@ ViewPart ReadViewPart(const fs::path& path, bool header_only) {
 }
 
 std::optional<ShardProgress> ReadShardProgress(const fs::path& scan_root, int num_views) {
-  const fs::path dir = scan_root / kPartsFolder;
+  const fs::path dir = scan_root / layout::kParts;
   if (!fs::is_directory(dir)) return std::nullopt;
   static const std::regex marker_name(R"(shard-(\d+)-of-(\d+)\.json)");
   static const std::regex part_name(R"(v\d{6}\.srfv)");
@@ -212,7 +207,7 @@ std::optional<ShardProgress> ReadShardProgress(const fs::path& scan_root, int nu
     progress.problem = fmt::format(
         "parts of runs with {} different shard counts (remove {} and "
         "rerun the shards)",
-        counts.size(), kPartsFolder);
+        counts.size(), layout::kParts);
     return progress;
   }
   progress.shards = *counts.begin();

@@ -33,10 +33,6 @@
 namespace srf::build {
 
 inline constexpr uint32_t kViewPartFormatVersion = 1;
-inline constexpr char kPartsFolder[] = "srf/parts";
-
-std::string ViewPartPath(int view);               // srf/parts/v000012.srfv
-std::string ShardMarkerPath(const Shard& shard);  // srf/parts/shard-1-of-4.json
 
 struct ViewPart {
   int view = 0, num_views = 0, lamps = 0, block_size = 0;

@@ -17,6 +17,7 @@
 #include "core/options.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::build {
@@ -25,20 +26,6 @@ std::string BuildOptions::Check() const {
   for (const std::string& s : {silhouette.Check(), hull.Check(), surfel.Check(), pca.Check()})
     if (!s.empty()) return s;
   return "";
-}
-
-std::string HdrPath(const std::string& cam, int step, int direction, int lamps_per_position) {
-  return fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, step, direction / lamps_per_position,
-                     direction % lamps_per_position);
-}
-std::string BackgroundPath(const std::string& cam, int step) {
-  return fmt::format("background/{}/s{:03}.exr", cam, step);
-}
-std::string MaskPath(const std::string& cam, int step) {
-  return fmt::format("hull/masks/{}/s{:03}.png", cam, step);
-}
-std::string VisibilityPath(const std::string& cam, int step) {
-  return fmt::format("hull/visibility/{}/s{:03}.exr", cam, step);
 }
 
 bool BuildSteps::Parse(const std::string& list) {
@@ -102,18 +89,22 @@ struct Scan {
   int views = 0, directions = 0, lamps = 0;
   std::string Cam(int v) const { return rig.cameras[rig.CameraOfView(v)].id; }
   int Step(int v) const { return rig.StepOfView(v); }
+  // View v's image under lamp direction d, its silhouette.
+  std::string Hdr(int v, int d) const {
+    return layout::HdrImage(Cam(v), Step(v), d / lamps, d % lamps);
+  }
+  std::string Mask(int v) const { return layout::Mask(Cam(v), Step(v)); }
 };
 
 std::vector<Image> LoadLamps(const ScanFolder& scan, const Scan& s, int v) {
   std::vector<Image> lamps;
   lamps.reserve(size_t(s.directions));
-  for (int d = 0; d < s.directions; ++d)
-    lamps.push_back(ReadExr(scan.Path(HdrPath(s.Cam(v), s.Step(v), d, s.lamps))));
+  for (int d = 0; d < s.directions; ++d) lamps.push_back(ReadExr(scan.Path(s.Hdr(v, d))));
   return lamps;
 }
 
 cv::Mat LoadMask(const ScanFolder& scan, const Scan& s, int v) {
-  const std::string rel = MaskPath(s.Cam(v), s.Step(v));
+  const std::string rel = s.Mask(v);
   cv::Mat m = ReadPng(scan.Path(rel));
   const CameraIntrinsics& k = s.rig.Intrinsics(v);
   if (m.type() != CV_8UC1 || m.cols != k.width || m.rows != k.height)
@@ -126,19 +117,19 @@ cv::Mat LoadMask(const ScanFolder& scan, const Scan& s, int v) {
 std::vector<std::string> ViewInputs(const Scan& s, int v) {
   std::vector<std::string> in;
   in.reserve(size_t(s.directions) + 1);
-  for (int d = 0; d < s.directions; ++d) in.push_back(HdrPath(s.Cam(v), s.Step(v), d, s.lamps));
-  in.push_back(MaskPath(s.Cam(v), s.Step(v)));
+  for (int d = 0; d < s.directions; ++d) in.push_back(s.Hdr(v, d));
+  in.push_back(s.Mask(v));
   return in;
 }
 
 Scan LoadScan(const ScanFolder& scan) {
   Scan s;
-  s.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+  s.rig = LoadCalibratedRig(scan.Path(layout::kCalibratedRig));
   s.views = s.rig.NumViews();
   s.directions = s.rig.NumLampDirections();
   s.lamps = s.rig.lamps_per_position;
   if (s.views < 1 || s.directions < 1)
-    throw InputError(scan.Path("calib/rig.json").string(), "views",
+    throw InputError(scan.Path(layout::kCalibratedRig).string(), "views",
                      "at least one view and one lamp direction");
   return s;
 }
@@ -155,9 +146,9 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
                     const std::map<std::string, std::string>& inputs, bool require_parts,
                     PcaReport* report) {
   std::vector<char> from_part(size_t(s.views), 0);
-  if (fs::is_directory(scan.Path(kPartsFolder))) {
+  if (fs::is_directory(scan.Path(layout::kParts))) {
     for (int v = 0; v < s.views; ++v) {
-      const fs::path path = scan.Path(ViewPartPath(v));
+      const fs::path path = scan.Path(layout::ViewPartFile(v));
       if (!fs::is_regular_file(path)) continue;
       std::map<std::string, std::string> digests;
       for (const std::string& rel : ViewInputs(s, v)) {
@@ -189,7 +180,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
       }
       throw RuntimeError(
           fmt::format("{} of {} views have no current shard part in {}{}", missing.size(), s.views,
-                      scan.Path(kPartsFolder).string(),
+                      scan.Path(layout::kParts).string(),
                       which.empty() ? " (no shard has run with these options and inputs)" : which));
     }
   }
@@ -198,7 +189,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
   int merged = 0, lamps = -1, block = -1;
   for (int v = 0; v < s.views; ++v) {
     if (from_part[v]) {
-      const fs::path path = scan.Path(ViewPartPath(v));
+      const fs::path path = scan.Path(layout::ViewPartFile(v));
       const ViewPart p = ReadViewPart(path);
       if (lamps >= 0 && (p.lamps != lamps || p.block_size != block))
         throw InputError(path.string(), "lamps",
@@ -206,7 +197,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
                                      block, p.lamps, p.block_size));
       lamps = p.lamps, block = p.block_size;
       if (!writer)
-        writer = std::make_unique<ReflectanceWriter>(scan.Path(kReflectanceFileName), s.views,
+        writer = std::make_unique<ReflectanceWriter>(scan.Path(layout::kReflectance), s.views,
                                                      lamps, block);
       writer->AddChunk(p.chunk);
       report->Add(p.stats);
@@ -219,7 +210,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
       const CompressedView view = CompressView(images, mask, options, &stats);
       lamps = view.lamps, block = view.block_size;
       if (!writer)
-        writer = std::make_unique<ReflectanceWriter>(scan.Path(kReflectanceFileName), s.views,
+        writer = std::make_unique<ReflectanceWriter>(scan.Path(layout::kReflectance), s.views,
                                                      lamps, block);
       writer->Add(view);
       report->Add(stats);
@@ -235,7 +226,7 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
   Progress progress("silhouettes", s.views);
   std::vector<cv::Mat> previews(size_t(s.views)), thumbs(size_t(s.views));
   ParallelFor(s.views, [&](int64_t v, int) {
-    const std::string bg_rel = BackgroundPath(s.Cam(int(v)), s.Step(int(v)));
+    const std::string bg_rel = layout::BackgroundImage(s.Cam(int(v)), s.Step(int(v)));
     const Image bg = ReadExr(scan.Path(bg_rel));
     const CameraIntrinsics& k = s.rig.Intrinsics(int(v));
     if (bg.width != k.width || bg.height != k.height || bg.channels != 3)
@@ -243,17 +234,17 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
                        fmt::format("an RGB plate of {}x{}", k.width, k.height));
     SilhouetteBuilder builder(bg, o);
     for (int d = 0; d < s.directions; ++d) {
-      const fs::path path = scan.Path(HdrPath(s.Cam(int(v)), s.Step(int(v)), d, s.lamps));
+      const fs::path path = scan.Path(s.Hdr(int(v), d));
       builder.AddLamp(ReadExr(path), path.string());
     }
     const cv::Mat mask = builder.Finish();
-    WritePng(scan.Path(MaskPath(s.Cam(int(v)), s.Step(int(v)))), mask);
+    WritePng(scan.Path(s.Mask(int(v))), mask);
     previews[v] = builder.Preview(128);
     cv::resize(mask, thumbs[v], previews[v].size(), 0, 0, cv::INTER_AREA);
     progress.Advance();
   });
   progress.Finish();
-  WritePng(scan.Path("hull/masks.png"), ContactSheet(previews, thumbs, s.rig.NumCameras()));
+  WritePng(scan.Path(layout::kMaskSheet), ContactSheet(previews, thumbs, s.rig.NumCameras()));
 }
 
 std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Scan& s) {
@@ -297,15 +288,15 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
   };
 
   step("build-silhouettes", OptionsToJson(options.silhouette),
-       {"calib/rig.json", "hdr", "background"}, {"hull/masks", "hull/masks.png"},
-       [&] { Silhouettes(scan, s, options.silhouette); });
+       {layout::kCalibratedRig, layout::kHdr, layout::kBackgrounds},
+       {layout::kMasks, layout::kMaskSheet}, [&] { Silhouettes(scan, s, options.silhouette); });
 
-  step("build-hull", OptionsToJson(options.hull), {"calib/rig.json", "hull/masks"},
-       {"hull/hull.ply"}, [&] {
+  step("build-hull", OptionsToJson(options.hull), {layout::kCalibratedRig, layout::kMasks},
+       {layout::kHullMesh}, [&] {
          const std::vector<SilhouetteView> views = LoadSilhouetteViews(scan, s);
          const VisualHull hull = CarveHull(views, options.hull);
          const TriangleMeshF mesh = ExtractHullSurface(hull, views);
-         WriteMeshPly(scan.Path("hull/hull.ply"), mesh);
+         WriteMeshPly(scan.Path(layout::kHullMesh), mesh);
          report.hull_levels = hull.levels;
          report.hull_seconds = hull.seconds;
          report.hull_cell = hull.CellSize();
@@ -314,11 +305,12 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
          report.hull_faces = mesh.NumFaces();
        });
 
-  step("build-surfels", OptionsToJson(options.surfel), {"calib/rig.json", "hull/hull.ply", "hdr"},
-       {"hull/surfels.ply", "hull/visibility"}, [&] {
-         const TriangleMeshF mesh = ReadMeshPly(scan.Path("hull/hull.ply"));
+  step("build-surfels", OptionsToJson(options.surfel),
+       {layout::kCalibratedRig, layout::kHullMesh, layout::kHdr},
+       {layout::kSurfels, layout::kVisibility}, [&] {
+         const TriangleMeshF mesh = ReadMeshPly(scan.Path(layout::kHullMesh));
          if (mesh.cell_size <= 0 && options.surfel.spacing <= 0 && options.surfel.surfels <= 0)
-           throw InputError(scan.Path("hull/hull.ply").string(), "cell_size",
+           throw InputError(scan.Path(layout::kHullMesh).string(), "cell_size",
                             "the hull's cell size (or give --spacing or --surfels)");
          SurfelSet surfels =
              SurfelsOnHull(mesh, options.surfel, mesh.cell_size, &report.surfel_stats);
@@ -334,14 +326,14 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
            ParallelFor(n, [&](int64_t b, int) {
              const int v = first + int(b);
              depth[b] = splatters[s.rig.CameraOfView(v)].Render(surfels, s.rig.cam_from_acq[v]);
-             WriteExr(scan.Path(VisibilityPath(s.Cam(v), s.Step(v))), depth[b],
+             WriteExr(scan.Path(layout::VisibilityMap(s.Cam(v), s.Step(v))), depth[b],
                       ExrPixelType::kFloat);
              const std::vector<Image> lamps = LoadLamps(scan, s, v);
              mean[b] = Image(lamps[0].width, lamps[0].height, 3);
              for (const Image& l : lamps) {
                if (l.data.size() != mean[b].data.size())
-                 throw InputError(scan.Path(HdrPath(s.Cam(v), s.Step(v), 0, s.lamps)).string(),
-                                  "size", "every lamp image of a view of one RGB size");
+                 throw InputError(scan.Path(s.Hdr(v, 0)).string(), "size",
+                                  "every lamp image of a view of one RGB size");
                for (size_t i = 0; i < l.data.size(); ++i) mean[b].data[i] += l.data[i];
              }
              for (float& x : mean[b].data) x /= float(lamps.size());
@@ -351,19 +343,19 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
              const int v = first + b;
              if (mean[b].width != s.rig.Intrinsics(v).width ||
                  mean[b].height != s.rig.Intrinsics(v).height)
-               throw InputError(scan.Path(HdrPath(s.Cam(v), s.Step(v), 0, s.lamps)).string(),
-                                "size", "the calibrated camera's image size");
+               throw InputError(scan.Path(s.Hdr(v, 0)).string(), "size",
+                                "the calibrated camera's image size");
              colourer.AddView(s.rig.Intrinsics(v), s.rig.cam_from_acq[v], mean[b], depth[b]);
            }
          }
          progress.Finish();
          report.coloured = colourer.Apply(&surfels);
          report.surfels = surfels.size();
-         WriteSurfelsPly(scan.Path("hull/surfels.ply"), surfels);
+         WriteSurfelsPly(scan.Path(layout::kSurfels), surfels);
        });
 
-  step("build-reflectance", OptionsToJson(options.pca), {"calib/rig.json", "hull/masks", "hdr"},
-       {kReflectanceFileName}, [&] {
+  step("build-reflectance", OptionsToJson(options.pca),
+       {layout::kCalibratedRig, layout::kMasks, layout::kHdr}, {layout::kReflectance}, [&] {
          report.pca = PcaReport{};
          report.pca.options = options.pca;
          report.views_from_parts = CompressOrMerge(scan, s, options.pca, current->inputs,
@@ -371,7 +363,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, boo
          report.compressed = true;
        });
   // The parts are merged and recorded: they have served (a rerun shard writes them again).
-  if (report.views_from_parts > 0) fs::remove_all(scan.Path(kPartsFolder));
+  if (report.views_from_parts > 0) fs::remove_all(scan.Path(layout::kParts));
   return report;
 }
 
@@ -385,7 +377,7 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
   const Scan s = LoadScan(scan);
   const nlohmann::json* silhouettes = scan.LastRecord("build-silhouettes");
   if (!silhouettes || silhouettes->value("status", "") != "ok")
-    throw InputError(scan.Path("scan.json").string(), "build-silhouettes",
+    throw InputError(scan.Path(layout::kManifest).string(), "build-silhouettes",
                      fmt::format("the silhouettes before a shard compresses: run `srf build {} "
                                  "--steps silhouettes` first",
                                  scan_root.string()));
@@ -406,7 +398,7 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
     part.shard = shard;
     part.key = ViewPartKey(options.pca, v, s.views, digests);
     keys[std::to_string(v)] = part.key;
-    const fs::path path = scan.Path(ViewPartPath(v));
+    const fs::path path = scan.Path(layout::ViewPartFile(v));
     if (!force && fs::is_regular_file(path)) {
       try {
         const ViewPart old = ReadViewPart(path);
@@ -436,8 +428,8 @@ BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& op
                                  {"views", report.views},
                                  {"keys", keys},
                                  {"finished_utc", NowUtc()}};
-  fs::create_directories(scan.Path(kPartsFolder));
-  WriteFileAtomic(scan.Path(ShardMarkerPath(shard)), marker.dump(2) + "\n");
+  fs::create_directories(scan.Path(layout::kParts));
+  WriteFileAtomic(scan.Path(layout::ShardMarkerFile(shard)), marker.dump(2) + "\n");
   return report;
 }
 

@@ -83,11 +83,4 @@ struct BuildShardReport {
 BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
                                const Shard& shard, bool force);
 
-// Relative paths of a view's files (docs/FORMATS.md): hdr image of lamp direction d, background
-// plate, silhouette, visibility map.
-std::string HdrPath(const std::string& cam, int step, int direction, int lamps_per_position);
-std::string BackgroundPath(const std::string& cam, int step);
-std::string MaskPath(const std::string& cam, int step);
-std::string VisibilityPath(const std::string& cam, int step);
-
 }  // namespace srf::build

@@ -9,6 +9,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "scan/layout.h"
 
 namespace srf::build {
 namespace {
@@ -80,7 +81,7 @@ SurfelSet SampleSurfels(const TriangleMeshF& mesh, double spacing, double overla
                         SurfelStats* stats, Eigen::Matrix3Xd* normals) {
   CHECK(spacing > 0 && overlap >= 1);
   const double start = Seconds();
-  if (mesh.NumFaces() == 0) throw InputError("hull/hull.ply", "faces", "a non-empty mesh");
+  if (mesh.NumFaces() == 0) throw InputError(layout::kHullMesh, "faces", "a non-empty mesh");
   const double delta = spacing / 3;
   Samples s;
   DenseSamples(mesh, delta, &s);

@@ -11,6 +11,7 @@
 #include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/surfels.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::build {
@@ -78,21 +79,21 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
       report.problems.push_back({rel, fmt::format("damaged: {}", e.what())});
     }
   };
-  check(kReflectanceFileName, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
-  check("hull/surfels.ply", [](const fs::path& p) { (void)ReadSurfelsPly(p); });
-  check("hull/hull.ply", [](const fs::path& p) { (void)ReadMeshPly(p); });
+  check(layout::kReflectance, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
+  check(layout::kSurfels, [](const fs::path& p) { (void)ReadSurfelsPly(p); });
+  check(layout::kHullMesh, [](const fs::path& p) { (void)ReadMeshPly(p); });
   // A sharded compression in progress: which shards have not finished (build/shard.h).
-  if (fs::is_directory(scan.Path(kPartsFolder)) &&
-      fs::is_regular_file(scan.Path("calib/rig.json"))) {
-    const int views = LoadCalibratedRig(scan.Path("calib/rig.json")).NumViews();
+  if (fs::is_directory(scan.Path(layout::kParts)) &&
+      fs::is_regular_file(scan.Path(layout::kCalibratedRig))) {
+    const int views = LoadCalibratedRig(scan.Path(layout::kCalibratedRig)).NumViews();
     const auto progress = ReadShardProgress(scan.root(), views);
     if (progress && !progress->problem.empty())
-      report.problems.push_back({kPartsFolder, progress->problem});
+      report.problems.push_back({layout::kParts, progress->problem});
     else if (progress)
       for (const auto& [i, missing] : progress->missing) {
         const Shard shard{i, progress->shards};
         report.problems.push_back(
-            {ShardMarkerPath(shard),
+            {layout::ShardMarkerFile(shard),
              missing.empty()
                  ? fmt::format("shard {} missing: its views have parts but it has not finished "
                                "(rerun: srf build SCAN --shard {})",

@@ -20,6 +20,7 @@
 #include "core/process.h"
 #include "core/progress.h"
 #include "core/rig.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::calibrate {
@@ -148,43 +149,44 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     throw InputError("<options>", "calibrate --method colmap", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
-  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  const Rig rig = LoadRig(scan.Path(layout::kRig));
   // Before anything of an earlier run is removed.
   if (FindProgram("colmap").empty())
     throw RuntimeError(
         "the program 'colmap' is not installed (Debian package 'colmap'; scripts/install-deps "
         "installs it)");
-  if (!fs::is_directory(scan.Path("hdr")))
-    throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
+  if (!fs::is_directory(scan.Path(layout::kHdr)))
+    throw InputError(scan.Path(layout::kHdr).string(), "hdr", "the object's images (srf acquire)");
 
   // The reference: calib/rig.json, unless an earlier run of this method wrote it (the file still
   // has the digest that run recorded).
   ColmapSfmResult out;
-  const bool have_rig = fs::exists(scan.Path("calib/rig.json"));
+  const bool have_rig = fs::exists(scan.Path(layout::kCalibratedRig));
   const nlohmann::json* last = scan.LastRecord(kStage);
-  const bool ours = have_rig && last && last->contains("outputs") &&
-                    (*last)["outputs"].contains("calib/rig.json") &&
-                    (*last)["outputs"]["calib/rig.json"] == Sha256File(scan.Path("calib/rig.json"));
+  const bool ours =
+      have_rig && last && last->contains("outputs") &&
+      (*last)["outputs"].contains(layout::kCalibratedRig) &&
+      (*last)["outputs"][layout::kCalibratedRig] == Sha256File(scan.Path(layout::kCalibratedRig));
   const bool calibrated = have_rig && !ours;
-  const CalibratedRig ref =
-      calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
-  out.reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
+  const CalibratedRig ref = calibrated ? LoadCalibratedRig(scan.Path(layout::kCalibratedRig))
+                                       : CalibratedRig::FromRig(rig);
+  out.reference = calibrated ? layout::kCalibratedRig : "rig.yaml (nominal)";
   const int nc = ref.NumCameras(), ns = ref.steps, nd = ref.NumLampDirections();
   if (nc != int(rig.cameras.size()) || ns != rig.turntable.steps ||
       nd != int(rig.lamps.size()) * rig.NumArmPositions())
-    throw InputError(scan.Path("calib/rig.json").string(), "cameras",
+    throw InputError(scan.Path(layout::kCalibratedRig).string(), "cameras",
                      "the cameras, steps and lamps of rig.yaml");
   out.views = ref.NumViews();
 
-  std::vector<std::string> inputs = {"rig.yaml", "hdr"};
-  if (calibrated) inputs.emplace_back("calib/rig.json");
+  std::vector<std::string> inputs = {layout::kRig, layout::kHdr};
+  if (calibrated) inputs.emplace_back(layout::kCalibratedRig);
   StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
   if (!force && scan.IsUpToDate(rec)) {
     out.skipped = true;
     return out;
   }
   const double t0 = Now();
-  const fs::path dir = scan.Path("calib/colmap_sfm");
+  const fs::path dir = scan.Path(layout::kColmapSfm);
   const fs::path work = dir / "work";
   std::error_code ec;
   fs::remove_all(dir, ec);
@@ -199,8 +201,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
       Image sum;
       for (int d = 0; d < nd; ++d) {
         const int lamps = int(rig.lamps.size());
-        const fs::path p =
-            scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps, d % lamps));
+        const fs::path p = scan.Path(layout::HdrImage(cam, s, d / lamps, d % lamps));
         if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
         Image img = ReadExr(p);
         if (sum.data.empty()) {
@@ -211,7 +212,8 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
           throw InputError(p.string(), "size", "the size of the view's other images");
         for (size_t i = 0; i < sum.data.size(); ++i) sum.data[i] += img.data[i];
       }
-      if (sum.data.empty()) throw InputError(scan.Path("hdr").string(), "hdr", "lamp images");
+      if (sum.data.empty())
+        throw InputError(scan.Path(layout::kHdr).string(), "hdr", "lamp images");
       WritePng(work / "images" / ViewName(cam, s), ToneMapForDetection(sum));
       progress.Advance();
     });
@@ -413,7 +415,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   }
 
   // A calibration of its own only where the scan has none and COLMAP posed every view.
-  std::vector<std::string> outputs = {"calib/colmap_report.json", "calib/colmap_sfm"};
+  std::vector<std::string> outputs = {layout::kColmapReport, layout::kColmapSfm};
   if (calibrated) {
     out.rig_note = "kept calib/rig.json (the reference)";
   } else if (!o.mapper) {
@@ -441,8 +443,8 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     }
     if (const std::string e = cr.Check(); !e.empty())
       throw RuntimeError("the rig from COLMAP's poses is not valid: " + e);
-    WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
-    outputs.emplace_back("calib/rig.json");
+    WriteFileAtomic(scan.Path(layout::kCalibratedRig), CalibratedRigToJson(cr));
+    outputs.emplace_back(layout::kCalibratedRig);
     out.rig_written = true;
     out.rig_note = "wrote calib/rig.json from COLMAP's poses aligned to the nominal rig";
   }
@@ -451,7 +453,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   out.seconds = Now() - t0;
   rep["seconds"] = out.seconds;
   out.report = rep;
-  WriteFileAtomic(scan.Path("calib/colmap_report.json"), rep.dump(2) + "\n");
+  WriteFileAtomic(scan.Path(layout::kColmapReport), rep.dump(2) + "\n");
   scan.FinishStage(rec, outputs);
   return out;
 }

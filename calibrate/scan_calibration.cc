@@ -16,6 +16,7 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rig.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::calibrate {
@@ -180,8 +181,8 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
-  Rig rig = LoadRig(scan.Path("rig.yaml"));
-  const std::string rig_file = scan.Path("rig.yaml").string();
+  Rig rig = LoadRig(scan.Path(layout::kRig));
+  const std::string rig_file = scan.Path(layout::kRig).string();
   if (!rig.target)
     throw InputError(rig_file, "target", "a calibration target (type, cols, rows, square_m)");
   PatternSpec spec;
@@ -191,10 +192,10 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   spec.square_m = rig.target->square_m;
   spec.marker_m = rig.target->marker_m;
   if (!rig.target->dictionary.empty()) spec.dictionary = rig.target->dictionary;
-  if (!fs::is_directory(scan.Path("targets/target")))
-    throw InputError(scan.Path("targets/target").string(), "targets/target",
+  if (!fs::is_directory(scan.Path(layout::kTargetImages)))
+    throw InputError(scan.Path(layout::kTargetImages).string(), layout::kTargetImages,
                      "the target captures (srf acquire captures them)");
-  std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
+  std::vector<std::string> inputs = {layout::kRig, layout::kTargetImages};
   // Intrinsics from a separate calibration per camera, held fixed (or refined) by the rig BA.
   std::string intrinsics_digest;
   if (!o.intrinsics_dir.empty())
@@ -208,8 +209,8 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
       cam.intrinsics = k;
       intrinsics_digest += Sha256File(p);
     }
-  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
-  if (have_sphere) inputs.emplace_back("targets/sphere");
+  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path(layout::kSphereImages));
+  if (have_sphere) inputs.emplace_back(layout::kSphereImages);
   nlohmann::json opts = OptionsToJson(o);
   // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
   if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
@@ -217,7 +218,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   ScanCalibrationResult out;
   if (!force && scan.IsUpToDate(rec)) {
     out.skipped = true;
-    out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+    out.rig = LoadCalibratedRig(scan.Path(layout::kCalibratedRig));
     return out;
   }
 
@@ -233,7 +234,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     Progress progress("target detection", int64_t(nc) * ns);
     ParallelFor(int64_t(nc) * ns, [&](int64_t i, int) {
       const int c = int(i % nc), s = int(i / nc);
-      const std::string rel = fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s);
+      const std::string rel = layout::TargetImage(rig.cameras[c].id, s);
       Detection& d = det[i];
       d.image = rel;
       if (!fs::exists(scan.Path(rel))) {
@@ -294,7 +295,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
       const double v = out.ba.view_rms_px[ob.camera][ob.step];
       if (v > limit)
         out.rejected.emplace_back(
-            fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[ob.camera].id, ob.step),
+            layout::TargetImage(rig.cameras[ob.camera].id, ob.step),
             fmt::format("reprojection RMS {:.3f} px, above 3x the median", v));
       else
         kept.push_back(ob);
@@ -315,8 +316,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
     for (int c = 0; c < nc; ++c) {
       sphere_images[c].by_direction.resize(size_t(L) * A);
       for (int d = 0; d < L * A; ++d) {
-        const std::string rel =
-            fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
+        const std::string rel = layout::SphereImage(rig.cameras[c].id, d / L, d % L);
         sphere_names[c].push_back(rel);
         if (fs::exists(scan.Path(rel))) sphere_images[c].by_direction[d] = ReadExr(scan.Path(rel));
         progress.Advance();
@@ -356,7 +356,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
         "table top (give --target-height-m to place it)");
   }
   for (const auto& [c, s] : out.ba.dropped_edge_on)
-    out.rejected.emplace_back(fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[c].id, s),
+    out.rejected.emplace_back(layout::TargetImage(rig.cameras[c].id, s),
                               "target seen nearly edge-on");
 
   // The calibrated rig.
@@ -485,19 +485,19 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   rep["options"] = opts;
 
   // Outputs.
-  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(cr));
-  WriteFileAtomic(scan.Path("calib/report.json"), rep.dump(2) + "\n");
+  WriteFileAtomic(scan.Path(layout::kCalibratedRig), CalibratedRigToJson(cr));
+  WriteFileAtomic(scan.Path(layout::kCalibReport), rep.dump(2) + "\n");
   std::string ceres = "# rig bundle adjustment\n" + out.ba.report;
-  WriteFileAtomic(scan.Path("calib/ceres.txt"), ceres);
-  WritePng(scan.Path("calib/residuals.png"),
+  WriteFileAtomic(scan.Path(layout::kCeresReport), ceres);
+  WritePng(scan.Path(layout::kCalibResiduals),
            ResidualPlot(out.ba, CornerResiduals(out.ba, spec, obs), ns));
   std::vector<CameraIntrinsics> intr = out.ba.intrinsics;
   const ColmapModel model = MakeColmapModel(
       intr, ns, [&](int c, int s) { return fmt::format("{}/s{:03}.png", rig.cameras[c].id, s); },
       [&](int c, int s) { return out.ba.CamFromAcq(c, s); });
-  WriteColmapText(model, scan.Path("calib/colmap"));
-  scan.FinishStage(rec, {"calib/rig.json", "calib/report.json", "calib/ceres.txt",
-                         "calib/residuals.png", "calib/colmap"});
+  WriteColmapText(model, scan.Path(layout::kColmapModel));
+  scan.FinishStage(rec, {layout::kCalibratedRig, layout::kCalibReport, layout::kCeresReport,
+                         layout::kCalibResiduals, layout::kColmapModel});
   return out;
 }
 

@@ -14,6 +14,7 @@
 #include "hw/devices.h"
 #include "hw/lamp_bank.h"
 #include "hw/safe_stop.h"
+#include "scan/layout.h"
 #include "sim/devices/register.h"
 #include "sim/devices/scaled_clock.h"
 #include "sim/register_cameras.h"
@@ -53,7 +54,7 @@ int RunAcquire(const AcquireArgs& a) {
                      "no rig or capture options with --resume (the scan's journal has them)");
   if (const std::string m = options.Check(); !m.empty()) throw InputError("<flags>", "", m);
 
-  const fs::path rig_path = a.resume.empty() ? fs::path(a.rig) : fs::path(a.resume) / "rig.yaml";
+  const fs::path rig_path = a.resume.empty() ? fs::path(a.rig) : fs::path(a.resume) / layout::kRig;
   if (a.resume.empty() && a.rig.empty())
     throw InputError("<flags>", "RIG", "a rig file (srf acquire RIG.yaml --out SCAN)");
   const Rig rig = LoadRig(rig_path.string());

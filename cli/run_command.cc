@@ -33,6 +33,7 @@
 #include "core/rig.h"
 #include "core/surfels.h"
 #include "render/render_job.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
@@ -64,7 +65,7 @@ struct RunArgs {
 // scale is its sensor's (a captured scan's values are in the hundreds), and a renderer light of
 // intensity 1 gives what a capture lamp gave.
 double AutoExposure(const fs::path& scan, const Rig& rig) {
-  const std::string rel = build::HdrPath(rig.cameras.at(0).id, 0, 0, int(rig.lamps.size()));
+  const std::string rel = layout::HdrImage(rig.cameras.at(0).id, 0, 0, 0);
   if (!fs::exists(scan / rel)) return 0;
   const Image im = ReadExr(scan / rel);
   std::vector<float> v(im.data.begin(), im.data.end());
@@ -177,7 +178,7 @@ int Run(const RunArgs& a) {
   {
     StageRow row{"acquire", "not run (--from)", 0, ""};
     const auto t0 = std::chrono::steady_clock::now();
-    const bool have_manifest = fs::exists(scan / "scan.json");
+    const bool have_manifest = fs::exists(scan / layout::kManifest);
     const nlohmann::json* rec = nullptr;
     std::optional<ScanFolder> folder;
     if (have_manifest) {
@@ -187,10 +188,10 @@ int Run(const RunArgs& a) {
     const bool finished = rec && rec->value("status", "") == "ok";
     if (in_range(0)) {
       if (finished) {
-        const bool same_rig = ReadFile(a.rig) == ReadFile(scan / "rig.yaml");
-        if (!same_rig ||
-            !folder->IsUpToDate(folder->BeginStage("acquire", OptionsToJson(capture), {"rig.yaml"}),
-                                /*same_tool=*/false))
+        const bool same_rig = ReadFile(a.rig) == ReadFile(scan / layout::kRig);
+        if (!same_rig || !folder->IsUpToDate(
+                             folder->BeginStage("acquire", OptionsToJson(capture), {layout::kRig}),
+                             /*same_tool=*/false))
           throw InputError(
               scan.string(), "acquire",
               fmt::format(
@@ -202,11 +203,11 @@ int Run(const RunArgs& a) {
         acquire::CaptureRequest req;
         req.rig_path = a.rig;
         req.scan = scan;
-        req.resume = fs::exists(scan / "journal.jsonl");
+        req.resume = fs::exists(scan / layout::kJournal);
         // A resumed capture runs on the scan's own rig file: the devices must be the same ones.
-        if (req.resume && ReadFile(a.rig) != ReadFile(scan / "rig.yaml"))
+        if (req.resume && ReadFile(a.rig) != ReadFile(scan / layout::kRig))
           throw InputError(
-              scan.string(), "rig.yaml",
+              scan.string(), layout::kRig,
               "the rig file given with --rig, to resume its capture (it differs from " + a.rig +
                   ")");
         req.options = capture;
@@ -271,12 +272,12 @@ int Run(const RunArgs& a) {
         if (r.compressed)
           row.figures += fmt::format("; compression {:.1f}x, worst block error {:.2e}",
                                      r.pca.total.Ratio(), r.pca.total.worst_block_error);
-        if (simulated && fs::exists(scan / "hull/surfels.ply")) {
+        if (simulated && fs::exists(scan / layout::kSurfels)) {
           auto world = sim::SimWorld::FromRig(rig);
           const sim::TruthComparison e =
-              sim::CompareWithTruth(*world, LoadCalibratedRig(scan / "calib/rig.json"));
+              sim::CompareWithTruth(*world, LoadCalibratedRig(scan / layout::kCalibratedRig));
           const sim::HullTruthComparison h = CompareScanHull(
-              scan, *world, LoadCalibratedRig(scan / "calib/rig.json"), e.est_from_true);
+              scan, *world, LoadCalibratedRig(scan / layout::kCalibratedRig), e.est_from_true);
           row.figures += fmt::format(
               "; vs truth: {:.2f} % of the surface outside the hull (99th pct {:.2f} mm)",
               100 * h.Fraction(), 1e3 * h.outside_p99_m);
@@ -299,20 +300,19 @@ int Run(const RunArgs& a) {
     } else {
       if (!fs::exists(a.anim)) throw InputError(a.anim, "--anim", "an animation file");
       const std::string stem = fs::path(a.anim).stem().string();
-      frames_dir = scan / "render" / stem;
-      video = a.no_video ? fs::path() : scan / "render" / (stem + ".mp4");
-      sheet = scan / "render" / (stem + "_contact_sheet.png");
+      frames_dir = scan / layout::RenderFrames(stem);
+      video = a.no_video ? fs::path() : scan / layout::RenderVideo(stem);
+      sheet = scan / layout::RenderSheet(stem);
       nlohmann::json opts = OptionsToJson(render_options);
       opts["animation"] = fs::absolute(a.anim).string();
       opts["animation_sha256"] = Sha256File(a.anim);
       opts["video"] = !a.no_video;
       opts["exposure"] =
           std::isnan(a.exposure) ? nlohmann::json("auto") : nlohmann::json(a.exposure);
-      const std::vector<std::string> inputs = {"calib/rig.json", "hull/surfels.ply",
-                                               "hull/visibility", "srf/reflectance.srfr"};
-      std::vector<std::string> outputs = {"render/" + stem,
-                                          "render/" + stem + "_contact_sheet.png"};
-      if (!a.no_video) outputs.push_back("render/" + stem + ".mp4");
+      const std::vector<std::string> inputs = {layout::kCalibratedRig, layout::kSurfels,
+                                               layout::kVisibility, layout::kReflectance};
+      std::vector<std::string> outputs = {layout::RenderFrames(stem), layout::RenderSheet(stem)};
+      if (!a.no_video) outputs.push_back(layout::RenderVideo(stem));
       bool up_to_date = false;
       {
         ScanLock lock(scan);
@@ -350,7 +350,7 @@ int Run(const RunArgs& a) {
   }
 
   // The report page, when anything changed or it is missing.
-  const fs::path index = scan / "report/index.html";
+  const fs::path index = scan / layout::kReportPage;
   if (upstream_ran || !fs::exists(index)) {
     bench::ReportOptions ro;
     if (!frames_dir.empty() && fs::is_directory(frames_dir)) ro.frames = frames_dir.string();

@@ -18,6 +18,7 @@
 #include "core/rig.h"
 #include "core/surfels.h"
 #include "core/warp.h"
+#include "scan/layout.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -132,13 +133,13 @@ struct CompareArgs {
 // The scan's calibration and hull against the truth of the simulated rig it was captured on.
 int SimCompare(const CompareArgs& a) {
   const fs::path root(a.scan);
-  const fs::path rig_file = root / "rig.yaml";
+  const fs::path rig_file = root / layout::kRig;
   if (!fs::exists(rig_file))
     throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
   const Rig rig = LoadRig(rig_file);
   if (!rig.sim.IsDefined())
     throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to compare");
-  const fs::path calib = root / "calib/rig.json";
+  const fs::path calib = root / layout::kCalibratedRig;
   if (!fs::exists(calib))
     throw InputError(calib.string(), "", "a calibrated rig: run `srf calibrate SCAN` first");
   auto world = sim::SimWorld::FromRig(rig);
@@ -154,7 +155,7 @@ int SimCompare(const CompareArgs& a) {
       "  camera rotation {:.4f} deg, camera centre {:.3f} mm, focal {:.4f} %, lamp "
       "direction {:.3f} deg\n",
       e.rotation_deg, 1e3 * e.centre_m, 100 * e.focal_rel, e.lamp_deg);
-  if (fs::exists(root / "hull/surfels.ply")) {
+  if (fs::exists(root / layout::kSurfels)) {
     const sim::HullTruthComparison h =
         CompareScanHull(root, *world, est, e.est_from_true, a.stride);
     j["hull"] = {{"true_points", h.points},
@@ -177,8 +178,8 @@ int SimCompare(const CompareArgs& a) {
         "(concavities)\n",
         1e3 * h.surfel_mean_m, h.surfels_far, 1e3 * h.reach_m);
   }
-  WriteFileAtomic(root / "report/truth.json", j.dump(2) + "\n");
-  fmt::print("wrote {}\n", (root / "report/truth.json").string());
+  WriteFileAtomic(root / layout::kTruthReport, j.dump(2) + "\n");
+  fmt::print("wrote {}\n", (root / layout::kTruthReport).string());
   return 0;
 }
 
@@ -189,13 +190,12 @@ sim::HullTruthComparison CompareScanHull(const fs::path& scan, sim::SimWorld& wo
                                          int stride) {
   std::vector<cv::Mat> masks;
   for (int v = 0; v < rig.NumViews(); ++v) {
-    const fs::path p =
-        scan / build::MaskPath(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
+    const fs::path p = scan / layout::Mask(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
     cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
     if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
     masks.push_back(m);
   }
-  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / "hull/surfels.ply"),
+  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / layout::kSurfels),
                                    est_from_true, stride);
 }
 

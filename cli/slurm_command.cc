@@ -7,6 +7,7 @@
 #include "cli/command.h"
 #include "core/error.h"
 #include "core/slurm.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::cli {
@@ -41,7 +42,7 @@ SlurmPlan MakePlan(const SlurmArgs& a, const std::string& what, const fs::path& 
   ScanFolder::Open(scan);  // a scan folder, or an InputError saying so
   SlurmPlan plan;
   plan.name = fmt::format("srf-{}-{}", what, scan.filename().string());
-  plan.folder = scan / "slurm";
+  plan.folder = scan / layout::kSlurm;
   plan.options = a.job;
   return plan;
 }

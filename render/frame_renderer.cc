@@ -65,7 +65,7 @@ std::string RenderScene::Check() const {
 
 RenderScene LoadRenderScene(const fs::path& root, const SceneOptions& options) {
   RenderScene scene;
-  const fs::path ply = root / "hull/surfels.ply";
+  const fs::path ply = root / layout::kSurfels;
   if (!fs::exists(ply))
     throw InputError(ply.string(), "", "the build stage's surfels (run `srf build`)");
   const SurfelSet set = ReadSurfelsPly(ply);
@@ -74,8 +74,8 @@ RenderScene LoadRenderScene(const fs::path& root, const SceneOptions& options) {
   scene.surfels.radius = set.radius;
   scene.n0.resize(3, set.size());
   for (int64_t i = 0; i < set.size(); ++i) scene.n0.col(i) = set.Normal(i);
-  scene.rig = LoadCalibratedRig(root / "calib/rig.json");
-  const fs::path srfr = root / build::kReflectanceFileName;
+  scene.rig = LoadCalibratedRig(root / layout::kCalibratedRig);
+  const fs::path srfr = root / layout::kReflectance;
   if (!fs::exists(srfr))
     throw InputError(srfr.string(), "", "the build stage's reflectance file (run `srf build`)");
   scene.reflectance = std::make_unique<build::ReflectanceFile>(srfr);
@@ -84,7 +84,10 @@ RenderScene LoadRenderScene(const fs::path& root, const SceneOptions& options) {
     throw InputError(srfr.string(), "views, lamps",
                      fmt::format("{} views and {} lamps as calib/rig.json", scene.rig.NumViews(),
                                  scene.rig.NumLampDirections()));
-  const auto where = [&](int v) { return (root / VisibilityMapPath(scene.rig, v)).string(); };
+  const auto where = [&](int v) {
+    const std::string& cam = scene.rig.cameras[scene.rig.CameraOfView(v)].id;
+    return (root / layout::VisibilityMap(cam, scene.rig.StepOfView(v))).string();
+  };
   scene.visibility = SurfelVisibility::FromDepthMaps(
       scene.rig, scene.surfels.p0, scene.n0,
       [&](int v) {

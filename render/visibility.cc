@@ -96,9 +96,4 @@ SurfelVisibility SurfelVisibility::FromDepthMaps(const CalibratedRig& rig,
   return vis;
 }
 
-std::string VisibilityMapPath(const CalibratedRig& rig, int view) {
-  return fmt::format("hull/visibility/{}/s{:03}.exr", rig.cameras[rig.CameraOfView(view)].id,
-                     rig.StepOfView(view));
-}
-
 }  // namespace srf::render

@@ -24,6 +24,7 @@
 #include "core/calibrated_rig.h"
 #include "core/fs.h"
 #include "core/image.h"
+#include "scan/layout.h"
 
 namespace srf::render {
 
@@ -64,8 +65,5 @@ class SurfelVisibility {
   int views_ = 0, words_ = 0;
   std::vector<uint64_t> strict_, relaxed_;
 };
-
-// The depth map file of a view: hull/visibility/<cam>/sSSS.exr.
-std::string VisibilityMapPath(const CalibratedRig& rig, int view);
 
 }  // namespace srf::render

@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/version.h"
+#include "scan/layout.h"
 
 namespace srf {
 namespace {
@@ -23,7 +24,7 @@ double SteadySeconds() {
 
 bool IsTemporary(const fs::path& p) {
   const std::string name = p.filename().string();
-  return name.find(".tmp.") != std::string::npos || name == ".lock";
+  return name.find(".tmp.") != std::string::npos || name == layout::kLock;
 }
 
 // Why a path recorded in scan.json does not name a place inside the scan folder, or "" when it
@@ -99,7 +100,7 @@ ScanFolder ScanFolder::Create(const fs::path& root) {
 }
 
 ScanFolder ScanFolder::Open(const fs::path& root) {
-  const fs::path mf = root / "scan.json";
+  const fs::path mf = root / layout::kManifest;
   if (!fs::exists(mf))
     throw InputError(mf.string(), "",
                      "not a scan folder (no scan.json); create one with srf acquire");
@@ -211,10 +212,12 @@ void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outp
   Save();
 }
 
-void ScanFolder::Save() const { WriteFileAtomic(root_ / "scan.json", manifest_.dump(2) + "\n"); }
+void ScanFolder::Save() const {
+  WriteFileAtomic(root_ / layout::kManifest, manifest_.dump(2) + "\n");
+}
 
 ScanLock::ScanLock(const fs::path& root) {
-  const fs::path p = root / ".lock";
+  const fs::path p = root / layout::kLock;
   fd_ = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0)
     throw RuntimeError(

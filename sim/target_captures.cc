@@ -8,6 +8,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/progress.h"
+#include "scan/layout.h"
 #include "sim/calib_objects.h"
 
 namespace srf::sim {
@@ -169,8 +170,7 @@ void WriteTargetCaptures(SimWorld& world, const fs::path& root,
         w.content = hw::TableContent::kTarget;
         w.lamps_on.assign(lamps, true);
         const uint64_t seed = MixSeed(MixSeed(options.seed, uint64_t(c)), uint64_t(s));
-        WriteExr(root / fmt::format("targets/target/{}/s{:03}.exr", cam, s),
-                 CaptureMerged(world, c, w, 1, 2, seed));
+        WriteExr(root / layout::TargetImage(cam, s), CaptureMerged(world, c, w, 1, 2, seed));
         progress.Advance();
       }
     if (options.sphere)
@@ -178,9 +178,8 @@ void WriteTargetCaptures(SimWorld& world, const fs::path& root,
         WorldSnapshot w = world.ViewSnapshot(c, 0, d);
         w.content = hw::TableContent::kMirrorSphere;
         const uint64_t seed = MixSeed(MixSeed(options.seed ^ 0x5eedull, uint64_t(c)), uint64_t(d));
-        WriteExr(
-            root / fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", cam, d / lamps, d % lamps),
-            CaptureMerged(world, c, w, options.exposures, options.exposure_ratio, seed));
+        WriteExr(root / layout::SphereImage(cam, d / lamps, d % lamps),
+                 CaptureMerged(world, c, w, options.exposures, options.exposure_ratio, seed));
         progress.Advance();
       }
   }

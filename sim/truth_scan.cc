@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "core/progress.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::sim {
@@ -20,7 +21,7 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
                     const TruthScanOptions& options) {
   ScanFolder scan = ScanFolder::Create(root);
   const Rig& rig = world.true_rig();
-  WriteFileAtomic(scan.Path("rig.yaml"), rig_yaml);
+  WriteFileAtomic(scan.Path(layout::kRig), rig_yaml);
   const int cameras = int(rig.cameras.size()), steps = rig.turntable.steps;
   const int lamps = int(rig.lamps.size()), directions = rig.NumLampDirections();
   int64_t total = 0;
@@ -36,9 +37,7 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
           Image img = world.RenderView(c, s, d, false, &alpha);
           if (options.hdr) {
             img.metadata["srf.source"] = "simulator truth (linear radiance)";
-            WriteExr(scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps,
-                                           d % lamps)),
-                     img);
+            WriteExr(scan.Path(layout::HdrImage(cam, s, d / lamps, d % lamps)), img);
             progress.Advance();
           }
           if (options.masks && d == 0) {
@@ -46,7 +45,7 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
             for (int y = 0; y < alpha.height; ++y)
               for (int x = 0; x < alpha.width; ++x)
                 mask.at<uint8_t>(y, x) = alpha.at(x, y, 0) >= 0.5f ? 255 : 0;
-            WritePng(scan.Path(fmt::format("truth/masks/{}/s{:03}.png", cam, s)), mask);
+            WritePng(scan.Path(layout::TruthMask(cam, s)), mask);
           }
         }
       }
@@ -54,13 +53,12 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
         WorldSnapshot w = world.ViewSnapshot(c, s, -1);
         w.content = hw::TableContent::kEmpty;
         w.lamps_on.assign(lamps, true);
-        WriteExr(scan.Path(fmt::format("background/{}/s{:03}.exr", cam, s)), world.Render(c, w));
+        WriteExr(scan.Path(layout::BackgroundImage(cam, s)), world.Render(c, w));
         progress.Advance();
         if (rig.backlight) {
           w.lamps_on.assign(lamps, false);
           w.backlight_on = true;
-          WriteExr(scan.Path(fmt::format("background/{}/s{:03}_backlit.exr", cam, s)),
-                   world.Render(c, w));
+          WriteExr(scan.Path(layout::Exr(layout::BacklitStem(cam, s))), world.Render(c, w));
           progress.Advance();
         }
       }
@@ -68,14 +66,14 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
   }
   progress.Finish();
   if (options.calibration)
-    WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(TrueCalibration(world)));
+    WriteFileAtomic(scan.Path(layout::kCalibratedRig), CalibratedRigToJson(TrueCalibration(world)));
   nlohmann::json opts = {{"hdr", options.hdr},
                          {"backgrounds", options.backgrounds},
                          {"calibration", options.calibration},
                          {"masks", options.masks}};
-  StageRecord rec = scan.BeginStage("sim-truth", opts, {"rig.yaml"});
+  StageRecord rec = scan.BeginStage("sim-truth", opts, {layout::kRig});
   std::vector<std::string> outputs;
-  for (const char* dir : {"hdr", "background", "calib", "truth"})
+  for (const char* dir : {layout::kHdr, layout::kBackgrounds, layout::kCalib, layout::kTruth})
     if (fs::exists(scan.Path(dir))) outputs.push_back(dir);
   scan.FinishStage(rec, outputs);
 }

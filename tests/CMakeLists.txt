@@ -24,17 +24,17 @@ srf_add_test(srf_core_tests
           core/warp_test.cc core/calibrated_rig_test.cc core/surfels_test.cc
   LIBS srf_core opencv_calib3d)
 
-# The scan folder: its manifest, stage records and lock.
-srf_add_test(srf_scan_tests SOURCES scan/scan_folder_test.cc LIBS srf_scan)
+# The scan folder: its layout, manifest, stage records and lock.
+srf_add_test(srf_scan_tests SOURCES scan/layout_test.cc scan/scan_folder_test.cc LIBS srf_scan)
 
 srf_add_test(srf_render_tests
   SOURCES render/impostor_test.cc render/splat_test.cc render/ulr_test.cc
   LIBS srf_render)
 
-srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core)
+srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core srf_scan)
 add_dependencies(srf_cli_tests srf)
 # srf run end to end on a three-camera copy of the small rig (about a minute and a half).
-srf_add_test(srf_run_tests SOURCES cli/run_test.cc LIBS srf_core LABEL e2e)
+srf_add_test(srf_run_tests SOURCES cli/run_test.cc LIBS srf_core srf_scan LABEL e2e)
 add_dependencies(srf_run_tests srf)
 
 srf_add_test(srf_acquire_tests SOURCES acquire/bracket_test.cc acquire/hdr_test.cc acquire/journal_test.cc acquire/plan_test.cc LIBS srf_acquire opencv_photo)

@@ -19,6 +19,7 @@
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
+#include "scan/layout.h"
 #include "sim/devices/register.h"
 #include "sim/devices/scaled_clock.h"
 #include "sim/register_cameras.h"
@@ -139,7 +140,7 @@ inline void WriteText(const fs::path& p, const std::string& s) {
 // Every file under the capture's data folders, relative path -> bytes.
 inline std::map<std::string, std::string> DataFiles(const fs::path& scan) {
   std::map<std::string, std::string> out;
-  for (const char* d : {"hdr", "background", "targets", "response"}) {
+  for (const char* d : {layout::kHdr, layout::kBackgrounds, layout::kTargets, layout::kResponses}) {
     if (!fs::exists(scan / d)) continue;
     for (const auto& e : fs::recursive_directory_iterator(scan / d))
       if (e.is_regular_file()) out[fs::relative(e.path(), scan).string()] = ReadFile(e.path());
@@ -150,7 +151,7 @@ inline std::map<std::string, std::string> DataFiles(const fs::path& scan) {
 // The journal's lines without the fields that depend on timing (and on faults' retries).
 inline std::vector<std::string> JournalContent(const fs::path& scan) {
   std::vector<std::string> lines;
-  const std::string text = ReadFile(scan / "journal.jsonl");
+  const std::string text = ReadFile(scan / layout::kJournal);
   size_t pos = 0;
   while (pos < text.size()) {
     const size_t end = text.find('\n', pos);
@@ -173,7 +174,7 @@ struct Accuracy {
 // truth / merged over those samples. `merged(cam, unit line)` returns RGB float radiance.
 inline Accuracy MeasureAccuracy(const fs::path& scan,
                                 const std::function<Image(int, const nlohmann::json&)>& merged) {
-  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Rig rig = LoadRig((scan / layout::kRig).string());
   auto world = sim::SimWorld::FromRig(rig);
   const int L = int(rig.lamps.size());
   std::vector<std::vector<double>> well_ratio(rig.cameras.size());
@@ -183,7 +184,7 @@ inline Accuracy MeasureAccuracy(const fs::path& scan,
     bool well;
   };
   std::vector<Sample> samples;
-  const Journal journal = Journal::Open(scan / "journal.jsonl");
+  const Journal journal = Journal::Open(scan / layout::kJournal);
   for (const auto& line : journal.lines()) {
     if (line.value("type", "") != "unit" || line["kind"] != "object") continue;
     for (int c = 0; c < int(rig.cameras.size()); ++c) {
@@ -232,15 +233,15 @@ inline Accuracy MeasureAccuracy(const fs::path& scan,
 }
 
 inline std::string HdrPath(const Rig& rig, int c, const nlohmann::json& line) {
-  return fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}", rig.cameras[c].id, line["step"].get<int>(),
-                     line["arm"].get<int>(), line["lamp"].get<int>());
+  return layout::HdrStem(rig.cameras[c].id, line["step"].get<int>(), line["arm"].get<int>(),
+                         line["lamp"].get<int>());
 }
 
 // The same measure for OpenCV's CalibrateDebevec + MergeDebevec on the scan's raw brackets
 // (--keep-raw), reduced to the 8 bits CalibrateDebevec takes, its response recovered per camera
 // from the camera's first object bracket.
 inline Accuracy OpenCvAccuracy(const fs::path& scan) {
-  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Rig rig = LoadRig((scan / layout::kRig).string());
   std::vector<cv::Mat> cv_response(rig.cameras.size());
   return MeasureAccuracy(scan, [&](int c, const nlohmann::json& line) {
     std::vector<cv::Mat> ims;
@@ -248,7 +249,7 @@ inline Accuracy OpenCvAccuracy(const fs::path& scan) {
     const double max_dn = (1 << rig.cameras[c].bit_depth) - 1;
     const auto us = line["exposures_us"][rig.cameras[c].id].get<std::vector<double>>();
     for (size_t k = 0; k < us.size(); ++k) {
-      cv::Mat m = ReadPng(scan / fmt::format("raw/{}_e{}.png", HdrPath(rig, c, line), k)), m8;
+      cv::Mat m = ReadPng(scan / layout::RawFrame(HdrPath(rig, c, line), int(k))), m8;
       m.convertTo(m8, CV_8U, 255.0 / max_dn);
       ims.push_back(m8);
       times.push_back(float(us[k] * 1e-6));

@@ -19,6 +19,7 @@
 #include "core/error.h"
 #include "core/image.h"
 #include "hw/tic.h"
+#include "scan/layout.h"
 #include "sim/devices/sim_tic.h"
 
 namespace srf::acquire {
@@ -78,9 +79,9 @@ TEST(Capture, CompleteScanMatchesTheTrueRadianceAndBeatsOpenCv) {
   EXPECT_EQ(mine.size(), ref.size());
   EXPECT_TRUE(mine == ref);
 
-  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Rig rig = LoadRig((scan / layout::kRig).string());
   const Accuracy ours = MeasureAccuracy(scan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(scan / (HdrPath(rig, c, line) + ".exr"));
+    return ReadExr(scan / layout::Exr(HdrPath(rig, c, line)));
   });
   const Accuracy opencv = OpenCvAccuracy(scan);
   std::printf(
@@ -107,9 +108,9 @@ TEST(Capture, AdaptiveBracketsTakeFewerExposuresAndStayAccurate) {
   EXPECT_EQ(s.units_written, 12);
   EXPECT_LT(s.exposures_taken, s.exposures_fixed);
   EXPECT_LE(s.exposures_kept, s.exposures_taken);
-  const Rig rig = LoadRig((scan / "rig.yaml").string());
+  const Rig rig = LoadRig((scan / layout::kRig).string());
   const Accuracy a = MeasureAccuracy(scan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(scan / (HdrPath(rig, c, line) + ".exr"));
+    return ReadExr(scan / layout::Exr(HdrPath(rig, c, line)));
   });
   std::printf("adaptive: median relative error %.4f (%lld samples), others %.4f (%lld)\n", a.well,
               (long long)a.well_samples, a.other, (long long)a.other_samples);
@@ -203,7 +204,7 @@ TEST(Capture, StalledStepperStopsCleanlyAndTheCaptureResumes) {
       for (bool on : bench.state->Snapshot().lamps_on) EXPECT_FALSE(on);
       EXPECT_FALSE(bench.state->Snapshot().backlight_on);
       // Every run finishes some units before the stall, and the journal only grows.
-      const size_t lines = Journal::Open(scan / "journal.jsonl").lines().size();
+      const size_t lines = Journal::Open(scan / layout::kJournal).lines().size();
       EXPECT_GT(lines, last_lines);
       last_lines = lines;
     }
@@ -233,7 +234,7 @@ TEST(Capture, FactoryTicInFullStepStopsTheCaptureBeforeTheFirstMove) {
     EXPECT_NE(msg.find("set_step_mode: true"), std::string::npos) << msg;
   }
   EXPECT_EQ(bench.state->Snapshot().table_deg, 0);  // never moved
-  EXPECT_FALSE(fs::exists(dir.path / "scan" / "hdr"));
+  EXPECT_FALSE(fs::exists(dir.path / "scan" / layout::kHdr));
 }
 
 // One keep-alive transfer of the turntable's Tic lost on the bus in the middle of the capture:
@@ -325,7 +326,7 @@ TEST(Capture, FullDiskStopsCleanlyAndTheCaptureResumes) {
         },
         RuntimeError);
     // Five units were written; every image there is complete and journaled.
-    const auto lines = Journal::Open(scan / "journal.jsonl").lines();
+    const auto lines = Journal::Open(scan / layout::kJournal).lines();
     std::set<std::string> journaled;
     int units = 0;
     for (const auto& l : lines)
@@ -374,7 +375,7 @@ TEST(Capture, DiskFullInsideAWriteLeavesOnlyCompleteFilesAndResumes) {
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
     if (e.path().extension() == ".exr") EXPECT_NO_THROW(ReadExr(e.path())) << e.path();
   }
-  const size_t lines = Journal::Open(scan / "journal.jsonl").lines().size();
+  const size_t lines = Journal::Open(scan / layout::kJournal).lines().size();
   EXPECT_LT(lines, 15u);
   // Moved to a disk with room, the capture resumes to the same scan.
   const fs::path big = dir.path / "scan";

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "capture_fixture.h"
+#include "scan/layout.h"
 
 namespace srf::acquire {
 namespace {
@@ -56,8 +57,8 @@ int Wait(const Child& c) {
 
 int JournalLines(const fs::path& scan) {
   std::error_code ec;
-  if (!fs::exists(scan / "journal.jsonl", ec)) return 0;
-  const std::string t = ReadFile(scan / "journal.jsonl");
+  if (!fs::exists(scan / layout::kJournal, ec)) return 0;
+  const std::string t = ReadFile(scan / layout::kJournal);
   return int(std::count(t.begin(), t.end(), '\n'));
 }
 

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/process.h"
 #include "core/surfels.h"
+#include "scan/layout.h"
 #include "sim/truth_scan.h"
 
 namespace srf::bench {
@@ -40,7 +41,7 @@ fs::path MakeScan(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / name;
   fs::remove_all(dir);
   sim::WriteTruthScan(*world, text, dir);
-  WriteFileAtomic(dir / "response/cam0.json",
+  WriteFileAtomic(dir / layout::Response("cam0"),
                   acquire::ResponseToJson(acquire::ResponseCurve::Linear(4096, 3, 64, 4000)));
   SurfelSet s;
   s.Resize(50);
@@ -50,14 +51,15 @@ fs::path MakeScan(const std::string& name) {
     s.radius[i] = 0.004;
     s.colour.col(i) << 200, 120, 40;
   }
-  WriteSurfelsPly(dir / "hull/surfels.ply", s);
+  WriteSurfelsPly(dir / layout::kSurfels, s);
   return dir;
 }
 
 TEST(Report, EveryPictureOnThePageIsAFileAndMissingStagesAreNamed) {
   const fs::path scan = MakeScan("srf_report_files");
   // A flags picture beside an image (acquire writes them) is not one of the images shown.
-  WriteFileAtomic(scan / "hdr/cam0/s000_a00_l00.flags.png", ReadFile(scan / "hull/surfels.ply"));
+  WriteFileAtomic(scan / layout::FlagsPng(layout::HdrStem("cam0", 0, 0, 0)),
+                  ReadFile(scan / layout::kSurfels));
   const ReportSummary s = WriteReport(scan, {});
   ASSERT_TRUE(fs::exists(s.index));
   const std::string html = ReadFile(s.index);

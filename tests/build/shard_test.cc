@@ -12,6 +12,7 @@
 #include "build/verify.h"
 #include "core/error.h"
 #include "core/shard.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 
@@ -109,11 +110,11 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
     EXPECT_NE(std::string(e.what()).find("shard 0/3 (views 0,3,6,9,12,15)"), std::string::npos)
         << e.what();
   }
-  EXPECT_FALSE(fs::exists(sharded / kReflectanceFileName));
+  EXPECT_FALSE(fs::exists(sharded / layout::kReflectance));
 
   // A damaged part of a finished shard is reported as that shard missing.
   RunBuildShard(sharded, options_, {0, 3}, false);
-  const fs::path part = sharded / ViewPartPath(4);
+  const fs::path part = sharded / layout::ViewPartFile(4);
   const std::string good = ReadFile(part);
   std::string bad = good;
   bad[bad.size() / 2] ^= 0x01;
@@ -128,10 +129,10 @@ TEST_F(ShardedBuild, ShardsInAnyOrderWithARerunMergeToTheSingleProcessFile) {
   EXPECT_EQ(merged.views_from_parts, views);
   // The refused merge ran the hull and surfels before it reached the compression.
   EXPECT_EQ(merged.ran, (std::vector<std::string>{"build-reflectance"}));
-  EXPECT_EQ(ReadFile(sharded / kReflectanceFileName), ReadFile(single / kReflectanceFileName));
+  EXPECT_EQ(ReadFile(sharded / layout::kReflectance), ReadFile(single / layout::kReflectance));
   EXPECT_EQ(merged.pca.total.compressed_bytes, one.pca.total.compressed_bytes);
   EXPECT_EQ(merged.pca.total.mask_sse, one.pca.total.mask_sse);
-  EXPECT_FALSE(fs::exists(sharded / kPartsFolder));
+  EXPECT_FALSE(fs::exists(sharded / layout::kParts));
   vr = VerifyScan(sharded);
   EXPECT_TRUE(vr.ok()) << vr.Summary();
   for (const char* f : {"hull/hull.ply", "hull/surfels.ply", "hull/visibility/cam1/s002.exr"})
@@ -148,7 +149,7 @@ TEST_F(ShardedBuild, APlainBuildMergesTheFinishedShardsAndCompressesTheRest) {
   const BuildReport r = RunBuild(sharded, options_, false);
   EXPECT_EQ(r.views_from_parts, 5);  // views 1, 5, 9, 13, 17
   EXPECT_EQ(r.ran, (std::vector<std::string>{"build-surfels", "build-reflectance"}));
-  EXPECT_EQ(ReadFile(sharded / kReflectanceFileName), ReadFile(single / kReflectanceFileName));
+  EXPECT_EQ(ReadFile(sharded / layout::kReflectance), ReadFile(single / layout::kReflectance));
 }
 
 }  // namespace

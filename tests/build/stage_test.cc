@@ -12,6 +12,7 @@
 #include "build/verify.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 
@@ -52,17 +53,19 @@ TEST(Silhouette, MatchesTheTrueMasksOfTheDoll) {
   const std::string text = testing::SmallRigYaml(2, 2, 96, "doll");
   auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(text), "small.yaml"));
   sim::WriteTruthScan(*world, text, dir);
-  const CalibratedRig rig = LoadCalibratedRig(dir / "calib/rig.json");
+  const CalibratedRig rig = LoadCalibratedRig(dir / layout::kCalibratedRig);
   int64_t truth_pixels = 0, missed = 0, missed_far = 0, extra = 0;
   for (int v = 0; v < rig.NumViews(); ++v) {
     const std::string cam = rig.cameras[rig.CameraOfView(v)].id;
     const int step = rig.StepOfView(v);
-    const Image bg = ReadExr(dir / BackgroundPath(cam, step));
+    const Image bg = ReadExr(dir / layout::BackgroundImage(cam, step));
     SilhouetteBuilder b(bg, {});
     for (int d = 0; d < rig.NumLampDirections(); ++d)
-      b.AddLamp(ReadExr(dir / HdrPath(cam, step, d, rig.lamps_per_position)), "hdr");
+      b.AddLamp(ReadExr(dir / layout::HdrImage(cam, step, d / rig.lamps_per_position,
+                                               d % rig.lamps_per_position)),
+                "hdr");
     const cv::Mat m = b.Finish();
-    const cv::Mat truth = ReadPng(dir / fmt::format("truth/masks/{}/s{:03}.png", cam, step));
+    const cv::Mat truth = ReadPng(dir / layout::TruthMask(cam, step));
     cv::Mat grown, m_grown;
     cv::dilate(truth, grown, cv::Mat::ones(3, 3, CV_8U));
     cv::dilate(m, m_grown, cv::Mat::ones(3, 3, CV_8U));
@@ -122,8 +125,8 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   EXPECT_EQ(r.pca.views.size(), 18u);
   for (const auto& v : r.pca.views) EXPECT_GT(v.Psnr(), 30.0);
   // The visibility map sees the surfels where the object is.
-  const Image depth = ReadExr(*dir_ / "hull/visibility/cam3/s002.exr");
-  const cv::Mat mask = ReadPng(*dir_ / "hull/masks/cam3/s002.png");
+  const Image depth = ReadExr(*dir_ / layout::VisibilityMap("cam3", 2));
+  const cv::Mat mask = ReadPng(*dir_ / layout::Mask("cam3", 2));
   int64_t inside = 0, covered = 0;
   for (int y = 0; y < mask.rows; ++y)
     for (int x = 0; x < mask.cols; ++x)
@@ -143,11 +146,11 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   EXPECT_EQ(pca_only.ran[0], "build-reflectance");
 
   // Damage: a flipped byte in a chunk of the reflectance file, a missing mask.
-  const fs::path srfr = *dir_ / "srf/reflectance.srfr";
+  const fs::path srfr = *dir_ / layout::kReflectance;
   std::string bytes = ReadFile(srfr);
   bytes[bytes.size() / 2] ^= 0x10;
   WriteFileAtomic(srfr, bytes);
-  fs::remove(*dir_ / "hull/masks/cam2/s000.png");
+  fs::remove(*dir_ / layout::Mask("cam2", 0));
   vr = VerifyScan(*dir_);
   const std::string summary = vr.Summary();
   EXPECT_FALSE(vr.ok());

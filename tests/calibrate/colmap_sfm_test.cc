@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/rig.h"
+#include "scan/layout.h"
 #include "sim/truth_scan.h"
 
 namespace srf::calibrate {
@@ -82,7 +83,7 @@ TEST(ColmapSfm, TransformModelKeepsProjections) {
 // COLMAP itself on the simulated scan (about a minute and a half on two cores).
 TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   const fs::path dir = MakeGraffitiScan("srf_colmap_sfm_test");
-  const std::string rig_digest = Sha256File(dir / "calib/rig.json");
+  const std::string rig_digest = Sha256File(dir / layout::kCalibratedRig);
   ColmapSfmOptions o;
   const ColmapSfmResult r = ColmapCalibrateScan(dir, o, false);
   ASSERT_FALSE(r.skipped);
@@ -115,11 +116,11 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   EXPECT_LT(r.rotation_mean_deg, 1.5);
   // The reference is kept; the report and the aligned model are written.
   EXPECT_FALSE(r.rig_written);
-  EXPECT_EQ(Sha256File(dir / "calib/rig.json"), rig_digest);
-  const auto rep = nlohmann::json::parse(ReadFile(dir / "calib/colmap_report.json"));
+  EXPECT_EQ(Sha256File(dir / layout::kCalibratedRig), rig_digest);
+  const auto rep = nlohmann::json::parse(ReadFile(dir / layout::kColmapReport));
   EXPECT_EQ(rep["mapper"]["registered"].get<int>(), r.registered);
   EXPECT_EQ(rep["triangulation"]["points"].get<int>(), r.triangulated_points);
-  const ColmapModel aligned = ReadColmapText(dir / "calib/colmap_sfm");
+  const ColmapModel aligned = ReadColmapText(dir / layout::kColmapSfm);
   EXPECT_EQ(int(aligned.images.size()), r.registered);
   // Unchanged inputs and options: up to date.
   EXPECT_TRUE(ColmapCalibrateScan(dir, o, false).skipped);
@@ -133,7 +134,7 @@ TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   } catch (const RuntimeError& e) {
     EXPECT_NE(std::string(e.what()).find("'colmap'"), std::string::npos) << e.what();
   }
-  EXPECT_TRUE(fs::exists(dir / "calib/colmap_sfm/images.txt"));
+  EXPECT_TRUE(fs::exists(dir / layout::kColmapSfm / "images.txt"));
   setenv("PATH", path.c_str(), 1);
   fs::remove_all(dir);
 }

@@ -11,6 +11,7 @@
 
 #include "calibrate/intrinsics.h"
 #include "core/error.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 #include "sim/calib_objects.h"
 #include "sim/target_captures.h"
@@ -116,15 +117,15 @@ TEST(ScanCalibration, RecoversTheSimulatedRigFromItsCaptures) {
   EXPECT_LT((r.lamps.centre - true_centre).norm(), 3e-4);
 
   // What the stage wrote, and that it is skipped when nothing changed.
-  const CalibratedRig back = LoadCalibratedRig(scan.dir / "calib/rig.json");
+  const CalibratedRig back = LoadCalibratedRig(scan.dir / layout::kCalibratedRig);
   EXPECT_EQ(back.NumViews(), r.rig.NumViews());
-  const auto report = nlohmann::json::parse(ReadFile(scan.dir / "calib/report.json"));
+  const auto report = nlohmann::json::parse(ReadFile(scan.dir / layout::kCalibReport));
   EXPECT_EQ(report["cameras"].size(), r.rig.cameras.size());
   EXPECT_TRUE(report["lamps"]["arm_model_used"].get<bool>());
   EXPECT_GE(report["rejected"].size(), 1u);  // steps where the board faces away
-  EXPECT_FALSE(ReadPng(scan.dir / "calib/residuals.png").empty());
-  EXPECT_TRUE(fs::exists(scan.dir / "calib/colmap/images.txt"));
-  EXPECT_NE(ReadFile(scan.dir / "calib/ceres.txt").find("Solver Summary"), std::string::npos);
+  EXPECT_FALSE(ReadPng(scan.dir / layout::kCalibResiduals).empty());
+  EXPECT_TRUE(fs::exists(scan.dir / layout::kColmapModel / "images.txt"));
+  EXPECT_NE(ReadFile(scan.dir / layout::kCeresReport).find("Solver Summary"), std::string::npos);
   EXPECT_TRUE(CalibrateScan(scan.dir, o, false).skipped);
 
   // Without the target's height the table top comes from the sphere resting on it (its centre
@@ -180,7 +181,7 @@ TEST(ScanCalibration, TooFewStepsFailWithAReason) {
   } catch (const RuntimeError& e) {
     EXPECT_NE(std::string(e.what()).find("degenerate"), std::string::npos) << e.what();
   }
-  EXPECT_FALSE(fs::exists(scan.dir / "calib/rig.json"));
+  EXPECT_FALSE(fs::exists(scan.dir / layout::kCalibratedRig));
   fs::remove_all(scan.dir);
 }
 
@@ -188,7 +189,7 @@ TEST(ScanCalibration, DetectionOrdersTheBoardByItsColours) {
   // A board image and the same image turned by 180 degrees give the same corner 0.
   SimScan scan = MakeScan("srf_scan_calibration_order", 1,
                           [](YAML::Node& root) { root["lamp_arm"]["positions"] = 1; });
-  const Image img = ReadExr(scan.dir / "targets/target/cam1/s000.exr");
+  const Image img = ReadExr(scan.dir / layout::TargetImage("cam1", 0));
   const cv::Mat gray = ToneMapForDetection(img);
   const PatternSpec spec = PatternSpec::Parse("chessboard:9x6:0.02", "t");
   Detection a = DetectPattern(gray, spec, "a");

@@ -14,6 +14,7 @@
 
 #include "core/fs.h"
 #include "core/image.h"
+#include "scan/layout.h"
 #include "tests/cli/run_srf.h"
 
 namespace srf {
@@ -288,11 +289,11 @@ TEST(Cli, BuildWithoutCalibrationAndVerify) {
   r = Srf(fmt::format("verify {}", dir.string()));
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("all intact"), std::string::npos) << r.out;
-  fs::remove(dir / "truth/masks/cam1/s003.png");
+  fs::remove(dir / layout::TruthMask("cam1", 3));
   r = Srf(fmt::format("verify {}", dir.string()));
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("truth/masks/cam1/s003.png: missing"), std::string::npos) << r.out;
-  fs::remove(dir / "calib/rig.json");
+  fs::remove(dir / layout::kCalibratedRig);
   r = Srf(fmt::format("build {}", dir.string()));
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("srf calibrate"), std::string::npos) << r.out;

@@ -19,6 +19,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "core/fs.h"
+#include "scan/layout.h"
 #include "tests/cli/run_srf.h"
 
 namespace srf {
@@ -84,14 +85,14 @@ warps:
     ::_exit(127);
   }
   const auto t0 = std::chrono::steady_clock::now();
-  while (Lines(scan / "journal.jsonl") < 20 &&
+  while (Lines(scan / layout::kJournal) < 20 &&
          std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   ::kill(pid, SIGKILL);
   int status = 0;
   ::waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFSIGNALED(status)) << "srf run finished before it could be killed";
-  const int64_t journalled = Lines(scan / "journal.jsonl");
+  const int64_t journalled = Lines(scan / layout::kJournal);
   ASSERT_GE(journalled, 20);
 
   const Result first = Srf(args);
@@ -103,9 +104,9 @@ warps:
   EXPECT_GT(std::stoi(m[2]), 10);  // units already in the journal were not captured again
   EXPECT_LT(std::stoi(m[2]), std::stoi(m[1]));
   for (const char* s : {"calibrate", "build", "render"}) EXPECT_EQ(Status(first.out, s), "ran");
-  EXPECT_TRUE(fs::exists(scan / "render/tiny_anim.mp4"));
-  EXPECT_TRUE(fs::exists(scan / "render/tiny_anim_contact_sheet.png"));
-  EXPECT_TRUE(fs::exists(scan / "report/index.html"));
+  EXPECT_TRUE(fs::exists(scan / layout::RenderVideo("tiny_anim")));
+  EXPECT_TRUE(fs::exists(scan / layout::RenderSheet("tiny_anim")));
+  EXPECT_TRUE(fs::exists(scan / layout::kReportPage));
   EXPECT_NE(first.out.find("video:"), std::string::npos) << first.out;
 
   const Result second = Srf(args);

@@ -2,6 +2,7 @@
 // response/<camera>.json (acquire/hdr.h). The first byte picks the reader.
 #include "acquire/hdr.h"
 #include "core/calibrated_rig.h"
+#include "scan/layout.h"
 #include "tests/fuzz/fuzz_input.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -9,9 +10,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(srf::fuzz::AsText(data + 1, size - 1));
   srf::fuzz::Parse([&] {
     if (data[0] % 2 == 0)
-      srf::CalibratedRigFromJson(text, "calib/rig.json");
+      srf::CalibratedRigFromJson(text, srf::layout::kCalibratedRig);
     else
-      srf::acquire::ResponseFromJson(text, "response/cam0.json");
+      srf::acquire::ResponseFromJson(text, srf::layout::Response("cam0"));
   });
   return 0;
 }

@@ -29,6 +29,7 @@
 #include "core/rig.h"
 #include "core/surfels.h"
 #include "render/visibility.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 #include "sim/sim_world.h"
 #include "sim/truth_scan.h"
@@ -81,9 +82,9 @@ struct SimScanReport {
 inline SimScanReport WriteSimScan(sim::SimWorld& world, const std::string& rig_yaml,
                                   const fs::path& root, const SimScanOptions& options) {
   ScanFolder scan = ScanFolder::Create(root);
-  WriteFileAtomic(scan.Path("rig.yaml"), rig_yaml);
+  WriteFileAtomic(scan.Path(layout::kRig), rig_yaml);
   const CalibratedRig rig = sim::TrueCalibration(world);
-  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(rig));
+  WriteFileAtomic(scan.Path(layout::kCalibratedRig), CalibratedRigToJson(rig));
   const int views = rig.NumViews();
   // Surfels and depth maps from each view's primary hits.
   std::unordered_map<int64_t, int64_t> cell_of;
@@ -108,7 +109,9 @@ inline SimScanReport WriteSimScan(sim::SimWorld& world, const std::string& rig_y
         t.emplace_back(g.tx[s], g.ty[s], g.tz[s]);
         albedo.emplace_back(g.ar[s], g.ag[s], g.ab[s]);
       }
-    WriteExr(scan.Path(VisibilityMapPath(rig, v)), depth, ExrPixelType::kFloat);
+    WriteExr(
+        scan.Path(layout::VisibilityMap(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v))),
+        depth, ExrPixelType::kFloat);
   }
   SurfelSet set;
   set.Resize(int64_t(p.size()));
@@ -125,13 +128,13 @@ inline SimScanReport WriteSimScan(sim::SimWorld& world, const std::string& rig_y
     for (int c = 0; c < 3; ++c)
       set.colour(c, i) = uint8_t(std::clamp(255.0 * std::pow(albedo[i][c], 1 / 2.2), 0.0, 255.0));
   }
-  WriteSurfelsPly(scan.Path("hull/surfels.ply"), set);
+  WriteSurfelsPly(scan.Path(layout::kSurfels), set);
   // The reflectance field: every view under every lamp direction, masks from the truth.
   const int directions = rig.NumLampDirections();
   SimScanReport report;
   report.surfels = set.size();
   report.pca = build::CompressReflectance(
-      scan.Path(build::kReflectanceFileName), views,
+      scan.Path(layout::kReflectance), views,
       [&](int v) {
         build::ReflectanceViewInput in;
         const int cam = rig.CameraOfView(v), step = rig.StepOfView(v);

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "scan/layout.h"
 
 namespace srf {
 namespace {
@@ -45,9 +46,9 @@ TEST_F(ScanTest, CreateOpenAndStageUpToDate) {
 
   // A record made by another version of srf is stale, unless the caller accepts any tool.
   WriteFileAtomic(scan.Path("calib/rig.json"), "{}");
-  auto m = nlohmann::json::parse(ReadFile(scan.Path("scan.json")));
+  auto m = nlohmann::json::parse(ReadFile(scan.Path(layout::kManifest)));
   m["stages"][0]["tool_version"] = "0.0.0 (git 0000000)";
-  WriteFileAtomic(scan.Path("scan.json"), m.dump());
+  WriteFileAtomic(scan.Path(layout::kManifest), m.dump());
   ScanFolder older = ScanFolder::Open(dir_);
   EXPECT_FALSE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"})));
   EXPECT_TRUE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"}), /*same_tool=*/false));
@@ -59,9 +60,9 @@ TEST_F(ScanTest, CreateRefusesNonEmptyAndOpenRejectsBadManifest) {
   EXPECT_THROW(ScanFolder::Create(dir_), InputError);
   EXPECT_EQ(ReadFile(dir_ / "precious.txt"), "keep me");
   EXPECT_THROW(ScanFolder::Open(dir_), InputError);
-  WriteFileAtomic(dir_ / "scan.json", "{not json");
+  WriteFileAtomic(dir_ / layout::kManifest, "{not json");
   EXPECT_THROW(ScanFolder::Open(dir_), InputError);
-  WriteFileAtomic(dir_ / "scan.json",
+  WriteFileAtomic(dir_ / layout::kManifest,
                   R"({"format": "srfkit-scan", "format_version": 99, "stages": []})");
   try {
     ScanFolder::Open(dir_);
@@ -88,7 +89,7 @@ TEST_F(ScanTest, OpenRejectsRecordedPathsOutsideTheScan) {
                         {"stages",
                          {{{"stage", "sim-truth"}, {"outputs", {{"rig.yaml", "missing"}}}},
                           {{"stage", "build-hull"}, {key, files}}}}};
-    WriteFileAtomic(dir_ / "scan.json", m.dump(2));
+    WriteFileAtomic(dir_ / layout::kManifest, m.dump(2));
   };
   auto rejected = [&](const std::string& key, const std::string& entry, const std::string& why) {
     manifest(key, {{entry, "0"}});
@@ -97,7 +98,7 @@ TEST_F(ScanTest, OpenRejectsRecordedPathsOutsideTheScan) {
       ADD_FAILURE() << entry << " accepted";
     } catch (const InputError& e) {
       const std::string msg = e.what();
-      EXPECT_EQ(e.file(), (dir_ / "scan.json").string());
+      EXPECT_EQ(e.file(), (dir_ / layout::kManifest).string());
       EXPECT_NE(msg.find("stage \"build-hull\": " + key + ": \"" + entry + "\""), std::string::npos)
           << msg;
       EXPECT_NE(msg.find("expected a path inside the scan folder, got " + why), std::string::npos)

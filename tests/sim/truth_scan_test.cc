@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "core/image.h"
+#include "scan/layout.h"
 #include "scan/scan_folder.h"
 
 namespace srf::sim {
@@ -22,7 +23,7 @@ TEST(TruthScan, WritesEveryViewLampAndTheTrueCalibration) {
   WriteTruthScan(*world, text, dir);
   const ScanFolder scan = ScanFolder::Open(dir);
   ASSERT_NE(scan.LastRecord("sim-truth"), nullptr);
-  const CalibratedRig calib = LoadCalibratedRig(dir / "calib/rig.json");
+  const CalibratedRig calib = LoadCalibratedRig(dir / layout::kCalibratedRig);
   ASSERT_EQ(calib.NumViews(), 2 * int(rig.cameras.size()));
   for (int v = 0; v < calib.NumViews(); ++v) {
     const int c = calib.CameraOfView(v), s = calib.StepOfView(v);
@@ -30,7 +31,7 @@ TEST(TruthScan, WritesEveryViewLampAndTheTrueCalibration) {
     EXPECT_LT((calib.cam_from_acq[v].Matrix3x4() - truth.Matrix3x4()).norm(), 1e-12);
   }
   const std::string cam = rig.cameras[1].id;
-  const Image hdr = ReadExr(dir / ("hdr/" + cam + "/s001_a00_l02.exr"));
+  const Image hdr = ReadExr(dir / layout::HdrImage(cam, 1, 0, 2));
   const Image truth = world->RenderView(1, 1, 2);
   ASSERT_EQ(hdr.pixels(), truth.pixels());
   double max_rel = 0;
@@ -38,8 +39,8 @@ TEST(TruthScan, WritesEveryViewLampAndTheTrueCalibration) {
     max_rel = std::max(max_rel, double(std::abs(hdr.data[i] - truth.data[i]) /
                                        std::max(1e-3f, std::abs(truth.data[i]))));
   EXPECT_LT(max_rel, 1e-3);  // half-float rounding
-  EXPECT_TRUE(fs::exists(dir / ("background/" + cam + "/s000.exr")));
-  EXPECT_TRUE(fs::exists(dir / ("truth/masks/" + cam + "/s001.png")));
+  EXPECT_TRUE(fs::exists(dir / layout::BackgroundImage(cam, 0)));
+  EXPECT_TRUE(fs::exists(dir / layout::TruthMask(cam, 1)));
   EXPECT_THROW(WriteTruthScan(*world, text, dir), Error);  // not empty: nothing overwritten
   fs::remove_all(dir);
 }

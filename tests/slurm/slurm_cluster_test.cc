@@ -27,6 +27,7 @@
 
 #include "core/fs.h"
 #include "core/process.h"
+#include "scan/layout.h"
 #include "tests/build/sim_fixture.h"
 
 extern char** environ;
@@ -245,16 +246,17 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   std::map<std::string, std::string> ids = JobIds(r.output);
   ASSERT_EQ(ids.size(), 4u) << r.output;
   std::string state;
-  ASSERT_TRUE(WaitForJob(ids["merge"], 600, &state)) << state << "\n"
-                                                     << Logs(sharded / "slurm") << DaemonLogs();
+  ASSERT_TRUE(WaitForJob(ids["merge"], 600, &state))
+      << state << "\n"
+      << Logs(sharded / layout::kSlurm) << DaemonLogs();
   // Every task of the array ran, each its own shard.
-  const std::string logs = Logs(sharded / "slurm");
+  const std::string logs = Logs(sharded / layout::kSlurm);
   for (int i = 0; i < 4; ++i)
     EXPECT_NE(logs.find(fmt::format("shard {}/4: ", i)), std::string::npos) << logs;
-  EXPECT_EQ(ReadFile(sharded / "srf/reflectance.srfr"), ReadFile(single / "srf/reflectance.srfr"));
+  EXPECT_EQ(ReadFile(sharded / layout::kReflectance), ReadFile(single / layout::kReflectance));
   for (const char* f : {"hull/hull.ply", "hull/surfels.ply", "hull/visibility/cam2/s001.exr"})
     EXPECT_EQ(ReadFile(sharded / f), ReadFile(single / f)) << f;
-  EXPECT_FALSE(fs::exists(sharded / "srf/parts"));
+  EXPECT_FALSE(fs::exists(sharded / layout::kParts));
   r = RunProcess({Srf(), "verify", sharded.string()}, "");
   EXPECT_EQ(r.exit_code, 0) << r.output;
 
@@ -277,8 +279,9 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   ids = JobIds(r.output);
   ASSERT_EQ(ids.size(), 2u) << r.output;
-  ASSERT_TRUE(WaitForJob(ids["encode"], 600, &state)) << state << "\n"
-                                                      << Logs(sharded / "slurm") << DaemonLogs();
+  ASSERT_TRUE(WaitForJob(ids["encode"], 600, &state))
+      << state << "\n"
+      << Logs(sharded / layout::kSlurm) << DaemonLogs();
   for (int i = 0; i < 8; ++i)
     for (const char* ext : {"exr", "png"}) {
       const std::string f = fmt::format("frame_{:05}.{}", i, ext);
@@ -293,8 +296,8 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
   // and 5 a second time, over the first ones, to the same bytes.
   const std::string task = ids["frames"] + "_1";
   const fs::path task_log =
-      sharded / "slurm" / fmt::format("srf-render-sharded-frames-{}_1.log", ids["frames"]);
-  ASSERT_TRUE(fs::exists(task_log)) << Logs(sharded / "slurm");
+      sharded / layout::kSlurm / fmt::format("srf-render-sharded-frames-{}_1.log", ids["frames"]);
+  ASSERT_TRUE(fs::exists(task_log)) << Logs(sharded / layout::kSlurm);
   const auto written = fs::last_write_time(frames / "frame_00005.exr");
   r = Slurm({"scontrol", "requeue", task});
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -309,7 +312,7 @@ TEST_F(SlurmCluster, ArrayJobsRenderAndBuildLikeOneProcess) {
     rerun = log.find("restart 1") != std::string::npos &&
             show.output.find("JobState=COMPLETED") != std::string::npos;
   }
-  ASSERT_TRUE(rerun) << Logs(sharded / "slurm") << DaemonLogs();
+  ASSERT_TRUE(rerun) << Logs(sharded / layout::kSlurm) << DaemonLogs();
   EXPECT_NE(fs::last_write_time(frames / "frame_00005.exr"), written);
   for (int i : {1, 5})
     for (const char* ext : {"exr", "png"}) {
