@@ -11,8 +11,8 @@
 #include <benchmark/benchmark.h>
 
 #include "build/pca.h"
-#include "build/reflectance_file.h"
 #include "core/parallel.h"
+#include "scan/reflectance_file.h"
 #include "tests/build/synthetic_reflectance.h"
 
 namespace {
@@ -27,12 +27,12 @@ const SyntheticView& Input() {
   return v;
 }
 
-const srf::build::ReflectanceFile& File() {
-  static const srf::build::ReflectanceFile* file = [] {
+const srf::ReflectanceFile& File() {
+  static const srf::ReflectanceFile* file = [] {
     const srf::fs::path p = srf::fs::temp_directory_path() / "srf_build_bench.srfr";
-    srf::build::WriteReflectanceFile(
+    srf::WriteReflectanceFile(
         p, {srf::build::CompressView(Input().lamps, Input().mask, srf::build::PcaOptions{})});
-    return new srf::build::ReflectanceFile(p);
+    return new srf::ReflectanceFile(p);
   }();
   return *file;
 }
@@ -54,11 +54,11 @@ void BM_Compress(benchmark::State& state) {
 BENCHMARK(BM_Compress)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Lamp combinations of the renderer's ULR over lamps: a few lamps with weights.
-std::vector<std::vector<srf::build::LampWeight>> Combinations(int count, int lamps_each) {
+std::vector<std::vector<srf::LampWeight>> Combinations(int count, int lamps_each) {
   std::mt19937 rng(1);
   std::uniform_int_distribution<int> lamp(0, kLamps - 1);
   std::uniform_real_distribution<float> w(0.f, 1.f);
-  std::vector<std::vector<srf::build::LampWeight>> out(count);
+  std::vector<std::vector<srf::LampWeight>> out(count);
   for (auto& c : out)
     for (int i = 0; i < lamps_each; ++i) c.push_back({lamp(rng), w(rng)});
   return out;
@@ -68,7 +68,7 @@ std::vector<std::vector<srf::build::LampWeight>> Combinations(int count, int lam
 void BM_LookupFoldedPerBlock(benchmark::State& state) {
   const auto& view = File().View(0);
   const auto combos = Combinations(64, int(state.range(0)));
-  double a[srf::build::kMaxLamps];
+  double a[srf::kMaxLamps];
   int64_t lookups = 0;
   size_t next = 0;
   for (auto _ : state) {
@@ -78,10 +78,10 @@ void BM_LookupFoldedPerBlock(benchmark::State& state) {
         if (slot < 0) continue;
         const auto block = view.Block(slot);
         const auto& w = combos[next++ % combos.size()];
-        const double mf = srf::build::FoldWeights(block, w, a);
+        const double mf = srf::FoldWeights(block, w, a);
         for (int p = 0; p < 64; ++p) {
           float rgb[3];
-          srf::build::EvalPixel(block, mf, a, p, rgb);
+          srf::EvalPixel(block, mf, a, p, rgb);
           benchmark::DoNotOptimize(rgb);
         }
         lookups += 64;
@@ -120,7 +120,7 @@ void BM_OpenAndVerify(benchmark::State& state) {
   File();
   const srf::fs::path p = srf::fs::temp_directory_path() / "srf_build_bench.srfr";
   for (auto _ : state) {
-    srf::build::ReflectanceFile f(p);
+    srf::ReflectanceFile f(p);
     benchmark::DoNotOptimize(&f.View(0));
   }
 }

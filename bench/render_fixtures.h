@@ -16,11 +16,11 @@
 #include <fmt/format.h>
 
 #include "bench/fixtures.h"
-#include "build/reflectance_file.h"
 #include "core/calibrated_rig.h"
 #include "core/fs.h"
 #include "core/parallel.h"
 #include "render/frame_renderer.h"
+#include "scan/reflectance_file.h"
 
 namespace srf::bench {
 
@@ -63,11 +63,11 @@ inline CalibratedRig DollScaleRig(int side) {
 inline void WriteSyntheticReflectance(const fs::path& path, const CalibratedRig& rig,
                                       int components) {
   const int side = rig.cameras[0].intrinsics.width, B = 8, L = rig.NumLampDirections();
-  build::ReflectanceWriter w(path, rig.NumViews(), L, B);
+  ReflectanceWriter w(path, rig.NumViews(), L, B);
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(-0.5f, 0.5f);
   for (int v = 0; v < rig.NumViews(); ++v) {
-    build::CompressedView cv;
+    CompressedView cv;
     cv.width = cv.height = side;
     cv.lamps = L;
     cv.block_size = B;
@@ -104,7 +104,7 @@ inline render::RenderScene DollScaleScene(int n, const fs::path& file) {
   scene.surfels = s;
   scene.n0 = s.p0 / 0.15;
   WriteSyntheticReflectance(file, scene.rig, 4);
-  scene.reflectance = std::make_unique<build::ReflectanceFile>(file);
+  scene.reflectance = std::make_unique<ReflectanceFile>(file);
   // A convex sphere: view i sees a surfel exactly when it faces the camera.
   scene.visibility = render::SurfelVisibility(n, scene.rig.NumViews());
   ParallelFor(n, [&](int64_t i, int) {

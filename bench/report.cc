@@ -14,9 +14,9 @@
 #include "core/image.h"
 #include "core/log.h"
 #include "core/rig.h"
-#include "core/surfels.h"
 #include "scan/layout.h"
 #include "scan/scan_folder.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::bench {
 

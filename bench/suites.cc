@@ -16,7 +16,6 @@
 #include "bench/harness.h"
 #include "build/hull.h"
 #include "build/pca.h"
-#include "build/reflectance_file.h"
 #include "build/silhouette.h"
 #include "build/surfels.h"
 #include "calibrate/intrinsics.h"
@@ -26,6 +25,7 @@
 #include "core/parallel.h"
 #include "core/warp.h"
 #include "render/impostor.h"
+#include "scan/reflectance_file.h"
 #include "sim/calib_objects.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
@@ -375,24 +375,24 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
                    "MB/s (float RGB)");
     // Decoding, the renderer's access pattern: a block's lamp weights folded once, then every
     // pixel of the block; against folding per pixel (Lookup), side by side.
-    const build::ReflectanceFile rf(file);
-    const build::LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
+    const ReflectanceFile rf(file);
+    const LampWeight w[4] = {{1, 0.4f}, {2, 0.3f}, {9, 0.2f}, {17, 0.1f}};
     int64_t lookups = 0;
     double sink = 0;
     const double t_block = MedianSeconds(o.repeats, [&] {
       lookups = 0;
-      double a[build::kMaxLamps];
+      double a[kMaxLamps];
       float rgb[3];
       for (int v = 0; v < rf.num_views(); ++v) {
-        const build::ReflectanceView& view = rf.View(v);
+        const ReflectanceView& view = rf.View(v);
         for (int by = 0; by < view.blocks_y(); ++by)
           for (int bx = 0; bx < view.blocks_x(); ++bx) {
             const int32_t slot = view.Slot(bx, by);
             if (slot < 0) continue;
-            const build::PcaBlock b = view.Block(slot);
-            const double mf = build::FoldWeights(b, w, a);
+            const PcaBlock b = view.Block(slot);
+            const double mf = FoldWeights(b, w, a);
             for (int p = 0; p < view.block_size() * view.block_size(); ++p) {
-              build::EvalPixel(b, mf, a, p, rgb);
+              EvalPixel(b, mf, a, p, rgb);
               sink += rgb[0];
               ++lookups;
             }
@@ -404,7 +404,7 @@ void BuildSuite(const BenchOptions& o, SuiteReport* rep) {
       lookups2 = 0;
       float rgb[3];
       for (int v = 0; v < rf.num_views(); ++v) {
-        const build::ReflectanceView& view = rf.View(v);
+        const ReflectanceView& view = rf.View(v);
         for (int y = 0; y < view.height(); ++y)
           for (int x = 0; x < view.width(); ++x)
             if (view.Slot(x / view.block_size(), y / view.block_size()) >= 0) {

@@ -8,10 +8,10 @@
 #include <fmt/format.h>
 #include <Eigen/Dense>
 
-#include "build/reflectance_file.h"
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "scan/reflectance_file.h"
 
 namespace srf::build {
 namespace {
@@ -105,19 +105,6 @@ std::string PcaOptions::Check() const {
   if (!(pca_floor >= 0 && pca_floor <= 1))
     return fmt::format("pca_floor: expected a fraction in [0, 1], got {}", pca_floor);
   return {};
-}
-
-PcaBlock CompressedView::Block(int64_t stored) const {
-  CHECK(stored >= 0 && stored < StoredBlocks());
-  PcaBlock b;
-  b.num_components = num_components[stored];
-  b.samples = BlockSamples();
-  b.mean_scale = mean_scale[stored];
-  b.sigma = sigma.data() + sigma_offset[stored];
-  b.mean = halves.data() + half_offset[stored];
-  b.u = b.mean + b.samples;
-  b.e = b.u + size_t(lamps) * b.num_components;
-  return b;
 }
 
 double PcaViewStats::Psnr() const {
@@ -440,6 +427,34 @@ Image DecodeLampImage(const CompressedView& view, int lamp) {
         }
     }
   return out;
+}
+
+PcaReport CompressReflectance(const fs::path& path, int num_views,
+                              const std::function<ReflectanceViewInput(int)>& load,
+                              const PcaOptions& options) {
+  const std::string problem = options.Check();
+  if (!problem.empty()) throw InputError("<options>", "", problem);
+  if (num_views < 1 || uint64_t(num_views) > kMaxReflectanceViews)
+    throw InputError("<reflectance input>", "views",
+                     fmt::format("1..{} views, got {}", kMaxReflectanceViews, num_views));
+  PcaReport report;
+  report.options = options;
+  std::unique_ptr<ReflectanceWriter> writer;
+  for (int i = 0; i < num_views; ++i) {
+    const ReflectanceViewInput in = load(i);
+    if (writer && int(in.lamps.size()) != writer->num_lamps())
+      throw InputError(
+          "<reflectance input>", fmt::format("view {}", i),
+          fmt::format("{} lamp images like view 0, got {}", writer->num_lamps(), in.lamps.size()));
+    PcaViewStats stats;
+    const CompressedView v = CompressView(in.lamps, in.mask, options, &stats);
+    if (!writer)
+      writer = std::make_unique<ReflectanceWriter>(path, num_views, v.lamps, v.block_size);
+    writer->Add(v);
+    report.Add(stats);
+  }
+  writer->Commit();
+  return report;
 }
 
 }  // namespace srf::build

@@ -42,13 +42,15 @@
 // overall: the MSE over all views' mask samples against the largest peak.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
-#include "build/pca_block.h"
+#include "core/fs.h"
 #include "core/image.h"
+#include "scan/pca_block.h"
 
 namespace srf::build {
 
@@ -63,30 +65,6 @@ struct PcaOptions {
     v("pca_floor", pca_floor, "floor of the error reference, fraction of the view's RMS");
   }
   std::string Check() const;  // "" when valid
-};
-
-// Largest lamp count and image side the compressor and the file accept.
-inline constexpr int kMaxLamps = 4096;
-inline constexpr int kMaxImageSide = 65536;
-
-// One view, compressed; arrays of attributes per stored block (raster order of blocks).
-struct CompressedView {
-  int width = 0, height = 0, lamps = 0, block_size = 0;
-  int blocks_x = 0, blocks_y = 0;
-  // Per grid block (blocks_y * blocks_x, row-major): the stored-block index, or -1.
-  std::vector<int32_t> slot;
-  // Per stored block.
-  std::vector<uint16_t> num_components;  // K
-  std::vector<float> mean_scale;         // m = mean_scale * half(mean)
-  std::vector<uint32_t> sigma_offset;    // first sigma of the block in `sigma`
-  std::vector<uint64_t> half_offset;     // first half of the block in `halves`
-  // Data: sigma[K] per block; halves per block: mean[n], u[L][K] (lamp-major), e[K][n].
-  std::vector<float> sigma;
-  std::vector<uint16_t> halves;
-
-  int BlockSamples() const { return block_size * block_size * 3; }  // n
-  int64_t StoredBlocks() const { return int64_t(num_components.size()); }
-  PcaBlock Block(int64_t stored) const;
 };
 
 struct PcaViewStats {
@@ -130,7 +108,21 @@ CompressedView CompressView(const std::vector<Image>& lamp_images, const cv::Mat
                             const PcaOptions& options, PcaViewStats* stats = nullptr);
 
 // Decodes one lamp image of a compressed view (blocks not stored are 0). For tests and tools;
-// the renderer uses the file's decoder (build/reflectance_file.h).
+// the renderer uses the file's decoder (scan/reflectance_file.h).
 Image DecodeLampImage(const CompressedView& view, int lamp);
+
+// One view's input to the compressor: its HDR images under every lamp and its object mask.
+struct ReflectanceViewInput {
+  std::vector<Image> lamps;
+  cv::Mat mask;
+};
+
+// The stage's compression step: compresses views 0 .. num_views-1 (load(i) gives view i; one
+// view is in memory at a time) into the reflectance file at `path`, written atomically, and
+// returns the report (per view and overall). Every view must have the first view's lamp count
+// (InputError otherwise, as for any inconsistent input of CompressView).
+PcaReport CompressReflectance(const fs::path& path, int num_views,
+                              const std::function<ReflectanceViewInput(int)>& load,
+                              const PcaOptions& options);
 
 }  // namespace srf::build

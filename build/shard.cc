@@ -6,11 +6,11 @@
 
 #include <fmt/format.h>
 
-#include "build/bytes.h"
-#include "build/crc32.h"
 #include "core/check.h"
 #include "core/error.h"
 #include "core/options.h"
+#include "scan/bytes.h"
+#include "scan/crc32.h"
 #include "scan/layout.h"
 
 namespace srf::build {

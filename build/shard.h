@@ -2,7 +2,7 @@
 // The sharded part of `srf build` (docs/CLUSTER.md): PCA compression, one view at a time, split
 // over N processes that share the scan folder. Shard I/N compresses the views v with v % N == I
 // and writes, per view, a part file holding the view's chunk exactly as the reflectance file
-// stores it (build/reflectance_file.h EncodeViewChunk) and the view's PcaViewStats; when all of
+// stores it (scan/reflectance_file.h EncodeViewChunk) and the view's PcaViewStats; when all of
 // its views are written it writes its marker. The build-reflectance step of a later `srf build`
 // adds the chunks of current parts to the file in view order (and compresses any view without
 // one, or with `require_parts` fails naming the missing shards), so the merged file is byte for

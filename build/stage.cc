@@ -7,7 +7,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include "build/mesh_ply.h"
-#include "build/reflectance_file.h"
 #include "build/shard.h"
 #include "build/visibility.h"
 #include "core/calibrated_rig.h"
@@ -18,7 +17,9 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "scan/layout.h"
+#include "scan/reflectance_file.h"
 #include "scan/scan_folder.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::build {
 

@@ -6,13 +6,13 @@
 #include <fmt/ranges.h>
 
 #include "build/mesh_ply.h"
-#include "build/reflectance_file.h"
 #include "build/shard.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
-#include "core/surfels.h"
 #include "scan/layout.h"
+#include "scan/reflectance_file.h"
 #include "scan/scan_folder.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::build {
 

@@ -1,7 +1,7 @@
 #pragma once
 // `srf verify SCAN`: every file a stage recorded in scan.json against its recorded SHA-256, and
 // the files with their own checks: the reflectance file's header, view table and every chunk's
-// CRC (build/reflectance_file.h), the surfel and hull PLY files' structure.
+// CRC (scan/reflectance_file.h), the surfel and hull PLY files' structure.
 //
 // A file recorded as a stage's output that is absent is "missing"; one whose digest differs is
 // "damaged". A stage's input that differs from what the stage read, when no stage produced it

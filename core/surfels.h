@@ -2,12 +2,7 @@
 // The surfels of the build stage (hull/surfels.ply), the renderer's rest state (paper Table I):
 // per surfel a position p0, the tangent frame R0 = (u0, v0, n0) stored as modified Rodrigues
 // parameters (core/geometry.h: well conditioned for every normal, |σ| ≤ 1), a radius that closes
-// the surface and a reference colour.
-//
-// File: binary little-endian PLY 1.0, one `vertex` element with the float properties
-// x y z nx ny nz (so MeshLab and CloudCompare show a point cloud with normals), uchar
-// red green blue, then the project's own float properties radius mrp_x mrp_y mrp_z. The normal
-// is redundant with the MRPs (their third column) and is what other programs read.
+// the surface and a reference colour. scan/surfels_ply.h reads and writes them.
 
 #include <cstdint>
 #include <string>
@@ -34,12 +29,5 @@ struct SurfelSet {
   // "" when sizes agree and every value is finite with radius > 0 and |σ| ≤ 1 + 1e-6.
   std::string Check() const;
 };
-
-// Writes the PLY atomically. Throws InputError when Check() fails (nothing is written).
-void WriteSurfelsPly(const fs::path& path, const SurfelSet& surfels);
-// Reads a PLY written by WriteSurfelsPly (any property order; extra properties skipped).
-// InputError naming the file and the problem for a malformed, truncated or hostile file: the
-// vertex count is checked against the file size before anything is allocated.
-SurfelSet ReadSurfelsPly(const fs::path& path);
 
 }  // namespace srf

@@ -1,7 +1,6 @@
-# srf_render: the renderer stage (DESIGN.md 5.6). Depends on srf_core, plus the header-only
-# nanoflann for the k-d tree of ulr.cc (kept private: no nanoflann type in a header), and on
-# srf_build for the one header pair it reads the build stage's output through
-# (build/reflectance_file.h, build/pca_block.h; docs/ARCHITECTURE.md section 2).
+# srf_render: the renderer stage (DESIGN.md 5.6). Depends on srf_core and srf_scan (the scan's
+# surfels, depth maps and reflectance file, scan/reflectance_file.h), plus the header-only
+# nanoflann for the k-d tree of ulr.cc (kept private: no nanoflann type in a header).
 add_library(srf_render animation.cc frame_renderer.cc impostor.cc lights.cc render_job.cc
   shading.cc splat.cc ulr.cc visibility.cc)
-target_link_libraries(srf_render PUBLIC srf_core srf_scan srf_build PRIVATE nanoflann::nanoflann)
+target_link_libraries(srf_render PUBLIC srf_core srf_scan PRIVATE nanoflann::nanoflann)

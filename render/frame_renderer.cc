@@ -12,7 +12,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
-#include "core/surfels.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::render {
 namespace {
@@ -78,7 +78,7 @@ RenderScene LoadRenderScene(const fs::path& root, const SceneOptions& options) {
   const fs::path srfr = root / layout::kReflectance;
   if (!fs::exists(srfr))
     throw InputError(srfr.string(), "", "the build stage's reflectance file (run `srf build`)");
-  scene.reflectance = std::make_unique<build::ReflectanceFile>(srfr);
+  scene.reflectance = std::make_unique<ReflectanceFile>(srfr);
   if (scene.reflectance->num_views() != scene.rig.NumViews() ||
       scene.reflectance->num_lamps() != scene.rig.NumLampDirections())
     throw InputError(srfr.string(), "views, lamps",

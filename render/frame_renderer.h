@@ -40,7 +40,6 @@
 
 #include <Eigen/Core>
 
-#include "build/reflectance_file.h"
 #include "core/calibrated_rig.h"
 #include "core/camera.h"
 #include "core/fs.h"
@@ -53,6 +52,7 @@
 #include "render/splat.h"
 #include "render/ulr.h"
 #include "render/visibility.h"
+#include "scan/reflectance_file.h"
 
 namespace srf::render {
 
@@ -61,7 +61,7 @@ struct RenderScene {
   ImpostorSurfels surfels;
   Eigen::Matrix3Xd n0;  // rest normals (the third column of R0)
   CalibratedRig rig;
-  std::unique_ptr<build::ReflectanceFile> reflectance;
+  std::unique_ptr<ReflectanceFile> reflectance;
   std::unique_ptr<ViewSet> views;
   std::unique_ptr<LampSet> lamps;
   SurfelVisibility visibility;

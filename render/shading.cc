@@ -33,7 +33,7 @@ struct Shader::Scratch {
   ShadingStats stats;
 };
 
-Shader::Shader(const build::ReflectanceFile& file, ShadingOptions options)
+Shader::Shader(const ReflectanceFile& file, ShadingOptions options)
     : file_(&file), options_(options) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
   const int samples = file.block_size() * file.block_size() * 3;
@@ -109,7 +109,7 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
     ParallelFor(views, [&](int64_t v, int t) {
       const int64_t a = bucket_[v], b = bucket_[v + 1];
       if (a == b) return;
-      const build::ReflectanceView& rv = file_->View(int(v));
+      const ReflectanceView& rv = file_->View(int(v));
       const uint64_t lamps = uint64_t(rv.lamps());
       const uint64_t max_key = uint64_t(rv.blocks_x()) * uint64_t(rv.blocks_y()) * lamps;
       CHECK_MSG(max_key <= (uint64_t(1) << 32), "view {}: {} blocks x lamps", v, max_key);
@@ -136,8 +136,8 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
     Scratch& s = scratch_[t];
     used[t] = 1;
     s.accum.assign(size_t(range) * 3, 0.f);
-    build::LampWeight one{0, 1.f};
-    const build::ReflectanceView* view = nullptr;
+    LampWeight one{0, 1.f};
+    const ReflectanceView* view = nullptr;
     int view_index = -1;
     for (int64_t i = a; i < b; ++i) {
       const ShadingOp& op = ops[i];
@@ -146,7 +146,7 @@ ShadingStats Shader::Execute(std::vector<ShadingOp>* ops_in, int64_t begin, int6
         view = &file_->View(op.view);
         view_index = op.view;
       }
-      const build::ReflectanceView& rv = *view;
+      const ReflectanceView& rv = *view;
       CHECK(op.lamp < rv.lamps());
       // Clamped before the conversion to int: a position far outside the image reads its edge.
       const float fx0 = std::clamp(std::floor(op.x), -1.f, float(rv.width()));

@@ -9,7 +9,7 @@
 //
 // The reflectance image is never decoded whole: a lookup reads the decoded 8×8 blocks of its
 // bilinear taps from a small cache of blocks per thread (direct-mapped on (view, block, lamp);
-// a miss decodes the block under that one lamp, build/pca_block.h). Sorted order (kSorted) sorts
+// a miss decodes the block under that one lamp, scan/pca_block.h). Sorted order (kSorted) sorts
 // a batch by view (counting sort), then inside each view by one 64-bit word per operation,
 // (block · lamps + lamp) << 32 | index, with an LSD radix sort over the key's bits (std::sort for
 // short runs), so each block is decoded about once per batch and the
@@ -34,7 +34,7 @@
 
 #include <Eigen/Core>
 
-#include "build/reflectance_file.h"
+#include "scan/reflectance_file.h"
 
 namespace srf::render {
 
@@ -67,7 +67,7 @@ struct ShadingStats {
 class Shader {
  public:
   // The file must outlive the shader. Views and lamps of the operations must exist in it.
-  Shader(const build::ReflectanceFile& file, ShadingOptions options);
+  Shader(const ReflectanceFile& file, ShadingOptions options);
   ~Shader();
   Shader(Shader&&) noexcept;
   Shader& operator=(Shader&&) noexcept;
@@ -82,7 +82,7 @@ class Shader {
 
  private:
   struct Scratch;
-  const build::ReflectanceFile* file_;
+  const ReflectanceFile* file_;
   ShadingOptions options_;
   std::vector<Scratch> scratch_;                      // per thread
   std::vector<uint64_t> keys_;                        // (block · lamps + lamp) << 32 | index

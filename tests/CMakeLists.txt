@@ -21,11 +21,15 @@ endfunction()
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
           core/options_test.cc core/parallel_test.cc core/progress_test.cc core/rig_test.cc
-          core/warp_test.cc core/calibrated_rig_test.cc core/surfels_test.cc
+          core/warp_test.cc core/calibrated_rig_test.cc
   LIBS srf_core opencv_calib3d)
 
-# The scan folder: its layout, manifest, stage records and lock.
-srf_add_test(srf_scan_tests SOURCES scan/layout_test.cc scan/scan_folder_test.cc LIBS srf_scan)
+# The scan folder: its layout, manifest, stage records and lock, the surfel PLY and the reflectance
+# file (whose test views the build stage's compressor makes).
+srf_add_test(srf_scan_tests
+  SOURCES scan/layout_test.cc scan/reflectance_file_test.cc scan/scan_folder_test.cc
+          scan/surfels_ply_test.cc
+  LIBS srf_scan srf_build)
 
 srf_add_test(srf_render_tests
   SOURCES render/impostor_test.cc render/splat_test.cc render/ulr_test.cc
@@ -67,7 +71,7 @@ srf_add_test(srf_hw_fake_program_tests
 add_dependencies(srf_hw_fake_program_tests srf)
 
 srf_add_test(srf_build_tests
-  SOURCES build/pca_test.cc build/reflectance_file_test.cc
+  SOURCES build/pca_test.cc
   LIBS srf_build)
 
 # The build stage on simulated scans (silhouettes, hull, surfels, visibility, srf build/verify).
@@ -99,7 +103,7 @@ srf_add_test(srf_stress_tests SOURCES stress/stress_test.cc
 # animation files.
 srf_add_test(srf_render_frame_tests
   SOURCES render/frame_renderer_test.cc render/lights_test.cc
-  LIBS srf_render srf_sim)
+  LIBS srf_render srf_sim srf_build)
 
 # The capture on the simulated rig: in process (faults, disk, accuracy) and the real `srf` as a
 # child process (SIGKILL and SIGINT, then --resume).
@@ -119,7 +123,8 @@ srf_add_test(srf_acquire_gige_tests
   LABEL e2e)
 
 # Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
-srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim)
+srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim
+  srf_build)
 
 # The sbatch scripts of core/slurm.h and `srf slurm --dry-run` (no cluster).
 srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core srf_scan)

@@ -8,8 +8,8 @@
 #include "acquire/hdr.h"
 #include "core/error.h"
 #include "core/process.h"
-#include "core/surfels.h"
 #include "scan/layout.h"
+#include "scan/surfels_ply.h"
 #include "sim/truth_scan.h"
 
 namespace srf::bench {

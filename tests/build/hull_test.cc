@@ -13,6 +13,7 @@
 #include "build/surfels.h"
 #include "build/visibility.h"
 #include "core/error.h"
+#include "scan/surfels_ply.h"
 #include "sim/truth_scan.h"
 #include "tests/build/sim_fixture.h"
 

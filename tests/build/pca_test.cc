@@ -9,9 +9,9 @@
 #include <gtest/gtest.h>
 #include <Eigen/Core>
 
-#include "build/crc32.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "scan/crc32.h"
 #include "tests/build/half_reference.h"
 #include "tests/build/synthetic_reflectance.h"
 

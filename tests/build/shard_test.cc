@@ -6,13 +6,13 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include "build/reflectance_file.h"
 #include "build/shard.h"
 #include "build/stage.h"
 #include "build/verify.h"
 #include "core/error.h"
 #include "core/shard.h"
 #include "scan/layout.h"
+#include "scan/reflectance_file.h"
 #include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 

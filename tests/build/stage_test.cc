@@ -7,12 +7,12 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "build/reflectance_file.h"
 #include "build/silhouette.h"
 #include "build/verify.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "scan/layout.h"
+#include "scan/reflectance_file.h"
 #include "scan/scan_folder.h"
 #include "tests/build/sim_fixture.h"
 

@@ -9,13 +9,14 @@
 #include <opencv2/core.hpp>
 
 #include "acquire/hdr.h"
-#include "build/reflectance_file.h"
+#include "build/pca.h"
 #include "calibrate/colmap.h"
 #include "core/calibrated_rig.h"
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
-#include "core/surfels.h"
+#include "scan/reflectance_file.h"
+#include "scan/surfels_ply.h"
 #include "tests/build/synthetic_reflectance.h"
 
 namespace {
@@ -57,12 +58,12 @@ int main(int argc, char** argv) {
   WriteSurfelsPly(corpus / "surfels_ply/six.ply", s);
 
   // Reflectance: two 16x16 views of the synthetic sphere under 4 lamps, 8x8 blocks.
-  std::vector<build::CompressedView> views;
+  std::vector<CompressedView> views;
   for (int v = 0; v < 2; ++v) {
     const build::testing::SyntheticView sv = build::testing::MakeSphereView(16, 16, 4, v);
     views.push_back(build::CompressView(sv.lamps, sv.mask, build::PcaOptions{}));
   }
-  build::WriteReflectanceFile(corpus / "reflectance/two_views.srfr", views);
+  WriteReflectanceFile(corpus / "reflectance/two_views.srfr", views);
 
   // Images: EXR RGB and Y, PNG 8-bit grey and 16-bit colour.
   Image rgb(8, 6, 3), grey(5, 4, 1);

@@ -1,5 +1,5 @@
-// Fuzzes the surfel PLY reader (core/surfels.h).
-#include "core/surfels.h"
+// Fuzzes the surfel PLY reader (scan/surfels_ply.h).
+#include "scan/surfels_ply.h"
 #include "tests/fuzz/fuzz_input.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

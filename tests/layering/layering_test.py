@@ -2,7 +2,8 @@
 """scripts/check_layering on its fixture (tests/layering/fixture/: a tiny source tree whose
 calibrate/calibrate.cc:3 includes build/hull.h, the one forbidden edge): it must fail naming that
 file, line and edge, and pass once the line is gone; and on variants of the fixture: render
-including a build header other than the format reader's, and a folder without a rule."""
+(which reads the scan's files through scan/) including a build header, core including another
+folder, and a folder without a rule."""
 import os
 import shutil
 import subprocess
@@ -50,7 +51,7 @@ class Layering(unittest.TestCase):
         self.edit("calibrate/calibrate.cc", '#include "build/hull.h"\n', "")
         self.assertEqual(check(self.tree), (0, []))
 
-    def test_render_may_read_the_format_but_not_other_build_headers(self):
+    def test_render_may_read_the_scan_but_not_build_headers(self):
         self.edit("calibrate/calibrate.cc", '#include "build/hull.h"\n', "")
         self.edit("render/render.h", '#include "core/util.h"\n',
                   '#include "core/util.h"\n#include "build/hull.h"\n')

@@ -176,7 +176,7 @@ TEST(FrameRendererTest, AllViewsOccludedFallsBackToNearest) {
   scene.surfels = fx.scene.surfels;
   scene.n0 = fx.scene.n0;
   scene.rig = fx.scene.rig;
-  scene.reflectance = std::make_unique<build::ReflectanceFile>(fx.scene.reflectance->path());
+  scene.reflectance = std::make_unique<ReflectanceFile>(fx.scene.reflectance->path());
   scene.visibility = SurfelVisibility(scene.surfels.size(), scene.rig.NumViews());  // none sees
   scene.Finish();
   FrameRenderer r(scene, {});
@@ -203,7 +203,7 @@ TEST(FrameRendererTest, SameImageAtScales1e3And1em3) {
     for (Rigid3d& c : scene.rig.cam_from_acq) c.translation *= s;
     for (auto& step : scene.rig.lamp_in_acq)
       for (Eigen::Vector3d& l : step) l *= s;
-    scene.reflectance = std::make_unique<build::ReflectanceFile>(fx.scene.reflectance->path());
+    scene.reflectance = std::make_unique<ReflectanceFile>(fx.scene.reflectance->path());
     scene.visibility = fx.scene.visibility;
     scene.Finish();
     FrameSpec g = f;

@@ -22,15 +22,15 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "build/reflectance_file.h"
+#include "build/pca.h"
 #include "core/calibrated_rig.h"
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/rig.h"
-#include "core/surfels.h"
 #include "render/visibility.h"
 #include "scan/layout.h"
 #include "scan/scan_folder.h"
+#include "scan/surfels_ply.h"
 #include "sim/sim_world.h"
 #include "sim/truth_scan.h"
 

@@ -20,8 +20,8 @@
 #include "build/pca.h"
 #include "core/geometry.h"
 #include "core/shading_frame.h"
-#include "core/surfels.h"
 #include "render/ulr.h"
+#include "scan/surfels_ply.h"
 
 namespace srf {
 namespace {
@@ -221,7 +221,7 @@ TEST(Stress, HdrMergeOfPixelsSaturatedOrBlackInEveryExposure) {
 // block, the error measure of build/pca.h: the RMS error over lamps, pixels and channels relative
 // to max(block RMS, pca_floor × view RMS). Checks every decoded value is finite.
 std::vector<double> PcaBlockErrors(int lamps, const std::function<float(int, int, int, int)>& value,
-                                   build::CompressedView* view) {
+                                   CompressedView* view) {
   const int size = 16;
   std::vector<Image> images(lamps, Image(size, size, 3));
   double view_sq = 0;
@@ -259,7 +259,7 @@ std::vector<double> PcaBlockErrors(int lamps, const std::function<float(int, int
 TEST(Stress, PcaOfConstantRankDeficientZeroAndExtremeBlocks) {
   // Blocks, raster order: constant over the lamps, rank one, zero, and a pattern that alternates
   // with the lamp (rank one after the mean).
-  build::CompressedView view;
+  CompressedView view;
   std::vector<double> e = PcaBlockErrors(
       12,
       [](int l, int x, int y, int c) {

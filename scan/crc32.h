@@ -10,11 +10,11 @@
 
 #include <zlib.h>
 
-namespace srf::build {
+namespace srf {
 
 // Continues a CRC: Crc32(b, Crc32(a)) == Crc32(a followed by b). Start with crc = 0.
 inline uint32_t Crc32(const void* data, size_t size, uint32_t crc = 0) {
   return static_cast<uint32_t>(crc32_z(crc, static_cast<const Bytef*>(data), size));
 }
 
-}  // namespace srf::build
+}  // namespace srf

@@ -1,11 +1,11 @@
 #pragma once
 // The reflectance file of a scan (srf/reflectance.srfr): every view's PCA-compressed reflectance
-// images (build/pca.h), one chunk per view, read through a memory map. docs/FORMATS.md, section
-// "srf/ reflectance file", gives the byte layout.
+// images (the build stage's compression, build/pca.h), one chunk per view, read through a memory
+// map. docs/FORMATS.md, section "srf/ reflectance file", gives the byte layout.
 //
 // Safety: every size and offset of the header, the view table and a chunk header is checked
 // against the file size (with overflow-checked arithmetic) before it is used, and every chunk
-// carries a CRC-32 (build/crc32.h) verified before its first use. A truncated, bit-flipped or
+// carries a CRC-32 (scan/crc32.h) verified before its first use. A truncated, bit-flipped or
 // hostile file is an InputError naming the file, the chunk ("header", "view table", "view 3")
 // and the reason; never an out-of-bounds read or an allocation sized by the file.
 //
@@ -13,30 +13,30 @@
 // (CRC and structure) on the first View(i), so looking at one block of one view touches that
 // view's chunk and nothing else of the file.
 //
-//   ReflectanceFile file(scan.Path("srf/reflectance.srfr"));
+//   ReflectanceFile file(scan.Path(layout::kReflectance));
 //   const ReflectanceView& v = file.View(3);
 //   LampWeight w[] = {{12, 0.7f}, {13, 0.3f}};
 //   float rgb[3];
 //   v.Lookup(x, y, w, rgb);     // false (rgb = 0) outside the stored blocks
 //
 // For the renderer's access pattern (many pixels of one block, then the next) fold the weights
-// once per block with FoldWeights (build/pca_block.h) and call EvalPixel per pixel.
+// once per block with FoldWeights (scan/pca_block.h) and call EvalPixel per pixel.
 
 #include <cstdint>
-#include <functional>
 #include <memory>
 #include <mutex>
 #include <span>
 #include <string>
 #include <vector>
 
-#include "build/pca.h"
-#include "build/pca_block.h"
 #include "core/fs.h"
+#include "scan/pca_block.h"
 
-namespace srf::build {
+namespace srf {
 
 inline constexpr uint32_t kReflectanceFormatVersion = 1;
+// Largest view count the file (and so the compressor) accepts.
+inline constexpr uint64_t kMaxReflectanceViews = uint64_t(1) << 24;
 
 // Bytes of a view's chunk in the file (chunk header and all arrays).
 uint64_t ViewChunkBytes(const CompressedView& view);
@@ -70,20 +70,6 @@ class ReflectanceWriter {
 };
 
 void WriteReflectanceFile(const fs::path& path, const std::vector<CompressedView>& views);
-
-// One view's input to the compressor: its HDR images under every lamp and its object mask.
-struct ReflectanceViewInput {
-  std::vector<Image> lamps;
-  cv::Mat mask;
-};
-
-// The stage's compression step: compresses views 0 .. num_views-1 (load(i) gives view i; one
-// view is in memory at a time) into the reflectance file at `path`, written atomically, and
-// returns the report (per view and overall). Every view must have the first view's lamp count
-// (InputError otherwise, as for any inconsistent input of CompressView).
-PcaReport CompressReflectance(const fs::path& path, int num_views,
-                              const std::function<ReflectanceViewInput(int)>& load,
-                              const PcaOptions& options);
 
 // One verified view chunk inside a mapped file; valid while its ReflectanceFile lives.
 class ReflectanceView {
@@ -159,4 +145,4 @@ class ReflectanceFile {
   mutable std::unique_ptr<std::once_flag[]> once_;
 };
 
-}  // namespace srf::build
+}  // namespace srf

@@ -1,4 +1,4 @@
-#include "core/surfels.h"
+#include "scan/surfels_ply.h"
 
 #include <random>
 

@@ -1,4 +1,4 @@
-#include "build/reflectance_file.h"
+#include "scan/reflectance_file.h"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -13,12 +13,12 @@
 
 #include <fmt/format.h>
 
-#include "build/bytes.h"
-#include "build/crc32.h"
 #include "core/check.h"
 #include "core/error.h"
+#include "scan/bytes.h"
+#include "scan/crc32.h"
 
-namespace srf::build {
+namespace srf {
 
 static_assert(std::endian::native == std::endian::little,
               "the reflectance file is little-endian and mapped as is");
@@ -28,7 +28,6 @@ namespace {
 constexpr char kFileMagic[8] = {'S', 'R', 'F', 'R', 'E', 'F', 'L', '\0'};
 constexpr char kChunkMagic[4] = {'V', 'I', 'E', 'W'};
 constexpr uint64_t kHeaderBytes = 64, kEntryBytes = 32, kChunkHeaderBytes = 64;
-constexpr uint64_t kMaxViews = uint64_t(1) << 24;
 
 // Header field offsets (docs/FORMATS.md).
 enum : size_t {
@@ -103,7 +102,7 @@ struct ReflectanceWriter::Impl {
 
 ReflectanceWriter::ReflectanceWriter(fs::path path, int num_views, int num_lamps, int block_size)
     : impl_(std::make_unique<Impl>(std::move(path))) {
-  CHECK(num_views >= 0 && uint64_t(num_views) <= kMaxViews);
+  CHECK(num_views >= 0 && uint64_t(num_views) <= kMaxReflectanceViews);
   CHECK(num_lamps >= 1 && num_lamps <= kMaxLamps);
   CHECK(block_size >= 1 && block_size <= 64);
   impl_->num_views = num_views;
@@ -123,7 +122,7 @@ ReflectanceWriter::~ReflectanceWriter() = default;
 int ReflectanceWriter::num_lamps() const { return impl_->num_lamps; }
 
 std::vector<uint8_t> EncodeViewChunk(const CompressedView& v, int view_index) {
-  CHECK(view_index >= 0 && uint64_t(view_index) < kMaxViews);
+  CHECK(view_index >= 0 && uint64_t(view_index) < kMaxReflectanceViews);
   const uint64_t grid = v.slot.size(), stored = v.num_components.size();
   CHECK(grid == uint64_t(v.blocks_x) * uint64_t(v.blocks_y));
   CHECK(v.mean_scale.size() == stored && v.sigma_offset.size() == stored &&
@@ -210,34 +209,6 @@ void WriteReflectanceFile(const fs::path& path, const std::vector<CompressedView
   writer.Commit();
 }
 
-PcaReport CompressReflectance(const fs::path& path, int num_views,
-                              const std::function<ReflectanceViewInput(int)>& load,
-                              const PcaOptions& options) {
-  const std::string problem = options.Check();
-  if (!problem.empty()) throw InputError("<options>", "", problem);
-  if (num_views < 1 || uint64_t(num_views) > kMaxViews)
-    throw InputError("<reflectance input>", "views",
-                     fmt::format("1..{} views, got {}", kMaxViews, num_views));
-  PcaReport report;
-  report.options = options;
-  std::unique_ptr<ReflectanceWriter> writer;
-  for (int i = 0; i < num_views; ++i) {
-    const ReflectanceViewInput in = load(i);
-    if (writer && int(in.lamps.size()) != writer->num_lamps())
-      throw InputError(
-          "<reflectance input>", fmt::format("view {}", i),
-          fmt::format("{} lamp images like view 0, got {}", writer->num_lamps(), in.lamps.size()));
-    PcaViewStats stats;
-    const CompressedView v = CompressView(in.lamps, in.mask, options, &stats);
-    if (!writer)
-      writer = std::make_unique<ReflectanceWriter>(path, num_views, v.lamps, v.block_size);
-    writer->Add(v);
-    report.Add(stats);
-  }
-  writer->Commit();
-  return report;
-}
-
 // ---- Reader ----------------------------------------------------------------------------------
 
 ReflectanceFile::ReflectanceFile(fs::path path) : path_(std::move(path)) {
@@ -287,8 +258,8 @@ ReflectanceFile::ReflectanceFile(fs::path path) : path_(std::move(path)) {
     const uint32_t views = LoadBytes<uint32_t>(h + kHViews),
                    lamps = LoadBytes<uint32_t>(h + kHLamps),
                    block = LoadBytes<uint32_t>(h + kHBlock);
-    if (views > kMaxViews)
-      fail("header", fmt::format("at most {} views, got {}", kMaxViews, views));
+    if (views > kMaxReflectanceViews)
+      fail("header", fmt::format("at most {} views, got {}", kMaxReflectanceViews, views));
     if (lamps < 1 || lamps > uint32_t(kMaxLamps))
       fail("header", fmt::format("1..{} lamps, got {}", kMaxLamps, lamps));
     if (block < 1 || block > 64) fail("header", fmt::format("a block size 1..64, got {}", block));
@@ -502,4 +473,4 @@ bool ReflectanceView::DecodeBlock(int bx, int by, std::span<const LampWeight> we
   return true;
 }
 
-}  // namespace srf::build
+}  // namespace srf

@@ -1,6 +1,6 @@
 #pragma once
 // One stored PCA block, as pointers into its arrays (a CompressedView in memory or a mapped
-// reflectance file), and its reconstruction (build/pca.h gives the model):
+// reflectance file), and its reconstruction (the build stage's build/pca.h gives the model):
 //
 //   X[l][j] = mean_scale * mean[j] + sum_k sigma_k u[l][k] e[j][k]      (j = 3 * pixel + channel)
 //
@@ -18,10 +18,13 @@
 
 #include <cstdint>
 #include <span>
+#include <vector>
 
 #include <Imath/half.h>
 
-namespace srf::build {
+#include "core/check.h"
+
+namespace srf {
 
 struct LampWeight {
   int32_t lamp = 0;
@@ -76,4 +79,39 @@ inline void EvalBlock(const PcaBlock& b, double mean_factor, const double* a, fl
   }
 }
 
-}  // namespace srf::build
+// Largest lamp count and image side the compressor and the file accept.
+inline constexpr int kMaxLamps = 4096;
+inline constexpr int kMaxImageSide = 65536;
+
+// One view, compressed; arrays of attributes per stored block (raster order of blocks).
+struct CompressedView {
+  int width = 0, height = 0, lamps = 0, block_size = 0;
+  int blocks_x = 0, blocks_y = 0;
+  // Per grid block (blocks_y * blocks_x, row-major): the stored-block index, or -1.
+  std::vector<int32_t> slot;
+  // Per stored block.
+  std::vector<uint16_t> num_components;  // K
+  std::vector<float> mean_scale;         // m = mean_scale * half(mean)
+  std::vector<uint32_t> sigma_offset;    // first sigma of the block in `sigma`
+  std::vector<uint64_t> half_offset;     // first half of the block in `halves`
+  // Data: sigma[K] per block; halves per block: mean[n], u[L][K] (lamp-major), e[K][n].
+  std::vector<float> sigma;
+  std::vector<uint16_t> halves;
+
+  int BlockSamples() const { return block_size * block_size * 3; }  // n
+  int64_t StoredBlocks() const { return int64_t(num_components.size()); }
+  PcaBlock Block(int64_t stored) const {
+    CHECK(stored >= 0 && stored < StoredBlocks());
+    PcaBlock b;
+    b.num_components = num_components[stored];
+    b.samples = BlockSamples();
+    b.mean_scale = mean_scale[stored];
+    b.sigma = sigma.data() + sigma_offset[stored];
+    b.mean = halves.data() + half_offset[stored];
+    b.u = b.mean + b.samples;
+    b.e = b.u + size_t(lamps) * b.num_components;
+    return b;
+  }
+};
+
+}  // namespace srf

@@ -1,4 +1,4 @@
-#include "build/reflectance_file.h"
+#include "scan/reflectance_file.h"
 
 #include <cmath>
 #include <cstdio>
@@ -10,15 +10,23 @@
 
 #include <gtest/gtest.h>
 
-#include "build/crc32.h"
+#include "build/pca.h"
 #include "core/error.h"
+#include "scan/crc32.h"
 #include "tests/build/synthetic_reflectance.h"
 
-namespace srf::build {
+namespace srf {
 namespace {
 
-using testing::MakeSphereView;
-using testing::SyntheticView;
+// The test views come from the build stage's compressor.
+using build::CompressReflectance;
+using build::CompressView;
+using build::DecodeLampImage;
+using build::PcaOptions;
+using build::PcaReport;
+using build::ReflectanceViewInput;
+using build::testing::MakeSphereView;
+using build::testing::SyntheticView;
 
 constexpr int kViews = 3, kLamps = 16, kW = 52, kH = 44;
 
@@ -328,4 +336,4 @@ TEST_F(ReflectanceFileTest, CompressReflectanceWritesTheFileAndReports) {
 }
 
 }  // namespace
-}  // namespace srf::build
+}  // namespace srf
