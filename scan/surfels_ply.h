@@ -2,7 +2,8 @@
 // The surfels' file (hull/surfels.ply): binary little-endian PLY 1.0, one `vertex` element with the
 // float properties x y z nx ny nz (so MeshLab and CloudCompare show a point cloud with normals),
 // uchar red green blue, then the project's own float properties radius mrp_x mrp_y mrp_z. The
-// normal is redundant with the MRPs (their third column) and is what other programs read.
+// normal is redundant with the MRPs (their third column) and is what other programs read. The
+// header is read by core/ply.h.
 
 #include "core/fs.h"
 #include "core/surfels.h"

@@ -1,7 +1,6 @@
 #include "sim/mesh_io.h"
 
 #include <algorithm>
-#include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -12,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/ply.h"
 
 namespace srf::sim {
 namespace {
@@ -132,95 +132,6 @@ void CheckNonEmpty(const TriangleMesh& m, const std::string& file) {
   if (m.NumTriangles() == 0) throw InputError(file, "", "the mesh has no faces");
 }
 
-// Binary PLY reading with bounds checks.
-struct BinaryCursor {
-  const unsigned char* p;
-  const unsigned char* end;
-  bool big_endian;
-  std::string file;
-
-  template <typename T>
-  T Read() {
-    if (size_t(end - p) < sizeof(T))
-      throw InputError(file, "", "binary data ends early (truncated file)");
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, p, sizeof(T));
-    p += sizeof(T);
-    if (big_endian != (std::endian::native == std::endian::big)) std::reverse(b, b + sizeof(T));
-    T v;
-    std::memcpy(&v, b, sizeof(T));
-    return v;
-  }
-};
-
-enum class PlyType { kI8, kU8, kI16, kU16, kI32, kU32, kF32, kF64 };
-
-bool PlyTypeOf(std::string_view name, PlyType* t) {
-  static const std::pair<const char*, PlyType> kNames[] = {
-      {"char", PlyType::kI8},    {"int8", PlyType::kI8},     {"uchar", PlyType::kU8},
-      {"uint8", PlyType::kU8},   {"short", PlyType::kI16},   {"int16", PlyType::kI16},
-      {"ushort", PlyType::kU16}, {"uint16", PlyType::kU16},  {"int", PlyType::kI32},
-      {"int32", PlyType::kI32},  {"uint", PlyType::kU32},    {"uint32", PlyType::kU32},
-      {"float", PlyType::kF32},  {"float32", PlyType::kF32}, {"double", PlyType::kF64},
-      {"float64", PlyType::kF64}};
-  for (const auto& [n, v] : kNames)
-    if (name == n) {
-      *t = v;
-      return true;
-    }
-  return false;
-}
-
-size_t PlySize(PlyType t) {
-  switch (t) {
-    case PlyType::kI8:
-    case PlyType::kU8:
-      return 1;
-    case PlyType::kI16:
-    case PlyType::kU16:
-      return 2;
-    case PlyType::kF64:
-      return 8;
-    default:
-      return 4;
-  }
-}
-
-double ReadBinary(BinaryCursor& c, PlyType t) {
-  switch (t) {
-    case PlyType::kI8:
-      return c.Read<int8_t>();
-    case PlyType::kU8:
-      return c.Read<uint8_t>();
-    case PlyType::kI16:
-      return c.Read<int16_t>();
-    case PlyType::kU16:
-      return c.Read<uint16_t>();
-    case PlyType::kI32:
-      return c.Read<int32_t>();
-    case PlyType::kU32:
-      return c.Read<uint32_t>();
-    case PlyType::kF32:
-      return c.Read<float>();
-    case PlyType::kF64:
-      return c.Read<double>();
-  }
-  return 0;
-}
-
-struct PlyProperty {
-  std::string name;
-  bool is_list = false;
-  PlyType count_type = PlyType::kU8;
-  PlyType type = PlyType::kF32;
-};
-
-struct PlyElement {
-  std::string name;
-  size_t count = 0;
-  std::vector<PlyProperty> props;
-};
-
 }  // namespace
 
 TriangleMesh ParseOff(std::string_view text, const std::string& file) {
@@ -256,74 +167,31 @@ TriangleMesh ParseOff(std::string_view text, const std::string& file) {
 
 TriangleMesh ParsePly(std::string_view data, const std::string& file) {
   auto fail = [&](const std::string& w) { return InputError(file, "", w); };
-  const size_t header_end = data.find("end_header");
-  if (data.substr(0, 3) != "ply" || header_end == std::string_view::npos)
-    throw fail("not a PLY file (expected \"ply\" ... \"end_header\")");
-  size_t body = data.find('\n', header_end);
-  if (body == std::string_view::npos) throw fail("the file ends right after end_header");
-  ++body;
-  Tokens header(data.substr(0, header_end), file);
-  header.NextLine();
-  std::string format;
-  std::vector<PlyElement> elements;
-  while (!header.AtEnd()) {
-    const std::string_view key = header.Next(true);
-    if (key.empty() || key == "comment" || key == "obj_info") {
-      header.NextLine();
-      continue;
-    }
-    if (key == "format") {
-      format = std::string(header.Next(true));
-      if (header.Next(true) != "1.0") throw header.Fail("only PLY format version 1.0 is known");
-    } else if (key == "element") {
-      PlyElement e;
-      e.name = std::string(header.Next(true));
-      const int64_t n = header.ParseInteger(header.Next(true), "element count");
-      if (n < 0 || size_t(n) > kMaxMeshElements)
-        throw header.Fail(
-            fmt::format("element {} count {} is outside 0..{}", e.name, n, kMaxMeshElements));
-      e.count = size_t(n);
-      elements.push_back(std::move(e));
-    } else if (key == "property") {
-      if (elements.empty()) throw header.Fail("a property before any element");
-      PlyProperty p;
-      std::string_view t = header.Next(true);
-      if (t == "list") {
-        p.is_list = true;
-        if (!PlyTypeOf(header.Next(true), &p.count_type) || !PlyTypeOf(header.Next(true), &p.type))
-          throw header.Fail("unknown type in a list property");
-        if (p.count_type == PlyType::kF32 || p.count_type == PlyType::kF64)
-          throw header.Fail("a list count must have an integer type");
-      } else if (!PlyTypeOf(t, &p.type)) {
-        throw header.Fail(fmt::format("unknown property type \"{}\"", Tokens::Shown(t)));
-      }
-      p.name = std::string(header.Next(true));
-      elements.back().props.push_back(std::move(p));
-    } else {
-      throw header.Fail(fmt::format("unknown header line \"{}\"", Tokens::Shown(key)));
-    }
-    header.NextLine();
-  }
-  if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
-    throw fail("format must be ascii, binary_little_endian or binary_big_endian");
+  const PlyHeader header = ParsePlyHeader(data, file);
+  for (const PlyElement& e : header.elements)
+    if (e.count > kMaxMeshElements)
+      throw InputError(
+          file, "",
+          fmt::format("element {} count {} is outside 0..{}", e.name, e.count, kMaxMeshElements),
+          e.line);
 
   const PlyElement* vertex_el = nullptr;
   const PlyElement* face_el = nullptr;
   int ix = -1, iy = -1, iz = -1, iface = -1;
-  for (const auto& e : elements) {
+  for (const auto& e : header.elements) {
     if (e.name == "vertex") {
       vertex_el = &e;
-      for (size_t i = 0; i < e.props.size(); ++i) {
-        if (e.props[i].is_list) continue;
-        if (e.props[i].name == "x") ix = int(i);
-        if (e.props[i].name == "y") iy = int(i);
-        if (e.props[i].name == "z") iz = int(i);
+      for (size_t i = 0; i < e.properties.size(); ++i) {
+        if (e.properties[i].is_list) continue;
+        if (e.properties[i].name == "x") ix = int(i);
+        if (e.properties[i].name == "y") iy = int(i);
+        if (e.properties[i].name == "z") iz = int(i);
       }
     } else if (e.name == "face") {
       face_el = &e;
-      for (size_t i = 0; i < e.props.size(); ++i)
-        if (e.props[i].is_list &&
-            (e.props[i].name == "vertex_indices" || e.props[i].name == "vertex_index"))
+      for (size_t i = 0; i < e.properties.size(); ++i)
+        if (e.properties[i].is_list &&
+            (e.properties[i].name == "vertex_indices" || e.properties[i].name == "vertex_index"))
           iface = int(i);
     }
   }
@@ -331,23 +199,16 @@ TriangleMesh ParsePly(std::string_view data, const std::string& file) {
     throw fail("needs a vertex element with x, y and z properties");
   if (!face_el || iface < 0) throw fail("needs a face element with a vertex_indices list");
 
-  const size_t remaining = data.size() - body;
-  // Every element takes at least one byte per property (binary) or two characters (ASCII).
-  for (const auto& e : elements)
-    CheckedCount(int64_t(e.count), std::max<size_t>(1, e.props.size()), remaining, e.name.c_str(),
-                 fail);
-
   TriangleMesh mesh;
   const size_t nv = vertex_el->count;
   mesh.positions.resize(nv * 3);
   std::vector<int64_t> poly;
-  std::vector<double> values;
-  if (format == "ascii") {
-    Tokens tk(data.substr(body), file);
-    for (const auto& e : elements) {
+  if (header.format == PlyFormat::kAscii) {
+    Tokens tk(data.substr(header.body), file);
+    for (const auto& e : header.elements) {
       for (size_t i = 0; i < e.count; ++i) {
-        for (size_t k = 0; k < e.props.size(); ++k) {
-          const PlyProperty& p = e.props[k];
+        for (size_t k = 0; k < e.properties.size(); ++k) {
+          const PlyProperty& p = e.properties[k];
           if (!p.is_list) {
             const double v = tk.Number("a property value");
             if (&e == vertex_el) {
@@ -367,15 +228,13 @@ TriangleMesh ParsePly(std::string_view data, const std::string& file) {
       }
     }
   } else {
-    BinaryCursor c{reinterpret_cast<const unsigned char*>(data.data()) + body,
-                   reinterpret_cast<const unsigned char*>(data.data()) + data.size(),
-                   format == "binary_big_endian", file};
-    for (const auto& e : elements) {
+    PlyBinaryReader c(data, header, file);
+    for (const auto& e : header.elements) {
       for (size_t i = 0; i < e.count; ++i) {
-        for (size_t k = 0; k < e.props.size(); ++k) {
-          const PlyProperty& p = e.props[k];
+        for (size_t k = 0; k < e.properties.size(); ++k) {
+          const PlyProperty& p = e.properties[k];
           if (!p.is_list) {
-            const double v = ReadBinary(c, p.type);
+            const double v = c.Read(p.type, e.name);
             if (&e == vertex_el) {
               if (!std::isfinite(v)) throw fail(fmt::format("vertex {} is not finite", i));
               if (int(k) == ix) mesh.positions[3 * i] = float(v);
@@ -384,15 +243,15 @@ TriangleMesh ParsePly(std::string_view data, const std::string& file) {
             }
             continue;
           }
-          const double n = ReadBinary(c, p.count_type);
+          const double n = c.Read(p.count_type, e.name);
           if (n < 0 || n > double(kMaxPolygon))
             throw fail(
                 fmt::format("{} {}: list of {} items; expected 0..{}", e.name, i, n, kMaxPolygon));
-          if (size_t(c.end - c.p) < size_t(n) * PlySize(p.type))
+          if (c.Remaining() < size_t(n) * PlyTypeSize(p.type))
             throw fail("binary data ends early (truncated file)");
           poly.clear();
           for (int64_t j = 0; j < int64_t(n); ++j) {
-            const double v = ReadBinary(c, p.type);
+            const double v = c.Read(p.type, e.name);
             if (!(v >= -1e18 && v <= 1e18)) throw fail("a list item is not an index");
             poly.push_back(int64_t(v));
           }

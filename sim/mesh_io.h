@@ -1,9 +1,9 @@
 #pragma once
-// Triangle meshes for the simulated scenes: OFF, PLY (ASCII and binary, either byte order) and
-// OBJ. Files come from outside, so every reader checks every count against the bytes that are
-// left before allocating, every index against the vertex count, and every number for being
-// finite; a truncated, malformed or hostile file is an InputError naming the file and, for text
-// formats, the line. Polygons are split into triangle fans.
+// Triangle meshes for the simulated scenes: OFF, PLY (ASCII and binary, either byte order; the
+// header read by core/ply.h) and OBJ. Files come from outside, so every reader checks every count
+// against the bytes that are left before allocating, every index against the vertex count, and
+// every number for being finite; a truncated, malformed or hostile file is an InputError naming the
+// file and, for text formats, the line. Polygons are split into triangle fans.
 
 #include <cstdint>
 #include <string>

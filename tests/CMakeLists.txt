@@ -20,7 +20,7 @@ endfunction()
 
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
-          core/options_test.cc core/parallel_test.cc core/progress_test.cc core/rig_test.cc
+          core/options_test.cc core/parallel_test.cc core/ply_test.cc core/progress_test.cc core/rig_test.cc
           core/warp_test.cc core/calibrated_rig_test.cc
   LIBS srf_core opencv_calib3d)
 
