@@ -20,7 +20,8 @@
 #include "core/process.h"
 #include "core/progress.h"
 #include "core/rig.h"
-#include "core/scan.h"
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
 
 namespace srf::calibrate {
 namespace {
@@ -150,17 +151,18 @@ namespace {
 // poses. Sets out->reference and out->views; returns whether calib/rig.json is the reference.
 bool ChooseReference(const ScanFolder& scan, const Rig& rig, CalibratedRig* ref,
                      ColmapSfmResult* out) {
-  const bool have_rig = fs::exists(scan.Path("calib/rig.json"));
+  const bool have_rig = fs::exists(scan.Path(layout::kCalibratedRig));
   const nlohmann::json* last = scan.LastRecord(kStage);
-  const bool ours = have_rig && last && last->contains("outputs") &&
-                    (*last)["outputs"].contains("calib/rig.json") &&
-                    (*last)["outputs"]["calib/rig.json"] == Sha256File(scan.Path("calib/rig.json"));
+  const bool ours =
+      have_rig && last && last->contains("outputs") &&
+      (*last)["outputs"].contains(layout::kCalibratedRig) &&
+      (*last)["outputs"][layout::kCalibratedRig] == Sha256File(scan.Path(layout::kCalibratedRig));
   const bool calibrated = have_rig && !ours;
-  *ref = calibrated ? LoadCalibratedRig(scan.Path("calib/rig.json")) : CalibratedRig::FromRig(rig);
-  out->reference = calibrated ? "calib/rig.json" : "rig.yaml (nominal)";
+  *ref = calibrated ? LoadCalibratedRig(scan.Path(layout::kCalibratedRig)) : CalibratedRig::FromRig(rig);
+  out->reference = calibrated ? layout::kCalibratedRig : "rig.yaml (nominal)";
   if (ref->NumCameras() != int(rig.cameras.size()) || ref->steps != rig.turntable.steps ||
       ref->NumLampDirections() != int(rig.lamps.size()) * rig.NumArmPositions())
-    throw InputError(scan.Path("calib/rig.json").string(), "cameras",
+    throw InputError(scan.Path(layout::kCalibratedRig).string(), "cameras",
                      "the cameras, steps and lamps of rig.yaml");
   out->views = ref->NumViews();
   return calibrated;
@@ -179,7 +181,7 @@ void WriteViewImages(const ScanFolder& scan, const Rig& rig, const CalibratedRig
     for (int d = 0; d < nd; ++d) {
       const int lamps = int(rig.lamps.size());
       const fs::path p =
-          scan.Path(fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}.exr", cam, s, d / lamps, d % lamps));
+          scan.Path(layout::HdrImage(cam, s, d / lamps, d % lamps));
       if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
       Image img = ReadExr(p);
       if (sum.data.empty()) {
@@ -190,7 +192,7 @@ void WriteViewImages(const ScanFolder& scan, const Rig& rig, const CalibratedRig
         throw InputError(p.string(), "size", "the size of the view's other images");
       for (size_t i = 0; i < sum.data.size(); ++i) sum.data[i] += img.data[i];
     }
-    if (sum.data.empty()) throw InputError(scan.Path("hdr").string(), "hdr", "lamp images");
+    if (sum.data.empty()) throw InputError(scan.Path(layout::kHdr).string(), "hdr", "lamp images");
     WritePng(images / ViewName(cam, s), ToneMapForDetection(sum));
     progress.Advance();
   });
@@ -449,27 +451,27 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     throw InputError("<options>", "calibrate --method colmap", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
-  const Rig rig = LoadRig(scan.Path("rig.yaml"));
+  const Rig rig = LoadRig(scan.Path(layout::kRig));
   // Before anything of an earlier run is removed.
   if (FindProgram("colmap").empty())
     throw RuntimeError(
         "the program 'colmap' is not installed (Debian package 'colmap'; scripts/install-deps "
         "installs it)");
-  if (!fs::is_directory(scan.Path("hdr")))
-    throw InputError(scan.Path("hdr").string(), "hdr", "the object's images (srf acquire)");
+  if (!fs::is_directory(scan.Path(layout::kHdr)))
+    throw InputError(scan.Path(layout::kHdr).string(), "hdr", "the object's images (srf acquire)");
 
   ColmapSfmResult out;
   CalibratedRig ref;
   const bool calibrated = ChooseReference(scan, rig, &ref, &out);
-  std::vector<std::string> inputs = {"rig.yaml", "hdr"};
-  if (calibrated) inputs.emplace_back("calib/rig.json");
+  std::vector<std::string> inputs = {layout::kRig, layout::kHdr};
+  if (calibrated) inputs.emplace_back(layout::kCalibratedRig);
   StageRecord rec = scan.BeginStage(kStage, OptionsToJson(o), inputs);
   if (!force && scan.IsUpToDate(rec)) {
     out.skipped = true;
     return out;
   }
   const double t0 = Now();
-  const fs::path dir = scan.Path("calib/colmap_sfm");
+  const fs::path dir = scan.Path(layout::kColmapSfm);
   const fs::path work = dir / "work";
   std::error_code ec;
   fs::remove_all(dir, ec);
@@ -497,13 +499,13 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
     rep["mapper"] = MapperReport(out, outliers);
   }
 
-  std::vector<std::string> outputs = {"calib/colmap_report.json", "calib/colmap_sfm"};
+  std::vector<std::string> outputs = {layout::kColmapReport, layout::kColmapSfm};
   out.rig_note = RigRefusal(calibrated, o, out);
   if (out.rig_note.empty()) {
     WriteFileAtomic(
-        scan.Path("calib/rig.json"),
+        scan.Path(layout::kCalibratedRig),
         CalibratedRigToJson(RigFromColmap(ref, aligned, view_of_image, o.refine_intrinsics, dir)));
-    outputs.emplace_back("calib/rig.json");
+    outputs.emplace_back(layout::kCalibratedRig);
     out.rig_written = true;
     out.rig_note = "wrote calib/rig.json from COLMAP's poses aligned to the nominal rig";
   }
@@ -512,7 +514,7 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   out.seconds = Now() - t0;
   rep["seconds"] = out.seconds;
   out.report = rep;
-  WriteFileAtomic(scan.Path("calib/colmap_report.json"), rep.dump(2) + "\n");
+  WriteFileAtomic(scan.Path(layout::kColmapReport), rep.dump(2) + "\n");
   scan.FinishStage(rec, outputs);
   return out;
 }

@@ -16,7 +16,8 @@
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "core/rig.h"
-#include "core/scan.h"
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
 
 namespace srf::calibrate {
 namespace {
@@ -182,7 +183,7 @@ double SteadyNow() {
 }
 
 std::string TargetImage(const Rig& rig, int camera, int step) {
-  return fmt::format("targets/target/{}/s{:03}.exr", rig.cameras[camera].id, step);
+  return layout::TargetImage(rig.cameras[camera].id, step);
 }
 
 // The rig's target as the detector's pattern; InputError when the rig names none.
@@ -321,7 +322,7 @@ SphereCaptures ReadSphereCaptures(const ScanFolder& scan, const Rig& rig, bool h
     sc.images[c].by_direction.resize(size_t(L) * A);
     for (int d = 0; d < L * A; ++d) {
       const std::string rel =
-          fmt::format("targets/sphere/{}/a{:02}_l{:02}.exr", rig.cameras[c].id, d / L, d % L);
+          layout::SphereImage(rig.cameras[c].id, d / L, d % L);
       sc.names[c].push_back(rel);
       if (fs::exists(scan.Path(rel))) sc.images[c].by_direction[d] = ReadExr(scan.Path(rel));
       progress.Advance();
@@ -515,19 +516,19 @@ std::vector<std::string> WriteCalibration(const ScanFolder& scan, const Rig& rig
                                           const std::vector<RigObservation>& obs,
                                           const ScanCalibrationResult& out) {
   const int ns = rig.turntable.steps;
-  WriteFileAtomic(scan.Path("calib/rig.json"), CalibratedRigToJson(out.rig));
-  WriteFileAtomic(scan.Path("calib/report.json"), out.report.dump(2) + "\n");
+  WriteFileAtomic(scan.Path(layout::kCalibratedRig), CalibratedRigToJson(out.rig));
+  WriteFileAtomic(scan.Path(layout::kCalibReport), out.report.dump(2) + "\n");
   std::string ceres = "# rig bundle adjustment\n" + out.ba.report;
-  WriteFileAtomic(scan.Path("calib/ceres.txt"), ceres);
-  WritePng(scan.Path("calib/residuals.png"),
+  WriteFileAtomic(scan.Path(layout::kCeresReport), ceres);
+  WritePng(scan.Path(layout::kCalibResiduals),
            ResidualPlot(out.ba, CornerResiduals(out.ba, spec, obs), ns));
   std::vector<CameraIntrinsics> intr = out.ba.intrinsics;
   const ColmapModel model = MakeColmapModel(
       intr, ns, [&](int c, int s) { return fmt::format("{}/s{:03}.png", rig.cameras[c].id, s); },
       [&](int c, int s) { return out.ba.CamFromAcq(c, s); });
-  WriteColmapText(model, scan.Path("calib/colmap"));
-  return {"calib/rig.json", "calib/report.json", "calib/ceres.txt", "calib/residuals.png",
-          "calib/colmap"};
+  WriteColmapText(model, scan.Path(layout::kColmapModel));
+  return {layout::kCalibratedRig, layout::kCalibReport, layout::kCeresReport, layout::kCalibResiduals,
+          layout::kColmapModel};
 }
 
 }  // namespace
@@ -537,15 +538,15 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   if (const std::string e = o.Check(); !e.empty()) throw InputError("<options>", "calibrate", e);
   ScanFolder scan = ScanFolder::Open(root);
   ScanLock lock(root);
-  Rig rig = LoadRig(scan.Path("rig.yaml"));
-  const PatternSpec spec = TargetPattern(rig, scan.Path("rig.yaml").string());
-  if (!fs::is_directory(scan.Path("targets/target")))
-    throw InputError(scan.Path("targets/target").string(), "targets/target",
+  Rig rig = LoadRig(scan.Path(layout::kRig));
+  const PatternSpec spec = TargetPattern(rig, scan.Path(layout::kRig).string());
+  if (!fs::is_directory(scan.Path(layout::kTargetImages)))
+    throw InputError(scan.Path(layout::kTargetImages).string(), layout::kTargetImages,
                      "the target captures (srf acquire captures them)");
-  std::vector<std::string> inputs = {"rig.yaml", "targets/target"};
+  std::vector<std::string> inputs = {layout::kRig, layout::kTargetImages};
   const std::string intrinsics_digest = LoadIntrinsicsDir(o.intrinsics_dir, &rig);
-  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path("targets/sphere"));
-  if (have_sphere) inputs.emplace_back("targets/sphere");
+  const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path(layout::kSphereImages));
+  if (have_sphere) inputs.emplace_back(layout::kSphereImages);
   nlohmann::json opts = OptionsToJson(o);
   // The intrinsics files live outside the scan: their digest makes a change rerun the stage.
   if (!intrinsics_digest.empty()) opts["intrinsics_sha256"] = Sha256Hex(intrinsics_digest);
@@ -553,7 +554,7 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   ScanCalibrationResult out;
   if (!force && scan.IsUpToDate(rec)) {
     out.skipped = true;
-    out.rig = LoadCalibratedRig(scan.Path("calib/rig.json"));
+    out.rig = LoadCalibratedRig(scan.Path(layout::kCalibratedRig));
     return out;
   }
 
