@@ -14,6 +14,7 @@
 #include "bench/harness.h"
 #include "core/error.h"
 #include "core/image.h"
+#include "scan/layout.h"
 #include "tests/acquire/capture_fixture.h"
 
 namespace srf::bench {
@@ -71,9 +72,9 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   AddBreakdown(tag + ", fixed", f, rep);
   AddBreakdown(tag + ", adaptive", a, rep);
   rep->AddTarget(tag + ": software share of capture time, fixed bracket + raw", Share(f), "%",
-                 "<=", 5, "issue 5");
+                 "<=", 5, "capture target");
   rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
-                 "issue 5");
+                 "capture target");
   rep->AddFigure(tag + ": exposures, fixed four", double(f.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (taken)", double(a.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (merged)", double(a.exposures_kept), "exposures");
@@ -84,26 +85,26 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   const Rig r = LoadRig(rig.string());
   const fs::path fscan = dir.path / "fixed", ascan = dir.path / "adaptive";
   const Accuracy ours = MeasureAccuracy(fscan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(fscan / (HdrPath(r, c, line) + ".exr"));
+    return ReadExr(fscan / layout::Exr(HdrPath(r, c, line)));
   });
   const Accuracy ad = MeasureAccuracy(ascan, [&](int c, const nlohmann::json& line) {
-    return ReadExr(ascan / (HdrPath(r, c, line) + ".exr"));
+    return ReadExr(ascan / layout::Exr(HdrPath(r, c, line)));
   });
   const Accuracy cv = OpenCvAccuracy(fscan);
   rep->AddTarget(tag + ": median relative radiance error, well-exposed object samples", ours.well,
-                 "", "<=", 0.02, "issue 5");
+                 "", "<=", 0.02, "capture target");
   rep->AddFigure(tag + ": median relative radiance error, other object samples", ours.other, "");
   rep->AddTarget(tag + ": median relative radiance error, adaptive, well exposed", ad.well, "",
-                 "<=", 0.02, "issue 5");
+                 "<=", 0.02, "capture target");
   rep->AddFigure(tag + ": median relative radiance error, OpenCV Debevec, well exposed", cv.well,
                  "");
   rep->AddFigure(tag + ": median relative radiance error, OpenCV Debevec, others", cv.other, "");
   rep->AddTarget(tag + ": radiance error ours / OpenCV Debevec", ours.well / cv.well, "x", "<=", 1,
-                 "issue 5");
+                 "capture target");
 
   // Merge throughput on one object bracket of camera 0, on the 8-bit data OpenCV takes.
   nlohmann::json line;
-  const acquire::Journal journal = acquire::Journal::Open(fscan / "journal.jsonl");
+  const acquire::Journal journal = acquire::Journal::Open(fscan / layout::kJournal);
   for (const auto& l : journal.lines())
     if (l.value("type", "") == "unit" && l["kind"] == "object") {
       line = l;
@@ -113,7 +114,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   std::vector<float> times;
   const auto us = line["exposures_us"][r.cameras[0].id].get<std::vector<double>>();
   for (size_t k = 0; k < us.size(); ++k) {
-    cv::Mat m = ReadPng(fscan / fmt::format("raw/{}_e{}.png", HdrPath(r, 0, line), k)), m8;
+    cv::Mat m = ReadPng(fscan / layout::RawFrame(HdrPath(r, 0, line), int(k))), m8;
     m.convertTo(m8, CV_8U, 255.0 / ((1 << r.cameras[0].bit_depth) - 1));
     b8.images.push_back(m8);
     b8.exposure_s.push_back(us[k] * 1e-6);

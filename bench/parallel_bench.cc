@@ -8,11 +8,14 @@
 //   rows:      1032 image rows, the object's rows 30 times dearer than the backdrop's (tracer)
 //   reduction: 2^20 items summed per chunk (static partition only: the result must not change)
 //
-// Each shape runs with `old` (the reference), `static` (ParallelFor(n, body(i, chunk))) and, where
-// the body allows it, `stealing` (ParallelFor(n, body(i))). Run: out/bench/srf_micro_bench
+// Each shape runs with `old` (the reference), `old_stopping` (the reference made to stop at the
+// next item after an exception, as the header promises), `static` (ParallelFor(n, body(i,
+// chunk))) and, where the body allows it, `stealing` (ParallelFor(n, body(i))). Run:
+// out/bench/srf_micro_bench
 // --benchmark_filter=BM_Loop --benchmark_out=FILE.json (make bench writes
 // out/bench-results.json).
 
+#include <atomic>
 #include <cmath>
 #include <exception>
 #include <mutex>
@@ -62,9 +65,24 @@ void ParallelFor(int64_t n, Body&& body) {
   });
 }
 
+// The same loop made to keep the header's promise, as core/parallel.h keeps it: once a body
+// throws, the other chunks stop at their next item.
+template <typename Body>
+void ParallelForStopping(int64_t n, Body&& body) {
+  std::atomic<bool> stop{false};
+  ParallelForChunks(n, [&](int64_t begin, int64_t end, int t) {
+    try {
+      for (int64_t i = begin; i < end && !stop.load(std::memory_order_relaxed); ++i) body(i, t);
+    } catch (...) {
+      stop = true;
+      throw;
+    }
+  });
+}
+
 }  // namespace reference
 
-enum class Loop { kOld, kStatic, kStealing };
+enum class Loop { kOld, kOldStopping, kStatic, kStealing };
 
 // body(i, chunk) through the loop under test.
 template <typename Body>
@@ -72,6 +90,9 @@ void Run(Loop loop, int64_t n, Body&& body) {
   switch (loop) {
     case Loop::kOld:
       reference::ParallelFor(n, body);
+      break;
+    case Loop::kOldStopping:
+      reference::ParallelForStopping(n, body);
       break;
     case Loop::kStatic:
       srf::ParallelFor(n, [&](int64_t i, int chunk) { body(i, chunk); });
@@ -157,18 +178,23 @@ void BM_LoopReduction(benchmark::State& state, Loop loop) {
   BENCHMARK_CAPTURE(shape, loop, kind)->Apply(Threads)->UseRealTime()->MeasureProcessCPUTime()
 
 SRF_LOOP_BENCH(BM_LoopTiny, old, Loop::kOld);
+SRF_LOOP_BENCH(BM_LoopTiny, old_stopping, Loop::kOldStopping);
 SRF_LOOP_BENCH(BM_LoopTiny, static, Loop::kStatic);
 SRF_LOOP_BENCH(BM_LoopTiny, stealing, Loop::kStealing);
 SRF_LOOP_BENCH(BM_LoopCalls, old, Loop::kOld);
+SRF_LOOP_BENCH(BM_LoopCalls, old_stopping, Loop::kOldStopping);
 SRF_LOOP_BENCH(BM_LoopCalls, static, Loop::kStatic);
 SRF_LOOP_BENCH(BM_LoopCalls, stealing, Loop::kStealing);
 SRF_LOOP_BENCH(BM_LoopUneven, old, Loop::kOld);
+SRF_LOOP_BENCH(BM_LoopUneven, old_stopping, Loop::kOldStopping);
 SRF_LOOP_BENCH(BM_LoopUneven, static, Loop::kStatic);
 SRF_LOOP_BENCH(BM_LoopUneven, stealing, Loop::kStealing);
 SRF_LOOP_BENCH(BM_LoopRows, old, Loop::kOld);
+SRF_LOOP_BENCH(BM_LoopRows, old_stopping, Loop::kOldStopping);
 SRF_LOOP_BENCH(BM_LoopRows, static, Loop::kStatic);
 SRF_LOOP_BENCH(BM_LoopRows, stealing, Loop::kStealing);
 SRF_LOOP_BENCH(BM_LoopReduction, old, Loop::kOld);
+SRF_LOOP_BENCH(BM_LoopReduction, old_stopping, Loop::kOldStopping);
 SRF_LOOP_BENCH(BM_LoopReduction, static, Loop::kStatic);
 
 }  // namespace

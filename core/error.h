@@ -1,5 +1,6 @@
 #pragma once
-// The typed errors thrown at library boundaries (the second error tier, DESIGN.md section 3).
+// The typed errors thrown at library boundaries (ARCHITECTURE.md section 3; CHECK is the first
+// tier, for bugs).
 //
 //   InputError   bad input from outside: a file, a field, what was expected. Exit code 2.
 //   DeviceError  a device failed or timed out; names the device. Exit code 1.
@@ -37,11 +38,13 @@ class InputError : public Error {
 
 class DeviceError : public Error {
  public:
-  DeviceError(std::string device, const std::string& what);
+  DeviceError(std::string device, std::string detail);
   const std::string& device() const { return device_; }
+  // The message without the "device NAME: " prefix.
+  const std::string& detail() const { return detail_; }
 
  private:
-  std::string device_;
+  std::string device_, detail_;
 };
 
 // A device call that did not finish in time; a DeviceError so retries can catch either.

@@ -1,5 +1,5 @@
 #pragma once
-// One frame of a deformed surface reflectance field (paper sections IV–V, DESIGN.md 5.6):
+// One frame of a deformed surface reflectance field (paper sections IV–V):
 //
 //   impostor   p* = Ψ(p0), tangents by central differences, L (render/impostor.h)
 //   visibility which surfels reach the image: in the frustum, facing the camera (outward normal
@@ -40,7 +40,6 @@
 
 #include <Eigen/Core>
 
-#include "build/reflectance_file.h"
 #include "core/calibrated_rig.h"
 #include "core/camera.h"
 #include "core/fs.h"
@@ -53,6 +52,7 @@
 #include "render/splat.h"
 #include "render/ulr.h"
 #include "render/visibility.h"
+#include "scan/reflectance_file.h"
 
 namespace srf::render {
 
@@ -61,7 +61,7 @@ struct RenderScene {
   ImpostorSurfels surfels;
   Eigen::Matrix3Xd n0;  // rest normals (the third column of R0)
   CalibratedRig rig;
-  std::unique_ptr<build::ReflectanceFile> reflectance;
+  std::unique_ptr<ReflectanceFile> reflectance;
   std::unique_ptr<ViewSet> views;
   std::unique_ptr<LampSet> lamps;
   SurfelVisibility visibility;
@@ -176,7 +176,23 @@ class FrameRenderer {
  private:
   void ComputeDirectionMaps(const Warp& warp);
   void VisibilityPass(const FrameCamera& camera, FrameStats* stats);
+  // The shading pass: per surfel, the view blend, the lights it faces and either one shading
+  // operation per (view, lamp, light) (colour mode) or the blending field's colour.
+  struct ShadeContext;
+  struct SurfelGeometry;
+  struct SurfelLight;
+  struct OpScratch;
   void ShadeSurfels(const FrameSpec& frame, FrameStats* stats);
+  void PrepareSurfel(const FrameSpec& frame, const ShadeContext& ctx, int64_t i, OpScratch& sc,
+                     SurfelGeometry* g, BlendList* vb) const;
+  bool ProjectIntoView(int view, const Eigen::Vector3d& p0, Eigen::Vector2d* uv,
+                       OpScratch& sc) const;
+  void BlendLamps(const ShadeContext& ctx, int view, int step, SurfelLight& sl,
+                  OpScratch& sc) const;
+  void EmitShadingOps(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
+                      const SurfelGeometry& g, const BlendList& vb, OpScratch& sc) const;
+  Eigen::Vector3f BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
+                                const BlendList& vb, OpScratch& sc) const;
 
   const RenderScene& scene_;
   RenderOptions options_;
@@ -189,7 +205,6 @@ class FrameRenderer {
   std::vector<uint8_t> skip_;
   std::vector<float> zbuffer_;
   // Buffers of the visibility pass and the shading operations, kept between frames.
-  struct OpScratch;
   std::vector<uint8_t> pass_state_;
   std::vector<float> pass_depth_;
   std::vector<int32_t> pass_pixel_;

@@ -11,41 +11,42 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/point_cloud.h"
 
 namespace srf::sim {
 namespace {
 
-// The nearest of a set of points (nanoflann's k-d tree over them).
-class NearestPoint {
+// A k-d tree over the points; Nearest finds the nearest point closer than `reach`.
+class PointTree {
  public:
-  explicit NearestPoint(const std::vector<Eigen::Vector3d>& points)
-      : cloud_{&points}, index_(3, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(10)) {
+  PointTree(const std::vector<Eigen::Vector3d>& points, double reach)
+      : cloud_{&points}, reach2_(reach * reach), index_(3, cloud_, Params(16)) {
     index_.buildIndex();
   }
-  NearestPoint(const NearestPoint&) = delete;  // the index holds the address of cloud_
-  NearestPoint& operator=(const NearestPoint&) = delete;
-  // The squared distance from p to the nearest point (the set is not empty).
-  double Distance2(const Eigen::Vector3d& p) const {
-    uint32_t index = 0;
-    double d2 = 0;
-    index_.knnSearch(p.data(), 1, &index, &d2);
-    return d2;
+  // Index of the nearest point closer than reach (-1 when none) and its squared distance
+  // (reach² when none).
+  int64_t Nearest(const Eigen::Vector3d& p, double* d2) const {
+    uint32_t best = 0;
+    double bd = 0;
+    nanoflann::KNNResultSet<double, uint32_t> result(1);
+    result.init(&best, &bd);
+    if (cloud_.points->empty() ||
+        !index_.findNeighbors(result, p.data(), nanoflann::SearchParams()) || !(bd < reach2_)) {
+      *d2 = reach2_;
+      return -1;
+    }
+    *d2 = bd;
+    return int64_t(best);
   }
 
  private:
-  struct Cloud {
-    const std::vector<Eigen::Vector3d>* points;
-    size_t kdtree_get_point_count() const { return points->size(); }
-    double kdtree_get_pt(size_t i, size_t d) const { return (*points)[i][Eigen::Index(d)]; }
-    template <class Box>
-    bool kdtree_get_bbox(Box&) const {
-      return false;
-    }
-  };
-  Cloud cloud_;
-  nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3,
-                                      uint32_t>
-      index_;
+  using Params = nanoflann::KDTreeSingleIndexAdaptorParams;
+  using Index =
+      nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, PointCloud3d>,
+                                          PointCloud3d, 3, uint32_t>;
+  PointCloud3d cloud_;
+  double reach2_;
+  Index index_;
 };
 
 }  // namespace
@@ -116,22 +117,15 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   std::vector<double> radii(surfels.radius.data(), surfels.radius.data() + surfels.size());
   std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
   out.reach_m = 4 * radii[radii.size() / 2];
-  // A surfel farther than the reach from every true point sits over a concavity the hull cannot
-  // follow; it is counted, not averaged.
+  const PointTree truth_tree(truth_points, out.reach_m);
   double sum = 0;
   int64_t near = 0;
-  if (truth_points.empty()) {
-    out.surfels_far = surfels.size();
-  } else {
-    const NearestPoint nearest(truth_points);
-    const double reach2 = out.reach_m * out.reach_m;
-    for (int64_t i = 0; i < surfels.size(); ++i) {
-      const double d2 = nearest.Distance2(surfels.p0.col(i));
-      if (d2 < reach2)
-        sum += std::sqrt(d2), ++near;
-      else
-        ++out.surfels_far;
-    }
+  for (int64_t i = 0; i < surfels.size(); ++i) {
+    double d2 = 0;
+    if (truth_tree.Nearest(surfels.p0.col(i), &d2) >= 0)
+      sum += std::sqrt(d2), ++near;
+    else
+      ++out.surfels_far;
   }
   out.surfel_mean_m = near ? sum / double(near) : 0;
   return out;
