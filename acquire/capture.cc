@@ -27,7 +27,8 @@
 #include "core/options.h"
 #include "core/parallel.h"
 #include "core/progress.h"
-#include "core/scan.h"
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
 
 namespace srf::acquire {
 namespace {
@@ -191,15 +192,15 @@ std::string Stem(const Rig& rig, const CaptureUnit& u, int camera) {
   const std::string& id = rig.cameras[camera].id;
   switch (u.kind) {
     case UnitKind::kBackground:
-      return fmt::format("background/{}/s{:03}", id, u.step);
+      return layout::BackgroundStem(id, u.step);
     case UnitKind::kBacklight:
-      return fmt::format("background/{}/s{:03}_backlit", id, u.step);
+      return layout::BacklitStem(id, u.step);
     case UnitKind::kTarget:
-      return fmt::format("targets/target/{}/s{:03}", id, u.step);
+      return layout::TargetStem(id, u.step);
     case UnitKind::kMirrorSphere:
-      return fmt::format("targets/sphere/{}/a{:02}_l{:02}", id, u.arm_position, u.lamp);
+      return layout::SphereStem(id, u.arm_position, u.lamp);
     case UnitKind::kObject:
-      return fmt::format("hdr/{}/s{:03}_a{:02}_l{:02}", id, u.step, u.arm_position, u.lamp);
+      return layout::HdrStem(id, u.step, u.arm_position, u.lamp);
   }
   return {};
 }
@@ -282,6 +283,12 @@ class Capturer {
 
  private:
   void OpenScan();
+  // Sets up and starts the cameras, energizes and homes the axes, and measures the responses.
+  void StartDevices();
+  // Grabs the units not yet in the journal, in plan order, into the merge queue; stops early on
+  // a pipeline error or a stop request.
+  void GrabPending(const std::vector<int>& pending);
+  void SummarizeTimes(double start, double tail_start, double tail_device_start);
   // Takes the frames for the response (device work); RecoverResponses computes and records the
   // curves from them.
   void MeasureResponse();
@@ -311,7 +318,7 @@ class Capturer {
       double t0;
       double* sum;
       ~Add() { *sum += WallNow() - t0; }
-    } add{t0, &device_call_s_};
+    } add{t0, &times_.device_call_s};
     return f();
   }
 
@@ -335,10 +342,13 @@ class Capturer {
   std::vector<double> exposure_set_us_;  // per camera, what was last set
   double table_deg_ = 0, arm_deg_ = 0;
   std::optional<hw::TableContent> content_;
-  double device_call_s_ = 0, device_model_s_ = 0;
-  double analysis_s_ = 0, queue_wait_s_ = 0;  // control thread
-  double merge_busy_s_ = 0;                   // merge thread
-  double write_busy_s_ = 0;                   // writer thread
+  // Where the time went (CaptureSummary's figures), each sum written by one thread only.
+  struct Times {
+    double device_call_s = 0, device_model_s = 0;
+    double analysis_s = 0, queue_wait_s = 0;  // control thread
+    double merge_busy_s = 0;                  // merge thread
+    double write_busy_s = 0;                  // writer thread
+  } times_;
 
   std::unique_ptr<RawWriter> raw_writer_;
   std::unique_ptr<BoundedQueue<Grabbed>> grabbed_;
@@ -369,8 +379,8 @@ void Capturer::OpenScan() {
                       scan_root_.string(), Bytes(double(need)), Bytes(double(free))));
     scan_.emplace(ScanFolder::Create(scan_root_));
     lock_ = std::make_unique<ScanLock>(scan_root_);
-    WriteFileAtomic(scan_root_ / "rig.yaml", rig_text);
-    journal_.emplace(Journal::Open(scan_root_ / "journal.jsonl"));
+    WriteFileAtomic(scan_root_ / layout::kRig, rig_text);
+    journal_.emplace(Journal::Open(scan_root_ / layout::kJournal));
     journal_->Append({{"type", "header"},
                       {"format", kJournalFormat},
                       {"format_version", 1},
@@ -381,7 +391,7 @@ void Capturer::OpenScan() {
   }
   scan_.emplace(ScanFolder::Open(scan_root_));
   lock_ = std::make_unique<ScanLock>(scan_root_);
-  const fs::path jpath = scan_root_ / "journal.jsonl";
+  const fs::path jpath = scan_root_ / layout::kJournal;
   if (!fs::exists(jpath))
     throw InputError(jpath.string(), "", "expected the capture journal of the scan to resume");
   journal_.emplace(Journal::Open(jpath));
@@ -391,11 +401,11 @@ void Capturer::OpenScan() {
     throw InputError(
         jpath.string(), "header",
         fmt::format("expected a first line with format \"{}\", version 1", kJournalFormat), 1);
-  const std::string rig_text = ReadFile(scan_root_ / "rig.yaml");
+  const std::string rig_text = ReadFile(scan_root_ / layout::kRig);
   if (lines[0].value("rig_sha256", "") != Sha256Hex(rig_text))
-    throw InputError((scan_root_ / "rig.yaml").string(), "",
+    throw InputError((scan_root_ / layout::kRig).string(), "",
                      "expected the rig file the capture started with (its digest differs)");
-  rig_ = LoadRig((scan_root_ / "rig.yaml").string());
+  rig_ = LoadRig((scan_root_ / layout::kRig).string());
   options_ = OptionsFromJournal(lines[0]["options"], jpath.string());
   plan_ = PlanCapture(rig_, options_);
   // Temporaries of a killed writer are not records; a unit whose files went missing is redone.
@@ -568,7 +578,7 @@ void Capturer::MeasureResponse() {
     }
   }
   SetLamps(std::vector<bool>(rig_.lamps.size(), false), false);
-  device_model_s_ += model;
+  times_.device_model_s += model;
   sum_.retries += retries;  // the response's exposures are camera exposures too
   response_frames_ = std::make_unique<ResponseFrames>();
   response_frames_->have = have;
@@ -582,7 +592,7 @@ void Capturer::RecoverResponses() {
   const std::vector<bool>& have = response_frames_->have;
   const std::vector<Bracket>& dense = response_frames_->dense;
   std::vector<HdrOptions> hdr_options(C);
-  ParallelFor(C, [&](int64_t c, int) {
+  ParallelFor(C, [&](int64_t c) {
     if (have[c]) return;  // journaled before an interruption; the frames were the same
     HdrOptions& ho = hdr_options[c];
     ho.saturation_level = SaturationLevel(rig_.cameras[c]);
@@ -593,7 +603,7 @@ void Capturer::RecoverResponses() {
   for (int c = 0; c < C; ++c) {
     if (have[c]) continue;
     const HdrOptions& ho = hdr_options[c];
-    const std::string file = fmt::format("response/{}.json", rig_.cameras[c].id);
+    const std::string file = layout::Response(rig_.cameras[c].id);
     WriteFileAtomic(scan_root_ / file, ResponseToJson(responses_[c]));
     std::vector<double> us;
     for (double t : dense[c].exposure_s) us.push_back(t * 1e6);
@@ -631,7 +641,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
   // exposures are taken; the unit's journal line waits for it (WriteUnit).
   auto keep_raw = [&](int c, const CameraShot& s) {
     if (!options_.keep_raw) return;
-    const std::string file = fmt::format("raw/{}_e{}.png", Stem(rig_, u, c), g.raw[c].size());
+    const std::string file = layout::RawFrame(Stem(rig_, u, c), int(g.raw[c].size()));
     raw_writer_->Post(index, scan_root_ / file, s.image,
                       json{{"exposure_us", s.exposure_s * 1e6},
                            {"gain", s.gain},
@@ -697,7 +707,7 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
       });
       const double t0 = WallNow();
       for (auto& t : analysis) t.join();
-      analysis_s_ += WallNow() - t0;
+      times_.analysis_s += WallNow() - t0;
       for (const auto& e : errors)
         if (e) std::rethrow_exception(e);
     }
@@ -725,7 +735,7 @@ void Capturer::MergeLoop() {
     if (!recover_on_control_thread_) {
       const double t0 = WallNow();
       RecoverResponses();
-      merge_busy_s_ += WallNow() - t0;
+      times_.merge_busy_s += WallNow() - t0;
     }
     while (auto g = grabbed_->Pop()) {
       const double t0 = WallNow();
@@ -734,7 +744,7 @@ void Capturer::MergeLoop() {
       for (size_t c = 0; c < g->brackets.size(); ++c)
         m.hdr.push_back(MergeHdr(g->brackets[c], responses_[c]));
       m.g = std::move(*g);
-      merge_busy_s_ += WallNow() - t0;
+      times_.merge_busy_s += WallNow() - t0;
       if (!merged_->Push(std::move(m))) break;
     }
     merged_->Close();
@@ -776,23 +786,23 @@ void Capturer::WriteUnit(Merged& m) {
     fs::create_directories((scan_root_ / stems[c]).parent_path());
   }
   // The cameras' images are encoded and written side by side.
-  ParallelFor(C, [&](int64_t c, int) {
+  ParallelFor(C, [&](int64_t c) {
     Image& img = m.hdr[c].radiance;
     img.metadata["camera"] = rig_.cameras[c].id;
     img.metadata["unit"] = UnitKindName(u.kind);
     img.metadata["exposures_us"] = json(us[c]).dump();
-    WriteExr(scan_root_ / (stems[c] + ".exr"), img);
+    WriteExr(scan_root_ / layout::Exr(stems[c]), img);
     if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
-      WritePng(scan_root_ / (stems[c] + ".flags.png"), m.hdr[c].flags);
+      WritePng(scan_root_ / layout::FlagsPng(stems[c]), m.hdr[c].flags);
   });
   raw_writer_->Wait(m.g.index);
   json files = json::array(), exposures = json::object(), taken = json::object();
   int64_t saturated = 0, black = 0;
   for (int c = 0; c < C; ++c) {
     const CameraConfig& cc = rig_.cameras[c];
-    files.push_back(stems[c] + ".exr");
+    files.push_back(layout::Exr(stems[c]));
     if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
-      files.push_back(stems[c] + ".flags.png");
+      files.push_back(layout::FlagsPng(stems[c]));
     for (const std::string& raw : m.g.raw[c]) files.push_back(raw);
     exposures[cc.id] = us[c];
     taken[cc.id] = m.g.taken[c];
@@ -828,7 +838,7 @@ void Capturer::WriteLoop() {
     while (auto m = merged_->Pop()) {
       const double t0 = WallNow();
       WriteUnit(*m);
-      write_busy_s_ += WallNow() - t0;
+      times_.write_busy_s += WallNow() - t0;
     }
   } catch (...) {
     {
@@ -870,6 +880,68 @@ void Capturer::Shutdown() noexcept {
   }
 }
 
+void Capturer::StartDevices() {
+  for (size_t c = 0; c < dev_.cameras.size(); ++c) {
+    auto& cam = dev_.cameras[c];
+    Device([&] {
+      cam->SetPixelFormat(rig_.cameras[c].pixel_format);
+      cam->SetRegion({0, 0, rig_.cameras[c].intrinsics.width, rig_.cameras[c].intrinsics.height});
+      cam->SetTriggerMode(dev_.triggers[c] ? hw::TriggerMode::kHardware
+                                           : hw::TriggerMode::kSoftware);
+      cam->StartAcquisition();
+      return 0;
+    });
+  }
+  exposure_set_us_.assign(dev_.cameras.size(), -1);
+  for (hw::StepperAxis* a : {dev_.turntable.get(), dev_.lamp_arm.get()})
+    if (a)
+      Device([&] {
+        a->Energize();
+        return 0;
+      });
+  HomeAxes();
+  MeasureResponse();
+  recover_on_control_thread_ = options_.bracket != BracketMode::kFixed;
+  if (recover_on_control_thread_) RecoverResponses();
+}
+
+void Capturer::GrabPending(const std::vector<int>& pending) {
+  for (int i : pending) {
+    if (abort_) break;
+    if (req_.stop && req_.stop->load()) {
+      sum_.interrupted = true;
+      break;
+    }
+    const CaptureUnit& u = plan_.units[i];
+    if (progress_)
+      progress_->SetNote(u.lamp >= 0
+                             ? fmt::format("{} step {} arm {} lamp {}", UnitKindName(u.kind),
+                                           u.step, u.arm_position, u.lamp)
+                             : fmt::format("{} step {}", UnitKindName(u.kind), u.step));
+    Grabbed g = GrabUnit(i, u);
+    times_.device_model_s += g.device_s;
+    const double t0 = WallNow();
+    const bool pushed = grabbed_->Push(std::move(g));
+    times_.queue_wait_s += WallNow() - t0;
+    if (!pushed) break;
+  }
+}
+
+void Capturer::SummarizeTimes(double start, double tail_start, double tail_device_start) {
+  const double end = WallNow();
+  sum_.wall_s = end - start;
+  sum_.device_call_s = times_.device_call_s;
+  sum_.device_model_s = times_.device_model_s;
+  sum_.software_s = sum_.wall_s - sum_.device_call_s;
+  sum_.analysis_s = times_.analysis_s;
+  sum_.queue_wait_s = times_.queue_wait_s;
+  sum_.tail_s = (end - tail_start) - (times_.device_call_s - tail_device_start);
+  sum_.control_other_s =
+      sum_.software_s - sum_.setup_s - sum_.analysis_s - sum_.queue_wait_s - sum_.tail_s;
+  sum_.merge_busy_s = times_.merge_busy_s;
+  sum_.write_busy_s = times_.write_busy_s;
+}
+
 CaptureSummary Capturer::Run() {
   if (!req_.registry || !req_.clock)
     throw InputError("<request>", "", "expected devices and a clock");
@@ -879,38 +951,17 @@ CaptureSummary Capturer::Run() {
     if (!done_.count(i)) pending.push_back(i);
   sum_.units_total = int64_t(plan_.units.size());
   sum_.units_resumed = sum_.units_total - int64_t(pending.size());
-  StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {"rig.yaml"});
+  StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {layout::kRig});
 
   dev_ = hw::OpenRig(rig_, *req_.registry, req_.clock);
   const double start = WallNow();
   std::exception_ptr control_error;
   try {
-    for (size_t c = 0; c < dev_.cameras.size(); ++c) {
-      auto& cam = dev_.cameras[c];
-      Device([&] {
-        cam->SetPixelFormat(rig_.cameras[c].pixel_format);
-        cam->SetRegion({0, 0, rig_.cameras[c].intrinsics.width, rig_.cameras[c].intrinsics.height});
-        cam->SetTriggerMode(dev_.triggers[c] ? hw::TriggerMode::kHardware
-                                             : hw::TriggerMode::kSoftware);
-        cam->StartAcquisition();
-        return 0;
-      });
-    }
-    exposure_set_us_.assign(dev_.cameras.size(), -1);
-    for (hw::StepperAxis* a : {dev_.turntable.get(), dev_.lamp_arm.get()})
-      if (a)
-        Device([&] {
-          a->Energize();
-          return 0;
-        });
-    HomeAxes();
-    MeasureResponse();
-    recover_on_control_thread_ = options_.bracket != BracketMode::kFixed;
-    if (recover_on_control_thread_) RecoverResponses();
+    StartDevices();
   } catch (...) {
     control_error = std::current_exception();
   }
-  sum_.setup_s = (WallNow() - start) - device_call_s_;
+  sum_.setup_s = (WallNow() - start) - times_.device_call_s;
 
   raw_writer_ = std::make_unique<RawWriter>();
   grabbed_ = std::make_unique<BoundedQueue<Grabbed>>(options_.queue_depth);
@@ -921,48 +972,19 @@ CaptureSummary Capturer::Run() {
   std::thread writer([this] { WriteLoop(); });
   if (!control_error) {
     try {
-      for (int i : pending) {
-        if (abort_) break;
-        if (req_.stop && req_.stop->load()) {
-          sum_.interrupted = true;
-          break;
-        }
-        const CaptureUnit& u = plan_.units[i];
-        if (progress_)
-          progress_->SetNote(u.lamp >= 0
-                                 ? fmt::format("{} step {} arm {} lamp {}", UnitKindName(u.kind),
-                                               u.step, u.arm_position, u.lamp)
-                                 : fmt::format("{} step {}", UnitKindName(u.kind), u.step));
-        Grabbed g = GrabUnit(i, u);
-        device_model_s_ += g.device_s;
-        const double t0 = WallNow();
-        const bool pushed = grabbed_->Push(std::move(g));
-        queue_wait_s_ += WallNow() - t0;
-        if (!pushed) break;
-      }
+      GrabPending(pending);
     } catch (...) {
       control_error = std::current_exception();
     }
   }
-  const double tail_start = WallNow(), tail_device_start = device_call_s_;
+  const double tail_start = WallNow(), tail_device_start = times_.device_call_s;
   grabbed_->Close();
   merger.join();
   writer.join();
   raw_writer_->Close();
   Shutdown();
   if (progress_) progress_->Finish();
-  const double end = WallNow();
-  sum_.wall_s = end - start;
-  sum_.device_call_s = device_call_s_;
-  sum_.device_model_s = device_model_s_;
-  sum_.software_s = sum_.wall_s - sum_.device_call_s;
-  sum_.analysis_s = analysis_s_;
-  sum_.queue_wait_s = queue_wait_s_;
-  sum_.tail_s = (end - tail_start) - (device_call_s_ - tail_device_start);
-  sum_.control_other_s =
-      sum_.software_s - sum_.setup_s - sum_.analysis_s - sum_.queue_wait_s - sum_.tail_s;
-  sum_.merge_busy_s = merge_busy_s_;
-  sum_.write_busy_s = write_busy_s_;
+  SummarizeTimes(start, tail_start, tail_device_start);
 
   const std::exception_ptr error = pipeline_error_ ? pipeline_error_ : control_error;
   const int64_t done = sum_.units_resumed + sum_.units_written;
@@ -974,7 +996,7 @@ CaptureSummary Capturer::Run() {
     } catch (const InputError&) {
       throw;
     } catch (const DeviceError& e) {
-      throw DeviceError(e.device(), std::string(e.what()).substr(e.device().size() + 9) + hint);
+      throw DeviceError(e.device(), e.detail() + hint);
     } catch (const std::exception& e) {
       throw RuntimeError(e.what() + hint);
     }
@@ -983,7 +1005,8 @@ CaptureSummary Capturer::Run() {
     spdlog::warn("stopped on request{}", hint);
     return sum_;
   }
-  scan_->FinishStage(record, {"journal.jsonl", "response", "background", "targets", "hdr"});
+  scan_->FinishStage(record, {layout::kJournal, layout::kResponses, layout::kBackgrounds,
+                              layout::kTargets, layout::kHdr});
   return sum_;
 }
 

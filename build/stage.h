@@ -1,7 +1,7 @@
 #pragma once
-// `srf build SCAN`: the build stage's steps on a calibrated scan (DESIGN.md 5.5), each a stage
+// `srf build SCAN`: the build stage's steps on a calibrated scan, each a stage
 // record in scan.json that is skipped when its options and inputs are unchanged and its outputs
-// intact (core/scan.h), unless forced:
+// intact (scan/scan_folder.h), unless forced:
 //
 //   build-silhouettes  calib/rig.json hdr/ background/  ->  hull/masks/, hull/masks.png
 //   build-hull         calib/rig.json hull/masks/       ->  hull/hull.ply
@@ -95,12 +95,5 @@ struct BuildShardReport {
 // kept unless `force` is kAlways.
 BuildShardReport RunBuildShard(const fs::path& scan_root, const BuildOptions& options,
                                const Shard& shard, Force force = Force::kIfStale);
-
-// Relative paths of a view's files (docs/FORMATS.md): hdr image of lamp direction d, background
-// plate, silhouette, visibility map.
-std::string HdrPath(const std::string& cam, int step, int direction, int lamps_per_position);
-std::string BackgroundPath(const std::string& cam, int step);
-std::string MaskPath(const std::string& cam, int step);
-std::string VisibilityPath(const std::string& cam, int step);
 
 }  // namespace srf::build

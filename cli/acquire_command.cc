@@ -11,6 +11,7 @@
 #include "core/options.h"
 #include "core/rig.h"
 #include "pipeline/devices.h"
+#include "scan/layout.h"
 
 namespace srf::cli {
 namespace {
@@ -38,7 +39,7 @@ int RunAcquire(const AcquireArgs& a) {
                      "no rig or capture options with --resume (the scan's journal has them)");
   if (const std::string m = options.Check(); !m.empty()) throw InputError("<flags>", "", m);
 
-  const fs::path rig_path = a.resume.empty() ? fs::path(a.rig) : fs::path(a.resume) / "rig.yaml";
+  const fs::path rig_path = a.resume.empty() ? fs::path(a.rig) : fs::path(a.resume) / layout::kRig;
   if (a.resume.empty() && a.rig.empty())
     throw InputError("<flags>", "RIG", "a rig file (srf acquire RIG.yaml --out SCAN)");
   const Rig rig = LoadRig(rig_path.string());

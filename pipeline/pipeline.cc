@@ -14,9 +14,10 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "core/rig.h"
-#include "core/scan.h"
 #include "pipeline/truth.h"
 #include "render/render_stage.h"
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
 #include "sim/sim_world.h"
 
 namespace srf::pipeline {
@@ -72,7 +73,7 @@ void Acquire(Chain& chain, AcquireResult* out) {
   const PipelineOptions& o = chain.options;
   std::optional<ScanFolder> folder;
   const nlohmann::json* rec = nullptr;
-  if (fs::exists(scan / "scan.json")) {
+  if (fs::exists(scan / layout::kManifest)) {
     folder.emplace(ScanFolder::Open(scan));
     rec = folder->LastRecord("acquire");
   }
@@ -84,9 +85,9 @@ void Acquire(Chain& chain, AcquireResult* out) {
     return;
   }
   if (finished) {
-    const bool same_rig = ReadFile(o.rig) == ReadFile(scan / "rig.yaml");
+    const bool same_rig = ReadFile(o.rig) == ReadFile(scan / layout::kRig);
     if (!same_rig ||
-        !folder->IsUpToDate(folder->BeginStage("acquire", OptionsToJson(o.capture), {"rig.yaml"}),
+        !folder->IsUpToDate(folder->BeginStage("acquire", OptionsToJson(o.capture), {layout::kRig}),
                             /*same_tool=*/false))
       throw InputError(
           scan.string(), "acquire",
@@ -100,9 +101,9 @@ void Acquire(Chain& chain, AcquireResult* out) {
   acquire::CaptureRequest req;
   req.rig_path = o.rig;
   req.scan = scan;
-  req.resume = fs::exists(scan / "journal.jsonl");
+  req.resume = fs::exists(scan / layout::kJournal);
   // A resumed capture runs on the scan's own rig file: the devices must be the same ones.
-  if (req.resume && ReadFile(o.rig) != ReadFile(scan / "rig.yaml"))
+  if (req.resume && ReadFile(o.rig) != ReadFile(scan / layout::kRig))
     throw InputError(scan.string(), "rig.yaml",
                      "the rig file given with --rig, to resume its capture (it differs from " +
                          o.rig.string() + ")");
@@ -150,9 +151,9 @@ void Build(Chain& chain, BuildResult* out) {
   out->compressed = r.compressed;
   out->compression_ratio = r.pca.total.Ratio();
   out->worst_block_error = r.pca.total.worst_block_error;
-  if (chain.rig.sim.IsDefined() && fs::exists(scan / "hull/surfels.ply")) {
+  if (chain.rig.sim.IsDefined() && fs::exists(scan / layout::kSurfels)) {
     auto world = sim::SimWorld::FromRig(chain.rig);
-    const CalibratedRig calibrated = LoadCalibratedRig(scan / "calib/rig.json");
+    const CalibratedRig calibrated = LoadCalibratedRig(scan / layout::kCalibratedRig);
     const sim::TruthComparison e = sim::CompareWithTruth(*world, calibrated);
     out->hull_truth = CompareScanHull(scan, *world, calibrated, e.est_from_true);
   }
@@ -239,7 +240,7 @@ PipelineReport RunPipeline(const fs::path& scan, const PipelineOptions& options)
   Timed(Build, chain, &report.build);
   Timed(Render, chain, &report.render);
 
-  report.report_page = scan / "report/index.html";
+  report.report_page = scan / layout::kReportPage;
   if (chain.upstream_ran || !fs::exists(report.report_page)) {
     bench::ReportOptions ro;
     if (!report.render.frames_dir.empty() && fs::is_directory(report.render.frames_dir))

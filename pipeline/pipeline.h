@@ -4,7 +4,7 @@
 //   acquire -> calibrate -> build -> render, then the report page (bench/report.h)
 //
 // Each stage is skipped when its last record in SCAN/scan.json has the same options, inputs and
-// tool version (core/scan.h); a stage that runs makes every later stage run too, as a changed
+// tool version (scan/scan_folder.h); a stage that runs makes every later stage run too, as a changed
 // node does in Meshroom's cache. A finished capture is never repeated into a scan, which would
 // throw it away: one made with another rig file or other capture options is an InputError, and
 // an unfinished one is resumed from its journal. The report page is written when any stage ran

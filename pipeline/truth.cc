@@ -4,9 +4,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "build/stage.h"
 #include "core/error.h"
-#include "core/surfels.h"
+#include "scan/layout.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::pipeline {
 
@@ -16,13 +16,12 @@ sim::HullTruthComparison CompareScanHull(const fs::path& scan, sim::SimWorld& wo
   std::vector<cv::Mat> masks;
   masks.reserve(size_t(rig.NumViews()));
   for (int v = 0; v < rig.NumViews(); ++v) {
-    const fs::path p =
-        scan / build::MaskPath(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
+    const fs::path p = scan / layout::Mask(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
     cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
     if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
     masks.push_back(m);
   }
-  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / "hull/surfels.ply"),
+  return sim::CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / layout::kSurfels),
                                    est_from_true, stride);
 }
 

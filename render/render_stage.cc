@@ -11,7 +11,8 @@
 #include "core/image.h"
 #include "core/options.h"
 #include "core/rig.h"
-#include "core/scan.h"
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
 
 namespace srf::render {
 
@@ -20,19 +21,19 @@ RenderStageResult RenderScan(const fs::path& scan, const RenderStageOptions& o, 
   if (!fs::exists(o.animation)) throw InputError(o.animation, "animation", "an animation file");
   const std::string stem = fs::path(o.animation).stem().string();
   RenderStageResult out;
-  out.frames_dir = scan / "render" / stem;
-  out.contact_sheet = scan / "render" / (stem + "_contact_sheet.png");
-  if (o.video) out.video = scan / "render" / (stem + ".mp4");
+  out.frames_dir = scan / layout::RenderFrames(stem);
+  out.contact_sheet = scan / layout::RenderSheet(stem);
+  if (o.video) out.video = scan / layout::RenderVideo(stem);
 
   nlohmann::json opts = OptionsToJson(o.render);
   opts["animation"] = fs::absolute(o.animation).string();
   opts["animation_sha256"] = Sha256File(o.animation);
   opts["video"] = o.video;
   opts["exposure"] = std::isnan(o.exposure) ? nlohmann::json("auto") : nlohmann::json(o.exposure);
-  const std::vector<std::string> inputs = {"calib/rig.json", "hull/surfels.ply", "hull/visibility",
-                                           "srf/reflectance.srfr"};
-  std::vector<std::string> outputs = {"render/" + stem, "render/" + stem + "_contact_sheet.png"};
-  if (o.video) outputs.push_back("render/" + stem + ".mp4");
+  const std::vector<std::string> inputs = {layout::kCalibratedRig, layout::kSurfels,
+                                           layout::kVisibility, layout::kReflectance};
+  std::vector<std::string> outputs = {layout::RenderFrames(stem), layout::RenderSheet(stem)};
+  if (o.video) outputs.push_back(layout::RenderVideo(stem));
 
   ScanLock lock(scan);
   ScanFolder folder = ScanFolder::Open(scan);
@@ -55,10 +56,10 @@ RenderStageResult RenderScan(const fs::path& scan, const RenderStageOptions& o, 
 }
 
 double AutoExposure(const fs::path& scan) {
-  if (!fs::exists(scan / "rig.yaml")) return 0;
-  const Rig rig = LoadRig(scan / "rig.yaml");
+  if (!fs::exists(scan / layout::kRig)) return 0;
+  const Rig rig = LoadRig(scan / layout::kRig);
   // The object's image at step 0 under lamp direction 0 (docs/FORMATS.md, hdr/).
-  const fs::path first = scan / fmt::format("hdr/{}/s000_a00_l00.exr", rig.cameras.at(0).id);
+  const fs::path first = scan / layout::HdrImage(rig.cameras.at(0).id, 0, 0, 0);
   if (!fs::exists(first)) return 0;
   const Image im = ReadExr(first);
   std::vector<float> v(im.data.begin(), im.data.end());

@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/fs.h"
-#include "core/scan.h"
+#include "scan/scan_folder.h"
 #include "render/render_stage.h"
 #include "tests/render/sim_scan_fixture.h"
 
