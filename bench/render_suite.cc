@@ -284,7 +284,8 @@ void CapturedViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     r.Render(f, &img);
     const Image truth = world.RenderView(cam, step, lamp, false, &alpha);
     AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 38 : 0, "render target");
+                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 38 : 0,
+                "render target");
   }
 }
 
@@ -318,7 +319,8 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     Image img;
     r.Render(f, &img);
     AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 30 : 0, "render target");
+                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 30 : 0,
+                "render target");
   }
   // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
   // views, the light ±20°, over 8 frames.
@@ -370,7 +372,8 @@ void WaveAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     Image img;
     const FrameStats st = r.Render(f, &img);
     AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 28 : 0, "render target");
+                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 28 : 0,
+                "render target");
     if (named.value == RenderPreset::kBalanced)
       rep->AddFigure("sinusoidal warp: impostor fall-backs",
                      double(st.impostor.surfels - st.impostor.regular), "surfels");

@@ -310,15 +310,11 @@ std::string ReportOptions::Check() const {
   return "";
 }
 
-// Above the 150-line limit of .clang-tidy, one of four functions whose split into named steps
-// is not done yet.
-// NOLINTNEXTLINE(readability-function-size)
-ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
-  const ScanFolder scan = ScanFolder::Open(root);
-  const fs::path dir = o.out.empty() ? scan.Path(layout::kReport) : fs::path(o.out);
-  Page page(dir);
-  const std::string name = fs::absolute(root).lexically_normal().filename().string();
+namespace {
 
+// The scan's stage records and its rig.
+void ScanSection(Page& page, const fs::path& root, const ScanFolder& scan,
+                 const std::string& name) {
   page.Section("Scan");
   const json& m = scan.manifest();
   page.Table({"key", "value"}, {{"folder", fs::absolute(root).lexically_normal().string()},
@@ -348,7 +344,11 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
                 {"lamp directions per view", std::to_string(rig.NumLampDirections())}});
   }
   page.EndSection();
+}
 
+// Contact sheets of the HDR images and background plates, and the recovered responses.
+void CapturedViewsSection(Page& page, const ScanFolder& scan, const std::string& name,
+                          const ReportOptions& o) {
   page.Section("Captured views");
   const std::vector<std::string> hdr = scan.ListFiles(layout::kHdr);
   const std::vector<std::string> plates = scan.ListFiles(layout::kBackgrounds);
@@ -378,7 +378,9 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   if (!curves.empty())
     page.Picture("response", ResponsePlot(curves), "Recovered camera response g(z) = ln f⁻¹(z)");
   page.EndSection();
+}
 
+void CalibrationSection(Page& page, const ScanFolder& scan, const std::string& name) {
   page.Section("Calibration");
   if (fs::exists(scan.Path(layout::kCalibratedRig))) {
     if (fs::exists(scan.Path(layout::kCalibReport))) {
@@ -390,7 +392,9 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
     page.Missing("The calibration", "srf calibrate " + name);
   }
   page.EndSection();
+}
 
+void HullSection(Page& page, const ScanFolder& scan, const std::string& name) {
   page.Section("Silhouettes, hull and surfels");
   if (fs::exists(scan.Path(layout::kSurfels))) {
     PngsOf(page, scan, layout::kHull, "hull");
@@ -401,7 +405,9 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
     page.Missing("The hull and surfels", "srf build " + name);
   }
   page.EndSection();
+}
 
+void ReflectanceSection(Page& page, const ScanFolder& scan, const std::string& name) {
   page.Section("Compressed reflectance");
   if (fs::exists(scan.Path(layout::kReflectance))) {
     page.Table(
@@ -412,61 +418,81 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
     page.Missing("The reflectance field", "srf build " + name);
   }
   page.EndSection();
+}
 
-  if (!o.frames.empty()) {
-    page.Section("Rendered frames");
-    std::vector<std::string> frames;
-    if (fs::is_directory(o.frames))
-      for (const auto& e : fs::directory_iterator(o.frames))
-        if (e.is_regular_file() && e.path().extension() == ".png")
-          frames.push_back(e.path().string());
-    std::sort(frames.begin(), frames.end());
-    if (frames.empty())
-      throw InputError(o.frames, "--frames",
-                       "expected a folder with PNG frames (srf render --out)");
-    std::vector<std::pair<std::string, cv::Mat>> items;
-    for (const std::string& f : Spread(frames, o.max_thumbnails))
-      items.emplace_back(fs::path(f).stem().string(), cv::imread(f, cv::IMREAD_COLOR));
-    for (const auto& [label, im] : items)
-      if (im.empty()) throw InputError(o.frames, label, "expected a readable PNG frame");
-    page.Picture("frames", ContactSheet(items, 2 * o.thumbnail_px),
-                 fmt::format("{} of {} frames", items.size(), frames.size()));
-    page.EndSection();
-  }
+// A contact sheet of the rendered PNG frames in o.frames.
+void FramesSection(Page& page, const ReportOptions& o) {
+  if (o.frames.empty()) return;
+  page.Section("Rendered frames");
+  std::vector<std::string> frames;
+  if (fs::is_directory(o.frames))
+    for (const auto& e : fs::directory_iterator(o.frames))
+      if (e.is_regular_file() && e.path().extension() == ".png")
+        frames.push_back(e.path().string());
+  std::sort(frames.begin(), frames.end());
+  if (frames.empty())
+    throw InputError(o.frames, "--frames", "expected a folder with PNG frames (srf render --out)");
+  std::vector<std::pair<std::string, cv::Mat>> items;
+  for (const std::string& f : Spread(frames, o.max_thumbnails))
+    items.emplace_back(fs::path(f).stem().string(), cv::imread(f, cv::IMREAD_COLOR));
+  for (const auto& [label, im] : items)
+    if (im.empty()) throw InputError(o.frames, label, "expected a readable PNG frame");
+  page.Picture("frames", ContactSheet(items, 2 * o.thumbnail_px),
+               fmt::format("{} of {} frames", items.size(), frames.size()));
+  page.EndSection();
+}
 
-  if (!o.bench.empty()) {
-    page.Section("Benchmarks: run time against error");
-    const fs::path results = fs::path(o.bench) / "results.json";
-    if (!fs::exists(results))
-      throw InputError(results.string(), "--bench", "expected a srf bench --out folder");
-    const json r = json::parse(ReadFile(results), nullptr, false);
-    if (r.is_discarded() || !r.contains("suites"))
-      throw InputError(results.string(), "suites", "expected srf bench results");
-    page.Text(fmt::format("<p>commit {}, machine {}</p>\n",
-                          Escape(Number(r.value("commit", json("?")))),
-                          Escape(r.value("machine", json::object()).dump())));
-    for (const auto& [suite, s] : r["suites"].items()) {
-      page.Text(fmt::format("<h3>{}</h3>\n", Escape(suite)));
-      std::vector<std::vector<std::string>> targets, figures;
-      for (const json& t : s.value("targets", json::array()))
-        targets.push_back({t.value("name", "?"),
-                           Number(t.value("value", json(0))) + " " + t.value("unit", ""),
-                           t.value("op", "?") + " " + Number(t.value("target", json(0))),
-                           t.value("met", false) ? "met" : "MISSED", t.value("source", "")});
-      if (!targets.empty()) page.Table({"target", "value", "bound", "", "source"}, targets);
-      for (const json& f : s.value("figures", json::array()))
-        figures.push_back(
-            {f.value("name", "?"), Number(f.value("value", json(0))), f.value("unit", "")});
-      if (!figures.empty()) page.Table({"figure", "value", "unit"}, figures);
-    }
-    std::vector<fs::path> plots;
-    for (const auto& e : fs::directory_iterator(o.bench))
-      if (e.is_regular_file() && e.path().extension() == ".png") plots.push_back(e.path());
-    std::sort(plots.begin(), plots.end());
-    for (const fs::path& p : plots)
-      page.CopyPicture("bench_" + p.stem().string(), p, p.filename().string());
-    page.EndSection();
+// The targets, figures and plots of a srf bench --out folder in o.bench.
+void BenchSection(Page& page, const ReportOptions& o) {
+  if (o.bench.empty()) return;
+  page.Section("Benchmarks: run time against error");
+  const fs::path results = fs::path(o.bench) / "results.json";
+  if (!fs::exists(results))
+    throw InputError(results.string(), "--bench", "expected a srf bench --out folder");
+  const json r = json::parse(ReadFile(results), nullptr, false);
+  if (r.is_discarded() || !r.contains("suites"))
+    throw InputError(results.string(), "suites", "expected srf bench results");
+  page.Text(fmt::format("<p>commit {}, machine {}</p>\n",
+                        Escape(Number(r.value("commit", json("?")))),
+                        Escape(r.value("machine", json::object()).dump())));
+  for (const auto& [suite, s] : r["suites"].items()) {
+    page.Text(fmt::format("<h3>{}</h3>\n", Escape(suite)));
+    std::vector<std::vector<std::string>> targets, figures;
+    for (const json& t : s.value("targets", json::array()))
+      targets.push_back({t.value("name", "?"),
+                         Number(t.value("value", json(0))) + " " + t.value("unit", ""),
+                         t.value("op", "?") + " " + Number(t.value("target", json(0))),
+                         t.value("met", false) ? "met" : "MISSED", t.value("source", "")});
+    if (!targets.empty()) page.Table({"target", "value", "bound", "", "source"}, targets);
+    for (const json& f : s.value("figures", json::array()))
+      figures.push_back(
+          {f.value("name", "?"), Number(f.value("value", json(0))), f.value("unit", "")});
+    if (!figures.empty()) page.Table({"figure", "value", "unit"}, figures);
   }
+  std::vector<fs::path> plots;
+  for (const auto& e : fs::directory_iterator(o.bench))
+    if (e.is_regular_file() && e.path().extension() == ".png") plots.push_back(e.path());
+  std::sort(plots.begin(), plots.end());
+  for (const fs::path& p : plots)
+    page.CopyPicture("bench_" + p.stem().string(), p, p.filename().string());
+  page.EndSection();
+}
+
+}  // namespace
+
+ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
+  const ScanFolder scan = ScanFolder::Open(root);
+  const fs::path dir = o.out.empty() ? scan.Path(layout::kReport) : fs::path(o.out);
+  Page page(dir);
+  const std::string name = fs::absolute(root).lexically_normal().filename().string();
+
+  ScanSection(page, root, scan, name);
+  CapturedViewsSection(page, scan, name, o);
+  CalibrationSection(page, scan, name);
+  HullSection(page, scan, name);
+  ReflectanceSection(page, scan, name);
+  FramesSection(page, o);
+  BenchSection(page, o);
 
   const std::string html = fmt::format(
       "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>srfkit report: {}</title>\n{}"

@@ -477,9 +477,6 @@ std::string PcaReport::Summary() const {
   return s;
 }
 
-// Above the 150-line limit of .clang-tidy, one of four functions whose split into named steps
-// is not done yet.
-// NOLINTNEXTLINE(readability-function-size)
 CompressedView CompressView(const std::vector<Image>& images, const cv::Mat& mask,
                             const PcaOptions& options, PcaViewStats* stats) {
   const std::string problem = options.Check();

@@ -158,7 +158,8 @@ bool ChooseReference(const ScanFolder& scan, const Rig& rig, CalibratedRig* ref,
       (*last)["outputs"].contains(layout::kCalibratedRig) &&
       (*last)["outputs"][layout::kCalibratedRig] == Sha256File(scan.Path(layout::kCalibratedRig));
   const bool calibrated = have_rig && !ours;
-  *ref = calibrated ? LoadCalibratedRig(scan.Path(layout::kCalibratedRig)) : CalibratedRig::FromRig(rig);
+  *ref = calibrated ? LoadCalibratedRig(scan.Path(layout::kCalibratedRig))
+                    : CalibratedRig::FromRig(rig);
   out->reference = calibrated ? layout::kCalibratedRig : "rig.yaml (nominal)";
   if (ref->NumCameras() != int(rig.cameras.size()) || ref->steps != rig.turntable.steps ||
       ref->NumLampDirections() != int(rig.lamps.size()) * rig.NumArmPositions())
@@ -180,8 +181,7 @@ void WriteViewImages(const ScanFolder& scan, const Rig& rig, const CalibratedRig
     Image sum;
     for (int d = 0; d < nd; ++d) {
       const int lamps = int(rig.lamps.size());
-      const fs::path p =
-          scan.Path(layout::HdrImage(cam, s, d / lamps, d % lamps));
+      const fs::path p = scan.Path(layout::HdrImage(cam, s, d / lamps, d % lamps));
       if (!fs::exists(p)) throw InputError(p.string(), "hdr", "the view's image under lamp");
       Image img = ReadExr(p);
       if (sum.data.empty()) {

@@ -321,8 +321,7 @@ SphereCaptures ReadSphereCaptures(const ScanFolder& scan, const Rig& rig, bool h
   for (int c = 0; c < nc; ++c) {
     sc.images[c].by_direction.resize(size_t(L) * A);
     for (int d = 0; d < L * A; ++d) {
-      const std::string rel =
-          layout::SphereImage(rig.cameras[c].id, d / L, d % L);
+      const std::string rel = layout::SphereImage(rig.cameras[c].id, d / L, d % L);
       sc.names[c].push_back(rel);
       if (fs::exists(scan.Path(rel))) sc.images[c].by_direction[d] = ReadExr(scan.Path(rel));
       progress.Advance();
@@ -527,8 +526,8 @@ std::vector<std::string> WriteCalibration(const ScanFolder& scan, const Rig& rig
       intr, ns, [&](int c, int s) { return fmt::format("{}/s{:03}.png", rig.cameras[c].id, s); },
       [&](int c, int s) { return out.ba.CamFromAcq(c, s); });
   WriteColmapText(model, scan.Path(layout::kColmapModel));
-  return {layout::kCalibratedRig, layout::kCalibReport, layout::kCeresReport, layout::kCalibResiduals,
-          layout::kColmapModel};
+  return {layout::kCalibratedRig, layout::kCalibReport, layout::kCeresReport,
+          layout::kCalibResiduals, layout::kColmapModel};
 }
 
 }  // namespace

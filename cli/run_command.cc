@@ -111,9 +111,6 @@ void PrintTable(const pipeline::PipelineReport& r) {
   fmt::print("report:        {}\n", r.report_page.string());
 }
 
-// Above the 150-line limit of .clang-tidy, one of four functions whose split into named steps
-// is not done yet.
-// NOLINTNEXTLINE(readability-function-size)
 int Run(const RunArgs& a) {
   pipeline::PipelineOptions o;
   o.rig = a.rig;

@@ -4,10 +4,10 @@
 //   acquire -> calibrate -> build -> render, then the report page (bench/report.h)
 //
 // Each stage is skipped when its last record in SCAN/scan.json has the same options, inputs and
-// tool version (scan/scan_folder.h); a stage that runs makes every later stage run too, as a changed
-// node does in Meshroom's cache. A finished capture is never repeated into a scan, which would
-// throw it away: one made with another rig file or other capture options is an InputError, and
-// an unfinished one is resumed from its journal. The report page is written when any stage ran
+// tool version (scan/scan_folder.h); a stage that runs makes every later stage run too, as a
+// changed node does in Meshroom's cache. A finished capture is never repeated into a scan, which
+// would throw it away: one made with another rig file or other capture options is an InputError,
+// and an unfinished one is resumed from its journal. The report page is written when any stage ran
 // or it is missing. On a simulated rig the calibration and the hull are measured against the
 // truth. A stage that fails throws (core/error.h), so a report is always of a chain that ended.
 //

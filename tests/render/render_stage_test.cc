@@ -8,8 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include "core/fs.h"
-#include "scan/scan_folder.h"
 #include "render/render_stage.h"
+#include "scan/scan_folder.h"
 #include "tests/render/sim_scan_fixture.h"
 
 namespace srf::render {
