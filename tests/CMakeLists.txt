@@ -128,7 +128,7 @@ srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf
   srf_build)
 
 # The render stage's record in scan.json (render/render_stage.h) on a tiny simulated scan.
-srf_add_test(srf_render_stage_tests SOURCES render/render_stage_test.cc LIBS srf_render srf_sim)
+srf_add_test(srf_render_stage_tests SOURCES render/render_stage_test.cc LIBS srf_render srf_sim srf_build)
 
 # The sbatch scripts of core/slurm.h and `srf slurm --dry-run` (no cluster).
 srf_add_test(srf_slurm_script_tests SOURCES slurm/slurm_script_test.cc LIBS srf_core srf_scan)
