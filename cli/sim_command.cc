@@ -14,7 +14,6 @@
 #include "core/image.h"
 #include "core/rig.h"
 #include "core/warp.h"
-#include "pipeline/truth.h"
 #include "scan/layout.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
@@ -130,40 +129,15 @@ struct CompareArgs {
 // The scan's calibration and hull against the truth of the simulated rig it was captured on.
 int SimCompare(const CompareArgs& a) {
   const fs::path root(a.scan);
-  const fs::path rig_file = root / layout::kRig;
-  if (!fs::exists(rig_file))
-    throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
-  const Rig rig = LoadRig(rig_file);
-  if (!rig.sim.IsDefined())
-    throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to compare");
-  const fs::path calib = root / layout::kCalibratedRig;
-  if (!fs::exists(calib))
-    throw InputError(calib.string(), "", "a calibrated rig: run `srf calibrate SCAN` first");
-  auto world = sim::SimWorld::FromRig(rig);
-  const CalibratedRig est = LoadCalibratedRig(calib);
-  const sim::TruthComparison e = sim::CompareWithTruth(*world, est);
-  nlohmann::json j;
-  j["calibration"] = {{"camera_rotation_error_deg", e.rotation_deg},
-                      {"camera_centre_error_m", e.centre_m},
-                      {"focal_error_rel", e.focal_rel},
-                      {"lamp_direction_error_deg", e.lamp_deg}};
+  const sim::ScanTruth t = sim::CompareScanWithTruth(root, a.stride);
+  const sim::TruthComparison& e = t.calibration;
   fmt::print("calibration against the truth (largest over every view and lamp):\n");
   fmt::print(
       "  camera rotation {:.4f} deg, camera centre {:.3f} mm, focal {:.4f} %, lamp "
       "direction {:.3f} deg\n",
       e.rotation_deg, 1e3 * e.centre_m, 100 * e.focal_rel, e.lamp_deg);
-  if (fs::exists(root / layout::kSurfels)) {
-    const sim::HullTruthComparison h =
-        pipeline::CompareScanHull(root, *world, est, e.est_from_true, a.stride);
-    j["hull"] = {{"true_points", h.points},
-                 {"outside", h.outside},
-                 {"outside_fraction", h.Fraction()},
-                 {"outside_p99_m", h.outside_p99_m},
-                 {"outside_max_m", h.outside_max_m},
-                 {"surfels", h.surfels},
-                 {"surfel_mean_distance_m", h.surfel_mean_m},
-                 {"surfels_far", h.surfels_far},
-                 {"reach_m", h.reach_m}};
+  if (t.hull) {
+    const sim::HullTruthComparison& h = *t.hull;
     fmt::print("hull against the true surface ({} true points, {} surfels):\n", h.points,
                h.surfels);
     fmt::print(
@@ -175,7 +149,7 @@ int SimCompare(const CompareArgs& a) {
         "(concavities)\n",
         1e3 * h.surfel_mean_m, h.surfels_far, 1e3 * h.reach_m);
   }
-  WriteFileAtomic(root / layout::kTruthReport, j.dump(2) + "\n");
+  WriteFileAtomic(root / layout::kTruthReport, sim::ScanTruthToJson(t).dump(2) + "\n");
   fmt::print("wrote {}\n", (root / layout::kTruthReport).string());
   return 0;
 }

@@ -125,8 +125,9 @@ struct Rig {
   std::optional<GpioLineConfig> backlight;
   std::optional<TargetConfig> target;
   std::optional<MirrorSphereConfig> mirror_sphere;
-  // The `sim:` section, parsed by sim/ (scene, noise, faults); absent for a real rig.
-  YAML::Node sim;
+  // The `sim:` section, parsed by sim/ (scene, noise, faults); absent (IsDefined() false) for a
+  // real rig. A default YAML::Node is a defined null, so the absent node is made explicitly.
+  YAML::Node sim{YAML::NodeType::Undefined};
 
   int NumViews() const { return int(cameras.size()) * turntable.steps; }
   int NumArmPositions() const { return lamp_arm ? int(lamp_arm->positions_deg.size()) : 1; }

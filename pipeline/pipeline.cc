@@ -14,7 +14,6 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "core/rig.h"
-#include "pipeline/truth.h"
 #include "render/render_stage.h"
 #include "scan/layout.h"
 #include "scan/scan_folder.h"
@@ -155,7 +154,7 @@ void Build(Chain& chain, BuildResult* out) {
     auto world = sim::SimWorld::FromRig(chain.rig);
     const CalibratedRig calibrated = LoadCalibratedRig(scan / layout::kCalibratedRig);
     const sim::TruthComparison e = sim::CompareWithTruth(*world, calibrated);
-    out->hull_truth = CompareScanHull(scan, *world, calibrated, e.est_from_true);
+    out->hull_truth = sim::CompareScanHull(scan, *world, calibrated, e.est_from_true);
   }
 }
 

@@ -6,12 +6,16 @@
 
 #include <fmt/format.h>
 #include <nanoflann.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/point_cloud.h"
+#include "core/rig.h"
+#include "scan/layout.h"
+#include "scan/surfels_ply.h"
 
 namespace srf::sim {
 namespace {
@@ -129,6 +133,61 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   }
   out.surfel_mean_m = near ? sum / double(near) : 0;
   return out;
+}
+
+HullTruthComparison CompareScanHull(const fs::path& scan, SimWorld& world, const CalibratedRig& rig,
+                                    const Rigid3d& est_from_true, int stride) {
+  std::vector<cv::Mat> masks;
+  masks.reserve(size_t(rig.NumViews()));
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    const fs::path p = scan / layout::Mask(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
+    cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
+    if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
+    masks.push_back(m);
+  }
+  return CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / layout::kSurfels),
+                              est_from_true, stride);
+}
+
+ScanTruth CompareScanWithTruth(const fs::path& scan, int stride) {
+  const fs::path rig_file = scan / layout::kRig;
+  if (!fs::exists(rig_file))
+    throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
+  const Rig rig = LoadRig(rig_file);
+  if (!rig.sim.IsDefined())
+    throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to compare");
+  const fs::path calib = scan / layout::kCalibratedRig;
+  if (!fs::exists(calib))
+    throw InputError(calib.string(), "", "a calibrated rig: run `srf calibrate SCAN` first");
+  auto world = SimWorld::FromRig(rig);
+  const CalibratedRig est = LoadCalibratedRig(calib);
+  ScanTruth t;
+  t.calibration = CompareWithTruth(*world, est);
+  if (fs::exists(scan / layout::kSurfels))
+    t.hull = CompareScanHull(scan, *world, est, t.calibration.est_from_true, stride);
+  return t;
+}
+
+nlohmann::json ScanTruthToJson(const ScanTruth& truth) {
+  const TruthComparison& e = truth.calibration;
+  nlohmann::json j;
+  j["calibration"] = {{"camera_rotation_error_deg", e.rotation_deg},
+                      {"camera_centre_error_m", e.centre_m},
+                      {"focal_error_rel", e.focal_rel},
+                      {"lamp_direction_error_deg", e.lamp_deg}};
+  if (truth.hull) {
+    const HullTruthComparison& h = *truth.hull;
+    j["hull"] = {{"true_points", h.points},
+                 {"outside", h.outside},
+                 {"outside_fraction", h.Fraction()},
+                 {"outside_p99_m", h.outside_p99_m},
+                 {"outside_max_m", h.outside_max_m},
+                 {"surfels", h.surfels},
+                 {"surfel_mean_distance_m", h.surfel_mean_m},
+                 {"surfels_far", h.surfels_far},
+                 {"reach_m", h.reach_m}};
+  }
+  return j;
 }
 
 }  // namespace srf::sim

@@ -15,14 +15,18 @@
 
 #include <cstdint>
 
+#include <optional>
 #include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
 #include "core/calibrated_rig.h"
+#include "core/fs.h"
 #include "core/geometry.h"
 #include "core/surfels.h"
 #include "sim/sim_world.h"
+#include "sim/target_captures.h"
 
 namespace srf::sim {
 
@@ -43,5 +47,24 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
                                          const std::vector<cv::Mat>& masks,
                                          const SurfelSet& surfels, const Rigid3d& est_from_true,
                                          int stride = 4);
+
+// The same for the scan folder `scan`: its hull/masks and hull/surfels.ply (scan/layout.h), with
+// the scan's calibration `rig`; InputError naming a missing or unreadable file.
+HullTruthComparison CompareScanHull(const fs::path& scan, SimWorld& world, const CalibratedRig& rig,
+                                    const Rigid3d& est_from_true, int stride = 4);
+
+// A scan of a simulated rig against its truth, as report/truth.json holds it: the calibration,
+// and the hull once the build stage has written hull/surfels.ply.
+struct ScanTruth {
+  TruthComparison calibration;
+  std::optional<HullTruthComparison> hull;
+};
+
+// Loads the scan's rig and calibration; InputError when the rig file is missing or not simulated,
+// or the scan is not calibrated.
+ScanTruth CompareScanWithTruth(const fs::path& scan, int stride = 4);
+
+// report/truth.json's content (docs/FORMATS.md): "calibration" and, with a hull, "hull".
+nlohmann::json ScanTruthToJson(const ScanTruth& truth);
 
 }  // namespace srf::sim

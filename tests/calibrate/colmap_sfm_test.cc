@@ -1,5 +1,7 @@
 #include "calibrate/colmap_sfm.h"
 
+#include <unistd.h>
+
 #include <cstdlib>
 #include <string>
 
@@ -26,7 +28,8 @@ fs::path MakeGraffitiScan(const std::string& name) {
   root["lamp_arm"]["positions"] = 1;
   root["sim"]["scene"] = "graffiti";
   const std::string text = YAML::Dump(root);
-  const fs::path dir = fs::temp_directory_path() / name;
+  // Named per process: two checkouts may run this suite at once.
+  const fs::path dir = fs::temp_directory_path() / fmt::format("{}_{}", name, ::getpid());
   fs::remove_all(dir);
   const fs::path rig_file = fs::temp_directory_path() / (name + ".yaml");
   WriteFileAtomic(rig_file, text);

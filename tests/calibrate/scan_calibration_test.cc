@@ -1,5 +1,7 @@
 #include "calibrate/scan_calibration.h"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <functional>
 
@@ -36,7 +38,8 @@ SimScan MakeScan(const std::string& name, int steps,
   if (edit) edit(root);
   const std::string text = YAML::Dump(root);
   SimScan s;
-  s.dir = fs::temp_directory_path() / name;
+  // Named per process: two checkouts may run this suite at once.
+  s.dir = fs::temp_directory_path() / fmt::format("{}_{}", name, ::getpid());
   fs::remove_all(s.dir);
   fs::create_directories(s.dir);
   const fs::path rig_file = s.dir.parent_path() / (name + ".yaml");

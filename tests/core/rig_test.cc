@@ -54,6 +54,10 @@ TEST(Rig, MinimalRigAndGeometry) {
   const Rig r = ParseRig(YAML::Load(kRig), "rig.yaml");
   EXPECT_EQ(r.cameras[0].backend, "sim");
   EXPECT_DOUBLE_EQ(r.cameras[0].intrinsics.cx(), 31.5);
+  // No sim: section, so no simulated world and no truth (`srf sim compare` refuses the rig).
+  // A default YAML::Node is a defined null; rig.sim once was one for every rig.
+  EXPECT_FALSE(r.sim.IsDefined());
+  EXPECT_FALSE(Rig().sim.IsDefined());
   // Step 1 of 4 turns the object by 90 degrees: a point on +x of the object appears on +y.
   const Eigen::Vector3d p = r.RigFromAcq(1) * Eigen::Vector3d::UnitX();
   EXPECT_LT((p - Eigen::Vector3d::UnitY()).norm(), 1e-12);
