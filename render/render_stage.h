@@ -1,6 +1,7 @@
 #pragma once
 // The render stage of a scan: one animation rendered into the scan, recorded in scan.json as the
-// stage "render" like the other stages (scan/scan_folder.h), and skipped when up to date unless forced.
+// stage "render" like the other stages (scan/scan_folder.h), and skipped when up to date unless
+// forced.
 //
 //   SCAN/render/<anim>/                   the frames and render.json (render/render_job.h)
 //   SCAN/render/<anim>_contact_sheet.png  up to 12 frames on one PNG (WriteFrameSheet)
