@@ -95,7 +95,7 @@ void InArena(F&& f) {
   t_arena.arena->execute([&] { tbb::this_task_arena::isolate(f); });
 }
 
-// A range that throws stops the loop's other ranges at their next item.
+// A range that throws stops the loop's other ranges (at their next look at the stop flag).
 void Guarded(const detail::RangeRef& range, int64_t begin, int64_t end, int chunk,
              std::atomic<bool>* stop) {
   struct Depth {

@@ -14,13 +14,13 @@
 //     run to run for a given thread count. The chunk index is not a thread's: one thread may run
 //     two chunks one after the other. Scratch is made once per chunk, never in the loop body.
 //
-// An exception thrown by a body stops the loop: the other threads stop at their next item
-// (ParallelForChunks, whose body is a whole chunk: at their next chunk) and the call rethrows the
-// first exception, with its own type. No thread is started per call: TBB's worker threads serve
-// every loop, and the thread that calls a loop always runs it too, whatever other threads' loops
-// keep the workers busy. A loop inside another loop's body runs on that loop's threads; while
-// it waits it runs only its own items, never its caller's. SetThreadCount is not to be called
-// while a loop runs.
+// An exception thrown by a body stops the loop: the other threads stop within 64 items
+// (kItemsPerStopCheck; ParallelForChunks, whose body is a whole chunk: at their next chunk) and the
+// call rethrows the first exception, with its own type. No thread is started per call: TBB's worker
+// threads serve every loop, and the thread that calls a loop always runs it too, whatever other
+// threads' loops keep the workers busy. A loop inside another loop's body runs on that loop's
+// threads; while it waits it runs only its own items, never its caller's. SetThreadCount is not to
+// be called while a loop runs.
 
 #include <atomic>
 #include <cstdint>
@@ -75,10 +75,20 @@ void RunChunks(int64_t n, int chunks, RangeRef range, std::atomic<bool>* stop);
 // range(begin, end, -1) over subranges that cover [0, n) once, split by work stealing.
 void RunStealing(int64_t n, RangeRef range, std::atomic<bool>* stop);
 
-// The loop over a range's items, which stops at the next item once another range has thrown.
+// Items run between two looks at the stop flag. A look before every item made a loop of trivial
+// items several times slower (bench/parallel_bench.cc: BM_LoopTiny, BM_LoopReduction); one look
+// per 64 items costs next to nothing and still stops a loop long before its end.
+inline constexpr int64_t kItemsPerStopCheck = 64;
+
+// The loop over a range's items, which stops within kItemsPerStopCheck items once another range
+// has thrown.
 template <typename Item>
 void Items(int64_t begin, int64_t end, const std::atomic<bool>& stop, Item&& item) {
-  for (int64_t i = begin; i < end && !stop.load(std::memory_order_relaxed); ++i) item(i);
+  for (int64_t b = begin; b < end && !stop.load(std::memory_order_relaxed);
+       b += kItemsPerStopCheck) {
+    const int64_t e = end - b < kItemsPerStopCheck ? end : b + kItemsPerStopCheck;
+    for (int64_t i = b; i < e; ++i) item(i);
+  }
 }
 
 // range over the chunks of [0, n): on the calling thread when there is one chunk.

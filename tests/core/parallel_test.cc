@@ -66,7 +66,7 @@ void Spin() {
 }
 
 // A body that throws at item 0 of a loop of a million items (about a second of work on one
-// thread) stops the others at their next item: far fewer than n items run, and the call
+// thread) stops the others within 64 items: far fewer than n items run, and the call
 // rethrows that exception (its type, its message, its fields).
 template <typename Loop>
 void ExpectEarlyStop(Loop&& loop) {
