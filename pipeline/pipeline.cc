@@ -9,7 +9,6 @@
 
 #include "acquire/capture.h"
 #include "bench/report.h"
-#include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
@@ -150,12 +149,8 @@ void Build(Chain& chain, BuildResult* out) {
   out->compressed = r.compressed;
   out->compression_ratio = r.pca.total.Ratio();
   out->worst_block_error = r.pca.total.worst_block_error;
-  if (chain.rig.sim.IsDefined() && fs::exists(scan / layout::kSurfels)) {
-    auto world = sim::SimWorld::FromRig(chain.rig);
-    const CalibratedRig calibrated = LoadCalibratedRig(scan / layout::kCalibratedRig);
-    const sim::TruthComparison e = sim::CompareWithTruth(*world, calibrated);
-    out->hull_truth = sim::CompareScanHull(scan, *world, calibrated, e.est_from_true);
-  }
+  if (chain.rig.sim.IsDefined() && fs::exists(scan / layout::kSurfels))
+    out->hull_truth = sim::CompareScanWithTruth(scan).hull;
 }
 
 void Render(Chain& chain, RenderResult* out) {
