@@ -1,6 +1,7 @@
 // srf: the srfkit program. `srf <stage> [options]`, in the manner of colmap and git.
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 
 #include <fmt/format.h>
@@ -54,6 +55,9 @@ int Run(int argc, char** argv) {
     std::fprintf(stderr, "srf: run `srf --help` for usage\n");
     return 2;
   }
+  // The docs test (tests/docs/docs_commands.py) checks that a command line parses without
+  // running it: a capture or a build it shows cannot run there.
+  if (const char* only = std::getenv("SRF_PARSE_ONLY"); only != nullptr && *only == '1') return 0;
   srf::InitLogging(quiet ? -1 : verbose);
   srf::SetThreadCount(threads);
   for (const auto& c : commands)

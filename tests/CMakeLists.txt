@@ -148,3 +148,15 @@ add_test(NAME layering.tree
 add_test(NAME layering.fixture
   COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/layering/layering_test.py)
 set_tests_properties(layering.tree layering.fixture PROPERTIES LABELS unit)
+
+# The command lines of README.md and docs/*.md, run on the simulated rig or parsed
+# (tests/docs/docs_commands.py); the list of lines it ran is out/docs-commands.txt, which .ci/run
+# prints.
+add_test(NAME docs.commands
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/docs/docs_commands.py
+          --srf $<TARGET_FILE:srf> --root ${CMAKE_SOURCE_DIR}
+          --log ${CMAKE_BINARY_DIR}/docs-commands.txt)
+add_test(NAME docs.extractor
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/docs/docs_commands_test.py
+          $<TARGET_FILE:srf>)
+set_tests_properties(docs.commands docs.extractor PROPERTIES LABELS unit)
