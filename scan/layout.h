@@ -24,6 +24,7 @@ namespace srf::layout {
 // The scan's own files.
 inline constexpr char kManifest[] = "scan.json";     // stage records (scan/scan_folder.h)
 inline constexpr char kLock[] = ".lock";             // ScanLock's file
+inline constexpr char kDigestCache[] = ".digests.json";  // file digests by stat (digest_cache.h)
 inline constexpr char kRig[] = "rig.yaml";           // the rig file of the capture
 inline constexpr char kJournal[] = "journal.jsonl";  // the capture's journal
 

@@ -24,7 +24,8 @@ double SteadySeconds() {
 
 bool IsTemporary(const fs::path& p) {
   const std::string name = p.filename().string();
-  return name.find(".tmp.") != std::string::npos || name == layout::kLock;
+  return name.find(".tmp.") != std::string::npos || name == layout::kLock ||
+         name == layout::kDigestCache;
 }
 
 // Why a path recorded in scan.json does not name a place inside the scan folder, or "" when it
@@ -146,13 +147,21 @@ std::vector<std::string> ScanFolder::ListFiles(const std::string& relative) cons
   return out;
 }
 
+DigestCache& ScanFolder::Digests() const {
+  if (!digests_) digests_ = std::make_shared<DigestCache>(DigestCache::Load(root_));
+  return *digests_;
+}
+
 std::map<std::string, std::string> ScanFolder::Digest(const std::vector<std::string>& paths) const {
   std::map<std::string, std::string> d;
+  std::vector<std::string> files;
   for (const auto& rel : paths) {
-    const auto files = ListFiles(rel);
-    if (files.empty()) d[rel] = "missing";
-    for (const auto& f : files) d[f] = Sha256File(root_ / f);
+    auto under = ListFiles(rel);
+    if (under.empty()) d[rel] = "missing";
+    files.insert(files.end(), under.begin(), under.end());
   }
+  const std::vector<std::string> digests = Digests().Digest(root_, files);
+  for (size_t i = 0; i < files.size(); ++i) d[files[i]] = digests[i];
   return d;
 }
 
@@ -183,10 +192,15 @@ bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
   if (same_tool &&
       last->value("tool_version", "") != fmt::format("{} ({})", kVersion, kGitRevision))
     return false;
+  std::vector<std::string> files, recorded;
   for (const auto& [rel, digest] : (*last)["outputs"].items()) {
-    const fs::path p = root_ / rel;
-    if (!fs::is_regular_file(p) || Sha256File(p) != digest.get<std::string>()) return false;
+    files.push_back(rel);
+    recorded.push_back(digest.get<std::string>());
   }
+  const std::vector<std::string> now = Digests().Digest(root_, files);
+  Digests().Save(root_);
+  for (size_t i = 0; i < files.size(); ++i)
+    if (now[i] == "missing" || now[i] != recorded[i]) return false;
   return true;
 }
 
@@ -214,6 +228,7 @@ void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outp
 
 void ScanFolder::Save() const {
   WriteFileAtomic(root_ / layout::kManifest, manifest_.dump(2) + "\n");
+  if (digests_) digests_->Save(root_);
 }
 
 ScanLock::ScanLock(const fs::path& root) {

@@ -12,14 +12,19 @@
 // scan.json holds the format version, the tool version and one record per stage (its effective
 // options, the SHA-256 of each input and output file, status, start time and duration). Inputs and
 // outputs are paths relative to the scan folder; a folder stands for every file below it.
+// BeginStage, IsUpToDate and FinishStage take a file's digest from the scan's digest cache while
+// its stat is unchanged (scan/digest_cache.h), so an up-to-date stage reads no image again;
+// `srf verify` reads every file.
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "core/fs.h"
+#include "scan/digest_cache.h"
 
 namespace srf {
 
@@ -64,15 +69,19 @@ class ScanFolder {
   const nlohmann::json* LastRecord(const std::string& stage) const;
 
   // Every regular file under relative (a file or a folder), relative to the root, sorted;
-  // skips temporaries (*.tmp.*) and the lock.
+  // skips temporaries (*.tmp.*), the lock and the digest cache.
   std::vector<std::string> ListFiles(const std::string& relative) const;
 
  private:
   explicit ScanFolder(fs::path root) : root_(std::move(root)) {}
   std::map<std::string, std::string> Digest(const std::vector<std::string>& paths) const;
+  DigestCache& Digests() const;
   void Save() const;
   fs::path root_;
   nlohmann::json manifest_;
+  // Loaded at the first digest; shared by copies of this object, saved with scan.json and after
+  // IsUpToDate.
+  mutable std::shared_ptr<DigestCache> digests_;
 };
 
 // An exclusive lock on a scan (flock on SCAN/.lock), held for the object's lifetime. A second

@@ -9,6 +9,7 @@ namespace {
 TEST(Layout, PathsAreTheDocumentedOnes) {
   EXPECT_STREQ(kManifest, "scan.json");
   EXPECT_STREQ(kLock, ".lock");
+  EXPECT_STREQ(kDigestCache, ".digests.json");
   EXPECT_STREQ(kRig, "rig.yaml");
   EXPECT_STREQ(kJournal, "journal.jsonl");
   EXPECT_EQ(Response("cam0"), "response/cam0.json");

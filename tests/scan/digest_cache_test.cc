@@ -1,0 +1,138 @@
+#include "scan/digest_cache.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "scan/layout.h"
+#include "scan/scan_folder.h"
+
+namespace srf {
+namespace {
+
+class DigestCacheTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / fmt::format("srf_digest_cache_test_{}", ::getpid());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "hdr");
+    for (int i = 0; i < 5; ++i) {
+      files_.push_back(fmt::format("hdr/f{}.exr", i));
+      WriteFileAtomic(dir_ / files_.back(), std::string(1000 + i, static_cast<char>('a' + i)));
+    }
+    // A digest is remembered only when the file's ctime is older than the read's start (the
+    // kernel stamps files with a clock of a few ms per tick): let a few ticks pass.
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Overwrites one byte in place and puts the modification time back as it was, as a tool that
+  // preserves times would: only the ctime tells.
+  void FlipByteKeepingMtime(const std::string& rel) {
+    const fs::path p = dir_ / rel;
+    struct stat before {};
+    ASSERT_EQ(::stat(p.c_str(), &before), 0);
+    const int fd = ::open(p.c_str(), O_WRONLY);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::pwrite(fd, "Z", 1, 10), 1);
+    ::close(fd);
+    const timespec times[2] = {before.st_atim, before.st_mtim};
+    ASSERT_EQ(::utimensat(AT_FDCWD, p.c_str(), times, 0), 0);
+    struct stat after {};
+    ASSERT_EQ(::stat(p.c_str(), &after), 0);
+    ASSERT_EQ(after.st_mtim.tv_nsec, before.st_mtim.tv_nsec);
+    ASSERT_EQ(after.st_size, before.st_size);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+
+  fs::path dir_;
+  std::vector<std::string> files_;
+};
+
+TEST_F(DigestCacheTest, ReadsOnceThenReusesAcrossSaveAndLoad) {
+  DigestCache cache = DigestCache::Load(dir_);
+  const auto first = cache.Digest(dir_, files_);
+  EXPECT_EQ(cache.read_last(), 5);
+  EXPECT_EQ(cache.reused_last(), 0);
+  for (size_t i = 0; i < files_.size(); ++i) EXPECT_EQ(first[i], Sha256File(dir_ / files_[i]));
+  EXPECT_EQ(cache.Digest(dir_, files_), first);
+  EXPECT_EQ(cache.read_last(), 0);
+  EXPECT_EQ(cache.reused_last(), 5);
+
+  cache.Save(dir_);
+  ASSERT_TRUE(fs::exists(dir_ / layout::kDigestCache));
+  DigestCache loaded = DigestCache::Load(dir_);
+  EXPECT_EQ(loaded.Digest(dir_, files_), first);
+  EXPECT_EQ(loaded.read_last(), 0);
+}
+
+TEST_F(DigestCacheTest, AFlippedByteIsReadAgainEvenWithTheMtimePutBack) {
+  DigestCache cache = DigestCache::Load(dir_);
+  const auto first = cache.Digest(dir_, files_);
+  FlipByteKeepingMtime(files_[2]);
+  const auto second = cache.Digest(dir_, files_);
+  EXPECT_EQ(cache.read_last(), 1);
+  EXPECT_NE(second[2], first[2]);
+  EXPECT_EQ(second[2], Sha256File(dir_ / files_[2]));
+  EXPECT_EQ(second[0], first[0]);
+}
+
+TEST_F(DigestCacheTest, AReplacedOrRemovedFileIsNotTakenFromTheCache) {
+  DigestCache cache = DigestCache::Load(dir_);
+  const auto first = cache.Digest(dir_, files_);
+  // Same size, new content through a rename (a new inode).
+  WriteFileAtomic(dir_ / files_[1], std::string(1001, 'q'));
+  fs::remove(dir_ / files_[3]);
+  const auto second = cache.Digest(dir_, files_);
+  EXPECT_EQ(second[1], Sha256File(dir_ / files_[1]));
+  EXPECT_NE(second[1], first[1]);
+  EXPECT_EQ(second[3], "missing");
+}
+
+TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
+  for (const std::string& bad : std::vector<std::string>{
+           "not json", "{\"format\": \"srfkit-digests\", \"format_version\": 1}",
+           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
+           "{\"hdr/f0.exr\": [\"abc\", 1, 2, 3, 4, 5]}}",
+           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
+           "{\"hdr/f0.exr\": [\"" +
+               std::string(64, 'a') + "\", \"x\", 2, 3, 4, 5]}}"}) {
+    WriteFileAtomic(dir_ / layout::kDigestCache, bad);
+    DigestCache cache = DigestCache::Load(dir_);
+    const auto d = cache.Digest(dir_, files_);
+    EXPECT_EQ(cache.read_last(), 5) << bad;
+    EXPECT_EQ(d[0], Sha256File(dir_ / files_[0])) << bad;
+  }
+}
+
+// Through the scan folder: a stage whose input changed in place (mtime put back) is stale, and an
+// up-to-date check leaves the cache behind, outside every record and listing.
+TEST_F(DigestCacheTest, AStageSeesAnInputChangedInPlace) {
+  fs::remove_all(dir_);
+  ScanFolder scan = ScanFolder::Create(dir_);
+  for (const auto& f : files_) WriteFileAtomic(scan.Path(f), std::string(2000, 'x'));
+  WriteFileAtomic(scan.Path("srf/out.bin"), "out");
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  StageRecord r = scan.BeginStage("build", {}, {"hdr"});
+  scan.FinishStage(r, {"srf"});
+  ScanFolder again = ScanFolder::Open(dir_);
+  EXPECT_TRUE(again.IsUpToDate(again.BeginStage("build", {}, {"hdr"})));
+  ASSERT_TRUE(fs::exists(dir_ / layout::kDigestCache));
+  DigestCache remembered = DigestCache::Load(dir_);
+  remembered.Digest(dir_, files_);
+  EXPECT_EQ(remembered.read_last(), 0);
+  EXPECT_EQ(scan.ListFiles(".").size(), files_.size() + 2);  // the files, out.bin, scan.json
+
+  FlipByteKeepingMtime(files_[4]);
+  ScanFolder changed = ScanFolder::Open(dir_);
+  EXPECT_FALSE(changed.IsUpToDate(changed.BeginStage("build", {}, {"hdr"})));
+}
+
+}  // namespace
+}  // namespace srf
