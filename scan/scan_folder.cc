@@ -28,19 +28,36 @@ bool IsTemporary(const fs::path& p) {
          name == layout::kDigestCache;
 }
 
+// The folders of a scan with their symbolic links resolved, each resolved once: a scan's
+// thousands of recorded files sit in a few dozen folders.
+using ResolvedFolders = std::map<fs::path, fs::path>;
+
 // Why a path recorded in scan.json does not name a place inside the scan folder, or "" when it
 // does: it must be relative, must not climb out with "..", and must not lead out through a
 // symbolic link (the stages and `srf verify` open these paths, and open follows links).
-std::string OutsideTheScan(const fs::path& canonical_root, const std::string& entry) {
+std::string OutsideTheScan(const fs::path& canonical_root, const std::string& entry,
+                           ResolvedFolders* folders) {
   if (entry.empty()) return "an empty path";
   const fs::path p(entry);
   if (p.has_root_path()) return "an absolute path";
   const fs::path normal = p.lexically_normal();
   if (!normal.empty() && *normal.begin() == "..") return "a path that leaves it through \"..\"";
   std::error_code ec;
-  const fs::path resolved = fs::weakly_canonical(canonical_root / normal, ec);
-  if (ec) return "";  // nothing on disk to follow (a missing file is a verify finding)
-  const fs::path rel = resolved.lexically_relative(canonical_root);
+  // weakly_canonical(root / normal), with the folder's resolution shared by its files: the file
+  // itself is resolved only where it is a link.
+  const fs::path parent = normal.parent_path();
+  auto it = folders->find(parent);
+  if (it == folders->end()) {
+    const fs::path folder = fs::weakly_canonical(canonical_root / parent, ec);
+    if (ec) return "";  // nothing on disk to follow (a missing file is a verify finding)
+    it = folders->emplace(parent, folder).first;
+  }
+  fs::path resolved = it->second / normal.filename();
+  if (fs::is_symlink(fs::symlink_status(resolved, ec))) {
+    resolved = fs::weakly_canonical(resolved, ec);
+    if (ec) return "";
+  }
+  const fs::path rel = resolved.lexically_normal().lexically_relative(canonical_root);
   if (rel.empty() || *rel.begin() == "..")
     return fmt::format("a path whose symbolic link leads to {}", resolved.string());
   return "";
@@ -49,7 +66,7 @@ std::string OutsideTheScan(const fs::path& canonical_root, const std::string& en
 // A stage record's inputs and outputs: relative path -> SHA-256 (or "missing"), every path
 // inside the scan folder.
 void CheckRecordFiles(const fs::path& mf, const fs::path& canonical_root,
-                      const nlohmann::json& record) {
+                      const nlohmann::json& record, ResolvedFolders* folders) {
   const std::string stage = record["stage"].get<std::string>();
   for (const char* key : {"inputs", "outputs"}) {
     if (!record.contains(key)) continue;
@@ -61,7 +78,7 @@ void CheckRecordFiles(const fs::path& mf, const fs::path& canonical_root,
       if (!digest.is_string())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
                          "expected a SHA-256 as a string");
-      const std::string why = OutsideTheScan(canonical_root, entry);
+      const std::string why = OutsideTheScan(canonical_root, entry, folders);
       if (!why.empty())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
                          fmt::format("malformed manifest: expected a path inside the scan folder, "
@@ -128,7 +145,8 @@ ScanFolder ScanFolder::Open(const fs::path& root) {
   std::error_code ec;
   fs::path canonical_root = fs::canonical(root, ec);
   if (ec) canonical_root = fs::absolute(root).lexically_normal();
-  for (const auto& r : m["stages"]) CheckRecordFiles(mf, canonical_root, r);
+  ResolvedFolders folders;
+  for (const auto& r : m["stages"]) CheckRecordFiles(mf, canonical_root, r, &folders);
   return s;
 }
 
@@ -139,8 +157,12 @@ std::vector<std::string> ScanFolder::ListFiles(const std::string& relative) cons
     out.push_back(relative);
   } else if (fs::is_directory(p)) {
     for (const auto& e : fs::recursive_directory_iterator(p)) {
+      // The iterator's paths extend p lexically: no need to resolve them (fs::relative reads
+      // every link of every component).
       if (e.is_regular_file() && !IsTemporary(e.path()))
-        out.push_back(fs::relative(e.path(), root_).generic_string());
+        out.push_back((fs::path(relative) / e.path().lexically_relative(p))
+                          .lexically_normal()
+                          .generic_string());
     }
   }
   std::sort(out.begin(), out.end());
