@@ -28,6 +28,12 @@ target_link_libraries(srf_sha256_bench PRIVATE srf_core srf_scan)
 add_executable(srf_acquire_bench acquire_bench.cc)
 target_link_libraries(srf_acquire_bench PRIVATE srf_acquire opencv_photo benchmark::benchmark benchmark::benchmark_main)
 
+# OpenEXR's lossless compressions on captured images: size against encoding time, 1 and 2 threads.
+# Run: out/bench/srf_exr_bench --out exr-bench.json
+add_executable(srf_exr_bench exr_bench.cc)
+target_link_libraries(srf_exr_bench PRIVATE srf_sim srf_core)
+target_compile_definitions(srf_exr_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
 # The renderer's kernels at the doll's scale. Run: out/bench/srf_render_bench
 add_executable(srf_render_bench render_bench.cc)
 target_link_libraries(srf_render_bench PRIVATE srf_render benchmark::benchmark benchmark::benchmark_main)
