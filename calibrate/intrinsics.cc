@@ -250,6 +250,7 @@ IntrinsicsResult CalibrateIntrinsicsFromFolder(const std::string& folder, const 
     progress.Advance();
   });
   progress.Finish();
+  LogDetections(detections);
   // The image size is the most common size; others cannot share intrinsics.
   cv::Size size = sizes[0];
   int best = 0;
@@ -302,8 +303,7 @@ std::string IntrinsicsToJson(const IntrinsicsResult& r) {
 
 CameraIntrinsics LoadCameraJson(const fs::path& path) {
   const std::string file = path.string();
-  if (!fs::exists(path))
-    throw InputError(file, "", "a camera.json (srf calibrate intrinsics --out writes one)");
+  RequireFile(path, "a camera.json, as srf calibrate intrinsics --out writes");
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(ReadFile(path));

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/log.h"
 
 namespace srf::calibrate {
 namespace {
@@ -166,6 +167,14 @@ cv::Mat DrawCharucoBoard(const PatternSpec& spec, int pixels_per_square) {
   Board(spec)->draw(cv::Size(spec.cols * pixels_per_square, spec.rows * pixels_per_square), img, 0,
                     1);
   return img;
+}
+
+void LogDetections(const std::vector<Detection>& detections) {
+  for (const Detection& d : detections)
+    if (d.ok)
+      spdlog::debug("detect: {}: {} corners", d.image, d.corners.size());
+    else
+      spdlog::debug("detect: {}: rejected: {}", d.image, d.reason);
 }
 
 }  // namespace srf::calibrate

@@ -38,6 +38,9 @@ struct Detection {
   std::vector<int> ids;  // corner id of each corner (TargetPoints)
 };
 
+// One debug line per image (-v): its corners, or why it was rejected.
+void LogDetections(const std::vector<Detection>& detections);
+
 // Detects the pattern in an 8-bit gray or BGR image.
 Detection DetectPattern(const cv::Mat& image, const PatternSpec& spec, const std::string& label);
 

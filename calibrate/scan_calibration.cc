@@ -11,6 +11,7 @@
 #include "calibrate/colmap.h"
 #include "calibrate/intrinsics.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/parallel.h"
@@ -205,6 +206,7 @@ PatternSpec TargetPattern(const Rig& rig, const std::string& rig_file) {
 std::string LoadIntrinsicsDir(const std::string& dir, Rig* rig) {
   std::string digests;
   if (dir.empty()) return digests;
+  RequireFolder(dir, "--intrinsics-dir: a folder with a <camera id>.json per camera");
   for (auto& cam : rig->cameras) {
     const fs::path p = fs::path(dir) / (cam.id + ".json");
     const CameraIntrinsics k = LoadCameraJson(p);
@@ -259,6 +261,7 @@ std::vector<RigObservation> DetectTargets(const ScanFolder& scan, const Rig& rig
     });
     progress.Finish();
   }
+  LogDetections(det);
   std::vector<RigObservation> obs;
   for (size_t i = 0; i < det.size(); ++i) {
     ++out->images;
@@ -539,11 +542,12 @@ ScanCalibrationResult CalibrateScan(const fs::path& root, const ScanCalibrationO
   ScanLock lock(root);
   Rig rig = LoadRig(scan.Path(layout::kRig));
   const PatternSpec spec = TargetPattern(rig, scan.Path(layout::kRig).string());
+  // The flag's folder before the scan's captures: a mistyped --intrinsics-dir is named first.
+  const std::string intrinsics_digest = LoadIntrinsicsDir(o.intrinsics_dir, &rig);
   if (!fs::is_directory(scan.Path(layout::kTargetImages)))
     throw InputError(scan.Path(layout::kTargetImages).string(), layout::kTargetImages,
                      "the target captures (srf acquire captures them)");
   std::vector<std::string> inputs = {layout::kRig, layout::kTargetImages};
-  const std::string intrinsics_digest = LoadIntrinsicsDir(o.intrinsics_dir, &rig);
   const bool have_sphere = rig.mirror_sphere && fs::is_directory(scan.Path(layout::kSphereImages));
   if (have_sphere) inputs.emplace_back(layout::kSphereImages);
   nlohmann::json opts = OptionsToJson(o);

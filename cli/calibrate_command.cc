@@ -135,7 +135,6 @@ std::vector<Registered> RegisterCalibrate(CLI::App* parent) {
                       "rig when there is none and then written as calib/rig.json when every view "
                       "registers and agrees (--colmap-max-median-mm); it writes "
                       "calib/colmap_report.json and calib/colmap_sfm/")
-      ->check(CLI::IsMember(Names<calibrate::CalibrationMethod>()))
       ->capture_default_str();
   AddOptionFlags(cal, scan_args->defaults, &scan_args->flags);
   AddOptionFlags(cal, scan_args->colmap_defaults, &scan_args->colmap_flags);

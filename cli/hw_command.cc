@@ -1,11 +1,13 @@
 // srf hw list: what each device back end can find.
-// srf hw check --rig R: open every device of a rig, exercise it, print a pass/fail table.
+// srf hw check RIG (or --rig RIG): open every device of a rig, exercise it, print a pass/fail
+// table.
 
 #include <algorithm>
 
 #include <fmt/format.h>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/rig.h"
 #include "hw/clock.h"
 #include "hw/devices.h"
@@ -74,11 +76,10 @@ std::vector<Registered> RegisterHw(CLI::App* parent) {
   CLI::App* list = hw->add_subcommand("list", "Show the devices each back end can find");
   CLI::App* check = hw->add_subcommand(
       "check", "Open every device of a rig, move, blink and grab once, and print what passed");
-  auto path = std::make_shared<std::string>();
+  const auto path = AddRigArgument(check, /*required=*/true);
   auto move_deg = std::make_shared<double>(2.0);
-  check->add_option("--rig", *path, "rig file")->required();
   check->add_option("--move-deg", *move_deg, "how far each axis moves and back")
-      ->check(CLI::Range(0.01, 90.0));
+      ->check(NumberBetween(0.01, 90.0));
   return {{hw, nullptr}, {list, [] { return HwList(); }}, {check, [path, move_deg] {
                                                              return HwCheck(*path, *move_deg);
                                                            }}};

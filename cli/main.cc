@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/parallel.h"
@@ -24,11 +25,16 @@ int Run(int argc, char** argv) {
   int threads = 0;
   bool quiet = false;
   int verbose = 0;
+  // Global flags: taken anywhere on the line, before or after the command (fallthrough passes a
+  // flag a subcommand does not know to its parent), with one meaning in every command.
   app.add_option("--threads", threads, "worker threads (0: all cores)")
-      ->check(CLI::NonNegativeNumber);
-  app.add_flag("-q,--quiet", quiet, "errors only, no progress");
-  app.add_flag("-v,--verbose", verbose, "more detail (repeat for trace)");
+      ->check(srf::cli::IntegerAtLeast(0));
+  app.add_flag("-q,--quiet", quiet,
+               "errors only: nothing else on stdout or stderr (no summaries, tables, progress, "
+               "warnings or outside programs' output)");
+  app.add_flag("-v,--verbose", verbose, "the stages' detail lines too (-vv: trace)");
   app.require_subcommand(1);
+  app.fallthrough();
 
   std::vector<srf::cli::Registered> commands;
   // In the order a user meets them: the whole chain, the rig, the stages, then the tools.
@@ -50,10 +56,9 @@ int Run(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "srf: %s\n", e.what());
-    std::fprintf(stderr, "srf: run `srf --help` for usage\n");
-    return 2;
+    return srf::cli::ReportUsageError(app, e);
   }
+  if (quiet) srf::SilenceAllButErrors();
   srf::InitLogging(quiet ? -1 : verbose);
   srf::SetThreadCount(threads);
   for (const auto& c : commands)
@@ -64,7 +69,7 @@ int Run(int argc, char** argv) {
         if (d.app != c.app && d.app->parsed() && d.app->get_parent() == c.app) child_parsed = true;
       if (!child_parsed) return c.action();
     }
-  std::fprintf(stderr, "srf: choose a command; run `srf --help`\n");
+  std::fprintf(srf::ErrorFile(), "srf: choose a command; run `srf --help`\n");
   return 2;
 }
 
@@ -74,10 +79,10 @@ int main(int argc, char** argv) {
   try {
     return Run(argc, argv);
   } catch (const srf::Error& e) {
-    std::fprintf(stderr, "srf: error: %s\n", e.what());
+    std::fprintf(srf::ErrorFile(), "srf: error: %s\n", e.what());
     return e.ExitCode();
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "srf: error: %s\n", e.what());
+    std::fprintf(srf::ErrorFile(), "srf: error: %s\n", e.what());
     return 1;
   }
 }

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/options.h"
@@ -82,7 +83,7 @@ int Render(RenderCommandArgs& a) {
       EnumFromName<render::RenderPreset>(a.preset, "<flags>", "--preset"), &options);
   if (!a.config.empty()) OptionsFromYaml(YamlMap::LoadFile(a.config), a.config, "", &options);
   ApplyOptionFlags(a.flags, &options);
-  if (std::string m = options.Check(); !m.empty()) throw InputError("<flags>", "", m);
+  CheckOptions(options, "<flags>");
   if (a.job.out_dir.empty()) return RenderStage(a, options);
   if (a.force || a.no_video)
     throw InputError("<flags>", a.force ? "--force" : "--no-video",
@@ -136,7 +137,7 @@ std::vector<Registered> RegisterRender(CLI::App* parent) {
                 "render nothing: check every frame is in --out (naming the missing shards of "
                 "--shard 0/N), gather render.json and encode --video");
   cmd->add_option("--frame", a->still, "render one still at this time in seconds")
-      ->check(CLI::NonNegativeNumber);
+      ->check(NumberAtLeast(0));
   cmd->add_option("--preset", a->preset,
                   fmt::format("{} (default: balanced): k, batch and filters",
                               NameList<render::RenderPreset>()));

@@ -1,9 +1,10 @@
-// srf rig show --rig R: load and check a rig file, print what it describes.
+// srf rig show RIG (or --rig RIG): load and check a rig file, print what it describes.
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/rig.h"
 
 namespace srf::cli {
@@ -44,8 +45,7 @@ std::vector<Registered> RegisterRig(CLI::App* parent) {
   rig->require_subcommand(1);
   CLI::App* show =
       rig->add_subcommand("show", "Check a rig file and print its devices and geometry");
-  auto path = std::make_shared<std::string>();
-  show->add_option("--rig", *path, "rig file")->required();
+  const auto path = AddRigArgument(show, /*required=*/true);
   return {{rig, nullptr}, {show, [path] { return RigShow(*path); }}};
 }
 

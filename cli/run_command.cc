@@ -1,4 +1,4 @@
-// srf run --rig R --out SCAN [--anim A]: acquire, calibrate, build and render in order
+// srf run RIG --out SCAN [--anim A] (or --rig RIG): acquire, calibrate, build and render in order
 // (pipeline/pipeline.h: each stage skipped when up to date, a stage that ran makes the later ones
 // run, a capture resumed from its journal and never repeated into a finished scan). Ends with a
 // table of the stages and, when render was asked for, the paths of the MP4, a contact sheet of
@@ -11,8 +11,10 @@
 #include <fmt/ranges.h>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/enum_names.h"
 #include "core/error.h"
+#include "core/log.h"
 #include "core/options.h"
 #include "pipeline/pipeline.h"
 
@@ -23,7 +25,8 @@ using pipeline::Stage;
 using pipeline::StageStatus;
 
 struct RunArgs {
-  std::string rig, out, anim, from = "acquire", to = "render", config;
+  std::shared_ptr<std::string> rig;
+  std::string out, anim, from = "acquire", to = "render", config;
   std::vector<std::string> force, set;
   double sim_speed = 20;
   double exposure = std::nan("");  // PNG tone mapping in stops; NaN: from the scan's images
@@ -113,7 +116,7 @@ void PrintTable(const pipeline::PipelineReport& r) {
 
 int Run(const RunArgs& a) {
   pipeline::PipelineOptions o;
-  o.rig = a.rig;
+  o.rig = *a.rig;
   o.animation = a.anim;
   o.from = EnumFromName<Stage>(a.from, "<flags>", "--from");
   o.to = EnumFromName<Stage>(a.to, "<flags>", "--to");
@@ -125,7 +128,7 @@ int Run(const RunArgs& a) {
   CheckOptions(o, "<flags>");
   const pipeline::PipelineReport r = pipeline::RunPipeline(a.out, o);
   if (r.Interrupted()) {
-    fmt::print(stderr, "srf: interrupted; run the same `srf run` again to resume\n");
+    fmt::print(ErrorFile(), "srf: interrupted; run the same `srf run` again to resume\n");
     return 130;
   }
   PrintTable(r);
@@ -140,7 +143,7 @@ std::vector<Registered> RegisterRun(CLI::App* parent) {
       "The whole chain: acquire, calibrate, build and render, skipping every stage that is up "
       "to date");
   auto a = std::make_shared<RunArgs>();
-  app->add_option("--rig", a->rig, "rig file (rig.yaml)")->required();
+  a->rig = AddRigArgument(app, /*required=*/true);
   app->add_option("--out", a->out, "the scan folder (created, resumed or brought up to date)")
       ->required();
   app->add_option("--anim", a->anim, "animation to render (configs/anims/*.yaml)");

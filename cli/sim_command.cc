@@ -1,4 +1,4 @@
-// srf sim render --rig R --view C:T --lamp J --out F.exr: the simulator's truth for one view
+// srf sim render RIG --view C:T --lamp J --out F.exr: the simulator's truth for one view
 // (camera C, table step T) under one lamp direction J (arm position x lamps + lamp), as linear
 // radiance in a float EXR.
 
@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/command.h"
+#include "cli/usage.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
 #include "core/fs.h"
@@ -25,7 +26,8 @@ namespace srf::cli {
 namespace {
 
 struct RenderArgs {
-  std::string rig, scene, view, lamp = "none", out, alpha, warp;
+  std::shared_ptr<std::string> rig;
+  std::string scene, view, lamp = "none", out, alpha, warp;
   bool backlight = false;
   int spp = 0;
   double time = 0;
@@ -56,9 +58,9 @@ void ParseView(const Rig& rig, const std::string& s, int* camera, int* step) {
 }
 
 int SimRender(const RenderArgs& a) {
-  const Rig rig = LoadRig(a.rig);
+  const Rig rig = LoadRig(*a.rig);
   if (!rig.sim.IsDefined())
-    throw InputError(a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
+    throw InputError(*a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
   int camera = 0, step = 0;
   ParseView(rig, a.view, &camera, &step);
   int lamp = -1;
@@ -100,21 +102,22 @@ int SimRender(const RenderArgs& a) {
 }
 
 struct ScanArgs {
-  std::string rig, scene, out;
+  std::shared_ptr<std::string> rig;
+  std::string scene, out;
   bool no_hdr = false, no_backgrounds = false, no_calibration = false;
 };
 
 int SimScan(const ScanArgs& a) {
-  const Rig rig = LoadRig(a.rig);
+  const Rig rig = LoadRig(*a.rig);
   if (!rig.sim.IsDefined())
-    throw InputError(a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
+    throw InputError(*a.rig, "sim", "not a simulated rig (rig.backend: sim with a sim section)");
   auto world = sim::SimWorld::FromRig(rig, a.scene);
   sim::TruthScanOptions options;
   options.hdr = !a.no_hdr;
   options.backgrounds = !a.no_backgrounds;
   options.calibration = !a.no_calibration;
   const auto t0 = std::chrono::steady_clock::now();
-  sim::WriteTruthScan(*world, ReadFile(a.rig), a.out, options);
+  sim::WriteTruthScan(*world, ReadFile(*a.rig), a.out, options);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fmt::print("wrote the truth scan of {} ({} views, {} lamp directions) to {} in {:.1f} s\n",
              world->scene().name, rig.NumViews(), rig.NumLampDirections(), a.out, s);
@@ -162,7 +165,7 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   CLI::App* render = sim->add_subcommand(
       "render", "Render the true linear radiance of one view under one lamp direction");
   auto a = std::make_shared<RenderArgs>();
-  render->add_option("--rig", a->rig, "simulated rig file")->required();
+  a->rig = AddRigArgument(render, /*required=*/true, "simulated rig file");
   render->add_option("--scene", a->scene, "scene name or file (default: the rig's sim.scene)");
   render->add_option("--view", a->view, "CAMERA:STEP (camera index or id, table step)")->required();
   render->add_option("--lamp", a->lamp,
@@ -176,13 +179,13 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   render->add_option("--time", a->time,
                      "time at which the warp stack's keys are evaluated (default 0)");
   render->add_option("--spp", a->spp, "samples per pixel (default: the rig's)")
-      ->check(CLI::Range(1, 1024));
+      ->check(IntegerBetween(1, 1024));
   CLI::App* scan = sim->add_subcommand(
       "scan",
       "Write a scan folder from the truth (hdr/, background/, calib/rig.json, truth/masks/) "
       "without devices or sensor, for the stages after acquisition");
   auto b = std::make_shared<ScanArgs>();
-  scan->add_option("--rig", b->rig, "simulated rig file")->required();
+  b->rig = AddRigArgument(scan, /*required=*/true, "simulated rig file");
   scan->add_option("--scene", b->scene, "scene name or file (default: the rig's sim.scene)");
   scan->add_option("--out", b->out, "the scan folder to create (absent or empty)")->required();
   scan->add_flag("--no-hdr", b->no_hdr, "leave out the object's images");
@@ -195,7 +198,7 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   auto c = std::make_shared<CompareArgs>();
   compare->add_option("scan", c->scan, "the scan folder")->required();
   compare->add_option("--stride", c->stride, "test every N-th true surface sample (default 4)")
-      ->check(CLI::Range(1, 1024));
+      ->check(IntegerBetween(1, 1024));
   return {{sim, nullptr},
           {render, [a] { return SimRender(*a); }},
           {scan, [b] { return SimScan(*b); }},

@@ -1,6 +1,7 @@
 add_library(srf_core
-  camera.cc error.cc fs.cc geometry.cc image.cc log.cc options.h parallel.cc ply.cc process.cc
-  progress.cc rig.cc shard.cc slurm.cc shading_frame.cc surfels.cc calibrated_rig.cc warp.cc yaml_map.cc)
+  camera.cc error.cc fs.cc geometry.cc image.cc log.cc nearest.cc options.h parallel.cc ply.cc
+  process.cc progress.cc rig.cc shard.cc slurm.cc shading_frame.cc surfels.cc calibrated_rig.cc
+  warp.cc yaml_map.cc)
 add_dependencies(srf_core srf_version_header)
 target_link_libraries(srf_core PUBLIC
   Eigen3::Eigen opencv_core opencv_imgcodecs OpenEXR::OpenEXR fmt::fmt spdlog::spdlog

@@ -7,12 +7,16 @@
 
 #include <fmt/format.h>
 
+namespace srf {
+FILE* ErrorFile();  // core/log.h: stderr, or the one kept aside under --quiet
+}  // namespace srf
+
 namespace srf::internal {
 [[noreturn]] inline void CheckFailed(const char* file, int line, const char* cond,
                                      const std::string& msg) {
-  std::fprintf(stderr, "srf: internal error at %s:%d: CHECK(%s) failed%s%s\n", file, line, cond,
-               msg.empty() ? "" : ": ", msg.c_str());
-  std::fflush(stderr);
+  std::fprintf(ErrorFile(), "srf: internal error at %s:%d: CHECK(%s) failed%s%s\n", file, line,
+               cond, msg.empty() ? "" : ": ", msg.c_str());
+  std::fflush(ErrorFile());
   std::abort();
 }
 }  // namespace srf::internal

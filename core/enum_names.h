@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/nearest.h"
 
 namespace srf {
 
@@ -93,14 +94,17 @@ std::string NameHelp() {
   return internal::JoinNames<E>(true, ", ", " or ");
 }
 
-// The value named `text`; InputError(file, field, "expected a, b or c, got ...") otherwise.
+// The value named `text`; InputError(file, field, "expected a, b or c, got ...") otherwise, with
+// the nearest name when `text` looks like a typo of one.
 template <NamedEnum E>
 E EnumFromName(std::string_view text, const std::string& file, const std::string& field,
                int line = 0) {
   E value{};
   if (!ParseName(text, &value))
     throw InputError(file, field,
-                     "expected " + NameList<E>() + ", got \"" + std::string(text) + "\"", line);
+                     "expected " + NameList<E>() + ", got \"" + std::string(text) + "\"" +
+                         DidYouMean(text, Names<E>(), true),
+                     line);
   return value;
 }
 

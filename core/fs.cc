@@ -99,7 +99,26 @@ void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
   out.Commit();
 }
 
+void RequireFile(const fs::path& path, const std::string& what) {
+  std::error_code ec;
+  const fs::file_status s = fs::status(path, ec);
+  if (!fs::exists(s))
+    throw InputError(path.string(), "", fmt::format("no such file (expected {})", what));
+  if (fs::is_directory(s))
+    throw InputError(path.string(), "", fmt::format("a folder, not a file (expected {})", what));
+}
+
+void RequireFolder(const fs::path& path, const std::string& what) {
+  std::error_code ec;
+  const fs::file_status s = fs::status(path, ec);
+  if (!fs::exists(s))
+    throw InputError(path.string(), "", fmt::format("no such folder (expected {})", what));
+  if (!fs::is_directory(s))
+    throw InputError(path.string(), "", fmt::format("a file, not a folder (expected {})", what));
+}
+
 std::string ReadFile(const fs::path& path) {
+  if (!fs::exists(path)) throw InputError(path.string(), "", "no such file");
   std::ifstream in(path, std::ios::binary);
   if (!in)
     throw InputError(path.string(), "", "cannot open the file (does it exist, is it readable?)");

@@ -45,6 +45,12 @@ void WriteFileAtomic(const fs::path& path, std::string_view bytes);
 // Reads a whole file; throws InputError naming the path when it is missing or unreadable.
 std::string ReadFile(const fs::path& path);
 
+// The one answer to a file or folder the user named that is not there: InputError(path, "", "no
+// such file (expected <what>)"), or "a folder, not a file" and the reverse; what: "an animation
+// file, configs/anims/*.yaml".
+void RequireFile(const fs::path& path, const std::string& what);
+void RequireFolder(const fs::path& path, const std::string& what);
+
 // SHA-256 (FIPS 180-4) of bytes or of a file's contents, as lowercase hex. Computed by OpenSSL
 // (EVP_sha256), which uses the CPU's SHA extensions where it has them.
 std::string Sha256Hex(std::string_view bytes);

@@ -41,12 +41,12 @@ inline std::string FlagName(const std::string& key) {
   return "--" + f;
 }
 
-// Parses the text of option `key`'s flag into a field, with the same checks as a YAML scalar. An
-// enum's error names the key, as a config file's does; others name the flag.
+// Parses the text of option `key`'s flag into a field, with the same checks as a YAML scalar; the
+// error names the flag as the user typed it (--lamp-model, not lamp_model).
 template <typename T>
 void ParseFlagValue(const std::string& key, const std::string& text, T* out) {
   if constexpr (NamedEnum<T>) {
-    *out = EnumFromName<T>(text, "<command line>", key);
+    *out = EnumFromName<T>(text, "<command line>", FlagName(key));
   } else {
     YAML::Node n(text);
     *out = ConvertScalar<T>(n, "<command line>", FlagName(key));
@@ -145,11 +145,32 @@ std::string OptionsToYaml(const Options& options) {
   return out.c_str();
 }
 
-// Throws InputError("<options>", ...) when Check() reports a problem.
+// An options struct with Visit() (some, like the pipeline's, only have Check()).
+template <typename Options>
+concept VisitableOptions = requires(Options o) {
+  o.Visit([](const char*, auto&, const char*) {});
+};
+
+// Throws InputError("<options>", ...) when Check() reports a problem. Check() names the field by
+// its key ("exposures_us: ..."); for options given as flags (`where` "<flags>" or "<command
+// line>") the message names the flag instead ("--exposures-us: ...").
 template <typename Options>
 void CheckOptions(const Options& options, const std::string& where = "<options>") {
-  const std::string msg = options.Check();
-  if (!msg.empty()) throw InputError(where, "", msg);
+  std::string msg = options.Check();
+  if (msg.empty()) return;
+  if constexpr (VisitableOptions<Options>) {
+    if (where != "<flags>" && where != "<command line>") throw InputError(where, "", msg);
+    Options copy = options;
+    bool renamed = false;
+    copy.Visit([&](const char* key, auto&, const char*) {
+      const std::string prefix = std::string(key) + ":";
+      if (!renamed && msg.rfind(prefix, 0) == 0) {
+        msg = FlagName(key) + msg.substr(prefix.size() - 1);
+        renamed = true;
+      }
+    });
+  }
+  throw InputError(where, "", msg);
 }
 
 }  // namespace srf

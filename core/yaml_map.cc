@@ -1,10 +1,14 @@
 #include "core/yaml_map.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <limits>
 
 #include <fmt/format.h>
+
+#include "core/nearest.h"
 
 namespace srf {
 namespace {
@@ -94,7 +98,9 @@ YAML::Node YamlMap::LoadFile(const std::string& file) {
   try {
     return YAML::LoadFile(file);
   } catch (const YAML::BadFile&) {
-    throw InputError(file, "", "cannot open the file (does it exist, is it readable?)");
+    std::error_code ec;
+    if (!std::filesystem::exists(file, ec)) throw InputError(file, "", "no such file");
+    throw InputError(file, "", "cannot open the file (is it readable?)");
   } catch (const YAML::ParserException& e) {
     throw InputError(file, "", fmt::format("YAML syntax error: {}", e.msg), e.mark.line + 1);
   }
@@ -117,6 +123,28 @@ YAML::Node YamlMap::Lookup(const std::string& key) const {
   return node_[key];
 }
 
+InputError YamlMap::MissingError(const std::string& key, const std::string& what) const {
+  std::vector<std::string> unknown;
+  auto digitless = [](std::string s) {
+    s.erase(std::remove_if(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; }),
+            s.end());
+    return s;
+  };
+  // Short keys are siblings more often than typos of each other (fx and fy, cx and cy).
+  constexpr size_t kShortest = 4;
+  for (auto it = node_.begin(); it != node_.end() && key.size() >= kShortest; ++it) {
+    if (!it->first.IsScalar()) continue;
+    const std::string& k = it->first.Scalar();
+    // Keys that differ in digits only (k1, k2; lamp0, lamp1) are siblings, not typos.
+    if (!used_.count(k) && digitless(k) != digitless(key)) unknown.push_back(k);
+  }
+  if (const std::optional<std::string> typo = Nearest(key, unknown))
+    return InputError(file_, KeyPath(*typo),
+                      fmt::format("unknown key; did you mean \"{}\"? ({}: {})", key, key, what),
+                      LineOf(node_[*typo]));
+  return InputError(file_, KeyPath(key), what, line());
+}
+
 InputError YamlMap::ErrorAt(const std::string& key, const std::string& expected) const {
   const YAML::Node n = node_[key];
   return InputError(file_, KeyPath(key), expected, n.IsDefined() ? LineOf(n) : line());
@@ -125,8 +153,7 @@ InputError YamlMap::ErrorAt(const std::string& key, const std::string& expected)
 template <typename T>
 T YamlMap::Get(const std::string& key, Check check) {
   const YAML::Node n = Lookup(key);
-  if (!n.IsDefined() || n.IsNull())
-    throw InputError(file_, KeyPath(key), "required key is missing", line());
+  if (!n.IsDefined() || n.IsNull()) throw MissingError(key, "required key is missing");
   return ConvertScalar<T>(n, file_, KeyPath(key), check);
 }
 
@@ -140,8 +167,7 @@ T YamlMap::Get(const std::string& key, const T& fallback, Check check) {
 template <typename T>
 std::vector<T> YamlMap::GetList(const std::string& key, Check check) {
   const YAML::Node n = Lookup(key);
-  if (!n.IsDefined() || n.IsNull())
-    throw InputError(file_, KeyPath(key), "required key is missing", line());
+  if (!n.IsDefined() || n.IsNull()) throw MissingError(key, "required key is missing");
   if (!n.IsSequence()) throw ErrorAt(key, fmt::format("expected a list, got {}", Shown(n)));
   std::vector<T> out;
   for (size_t i = 0; i < n.size(); ++i)
@@ -158,8 +184,7 @@ std::vector<double> YamlMap::GetVector(const std::string& key, size_t size) {
 
 YamlMap YamlMap::Map(const std::string& key) {
   const YAML::Node n = Lookup(key);
-  if (!n.IsDefined() || n.IsNull())
-    throw InputError(file_, KeyPath(key), "required section is missing", line());
+  if (!n.IsDefined() || n.IsNull()) throw MissingError(key, "required section is missing");
   return YamlMap(n, file_, KeyPath(key));
 }
 
@@ -171,8 +196,7 @@ std::optional<YamlMap> YamlMap::OptionalMap(const std::string& key) {
 
 std::vector<YamlMap> YamlMap::MapList(const std::string& key) {
   const YAML::Node n = Lookup(key);
-  if (!n.IsDefined() || n.IsNull())
-    throw InputError(file_, KeyPath(key), "required list is missing", line());
+  if (!n.IsDefined() || n.IsNull()) throw MissingError(key, "required list is missing");
   if (!n.IsSequence()) throw ErrorAt(key, fmt::format("expected a list, got {}", Shown(n)));
   std::vector<YamlMap> out;
   for (size_t i = 0; i < n.size(); ++i)
@@ -194,8 +218,11 @@ void YamlMap::Finish() const {
     if (!used_.count(k)) {
       std::string known;
       for (const auto& u : used_) known += (known.empty() ? "" : ", ") + u;
-      throw InputError(file_, KeyPath(k), fmt::format("unknown key (known keys here: {})", known),
-                       LineOf(it->first));
+      const std::vector<std::string> names(used_.begin(), used_.end());
+      throw InputError(
+          file_, KeyPath(k),
+          fmt::format("unknown key{} (known keys here: {})", DidYouMean(k, names, true), known),
+          LineOf(it->first));
     }
   }
 }

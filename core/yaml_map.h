@@ -62,6 +62,9 @@ class YamlMap {
 
  private:
   YAML::Node Lookup(const std::string& key) const;
+  // A required `key` that is absent: when a key not asked for is a likely typo of it
+  // ("amplitud_m"), that key is the error, else the missing one.
+  InputError MissingError(const std::string& key, const std::string& what) const;
   YAML::Node node_;
   std::string file_, path_;
   mutable std::set<std::string> used_;

@@ -1,6 +1,7 @@
 #include "hw/hw_check.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <functional>
 
@@ -8,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/error.h"
+#include "core/log.h"
 #include "hw/aravis_camera.h"
 #include "hw/gpio_gpiod.h"
 #include "hw/usb_libusb.h"
@@ -19,12 +21,16 @@ namespace {
 bool Run(std::vector<CheckRow>* rows, const std::string& device, const std::string& check,
          const std::function<std::string()>& body) {
   CheckRow row{device, check, false, ""};
+  const auto t0 = std::chrono::steady_clock::now();
   try {
     row.detail = body();
     row.pass = true;
   } catch (const std::exception& e) {
     row.detail = e.what();
   }
+  spdlog::debug("hw check: {} {}: {} in {:.3f} s: {}", device, check, row.pass ? "pass" : "FAIL",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                row.detail);
   rows->push_back(row);
   return row.pass;
 }

@@ -41,8 +41,9 @@ class ConsoleOperator : public Operator {
                        fmt::format("a terminal to confirm \"{}\"; stdin is not "
                                    "one (pass --yes when the table is set up)",
                                    Instruction(content)));
-    std::fprintf(stderr, "%s, then press Enter: ", Instruction(content));
-    std::fflush(stderr);
+    // A question the operator must answer is not chatter: it is shown under --quiet as well.
+    std::fprintf(ErrorFile(), "%s, then press Enter: ", Instruction(content));
+    std::fflush(ErrorFile());
     std::string line;
     if (!std::getline(std::cin, line))
       throw InputError("<stdin>", "", "a confirmation (Enter); stdin was closed");

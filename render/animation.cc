@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/image.h"
 #include "core/yaml_map.h"
 
@@ -150,7 +151,7 @@ Animation ParseAnimation(const std::string& text, const std::string& file) {
 }
 
 Animation LoadAnimation(const std::string& file) {
-  if (!fs::exists(file)) throw InputError(file, "", "an animation file (configs/anims/*.yaml)");
+  RequireFile(file, "an animation file, configs/anims/*.yaml");
   return ParseAnimation(ReadFile(file), file);
 }
 

@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/image.h"
+#include "core/log.h"
 #include "core/options.h"
 #include "core/process.h"
 #include "core/progress.h"
@@ -134,6 +135,8 @@ RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
     WriteExr(job.out_dir / (stem + ".exr"), image);
     WritePng(job.out_dir / (stem + ".png"), TonemapToSrgb8(image, job.exposure));
     report.images.push_back(job.out_dir / (stem + ".exr"));
+    spdlog::debug("render: {} (t = {} s) in {:.3f} s: {} of {} surfels visible, {} lights", stem, t,
+                  stats.seconds_total, stats.visible, stats.surfels, stats.lights);
     report.stats.push_back(stats);
     per_frame.push_back({{"frame", i},
                          {"time_s", t},

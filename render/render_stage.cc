@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/image.h"
 #include "core/options.h"
 #include "core/rig.h"
@@ -18,7 +19,7 @@ namespace srf::render {
 
 RenderStageResult RenderScan(const fs::path& scan, const RenderStageOptions& o, Force force) {
   CheckOptions(o.render);
-  if (!fs::exists(o.animation)) throw InputError(o.animation, "animation", "an animation file");
+  RequireFile(o.animation, "an animation file, configs/anims/*.yaml");
   const std::string stem = fs::path(o.animation).stem().string();
   RenderStageResult out;
   out.frames_dir = scan / layout::RenderFrames(stem);

@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "core/image.h"
+#include "core/log.h"
 #include "core/progress.h"
 #include "scan/layout.h"
 #include "scan/scan_folder.h"
@@ -49,6 +50,9 @@ void WriteTruthScan(SimWorld& world, const std::string& rig_yaml, const fs::path
           }
         }
       }
+      spdlog::debug("truth scan: {} step {}: {} lamp directions{}{}", cam, s,
+                    options.hdr ? directions : 0, options.masks ? ", mask" : "",
+                    options.backgrounds ? ", background" : "");
       if (options.backgrounds) {
         WorldSnapshot w = world.ViewSnapshot(c, s, -1);
         w.content = hw::TableContent::kEmpty;

@@ -21,7 +21,8 @@ endfunction()
 srf_add_test(srf_core_tests
   SOURCES core/camera_test.cc core/fs_test.cc core/geometry_test.cc core/image_test.cc
           core/options_test.cc core/parallel_test.cc core/ply_test.cc core/progress_test.cc core/rig_test.cc
-          core/warp_test.cc core/calibrated_rig_test.cc
+          core/warp_test.cc core/calibrated_rig_test.cc core/nearest_test.cc
+          core/yaml_map_test.cc
   LIBS srf_core opencv_calib3d)
 
 # The scan folder: its layout, manifest, stage records and lock, the surfel PLY and the reflectance
@@ -35,7 +36,7 @@ srf_add_test(srf_render_tests
   SOURCES render/impostor_test.cc render/splat_test.cc render/ulr_test.cc
   LIBS srf_render)
 
-srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core srf_scan)
+srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc cli/conventions_test.cc LIBS srf_core srf_scan)
 add_dependencies(srf_cli_tests srf)
 # The chain (pipeline/pipeline.h) end to end on a three-camera copy of the small rig, its capture
 # first killed inside `srf run`, and `srf run`'s table (about a minute and a half).

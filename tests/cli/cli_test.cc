@@ -234,7 +234,7 @@ TEST(Cli, CalibrateScanNamesWhatIsMissing) {
   EXPECT_NE(no_targets.out.find("targets/target"), std::string::npos) << no_targets.out;
   const Result bad = Srf(fmt::format("calibrate {} --lamp-model far", dir.string()));
   EXPECT_EQ(bad.code, 2) << bad.out;
-  EXPECT_NE(bad.out.find("lamp_model"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("--lamp-model"), std::string::npos) << bad.out;
   fs::remove_all(dir);
 }
 
