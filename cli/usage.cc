@@ -85,7 +85,7 @@ std::string ExtraMessage(const CLI::App* chosen, const std::string& extra) {
 
 // CLI11's own wordings (2.1.2) turned into the program's: the flag, what was expected, the value.
 std::string Rephrase(const CLI::App* chosen, const CLI::ParseError& e) {
-  const std::string what = e.what();
+  std::string what = e.what();
   std::smatch m;
   static const std::regex kConversion(R"(Could not convert: (\S+) = (.*))");
   static const std::regex kNotAllowed(R"(The value (.*) is not an allowed value for (\S+))");

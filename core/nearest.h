@@ -1,6 +1,7 @@
 #pragma once
 // "Did you mean ...?" for names a user typed: a subcommand, a flag, a config key. One measure for
-// all of them, the Levenshtein distance (insertions, deletions and substitutions of one byte).
+// all of them, the edit distance: insertions, deletions, substitutions of one byte and swaps of
+// two neighbouring bytes, each one edit (the optimal string alignment distance).
 //
 //   Nearest("rendr", {"run", "render", "rig"})   "render"
 //   Nearest("xyz", {"run", "render"})            nullopt: nothing close enough to be a typo

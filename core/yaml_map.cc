@@ -125,6 +125,7 @@ YAML::Node YamlMap::Lookup(const std::string& key) const {
 
 InputError YamlMap::MissingError(const std::string& key, const std::string& what) const {
   std::vector<std::string> unknown;
+  std::vector<int> lines;  // of each unknown key itself, as Finish() reports an unknown key
   auto digitless = [](std::string s) {
     s.erase(std::remove_if(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; }),
             s.end());
@@ -136,12 +137,15 @@ InputError YamlMap::MissingError(const std::string& key, const std::string& what
     if (!it->first.IsScalar()) continue;
     const std::string& k = it->first.Scalar();
     // Keys that differ in digits only (k1, k2; lamp0, lamp1) are siblings, not typos.
-    if (!used_.count(k) && digitless(k) != digitless(key)) unknown.push_back(k);
+    if (!used_.count(k) && digitless(k) != digitless(key)) {
+      unknown.push_back(k);
+      lines.push_back(LineOf(it->first));
+    }
   }
   if (const std::optional<std::string> typo = Nearest(key, unknown))
     return InputError(file_, KeyPath(*typo),
                       fmt::format("unknown key; did you mean \"{}\"? ({}: {})", key, key, what),
-                      LineOf(node_[*typo]));
+                      lines[std::find(unknown.begin(), unknown.end(), *typo) - unknown.begin()]);
   return InputError(file_, KeyPath(key), what, line());
 }
 

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <functional>
 #include <map>
 #include <set>
 #include <sstream>
@@ -124,7 +125,7 @@ std::map<std::string, Case> CasesFor(const std::string& scan, const std::string&
        {fmt::format("--rig {} --view 1:2 --lamp 3 --spp 1 --out {}/w.exr", rig, dir), true}},
       {"sim scan",
        {fmt::format("--rig {} --no-hdr --no-backgrounds --out {}/s{{}}", rig, dir), true}},
-      {"sim compare", {scan, false}},
+      {"sim compare", {scan, true}},
       {"scan", {"", false}},
       {"scan info", {scan, true}},
       {"image", {"", false}},
@@ -277,25 +278,29 @@ TEST_F(Conventions, MisspeltRequiredKeyIsNamed) {
 // --rig; both with different files is an error.
 TEST_F(Conventions, EveryCommandTakesTheRigEitherWay) {
   const std::string rig = Path("rig.yaml");
-  const std::vector<std::pair<std::string, std::string>> commands = {
-      {"rig show", "{}"},
-      {"hw check", "{} --move-deg 0.5"},
-      {"acquire", "{} --dry-run"},
-      {"sim render", fmt::format("{{}} --view 0:0 --spp 1 --out {}", Path("r.exr"))},
-      {"sim scan", fmt::format("{{}} --no-hdr --no-backgrounds --out {}", Path("r{}"))},
-  };
   int n = 0;
-  for (const auto& [command, args] : commands) {
-    for (const std::string form : {"{}", "--rig {}"}) {
-      const std::string line = fmt::format(
-          "{} {}", command, fmt::format(fmt::runtime(args), fmt::format(fmt::runtime(form), rig)));
-      const Result r = Srf(fmt::format(fmt::runtime(line), n++));
+  // The arguments after the rig; each sim scan writes a new folder.
+  const std::vector<std::pair<std::string, std::function<std::string()>>> commands = {
+      {"rig show", [] { return std::string(); }},
+      {"hw check", [] { return std::string("--move-deg 0.5"); }},
+      {"acquire", [] { return std::string("--dry-run"); }},
+      {"sim render", [] { return fmt::format("--view 0:0 --spp 1 --out {}", Path("r.exr")); }},
+      {"sim scan",
+       [&n] {
+         return fmt::format("--no-hdr --no-backgrounds --out {}", Path(fmt::format("r{}", n++)));
+       }},
+  };
+  for (const auto& [command, rest] : commands) {
+    for (const std::string& named : {rig, "--rig " + rig, rig + " --rig " + rig}) {
+      const std::string line = fmt::format("{} {} {}", command, named, rest());
+      const Result r = Srf(line);
       EXPECT_EQ(r.code, 0) << line << "\n" << r.out;
     }
-    const Result both = Srf(fmt::format(
-        "{} {}", command, fmt::format(fmt::runtime(args), fmt::format("{} --rig {}", rig, kRig))));
-    EXPECT_EQ(both.code, 2) << command << "\n" << both.out;
-    EXPECT_NE(both.out.find("--rig: the rig given twice"), std::string::npos) << both.out;
+    const std::string line = fmt::format("{} {} --rig {} {}", command, rig, kRig, rest());
+    const Result both = Srf(line);
+    EXPECT_EQ(both.code, 2) << line << "\n" << both.out;
+    EXPECT_NE(both.out.find("srf: error: --rig: the rig given twice"), std::string::npos)
+        << both.out;
   }
   // srf run takes it the same way: its usage error names the scan flag, not the rig.
   const Result run = Srf(fmt::format("run {}", rig));

@@ -5,12 +5,14 @@
 namespace srf {
 namespace {
 
-TEST(Nearest, EditDistanceCountsInsertionsDeletionsAndSubstitutions) {
+TEST(Nearest, EditDistanceCountsInsertionsDeletionsSubstitutionsAndSwaps) {
   EXPECT_EQ(EditDistance("", ""), 0u);
   EXPECT_EQ(EditDistance("render", "render"), 0u);
   EXPECT_EQ(EditDistance("rendr", "render"), 1u);       // one deletion
   EXPECT_EQ(EditDistance("--framez", "--frames"), 1u);  // one substitution
   EXPECT_EQ(EditDistance("kitten", "sitting"), 3u);
+  EXPECT_EQ(EditDistance("depht", "depth"), 1u);  // a swap of neighbours is one edit
+  EXPECT_EQ(EditDistance("ca", "abc"), 3u);       // not two: the swapped pair is not edited again
   EXPECT_EQ(EditDistance("", "abc"), 3u);
 }
 

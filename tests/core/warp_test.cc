@@ -515,7 +515,7 @@ TEST(WarpYaml, ErrorsNameKeyAndLine) {
        "warps[0].bones[0].rest.rotation_degs", 4, "unknown key"},
       {"warps:\n  - type: bend\n    angle_deg_per_m: 3\n    toward: [0, 0, 2]\n", "warps[0].toward",
        4, "parallel"},
-      {"warp:\n  - type: bend\n", "warps", 1, "missing"},
+      {"warp:\n  - type: bend\n", "warp", 1, "did you mean \"warps\"?"},
   };
   for (const Case& c : cases) {
     try {
