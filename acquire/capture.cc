@@ -952,6 +952,9 @@ CaptureSummary Capturer::Run() {
   sum_.units_total = int64_t(plan_.units.size());
   sum_.units_resumed = sum_.units_total - int64_t(pending.size());
   StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {layout::kRig});
+  // A finished capture resumed again has nothing to do: no device is opened and its record,
+  // with the capture's own time, stays as it was.
+  if (pending.empty() && scan_->IsUpToDate(record, /*same_tool=*/false)) return sum_;
 
   dev_ = hw::OpenRig(rig_, *req_.registry, req_.clock);
   const double start = WallNow();

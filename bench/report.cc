@@ -322,10 +322,11 @@ void ScanSection(Page& page, const fs::path& root, const ScanFolder& scan,
                                 {"created", m.value("created_utc", "?")}});
   std::vector<std::vector<std::string>> stages;
   try {
-    for (const json& s : m.value("stages", json::array()))
-      stages.push_back({s.value("stage", "?"), s.value("status", "?"), s.value("started_utc", "?"),
-                        fmt::format("{:.1f}", s.value("seconds", 0.0)),
-                        std::to_string(s.value("outputs", json::object()).size())});
+    for (const json* s : scan.StagesInPipelineOrder())
+      stages.push_back({s->value("stage", "?"), s->value("status", "?"),
+                        s->value("started_utc", "?"),
+                        fmt::format("{:.1f}", s->value("seconds", 0.0)),
+                        std::to_string(s->value("outputs", json::object()).size())});
   } catch (const json::exception& e) {
     throw InputError(scan.Path(layout::kManifest).string(), "stages",
                      fmt::format("expected stage records ({})", e.what()));
@@ -485,12 +486,14 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   const fs::path dir = o.out.empty() ? scan.Path(layout::kReport) : fs::path(o.out);
   Page page(dir);
   const std::string name = fs::absolute(root).lexically_normal().filename().string();
+  // Hints name the scan as it was given, so they run from where the user is.
+  const std::string typed = root.string();
 
-  ScanSection(page, root, scan, name);
-  CapturedViewsSection(page, scan, name, o);
-  CalibrationSection(page, scan, name);
-  HullSection(page, scan, name);
-  ReflectanceSection(page, scan, name);
+  ScanSection(page, root, scan, typed);
+  CapturedViewsSection(page, scan, typed, o);
+  CalibrationSection(page, scan, typed);
+  HullSection(page, scan, typed);
+  ReflectanceSection(page, scan, typed);
   FramesSection(page, o);
   BenchSection(page, o);
 

@@ -16,11 +16,38 @@
 
 namespace srf::build {
 
+namespace {
+
+// The command that reruns a stage on the scan (named as the user gave it).
+std::string RerunCommand(const std::string& stage, const std::string& scan) {
+  if (stage == "acquire")
+    return "a capture is not repeated into a scan: restore the file, or capture into a new folder";
+  if (stage == "sim-truth") return "make the truth scan again: srf sim scan --out NEW_FOLDER";
+  if (stage == "calibrate") return fmt::format("rerun calibrate: srf calibrate {} --force", scan);
+  if (stage == "calibrate-colmap")
+    return fmt::format("rerun calibrate-colmap: srf calibrate {} --method colmap --force", scan);
+  if (stage.starts_with("build-"))
+    return fmt::format("rerun {}: srf build {} --force", stage, scan);
+  if (stage == "render")
+    return fmt::format("rerun render: srf render {} --anim ANIM --force", scan);
+  return "rerun " + stage;
+}
+
+std::string Plural(size_t n, const char* one, const char* many) {
+  return fmt::format("{} {}", n, n == 1 ? one : many);
+}
+
+}  // namespace
+
 std::string VerifyReport::Summary() const {
   std::string s;
   for (const auto& p : problems) s += fmt::format("{}: {}\n", p.path, p.what);
-  s += ok() ? fmt::format("{} files verified, all intact\n", files_checked)
-            : fmt::format("{} files verified, {} problems\n", files_checked, problems.size());
+  for (const auto& w : warnings) s += fmt::format("warning: {}: {}\n", w.path, w.what);
+  s += ok() ? fmt::format("{} verified, all intact", Plural(files_checked, "file", "files"))
+            : fmt::format("{} verified, {}", Plural(files_checked, "file", "files"),
+                          Plural(problems.size(), "problem", "problems"));
+  s += warnings.empty() ? "\n"
+                        : fmt::format("; {}\n", Plural(warnings.size(), "warning", "warnings"));
   return s;
 }
 
@@ -56,7 +83,8 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
       report.problems.push_back({path, fmt::format("missing (written by {})", rec.second)});
     else if (d != rec.first)
       report.problems.push_back(
-          {path, fmt::format("damaged: its SHA-256 differs from the one {} recorded", rec.second)});
+          {path, fmt::format("changed since {} ran (its SHA-256 differs from the one recorded); {}",
+                             rec.second, RerunCommand(rec.second, scan_root.string()))});
   }
   for (const auto& [path, uses] : consumed) {
     auto prod = produced.find(path);
@@ -67,7 +95,8 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
       if (d == "missing")
         report.problems.push_back({path, fmt::format("missing (read by {})", stage)});
       else if (d != want)
-        report.problems.push_back({path, fmt::format("changed since {} ran", stage)});
+        report.problems.push_back({path, fmt::format("changed since {} ran; {}", stage,
+                                                     RerunCommand(stage, scan_root.string()))});
     }
   }
   // Files with their own structure and checksums.
@@ -82,6 +111,17 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   check(layout::kReflectance, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
   check(layout::kSurfels, [](const fs::path& p) { (void)ReadSurfelsPly(p); });
   check(layout::kHullMesh, [](const fs::path& p) { (void)ReadMeshPly(p); });
+  for (const LeftTemporary& t : scan.FindTemporaries())
+    report.warnings.push_back(
+        {t.path,
+         t.running ? fmt::format("a temporary file of process {}, which is running (a "
+                                 "write in progress?)",
+                                 t.pid)
+         : t.stage.empty()
+             ? fmt::format("a temporary file left by a killed srf (pid {}); delete it", t.pid)
+             : fmt::format("a temporary file left by a killed run of {} (pid {}); its "
+                           "next run removes it",
+                           t.stage, t.pid)});
   // A sharded compression in progress: which shards have not finished (build/shard.h).
   if (fs::is_directory(scan.Path(layout::kParts)) &&
       fs::is_regular_file(scan.Path(layout::kCalibratedRig))) {

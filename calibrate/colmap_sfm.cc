@@ -425,6 +425,22 @@ std::string RigRefusal(bool calibrated, const ColmapSfmOptions& o, const ColmapS
   return "";
 }
 
+}  // namespace
+
+std::string ColmapDisagreement(const ColmapSfmOptions& o, const ColmapSfmResult& r) {
+  if (!o.mapper) return "";
+  if (r.centre_median_mm <= o.max_median_mm && r.rotation_mean_deg <= kColmapMaxRotationMeanDeg)
+    return "";
+  return fmt::format(
+      "COLMAP's poses do not agree with {}: median camera centre distance {:.1f} mm (at most "
+      "colmap_max_median_mm {}), rotation mean {:.1f} deg over {} of {} registered views (at most "
+      "{}); calib/colmap_report.json has every view",
+      r.reference, r.centre_median_mm, o.max_median_mm, r.rotation_mean_deg, r.inliers,
+      r.registered, kColmapMaxRotationMeanDeg);
+}
+
+namespace {
+
 // The nominal rig with COLMAP's aligned poses (and intrinsics, when refined).
 CalibratedRig RigFromColmap(const CalibratedRig& ref, const ColmapModel& aligned,
                             const std::map<int, int>& view_of_image, bool refine_intrinsics,
@@ -501,6 +517,9 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
 
   std::vector<std::string> outputs = {layout::kColmapReport, layout::kColmapSfm};
   out.rig_note = RigRefusal(calibrated, o, out);
+  const std::string disagreement = ColmapDisagreement(o, out);
+  if (out.rig_note.empty() && !disagreement.empty())
+    out.rig_note = "COLMAP's poses do not agree with the nominal rig: calib/rig.json not written";
   if (out.rig_note.empty()) {
     WriteFileAtomic(
         scan.Path(layout::kCalibratedRig),
@@ -515,6 +534,11 @@ ColmapSfmResult ColmapCalibrateScan(const fs::path& root, const ColmapSfmOptions
   rep["seconds"] = out.seconds;
   out.report = rep;
   WriteFileAtomic(scan.Path(layout::kColmapReport), rep.dump(2) + "\n");
+  // A failed record: the next run is not skipped as up to date.
+  if (!disagreement.empty()) {
+    scan.FinishStage(rec, outputs, "failed");
+    throw RuntimeError(disagreement);
+  }
   scan.FinishStage(rec, outputs);
   return out;
 }

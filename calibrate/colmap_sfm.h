@@ -117,6 +117,17 @@ struct ColmapSfmResult {
   double seconds = 0;
 };
 
+// The mapper's poses agree with the reference rig when the median camera centre distance is at
+// most max_median_mm and the mean rotation over the agreeing views at most this (the simulated
+// scan measures about 0.4 deg; a model that went wrong as a whole is tens of degrees off).
+inline constexpr double kColmapMaxRotationMeanDeg = 5;
+
+// Why the mapper's aligned poses do not agree with the reference rig, with the figures, or ""
+// when they agree or no mapper ran.
+std::string ColmapDisagreement(const ColmapSfmOptions& options, const ColmapSfmResult& result);
+
+// RuntimeError (after writing calib/colmap_report.json and recording the stage as failed) when
+// ColmapDisagreement finds the result does not agree with the reference rig.
 ColmapSfmResult ColmapCalibrateScan(const fs::path& scan_root, const ColmapSfmOptions& options,
                                     Force force = Force::kIfStale);
 

@@ -108,7 +108,8 @@ void PrintTable(const pipeline::PipelineReport& r) {
   if (!d.video.empty() && fs::exists(d.video)) fmt::print("video:         {}\n", d.video.string());
   if (!d.contact_sheet.empty() && fs::exists(d.contact_sheet))
     fmt::print("contact sheet: {}\n", d.contact_sheet.string());
-  fmt::print("report:        {}\n", r.report_page.string());
+  fmt::print("report:        {}{}\n", r.report_page.string(),
+             r.report_written ? "" : " (up to date: no stage ran)");
 }
 
 int Run(const RunArgs& a) {

@@ -1,5 +1,8 @@
 // srf scan info SCAN: what a scan folder holds and which stages have run.
 
+#include <string>
+#include <vector>
+
 #include <fmt/format.h>
 
 #include "cli/command.h"
@@ -14,12 +17,35 @@ int ScanInfo(const std::string& root) {
   fmt::print("scan {} (format {}, created {} by srfkit {})\n", root, m["format_version"].get<int>(),
              m.value("created_utc", "?"), m.value("tool_version", "?"));
   if (m["stages"].empty()) fmt::print("  no stage has run yet\n");
-  for (const auto& s : m["stages"]) {
-    fmt::print("  {:<10} {:<7} {}  {:8.1f} s  {} inputs, {} outputs\n", s.value("stage", "?"),
-               s.value("status", "?"), s.value("started_utc", "?"), s.value("seconds", 0.0),
-               s.contains("inputs") ? s["inputs"].size() : 0,
-               s.contains("outputs") ? s["outputs"].size() : 0);
+  // Pipeline order, each column as wide as its widest entry, so rows line up.
+  struct Row {
+    std::string stage, status, started, seconds, inputs, outputs;
+  };
+  std::vector<Row> rows;
+  Row wide;
+  const auto widen = [](std::string* w, const std::string& v) {
+    if (v.size() > w->size()) w->resize(v.size(), ' ');
+  };
+  for (const nlohmann::json* s : scan.StagesInPipelineOrder()) {
+    Row r{s->value("stage", "?"),
+          s->value("status", "?"),
+          s->value("started_utc", "?"),
+          fmt::format("{:.1f}", s->value("seconds", 0.0)),
+          std::to_string(s->contains("inputs") ? (*s)["inputs"].size() : 0),
+          std::to_string(s->contains("outputs") ? (*s)["outputs"].size() : 0)};
+    widen(&wide.stage, r.stage);
+    widen(&wide.status, r.status);
+    widen(&wide.started, r.started);
+    widen(&wide.seconds, r.seconds);
+    widen(&wide.inputs, r.inputs);
+    widen(&wide.outputs, r.outputs);
+    rows.push_back(std::move(r));
   }
+  for (const Row& r : rows)
+    fmt::print("  {:<{}} {:<{}} {:<{}}  {:>{}} s  {:>{}} inputs, {:>{}} outputs\n", r.stage,
+               wide.stage.size(), r.status, wide.status.size(), r.started, wide.started.size(),
+               r.seconds, wide.seconds.size(), r.inputs, wide.inputs.size(), r.outputs,
+               wide.outputs.size());
   return 0;
 }
 

@@ -14,6 +14,7 @@
 #include "core/image.h"
 #include "core/rig.h"
 #include "core/warp.h"
+#include "render/animation.h"
 #include "scan/layout.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
@@ -82,7 +83,11 @@ int SimRender(const RenderArgs& a) {
     img = world->RenderView(camera, step, lamp, a.backlight, &alpha);
   } else {
     if (a.backlight) throw InputError("<flags>", "--backlight", "not available with --warp");
-    const Warp warp = LoadWarpStack(a.warp).At(a.time);
+    // An animation file's warps (a file of warps alone is one too).
+    const render::Animation anim = render::LoadAnimation(a.warp);
+    if (anim.warps.size() == 0)
+      throw InputError(a.warp, "warps", "an animation file with warps (configs/anims/*.yaml)");
+    const Warp warp = anim.warps.At(a.time);
     img = sim::RenderWarpedView(*world, warp, camera, step, lamp, &alpha);
     img.metadata["srf.warp"] = fmt::format("{} at t = {}", a.warp, a.time);
   }
@@ -171,8 +176,9 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   render->add_option("--alpha", a->alpha, "also write the object mask (EXR, one channel)");
   render->add_flag("--backlight", a->backlight, "backlit plate behind the object");
   render->add_option("--warp", a->warp,
-                     "deform the scene by this warp stack (YAML, core/warp.h); the truth of the "
-                     "deformed frame: materials in the rotated frame of the paper's eqs. 7-10");
+                     "deform the scene by the warps of this animation file "
+                     "(configs/anims/*.yaml, core/warp.h); the truth of the deformed frame: "
+                     "materials in the rotated frame of the paper's eqs. 7-10");
   render->add_option("--time", a->time,
                      "time at which the warp stack's keys are evaluated (default 0)");
   render->add_option("--spp", a->spp, "samples per pixel (default: the rig's)")

@@ -240,6 +240,7 @@ PipelineReport RunPipeline(const fs::path& scan, const PipelineOptions& options)
     if (!report.render.frames_dir.empty() && fs::is_directory(report.render.frames_dir))
       ro.frames = report.render.frames_dir.string();
     bench::WriteReport(scan, ro);
+    report.report_written = true;
   }
   report.seconds = Since(t_all);
   return report;

@@ -124,8 +124,9 @@ struct PipelineReport {
   CalibrateResult calibrate;
   BuildResult build;
   RenderResult render;
-  fs::path report_page;  // SCAN/report/index.html
-  double seconds = 0;    // the whole chain
+  fs::path report_page;         // SCAN/report/index.html
+  bool report_written = false;  // false: every stage was skipped and the page was there
+  double seconds = 0;           // the whole chain
   bool Interrupted() const { return acquire.status == StageStatus::kInterrupted; }
   // The four stages in order.
   std::array<const StageResult*, 4> Stages() const {

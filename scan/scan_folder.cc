@@ -1,15 +1,18 @@
 #include "scan/scan_folder.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <ctime>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "core/error.h"
 #include "core/version.h"
@@ -21,6 +24,26 @@ namespace {
 double SteadySeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
+
+// The writer's pid of an AtomicOutput temporary `<name>.tmp.<pid>.<n>`, or 0 for another name.
+int TemporaryWriter(const std::string& name, std::string* real_name) {
+  const size_t at = name.rfind(".tmp.");
+  if (at == std::string::npos || at == 0) return 0;
+  const std::string tail = name.substr(at + 5);
+  const size_t dot = tail.find('.');
+  if (dot == 0 || dot == std::string::npos || dot + 1 == tail.size()) return 0;
+  const auto digits = [](const std::string& t) {
+    return !t.empty() && t.size() < 10 &&
+           std::all_of(t.begin(), t.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  if (!digits(tail.substr(0, dot)) || !digits(tail.substr(dot + 1))) return 0;
+  *real_name = name.substr(0, at);
+  return std::stoi(tail.substr(0, dot));
+}
+
+// kill(pid, 0) fails with ESRCH only when no process has that id (EPERM: one runs as another
+// user).
+bool ProcessRuns(int pid) { return ::kill(pid, 0) == 0 || errno != ESRCH; }
 
 bool IsTemporary(const fs::path& p) {
   const std::string name = p.filename().string();
@@ -156,8 +179,50 @@ std::map<std::string, std::string> ScanFolder::Digest(const std::vector<std::str
   return d;
 }
 
+std::vector<LeftTemporary> ScanFolder::FindTemporaries() const {
+  // Who writes what: a recorded output by its path, else by its folder (the first stage in
+  // pipeline order with an output there).
+  std::map<std::string, std::string> by_file, by_folder;
+  for (const nlohmann::json* rec : StagesInPipelineOrder()) {
+    const std::string stage = rec->value("stage", "");
+    const nlohmann::json outputs = rec->value("outputs", nlohmann::json::object());
+    for (const auto& [path, digest] : outputs.items()) {
+      by_file.emplace(path, stage);
+      by_folder.emplace(fs::path(path).parent_path().generic_string(), stage);
+    }
+  }
+  std::vector<LeftTemporary> out;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(root_, ec); !ec && it != fs::end(it);
+       it.increment(ec)) {
+    std::string real_name;
+    const int pid = TemporaryWriter(it->path().filename().string(), &real_name);
+    if (pid <= 0 || !it->is_regular_file(ec)) continue;
+    LeftTemporary t;
+    t.path = fs::relative(it->path(), root_).generic_string();
+    t.pid = pid;
+    t.running = ProcessRuns(pid);
+    const fs::path rel = fs::path(t.path).parent_path();
+    const std::string real = (rel / real_name).generic_string();
+    if (const auto f = by_file.find(real); f != by_file.end())
+      t.stage = f->second;
+    else if (const auto d = by_folder.find(rel.generic_string()); d != by_folder.end())
+      t.stage = d->second;
+    out.push_back(std::move(t));
+  }
+  std::sort(out.begin(), out.end(),
+            [](const LeftTemporary& a, const LeftTemporary& b) { return a.path < b.path; });
+  return out;
+}
+
 StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::json& options,
                                    const std::vector<std::string>& inputs) const {
+  for (const LeftTemporary& t : FindTemporaries()) {
+    if (t.stage != stage || t.running) continue;
+    std::error_code ec;
+    if (fs::remove(root_ / t.path, ec))
+      spdlog::info("removed {}, left by a killed run of {} (pid {})", t.path, stage, t.pid);
+  }
   StageRecord r;
   r.stage = stage;
   r.options = options;
@@ -174,6 +239,21 @@ const nlohmann::json* ScanFolder::LastRecord(const std::string& stage) const {
   return nullptr;
 }
 
+std::vector<const nlohmann::json*> ScanFolder::StagesInPipelineOrder() const {
+  std::vector<const nlohmann::json*> out;
+  for (const auto& rec : manifest_["stages"]) out.push_back(&rec);
+  const auto rank = [](const nlohmann::json* rec) {
+    const std::string stage = rec->value("stage", "");
+    const auto* end = std::end(kStageOrder);
+    return std::find_if(std::begin(kStageOrder), end, [&](const char* s) { return stage == s; }) -
+           std::begin(kStageOrder);
+  };
+  std::stable_sort(out.begin(), out.end(), [&](const nlohmann::json* a, const nlohmann::json* b) {
+    return rank(a) < rank(b);
+  });
+  return out;
+}
+
 bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
   const nlohmann::json* last = LastRecord(begun.stage);
   if (!last || last->value("status", "") != "ok") return false;
@@ -185,6 +265,11 @@ bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
     return false;
   for (const auto& [rel, digest] : (*last)["outputs"].items()) {
     const fs::path p = root_ / rel;
+    // An output recorded as missing (a capture without targets) is as it was while still absent.
+    if (digest.get<std::string>() == "missing") {
+      if (fs::exists(p)) return false;
+      continue;
+    }
     if (!fs::is_regular_file(p) || Sha256File(p) != digest.get<std::string>()) return false;
   }
   return true;

@@ -25,6 +25,20 @@ namespace srf {
 
 inline constexpr int kScanFormatVersion = 1;
 
+// The stages in pipeline order, as listings show them (`srf scan info`, the report): a stage
+// rerun later keeps its place. Stages not named here follow in record order.
+inline constexpr const char* kStageOrder[] = {"sim-truth",        "acquire",           "calibrate",
+                                              "calibrate-colmap", "build-silhouettes", "build-hull",
+                                              "build-surfels",    "build-reflectance", "render"};
+
+// A temporary file of AtomicOutput (`<name>.tmp.<pid>.<n>`, core/fs.h) found in a scan.
+struct LeftTemporary {
+  std::string path;      // relative to the scan
+  int pid = 0;           // the process that was writing it
+  bool running = false;  // a process with that id runs: a write in progress (or a reused id)
+  std::string stage;     // the stage that writes `<name>` or its folder's files, or ""
+};
+
 struct StageRecord {
   std::string stage;
   nlohmann::json options;
@@ -50,18 +64,26 @@ class ScanFolder {
   fs::path Path(const std::string& relative) const { return root_ / relative; }
   const nlohmann::json& manifest() const { return manifest_; }
 
-  // Digests the given inputs now and stamps the start time.
+  // Digests the given inputs now and stamps the start time. First removes what a killed run of
+  // this stage left, as SQLite rolls back a hot journal: the temporaries beside the outputs it
+  // last recorded whose writer is no longer running (shards on other machines write only to
+  // their own files, never to a stage's recorded outputs).
   StageRecord BeginStage(const std::string& stage, const nlohmann::json& options,
                          const std::vector<std::string>& inputs) const;
   // True when the last run of this stage succeeded with the same options, input digests and tool
   // version (unless `same_tool` is false: a capture stays valid whichever srf made it), and
-  // every output it recorded still has its recorded digest.
+  // every output it recorded still has its recorded digest (one recorded "missing" is still
+  // absent).
   bool IsUpToDate(const StageRecord& begun, bool same_tool = true) const;
   // Digests the outputs and writes scan.json atomically with the record in place of the old one.
   void FinishStage(StageRecord record, const std::vector<std::string>& outputs,
                    const std::string& status = "ok");
   // The last record of a stage, or null.
   const nlohmann::json* LastRecord(const std::string& stage) const;
+  // The stage records in kStageOrder, others after them in record order.
+  std::vector<const nlohmann::json*> StagesInPipelineOrder() const;
+  // Every temporary file of AtomicOutput in the scan, sorted by path.
+  std::vector<LeftTemporary> FindTemporaries() const;
 
   // Every regular file under relative (a file or a folder), relative to the root, sorted;
   // skips temporaries (*.tmp.*) and the lock.

@@ -186,6 +186,24 @@ TEST(Capture, CameraThatKeepsTimingOutStopsTheCaptureCleanly) {
   for (bool on : bench.state->Snapshot().lamps_on) EXPECT_FALSE(on);
 }
 
+// Resuming a finished capture does nothing, so scan.json (the acquire record's time and place
+// among the records) stays byte for byte as it was.
+TEST(Capture, ResumingAFinishedCaptureChangesNoRecord) {
+  TempDir dir;
+  WriteText(dir.path / "tiny.yaml", TinyRigYaml());
+  const fs::path scan = dir.path / "scan";
+  {
+    SimBench bench(dir.path / "tiny.yaml");
+    Capture(bench.Request(scan, NoTargets(), false));
+  }
+  const std::string before = ReadFile(scan / layout::kManifest);
+  SimBench bench(dir.path / "tiny.yaml");
+  const CaptureSummary s = Capture(bench.Request(scan, NoTargets(), true));
+  EXPECT_EQ(s.units_written, 0);
+  EXPECT_EQ(s.units_resumed, s.units_total);
+  EXPECT_EQ(ReadFile(scan / layout::kManifest), before);
+}
+
 TEST(Capture, StalledStepperStopsCleanlyAndTheCaptureResumes) {
   TempDir dir;
   WriteText(dir.path / "tiny.yaml",

@@ -83,6 +83,29 @@ TEST(ColmapSfm, TransformModelKeepsProjections) {
             1e-12);
 }
 
+// A mapper model that went wrong as a whole (every view near a median of 846 mm, turned by 144
+// deg) does not agree with the rig: the stage fails with the figures; one within the bounds
+// agrees.
+TEST(ColmapSfm, AResultFarFromTheRigDoesNotAgree) {
+  ColmapSfmOptions o;
+  ColmapSfmResult r;
+  r.reference = "rig.yaml (nominal)";
+  r.views = r.registered = r.inliers = 12;
+  r.centre_median_mm = 846;
+  r.rotation_mean_deg = 144;
+  const std::string why = ColmapDisagreement(o, r);
+  EXPECT_NE(why.find("846.0 mm"), std::string::npos) << why;
+  EXPECT_NE(why.find("144.0 deg"), std::string::npos) << why;
+  r.centre_median_mm = 5.6;
+  EXPECT_NE(ColmapDisagreement(o, r), "");  // still turned by 144 deg
+  r.rotation_mean_deg = 0.4;
+  EXPECT_EQ(ColmapDisagreement(o, r), "");
+  r.centre_median_mm = 30;
+  EXPECT_NE(ColmapDisagreement(o, r).find("30.0 mm"), std::string::npos);
+  o.mapper = false;
+  EXPECT_EQ(ColmapDisagreement(o, r), "");
+}
+
 // COLMAP itself on the simulated scan (about a minute and a half on two cores).
 TEST(ColmapSfm, CalibratesTheSimulatedScanAgainstTheTruth) {
   const fs::path dir = MakeGraffitiScan("srf_colmap_sfm_test");

@@ -3,6 +3,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <fstream>
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
@@ -145,6 +147,40 @@ TEST_F(ScanTest, LockExcludesSecondProcess) {
   int status = 0;
   ::waitpid(pid, &status, 0);
   EXPECT_EQ(WEXITSTATUS(status), 7) << "a second process took the scan lock";
+}
+
+// A process that has exited: its id names no running process (until the kernel reuses it).
+pid_t DeadPid() {
+  const pid_t pid = ::fork();
+  if (pid == 0) _exit(0);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return pid;
+}
+
+// A stage's run removes the temporaries a killed run of it left beside its outputs (SQLite's hot
+// journal rule): those of a writer that no longer runs, not those of a running one (a shard still
+// writing, or this process), nor another stage's.
+TEST_F(ScanTest, BeginStageRemovesTheTemporariesAKilledRunOfItLeft) {
+  ScanFolder scan = ScanFolder::Create(dir_);
+  WriteFileAtomic(scan.Path("srf/reflectance.srfr"), "reflectance");
+  WriteFileAtomic(scan.Path("hull/hull.ply"), "ply");
+  scan.FinishStage(scan.BeginStage("build-hull", {}, {}), {"hull/hull.ply"});
+  scan.FinishStage(scan.BeginStage("build-reflectance", {}, {}), {"srf/reflectance.srfr"});
+  const pid_t dead = DeadPid();
+  const std::string killed = fmt::format("srf/reflectance.srfr.tmp.{}.3", dead);
+  const std::string running = fmt::format("srf/reflectance.srfr.tmp.{}.0", ::getpid());
+  const std::string other = fmt::format("hull/hull.ply.tmp.{}.1", dead);
+  for (const std::string& t : {killed, running, other}) {
+    std::ofstream(scan.Path(t)) << "partial";
+  }
+  const std::string before = ReadFile(scan.Path(layout::kManifest));
+  scan.BeginStage("build-reflectance", {}, {});
+  EXPECT_FALSE(fs::exists(scan.Path(killed)));
+  EXPECT_TRUE(fs::exists(scan.Path(running)));
+  EXPECT_TRUE(fs::exists(scan.Path(other)));
+  EXPECT_EQ(ReadFile(scan.Path("srf/reflectance.srfr")), "reflectance");
+  EXPECT_EQ(ReadFile(scan.Path(layout::kManifest)), before);
 }
 
 }  // namespace
