@@ -24,7 +24,7 @@ struct RenderCommandArgs {
   render::RenderJob job;
   std::string frames, shard, preset = "balanced", config;
   double still = -1;
-  double exposure = std::nan("");  // NaN: the render stage's auto exposure, 0 for a job
+  double exposure = std::nan("");  // NaN: render::AutoExposure, as the render stage picks it
   bool force = false, no_video = false;
   OptionFlags flags;
 };
@@ -33,6 +33,18 @@ double SlowestFrameSeconds(const render::RenderJobReport& r) {
   double worst = 0;
   for (const auto& s : r.stats) worst = std::max(worst, s.seconds_total);
   return worst;
+}
+
+// Which exposure the PNG frames get, and where it came from: frames at the wrong one are white
+// or black.
+void PrintExposure(double stops, bool automatic) {
+  if (automatic)
+    fmt::print(
+        "exposure {:.1f} stops (auto: the first captured image's 99.5th percentile half a stop "
+        "below white; --exposure to set)\n",
+        stops);
+  else
+    fmt::print("exposure {:.1f} stops (--exposure)\n", stops);
 }
 
 int RenderStage(const RenderCommandArgs& a, const render::RenderOptions& options) {
@@ -58,6 +70,7 @@ int RenderStage(const RenderCommandArgs& a, const render::RenderOptions& options
              r.job.frames, job.animation, r.frames_dir.string(), r.job.seconds,
              SlowestFrameSeconds(r.job),
              r.video.empty() ? "" : fmt::format(", video {}", r.video.string()));
+  PrintExposure(r.exposure, std::isnan(a.exposure));
   fmt::print("contact sheet {}\n", r.contact_sheet.string());
   return 0;
 }
@@ -88,7 +101,8 @@ int Render(RenderCommandArgs& a) {
     throw InputError("<flags>", a.force ? "--force" : "--no-video",
                      "only without --out (it belongs to the scan's render stage)");
   render::RenderJob& job = a.job;
-  job.exposure = std::isnan(a.exposure) ? 0 : a.exposure;
+  job.exposure = std::isnan(a.exposure) ? render::AutoExposure(job.scan) : a.exposure;
+  if (!job.encode_only) PrintExposure(job.exposure, std::isnan(a.exposure));
   if (!a.frames.empty() && !ParsePair(a.frames, ':', &job.first, &job.end))
     throw InputError("<flags>", "--frames", fmt::format("A:B, got \"{}\"", a.frames));
   if (!a.shard.empty()) {
@@ -142,8 +156,8 @@ std::vector<Registered> RegisterRender(CLI::App* parent) {
                               NameList<render::RenderPreset>()));
   cmd->add_option("--config", a->config, "render options YAML (flags override it)");
   cmd->add_option("--exposure", a->exposure,
-                  "PNG tone mapping exposure in stops (default: 0 with --out; the render stage: "
-                  "the first captured image's 99.5th percentile half a stop below white)");
+                  "PNG tone mapping exposure in stops (default: the first captured image's "
+                  "99.5th percentile half a stop below white, as srf run picks it)");
   AddOptionFlags(cmd, render::RenderOptions{}, &a->flags);
   return {{cmd, [a] { return Render(*a); }}};
 }

@@ -1,6 +1,6 @@
 // What srf prints about a scan's records and what it leaves in them: stage listings in pipeline
-// order, verify's messages, a run that changed nothing, hints that can be pasted, the warps of an
-// animation file for the simulator.
+// order, verify's messages, a run that changed nothing, hints that can be pasted, the exposure a
+// render picked, the warps of an animation file for the simulator.
 
 #include <unistd.h>
 
@@ -172,6 +172,39 @@ TEST(CliRecords, SimRenderTakesTheWarpsOfAnAnimationFile) {
   EXPECT_EQ(none.code, 2) << none.out;
   EXPECT_NE(none.out.find("warps"), std::string::npos) << none.out;
   EXPECT_FALSE(fs::exists(dir.path / "none.exr"));
+}
+
+// A render job without --exposure tone maps as the render stage does (render::AutoExposure) and
+// says which exposure it picked.
+TEST(CliRecords, RenderJobPicksTheAutoExposureAndSaysSo) {
+  TempDir dir("render_exposure");
+  const std::string yaml = render::testing::TinyRigYaml(32, 2, 3, 2, 1);
+  auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(yaml), "tiny.yaml"));
+  render::testing::SimScanOptions so;
+  so.spacing_m = 0.006;
+  const fs::path scan = dir.path / "scan";
+  render::testing::WriteSimScan(*world, yaml, scan, so);
+  const fs::path anim = dir.path / "spin.yaml";
+  WriteFileAtomic(anim, "fps: 4\nframes: 1\ncamera: {view: 1, width: 32, height: 32}\n");
+  // A captured first image on its sensor's scale (hundreds), which the truth scan lacks.
+  Image first(16, 16, 3);
+  for (size_t i = 0; i < first.data.size(); ++i) first.data[i] = 400.f + float(i % 7);
+  WriteExr(scan / layout::HdrImage("cam0", 0, 0, 0), first);
+  const double stops = render::AutoExposure(scan);
+  const auto r = Srf(fmt::format("render {} --anim {} --out {}", scan.string(), anim.string(),
+                                 (dir.path / "frames").string()));
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find(fmt::format("exposure {:.1f} stops (auto: ", stops)), std::string::npos)
+      << r.out;
+  // The PNG is the frame tone mapped at that exposure (up to the EXR's half-float rounding), not
+  // at 0: the truth scan's first image sets `stops` well away from 0.
+  EXPECT_GT(std::abs(stops), 0.5);
+  const cv::Mat frame = ReadPng(dir.path / "frames/frame_00000.png");
+  const Image exr = ReadExr(dir.path / "frames/frame_00000.exr");
+  const double at_auto = cv::norm(frame, TonemapToSrgb8(exr, stops), cv::NORM_INF);
+  const double at_zero = cv::norm(frame, TonemapToSrgb8(exr, 0), cv::NORM_INF);
+  EXPECT_LE(at_auto, 2) << "stops " << stops;
+  EXPECT_GT(at_zero, 10) << "stops " << stops;
 }
 
 }  // namespace
