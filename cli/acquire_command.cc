@@ -7,6 +7,7 @@
 #include "acquire/plan.h"
 #include "cli/command.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/rig.h"
@@ -52,6 +53,7 @@ int RunAcquire(const AcquireArgs& a) {
   req.rig_path = rig_path;
   req.scan = a.resume.empty() ? fs::path(a.out) : fs::path(a.resume);
   req.resume = !a.resume.empty();
+  if (!req.resume && !a.dry_run) RequireParentFolder(req.scan, "--out");
   req.options = options;
   req.show_progress = !quiet;
   const acquire::CaptureSummary s = pipeline::CaptureOnRig(rig, req, {a.sim_speed, a.yes});

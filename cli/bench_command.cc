@@ -4,6 +4,7 @@
 
 #include "bench/harness.h"
 #include "cli/command.h"
+#include "core/fs.h"
 #include "core/options.h"
 
 namespace srf::cli {
@@ -19,6 +20,7 @@ int RunBenchCommand(const BenchArgs& a) {
   bench::BenchOptions o = a.defaults;
   ApplyOptionFlags(a.flags, &o);
   CheckOptions(o, "<command line>");
+  RequireParentFolder(a.out, "--out");
   const auto r = bench::RunBench(a.suite, a.out, o);
   int met = 0, missed = 0;
   for (const auto& [name, suite] : r["suites"].items()) {

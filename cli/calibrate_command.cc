@@ -22,6 +22,7 @@ struct IntrinsicsArgs {
 
 int RunIntrinsics(const IntrinsicsArgs& a) {
   const auto spec = calibrate::PatternSpec::Parse(a.pattern, "--pattern");
+  RequireParentFolder(a.out, "--out");
   calibrate::IntrinsicsOptions options = a.defaults;
   ApplyOptionFlags(a.flags, &options);
   CheckOptions(options, "<command line>");

@@ -1,6 +1,7 @@
 // srf image info FILE / srf image tonemap IN.exr OUT.png: look at the images a scan holds.
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 
@@ -8,6 +9,7 @@
 
 #include "cli/command.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/image.h"
 
 #include <opencv2/core.hpp>
@@ -45,9 +47,29 @@ int ImageInfo(const std::string& path) {
   return 0;
 }
 
+// OUT's format is its extension's: PNG or JPEG (sRGB, 8-bit), or EXR (linear, scaled by
+// 2^stops, half float).
 int ImageTonemap(const std::string& in, const std::string& out, double stops) {
+  std::string ext = fs::path(out).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".exr")
+    throw InputError("<flags>", "OUT",
+                     fmt::format("a file name ending in .png, .jpg, .jpeg or .exr (the formats "
+                                 "tonemap writes), got \"{}\"",
+                                 out));
   if (!IsExr(in)) throw InputError(in, "", "expected an OpenEXR (.exr) input");
-  WritePng(out, TonemapToSrgb8(ReadExr(in), stops));
+  RequireParentFolder(out, "OUT");
+  Image image = ReadExr(in);
+  if (ext == ".exr") {
+    const float scale = float(std::exp2(stops));
+    for (float& v : image.data) v *= scale;
+    WriteExr(out, image);
+  } else if (ext == ".png") {
+    WritePng(out, TonemapToSrgb8(image, stops));
+  } else {
+    WriteJpeg(out, TonemapToSrgb8(image, stops));
+  }
   return 0;
 }
 
@@ -60,12 +82,16 @@ std::vector<Registered> RegisterImage(CLI::App* parent) {
       image->add_subcommand("info", "Size, channels, value range and metadata of an image");
   auto path = std::make_shared<std::string>();
   info->add_option("FILE", *path, "EXR or PNG file")->required();
-  CLI::App* tm = image->add_subcommand("tonemap", "Linear EXR to an sRGB 8-bit PNG for viewing");
+  CLI::App* tm = image->add_subcommand(
+      "tonemap",
+      "Linear EXR to an sRGB 8-bit PNG or JPEG for viewing, or to an EXR scaled by the "
+      "exposure (the output's extension chooses)");
   auto in = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto stops = std::make_shared<double>(0.0);
   tm->add_option("IN", *in, "input EXR")->required();
-  tm->add_option("OUT", *out, "output PNG")->required();
+  tm->add_option("OUT", *out, "output .png, .jpg/.jpeg or .exr (its folder must exist)")
+      ->required();
   tm->add_option("--exposure", *stops, "exposure adjustment in stops (default 0)");
   return {{image, nullptr},
           {info, [path] { return ImageInfo(*path); }},

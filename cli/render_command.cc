@@ -11,6 +11,7 @@
 
 #include "cli/command.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/shard.h"
@@ -101,6 +102,8 @@ int Render(RenderCommandArgs& a) {
     throw InputError("<flags>", a.force ? "--force" : "--no-video",
                      "only without --out (it belongs to the scan's render stage)");
   render::RenderJob& job = a.job;
+  RequireParentFolder(job.out_dir, "--out");
+  if (!job.video.empty()) RequireParentFolder(job.video, "--video");
   job.exposure = std::isnan(a.exposure) ? render::AutoExposure(job.scan) : a.exposure;
   if (!job.encode_only) PrintExposure(job.exposure, std::isnan(a.exposure));
   if (!a.frames.empty() && !ParsePair(a.frames, ':', &job.first, &job.end))

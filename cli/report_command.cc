@@ -5,6 +5,7 @@
 
 #include "bench/report.h"
 #include "cli/command.h"
+#include "core/fs.h"
 #include "core/options.h"
 
 namespace srf::cli {
@@ -20,9 +21,10 @@ int RunReport(const ReportArgs& a) {
   bench::ReportOptions o = a.defaults;
   ApplyOptionFlags(a.flags, &o);
   CheckOptions(o, "<command line>");
+  if (!o.out.empty()) RequireParentFolder(o.out, "--out");
   const bench::ReportSummary s = bench::WriteReport(a.scan, o);
-  fmt::print("wrote {} ({} sections, {} pictures; {} not made yet)\n", s.index.string(),
-             s.sections, s.pictures, s.missing);
+  fmt::print("wrote {} ({} sections, {} pictures; {} not made yet)\n", s.index.string(), s.sections,
+             s.pictures, s.missing);
   return 0;
 }
 

@@ -13,6 +13,7 @@
 #include "cli/command.h"
 #include "core/enum_names.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/options.h"
 #include "pipeline/pipeline.h"
 
@@ -124,6 +125,7 @@ int Run(const RunArgs& a) {
   o.exposure = a.exposure;
   o.devices = {a.sim_speed, a.yes};
   CheckOptions(o, "<flags>");
+  RequireParentFolder(a.out, "--out");
   const pipeline::PipelineReport r = pipeline::RunPipeline(a.out, o);
   if (r.Interrupted()) {
     fmt::print(stderr, "srf: interrupted; run the same `srf run` again to resume\n");

@@ -73,6 +73,8 @@ int SimRender(const RenderArgs& a) {
                        fmt::format("expected a lamp direction index or none, got \"{}\"", a.lamp));
     }
   }
+  RequireParentFolder(a.out, "--out");
+  if (!a.alpha.empty()) RequireParentFolder(a.alpha, "--alpha");
   const auto t0 = std::chrono::steady_clock::now();
   Rig effective = rig;
   if (a.spp > 0) effective.sim["samples_per_pixel"] = a.spp;
@@ -119,6 +121,7 @@ int SimScan(const ScanArgs& a) {
   options.backgrounds = !a.no_backgrounds;
   options.calibration = !a.no_calibration;
   const auto t0 = std::chrono::steady_clock::now();
+  RequireParentFolder(a.out, "--out");
   sim::WriteTruthScan(*world, ReadFile(a.rig), a.out, options);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   fmt::print("wrote the truth scan of {} ({} views, {} lamp directions) to {} in {:.1f} s\n",

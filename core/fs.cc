@@ -76,6 +76,15 @@ void AtomicOutput::Commit() {
   }
 }
 
+void RequireParentFolder(const fs::path& output, const std::string& flag) {
+  const fs::path parent = fs::absolute(output).parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(parent, ec))
+    throw InputError("<flags>", flag,
+                     fmt::format("no such folder {} for {} (create it first)",
+                                 output.parent_path().string(), output.string()));
+}
+
 void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
   AtomicOutput out(path);
   {

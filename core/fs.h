@@ -40,6 +40,12 @@ class AtomicOutput {
   bool committed_ = false;
 };
 
+// The rule for a path the user names as an output (a file, or a folder to make): its parent
+// folder must exist, so a typo does not make a tree of folders. A command creates only the folder
+// it is told to write, and inside it (a scan, a frames folder) whatever it lays out. InputError
+// naming `flag` and the missing folder otherwise.
+void RequireParentFolder(const fs::path& output, const std::string& flag);
+
 // Writes bytes to path atomically (creating parent folders).
 void WriteFileAtomic(const fs::path& path, std::string_view bytes);
 // Reads a whole file; throws InputError naming the path when it is missing or unreadable.

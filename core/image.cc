@@ -265,6 +265,17 @@ void WritePng(const fs::path& path, const cv::Mat& image, const std::string& sid
                   std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
+void WriteJpeg(const fs::path& path, const cv::Mat& image, int quality) {
+  if (image.empty() || image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3))
+    throw RuntimeError(
+        fmt::format("{}: JPEG takes 8-bit images with 1 or 3 channels", path.string()));
+  std::vector<uchar> bytes;
+  if (!cv::imencode(".jpg", image, bytes, {cv::IMWRITE_JPEG_QUALITY, quality}))
+    throw RuntimeError(fmt::format("{}: JPEG encoding failed", path.string()));
+  WriteFileAtomic(path,
+                  std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
 cv::Mat ReadPng(const fs::path& path) {
   const std::string data = ReadFile(path);
   static const unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};

@@ -44,6 +44,8 @@ Image ReadExr(const fs::path& path);
 // Writes an 8- or 16-bit, 1- or 3-channel cv::Mat (BGR order, as OpenCV keeps it) atomically.
 // With a non-empty sidecar, also writes <path>.json holding it (exposure, gain, timestamp ...).
 void WritePng(const fs::path& path, const cv::Mat& image, const std::string& sidecar_json = {});
+// Writes an 8-bit, 1- or 3-channel cv::Mat as a baseline JPEG (libjpeg through OpenCV) atomically.
+void WriteJpeg(const fs::path& path, const cv::Mat& image, int quality = 95);
 // Reads an 8- or 16-bit PNG unchanged (CV_8U or CV_16U, 1 or 3 channels).
 cv::Mat ReadPng(const fs::path& path);
 

@@ -1,6 +1,7 @@
 #include "render/render_job.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <map>
 
@@ -24,18 +25,47 @@ std::vector<int> JobFrames(int first, int end, int shard, int shards) {
   return out;
 }
 
+std::vector<std::string> VideoEncoderArgs(const std::string& video) {
+  std::string ext = fs::path(video).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return char(std::tolower(c)); });
+  const auto h264 = [](const char* muxer) {
+    return std::vector<std::string>{"-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", muxer};
+  };
+  if (ext == ".mp4") return h264("mp4");
+  if (ext == ".mkv") return h264("matroska");
+  if (ext == ".mov") return h264("mov");
+  if (ext == ".webm")
+    return {"-c:v", "libvpx-vp9", "-pix_fmt", "yuv420p", "-b:v", "0", "-crf", "32", "-f", "webm"};
+  if (ext == ".gif")
+    return {"-vf", "split[a][b];[a]palettegen[p];[b][p]paletteuse", "-c:v", "gif", "-f", "gif"};
+  throw InputError("<flags>", "--video",
+                   fmt::format("a file name ending in .mp4, .mkv, .mov, .webm or .gif (the "
+                               "containers written through ffmpeg), got \"{}\"",
+                               video));
+}
+
 namespace {
 
 // The PNG frames [job.first, end) of job.out_dir through ffmpeg into job.video, atomically.
 void EncodeVideo(const RenderJob& job, double fps, int end) {
   const fs::path video = fs::absolute(job.video);
   AtomicOutput out(video);
-  const ProcessResult r = RunProcess(
-      {"ffmpeg", "-y", "-loglevel", "error", "-framerate", fmt::format("{}", fps), "-start_number",
-       fmt::format("{}", job.first), "-i", (job.out_dir / "frame_%05d.png").string(), "-frames:v",
-       fmt::format("{}", end - job.first), "-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", "mp4",
-       out.temp_path().string()},
-      "ffmpeg");
+  std::vector<std::string> args = {"ffmpeg",
+                                   "-y",
+                                   "-loglevel",
+                                   "error",
+                                   "-framerate",
+                                   fmt::format("{}", fps),
+                                   "-start_number",
+                                   fmt::format("{}", job.first),
+                                   "-i",
+                                   (job.out_dir / "frame_%05d.png").string(),
+                                   "-frames:v",
+                                   fmt::format("{}", end - job.first)};
+  for (std::string& a : VideoEncoderArgs(job.video)) args.push_back(std::move(a));
+  args.push_back(out.temp_path().string());
+  const ProcessResult r = RunProcess(args, "ffmpeg");
   if (r.exit_code != 0)
     throw RuntimeError(fmt::format("ffmpeg failed (exit {}): {}", r.exit_code, r.output));
   out.Commit();
@@ -44,6 +74,7 @@ void EncodeVideo(const RenderJob& job, double fps, int end) {
 }  // namespace
 
 int EncodeRenderedFrames(const RenderJob& job) {
+  if (!job.video.empty()) VideoEncoderArgs(job.video);  // a name ffmpeg can write, before reading
   const Animation anim = LoadAnimation(job.animation);
   const int end = job.end < 0 ? anim.frames : job.end;
   if (job.first < 0 || end > anim.frames || job.first >= end)
@@ -113,6 +144,7 @@ RenderJobReport RunRenderJob(const RenderJob& job, const RenderOptions& options,
   if (!job.video.empty() && (still || job.shards > 1))
     throw InputError("<flags>", "--video",
                      "a whole frame range in one job (not with --shard or --frame)");
+  if (!job.video.empty()) VideoEncoderArgs(job.video);  // before any frame is rendered
   const std::vector<int> frames =
       still ? std::vector<int>{0} : JobFrames(job.first, end, job.shard, job.shards);
   fs::create_directories(job.out_dir);

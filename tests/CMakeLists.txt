@@ -37,8 +37,8 @@ srf_add_test(srf_render_tests
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc LIBS srf_core srf_scan)
 add_dependencies(srf_cli_tests srf)
-# Records and messages of srf on small scans made in the test (seconds).
-srf_add_test(srf_cli_records_tests SOURCES cli/records_test.cc
+# Records, messages and output formats of srf on small scans made in the test (seconds).
+srf_add_test(srf_cli_records_tests SOURCES cli/records_test.cc cli/output_formats_test.cc
   LIBS srf_core srf_scan srf_acquire srf_render srf_sim srf_build)
 add_dependencies(srf_cli_records_tests srf)
 # The chain (pipeline/pipeline.h) end to end on a three-camera copy of the small rig, its capture
