@@ -155,7 +155,9 @@ TEST_F(BuildStage, BuildsCompressesSkipsAndVerifies) {
   const std::string summary = vr.Summary();
   EXPECT_FALSE(vr.ok());
   EXPECT_NE(summary.find("hull/masks/cam2/s000.png: missing"), std::string::npos) << summary;
-  EXPECT_NE(summary.find("srf/reflectance.srfr: damaged: its SHA-256"), std::string::npos)
+  EXPECT_NE(summary.find("srf/reflectance.srfr: changed since build-reflectance ran (its SHA-256 "
+                         "differs from the one recorded); rerun build-reflectance: srf build "),
+            std::string::npos)
       << summary;
   EXPECT_NE(summary.find("view "), std::string::npos) << summary;  // the chunk's CRC names it
   // --force rebuilds everything and the scan verifies again.
