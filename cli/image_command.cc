@@ -62,7 +62,7 @@ int ImageTonemap(const std::string& in, const std::string& out, double stops) {
   RequireParentFolder(out, "OUT");
   Image image = ReadExr(in);
   if (ext == ".exr") {
-    const float scale = float(std::exp2(stops));
+    const auto scale = float(std::exp2(stops));
     for (float& v : image.data) v *= scale;
     WriteExr(out, image);
   } else if (ext == ".png") {
