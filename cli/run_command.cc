@@ -14,6 +14,7 @@
 #include "cli/usage.h"
 #include "core/enum_names.h"
 #include "core/error.h"
+#include "core/fs.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "pipeline/pipeline.h"
@@ -111,7 +112,8 @@ void PrintTable(const pipeline::PipelineReport& r) {
   if (!d.video.empty() && fs::exists(d.video)) fmt::print("video:         {}\n", d.video.string());
   if (!d.contact_sheet.empty() && fs::exists(d.contact_sheet))
     fmt::print("contact sheet: {}\n", d.contact_sheet.string());
-  fmt::print("report:        {}\n", r.report_page.string());
+  fmt::print("report:        {}{}\n", r.report_page.string(),
+             r.report_written ? "" : " (up to date: no stage ran)");
 }
 
 int Run(const RunArgs& a) {
@@ -126,6 +128,7 @@ int Run(const RunArgs& a) {
   o.exposure = a.exposure;
   o.devices = {a.sim_speed, a.yes};
   CheckOptions(o, "<flags>");
+  RequireParentFolder(a.out, "--out");
   const pipeline::PipelineReport r = pipeline::RunPipeline(a.out, o);
   if (r.Interrupted()) {
     fmt::print(ErrorFile(), "srf: interrupted; run the same `srf run` again to resume\n");
