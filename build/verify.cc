@@ -1,6 +1,7 @@
 #include "build/verify.h"
 
 #include <map>
+#include <set>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -9,6 +10,8 @@
 #include "build/shard.h"
 #include "core/calibrated_rig.h"
 #include "core/error.h"
+#include "core/parallel.h"
+#include "core/progress.h"
 #include "scan/layout.h"
 #include "scan/reflectance_file.h"
 #include "scan/scan_folder.h"
@@ -67,15 +70,31 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
       for (const auto& [path, digest] : rec["inputs"].items())
         consumed[path].push_back({digest.get<std::string>(), stage});
   }
+  // Every file whose digest a check below compares, read on the program's threads (OpenSSL's
+  // SHA-256 runs at about a GB/s a core: a doll-scale scan is hundreds of gigabytes).
+  std::set<std::string> wanted;
+  for (const auto& [path, rec] : produced)
+    if (rec.first != "missing") wanted.insert(path);
+  for (const auto& [path, uses] : consumed) {
+    const auto prod = produced.find(path);
+    for (const auto& [want, stage] : uses)
+      if (want != "missing" && !(prod != produced.end() && prod->second.first == want))
+        wanted.insert(path);
+  }
+  const std::vector<std::string> needed(wanted.begin(), wanted.end());
+  std::vector<std::string> digests(needed.size());
+  {
+    Progress progress("verify", static_cast<int64_t>(needed.size()));
+    ParallelFor(static_cast<int64_t>(needed.size()), [&](int64_t i) {
+      const fs::path full = scan.Path(needed[i]);
+      digests[i] = fs::is_regular_file(full) ? Sha256File(full) : "missing";
+      progress.Advance();
+    });
+  }
   std::map<std::string, std::string> actual;
-  auto digest = [&](const std::string& path) -> const std::string& {
-    auto it = actual.find(path);
-    if (it != actual.end()) return it->second;
-    const fs::path full = scan.Path(path);
-    std::string d = fs::is_regular_file(full) ? Sha256File(full) : "missing";
-    ++report.files_checked;
-    return actual.emplace(path, std::move(d)).first->second;
-  };
+  for (size_t i = 0; i < needed.size(); ++i) actual.emplace(needed[i], std::move(digests[i]));
+  report.files_checked = static_cast<int64_t>(actual.size());
+  auto digest = [&](const std::string& path) -> const std::string& { return actual.at(path); };
   for (const auto& [path, rec] : produced) {
     if (rec.first == "missing") continue;
     const std::string& d = digest(path);
