@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/error.h"
+#include "core/file_extension.h"
 #include "core/fs.h"
 #include "core/options.h"
 #include "core/parallel.h"
@@ -224,9 +225,7 @@ IntrinsicsResult CalibrateIntrinsicsFromFolder(const std::string& folder, const 
   if (!fs::is_directory(folder)) throw InputError(folder, "", "expected a folder of images");
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(folder)) {
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(),
-                   [](unsigned char c) { return std::tolower(c); });
+    const std::string ext = LowerExtension(e.path());
     if (e.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" ||
                                 ext == ".tiff" || ext == ".bmp"))
       files.push_back(e.path());

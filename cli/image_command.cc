@@ -9,6 +9,7 @@
 
 #include "cli/command.h"
 #include "core/error.h"
+#include "core/file_extension.h"
 #include "core/fs.h"
 #include "core/image.h"
 
@@ -50,9 +51,7 @@ int ImageInfo(const std::string& path) {
 // OUT's format is its extension's: PNG or JPEG (sRGB, 8-bit), or EXR (linear, scaled by
 // 2^stops, half float).
 int ImageTonemap(const std::string& in, const std::string& out, double stops) {
-  std::string ext = fs::path(out).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = LowerExtension(out);
   if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".exr")
     throw InputError("<flags>", "OUT",
                      fmt::format("a file name ending in .png, .jpg, .jpeg or .exr (the formats "

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/file_extension.h"
 #include "core/image.h"
 #include "core/log.h"
 #include "core/options.h"
@@ -27,9 +28,7 @@ std::vector<int> JobFrames(int first, int end, int shard, int shards) {
 }
 
 std::vector<std::string> VideoEncoderArgs(const std::string& video) {
-  std::string ext = fs::path(video).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return char(std::tolower(c)); });
+  const std::string ext = LowerExtension(video);
   const auto h264 = [](const char* muxer) {
     return std::vector<std::string>{"-c:v", "libx264", "-pix_fmt", "yuv420p", "-f", muxer};
   };

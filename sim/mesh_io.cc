@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "core/error.h"
+#include "core/file_extension.h"
 #include "core/ply.h"
 
 namespace srf::sim {
@@ -315,9 +316,7 @@ TriangleMesh LoadMesh(const fs::path& path) {
   in.seekg(0);
   std::string data(size_t(size), '\0');
   if (!in.read(data.data(), size)) throw InputError(file, "", "cannot read the mesh file");
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = LowerExtension(path);
   if (ext == ".off") return ParseOff(data, file);
   if (ext == ".ply") return ParsePly(data, file);
   if (ext == ".obj") return ParseObj(data, file);
