@@ -109,11 +109,27 @@ struct Scan {
   std::string Mask(int v) const { return layout::Mask(Cam(v), Step(v)); }
 };
 
+// View v's images under every lamp direction, decoded on the program's threads.
 std::vector<Image> LoadLamps(const ScanFolder& scan, const Scan& s, int v) {
-  std::vector<Image> lamps;
-  lamps.reserve(size_t(s.directions));
-  for (int d = 0; d < s.directions; ++d) lamps.push_back(ReadExr(scan.Path(s.Hdr(v, d))));
+  std::vector<Image> lamps(size_t(s.directions));
+  ParallelFor(s.directions, [&](int64_t d) { lamps[d] = ReadExr(scan.Path(s.Hdr(v, int(d)))); });
   return lamps;
+}
+
+// The mean of view v's images over the lamp directions, read one image at a time (memory of two
+// images, not of the view's 60) and summed in lamp order.
+Image MeanOfLamps(const ScanFolder& scan, const Scan& s, int v) {
+  Image mean;
+  for (int d = 0; d < s.directions; ++d) {
+    const Image l = ReadExr(scan.Path(s.Hdr(v, d)));
+    if (d == 0) mean = Image(l.width, l.height, 3);
+    if (l.data.size() != mean.data.size())
+      throw InputError(scan.Path(s.Hdr(v, 0)).string(), "size",
+                       "every lamp image of a view of one RGB size");
+    for (size_t i = 0; i < l.data.size(); ++i) mean.data[i] += l.data[i];
+  }
+  for (float& x : mean.data) x /= float(s.directions);
+  return mean;
 }
 
 cv::Mat LoadMask(const ScanFolder& scan, const Scan& s, int v) {
@@ -261,12 +277,12 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
 }
 
 std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Scan& s) {
-  std::vector<cv::Mat> masks(size_t(s.views));
-  ParallelFor(s.views, [&](int64_t v) { masks[v] = LoadMask(scan, s, int(v)); });
+  // Each mask is turned into its distance field as it is read: one mask per thread is held, not
+  // every view's.
   std::vector<SilhouetteView> views(size_t(s.views));
   ParallelFor(s.views, [&](int64_t v) {
-    views[v] = SilhouetteView(s.rig.Intrinsics(int(v)), s.rig.cam_from_acq[v], masks[v]);
-    masks[v].release();
+    views[v] =
+        SilhouetteView(s.rig.Intrinsics(int(v)), s.rig.cam_from_acq[v], LoadMask(scan, s, int(v)));
   });
   return views;
 }
@@ -338,15 +354,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
              depth[b] = splatters[s.rig.CameraOfView(v)].Render(surfels, s.rig.cam_from_acq[v]);
              WriteExr(scan.Path(layout::VisibilityMap(s.Cam(v), s.Step(v))), depth[b],
                       ExrPixelType::kFloat);
-             const std::vector<Image> lamps = LoadLamps(scan, s, v);
-             mean[b] = Image(lamps[0].width, lamps[0].height, 3);
-             for (const Image& l : lamps) {
-               if (l.data.size() != mean[b].data.size())
-                 throw InputError(scan.Path(s.Hdr(v, 0)).string(), "size",
-                                  "every lamp image of a view of one RGB size");
-               for (size_t i = 0; i < l.data.size(); ++i) mean[b].data[i] += l.data[i];
-             }
-             for (float& x : mean[b].data) x /= float(lamps.size());
+             mean[b] = MeanOfLamps(scan, s, v);
              progress.Advance();
            });
            for (int b = 0; b < n; ++b) {
