@@ -85,27 +85,28 @@ void RequireParentFolder(const fs::path& output, const std::string& flag) {
                                  output.parent_path().string(), output.string()));
 }
 
-void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
+void WriteStreamAtomic(const fs::path& path, const std::function<void(std::ostream&)>& write) {
   AtomicOutput out(path);
   {
-    const int fd = ::open(out.temp_path().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
+    std::vector<char> buffer(size_t(1) << 20);
+    std::ofstream file;
+    file.rdbuf()->pubsetbuf(buffer.data(), std::streamsize(buffer.size()));
+    file.open(out.temp_path(), std::ios::binary | std::ios::trunc);
+    if (!file)
       throw RuntimeError(fmt::format("{}: cannot create: {}", path.string(), std::strerror(errno)));
-    size_t done = 0;
-    while (done < bytes.size()) {
-      const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-      if (n < 0) {
-        if (errno == EINTR) continue;
-        const int err = errno;
-        ::close(fd);
-        throw RuntimeError(fmt::format("{}: write failed: {}", path.string(), std::strerror(err)));
-      }
-      done += static_cast<size_t>(n);
-    }
-    if (::close(fd) != 0)
+    write(file);
+    file.flush();
+    if (!file)
+      throw RuntimeError(fmt::format("{}: write failed: {}", path.string(), std::strerror(errno)));
+    file.close();
+    if (file.fail())
       throw RuntimeError(fmt::format("{}: close failed: {}", path.string(), std::strerror(errno)));
   }
   out.Commit();
+}
+
+void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
+  WriteStreamAtomic(path, [&](std::ostream& o) { o.write(bytes.data(), std::streamsize(bytes.size())); });
 }
 
 void RequireFile(const fs::path& path, const std::string& what) {

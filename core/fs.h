@@ -12,6 +12,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <iosfwd>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -48,6 +50,10 @@ void RequireParentFolder(const fs::path& output, const std::string& flag);
 
 // Writes bytes to path atomically (creating parent folders).
 void WriteFileAtomic(const fs::path& path, std::string_view bytes);
+// Writes whatever `write` puts on the stream to path atomically, through a 1 MiB buffer: for a
+// file too large to hold as one string first (a paper-count scan's manifest). RuntimeError when
+// the disk refuses it.
+void WriteStreamAtomic(const fs::path& path, const std::function<void(std::ostream&)>& write);
 // Reads a whole file; throws InputError naming the path when it is missing or unreadable.
 std::string ReadFile(const fs::path& path);
 

@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "core/parallel.h"
+#include "scan/json_file.h"
 #include "scan/layout.h"
 
 namespace srf {
@@ -133,15 +134,20 @@ std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
 
 void DigestCache::Save(const fs::path& scan_root) {
   if (!dirty_) return;
-  nlohmann::json files = nlohmann::json::object();
-  for (const auto& [rel, e] : entries_)
-    files[rel] = {e.sha256,      e.stat.size,     e.stat.inode,
-                  e.stat.device, e.stat.mtime_ns, e.stat.ctime_ns};
-  const nlohmann::json j = {{"format", "srfkit-digests"},
-                            {"format_version", kCacheFormatVersion},
-                            {"files", std::move(files)}};
   try {
-    WriteFileAtomic(scan_root / layout::kDigestCache, j.dump() + "\n");
+    // The bytes of nlohmann's dump() of {"files": {...}, "format", "format_version"} (keys in
+    // order, as its objects keep them), written entry by entry: no second copy of the cache.
+    WriteStreamAtomic(scan_root / layout::kDigestCache, [&](std::ostream& o) {
+      o << "{\"files\":{";
+      bool first = true;
+      for (const auto& [rel, e] : entries_) {
+        o << (first ? "" : ",") << nlohmann::json(rel).dump() << ":[\"" << e.sha256 << "\","
+          << e.stat.size << ',' << e.stat.inode << ',' << e.stat.device << ',' << e.stat.mtime_ns
+          << ',' << e.stat.ctime_ns << ']';
+        first = false;
+      }
+      o << "},\"format\":\"srfkit-digests\",\"format_version\":" << kCacheFormatVersion << "}\n";
+    });
     dirty_ = false;
   } catch (const std::exception& e) {
     spdlog::warn("{}: not saved ({}); the next run digests these files again",

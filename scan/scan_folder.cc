@@ -16,6 +16,7 @@
 
 #include "core/error.h"
 #include "core/version.h"
+#include "scan/json_file.h"
 #include "scan/layout.h"
 
 namespace srf {
@@ -109,6 +110,23 @@ void CheckRecordFiles(const fs::path& mf, const fs::path& canonical_root,
                                      why));
     }
   }
+}
+
+// True when record[key] holds exactly these path -> digest pairs: the comparison with
+// nlohmann::json(digests), without building that copy of every path and digest.
+bool SameDigests(const nlohmann::json& record, const char* key,
+                 const std::map<std::string, std::string>& digests) {
+  const auto found = record.find(key);
+  if (found == record.end()) return digests.empty();
+  if (!found->is_object() || found->size() != digests.size()) return false;
+  auto it = digests.begin();
+  for (const auto& [path, digest] : found->items()) {  // both in key order
+    if (path != it->first || !digest.is_string() ||
+        digest.get_ref<const std::string&>() != it->second)
+      return false;
+    ++it;
+  }
+  return true;
 }
 
 }  // namespace
@@ -289,7 +307,7 @@ bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
   const nlohmann::json* last = LastRecord(begun.stage);
   if (!last || last->value("status", "") != "ok") return false;
   if ((*last)["options"] != begun.options) return false;
-  if ((*last)["inputs"] != nlohmann::json(begun.inputs)) return false;
+  if (!SameDigests(*last, "inputs", begun.inputs)) return false;
   // Another build of srf may compute a stage differently.
   if (same_tool &&
       last->value("tool_version", "") != fmt::format("{} ({})", kVersion, kGitRevision))
@@ -334,7 +352,7 @@ void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outp
 }
 
 void ScanFolder::Save() const {
-  WriteFileAtomic(root_ / layout::kManifest, manifest_.dump(2) + "\n");
+  WriteJsonAtomic(root_ / layout::kManifest, manifest_, 2);
   if (digests_) digests_->Save(root_);
 }
 

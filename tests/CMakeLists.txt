@@ -28,7 +28,8 @@ srf_add_test(srf_core_tests
 # The scan folder: its layout, manifest, stage records and lock, the surfel PLY and the reflectance
 # file (whose test views the build stage's compressor makes).
 srf_add_test(srf_scan_tests
-  SOURCES scan/digest_cache_test.cc scan/layout_test.cc scan/reflectance_file_test.cc scan/scan_folder_test.cc
+  SOURCES scan/digest_cache_test.cc scan/json_file_test.cc scan/layout_test.cc
+          scan/reflectance_file_test.cc scan/scan_folder_test.cc
           scan/surfels_ply_test.cc
   LIBS srf_scan srf_build)
 

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "scan/layout.h"
 #include "scan/scan_folder.h"
@@ -132,6 +133,33 @@ TEST_F(DigestCacheTest, AStageSeesAnInputChangedInPlace) {
   FlipByteKeepingMtime(files_[4]);
   ScanFolder changed = ScanFolder::Open(dir_);
   EXPECT_FALSE(changed.IsUpToDate(changed.BeginStage("build", {}, {"hdr"})));
+}
+
+// The digest cache is written entry by entry: its bytes are those of the DOM it used to build.
+TEST_F(DigestCacheTest, DigestCacheFileIsTheDumpOfItsEntries) {
+  std::vector<std::string> files;
+  for (int i = 0; i < 40; ++i) {
+    files.push_back(fmt::format("hdr/f{:02d} \"odd\" caf\u00e9.exr", i));
+    WriteFileAtomic(dir_ / files.back(), std::string(100 + i, 'x'));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // as in SetUp
+  DigestCache cache = DigestCache::Load(dir_);
+  const std::vector<std::string> digests = cache.Digest(dir_, files);
+  cache.Save(dir_);
+  const std::string text = ReadFile(dir_ / layout::kDigestCache);
+  const nlohmann::json parsed = nlohmann::json::parse(text);
+  EXPECT_EQ(text, parsed.dump() + "\n");
+  ASSERT_EQ(parsed["files"].size(), files.size());
+  for (size_t i = 0; i < files.size(); ++i) {
+    const nlohmann::json& e = parsed["files"][files[i]];
+    ASSERT_EQ(e.size(), 6u);
+    EXPECT_EQ(e[0], digests[i]);
+    EXPECT_EQ(e[1], 100 + i);
+  }
+  // And it loads back: every file is taken from the cache.
+  DigestCache again = DigestCache::Load(dir_);
+  EXPECT_EQ(again.Digest(dir_, files), digests);
+  EXPECT_EQ(again.read_last(), 0);
 }
 
 }  // namespace
