@@ -791,7 +791,8 @@ void Capturer::WriteUnit(Merged& m) {
     img.metadata["camera"] = rig_.cameras[c].id;
     img.metadata["unit"] = UnitKindName(u.kind);
     img.metadata["exposures_us"] = json(us[c]).dump();
-    WriteExr(scan_root_ / layout::Exr(stems[c]), img);
+    // PIZ: captured images carry sensor noise, on which it beats ZIP in size and time.
+    WriteExr(scan_root_ / layout::Exr(stems[c]), img, ExrPixelType::kHalf, ExrCompression::kPiz);
     if (m.hdr[c].saturated_pixels + m.hdr[c].black_pixels > 0)
       WritePng(scan_root_ / layout::FlagsPng(stems[c]), m.hdr[c].flags);
   });

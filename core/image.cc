@@ -166,7 +166,8 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
 
 }  // namespace
 
-void WriteExr(const fs::path& path, const Image& image, ExrPixelType type) {
+void WriteExr(const fs::path& path, const Image& image, ExrPixelType type,
+              ExrCompression compression) {
   const auto names = ChannelNames(image.channels);
   if (names.empty() || image.width <= 0 || image.height <= 0 ||
       image.data.size() != image.pixels() * image.channels)
@@ -176,7 +177,8 @@ void WriteExr(const fs::path& path, const Image& image, ExrPixelType type) {
   AtomicOutput out(path);
   try {
     Imf::Header header(image.width, image.height);
-    header.compression() = Imf::ZIP_COMPRESSION;
+    header.compression() =
+        compression == ExrCompression::kPiz ? Imf::PIZ_COMPRESSION : Imf::ZIP_COMPRESSION;
     const Imf::PixelType pt = type == ExrPixelType::kHalf ? Imf::HALF : Imf::FLOAT;
     for (const auto& n : names) header.channels().insert(n, Imf::Channel(pt));
     for (const auto& [k, v] : image.metadata) header.insert(k, Imf::StringAttribute(v));

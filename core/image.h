@@ -34,10 +34,18 @@ enum class ExrPixelType { kHalf, kFloat };
 // Largest image a reader accepts, in samples (width x height x channels): 2^30.
 inline constexpr size_t kMaxImageSamples = size_t(1) << 30;
 
+// OpenEXR's lossless compressions the project writes. ZIP gives the smaller files on smooth,
+// noise-free images (the simulator's truth, frames, visibility maps); PIZ on captured images,
+// whose sensor noise defeats ZIP's predictor: on the doll's captured 1360x1032 HDR images it is
+// 1.91x against ZIP's 1.89x, and encodes in 43 ms against 109 ms on one thread
+// (bench/exr_bench.cc).
+enum class ExrCompression { kZip, kPiz };
+
 // Writes a 1-channel (Y) or 3-channel (R, G, B) image atomically (core/fs.h). Half floats by
 // default (an 11-bit significand: 0.05% relative rounding); values beyond half's range (65504) are
 // clamped by OpenEXR.
-void WriteExr(const fs::path& path, const Image& image, ExrPixelType type = ExrPixelType::kHalf);
+void WriteExr(const fs::path& path, const Image& image, ExrPixelType type = ExrPixelType::kHalf,
+              ExrCompression compression = ExrCompression::kZip);
 // Reads Y, or R, G, B (any other channel set is an InputError), as float.
 Image ReadExr(const fs::path& path);
 
