@@ -2,8 +2,19 @@
 // against OpenCV's MergeDebevec on the same 8-bit bracket and response, at the small rig's and
 // the doll's image sizes, and one adaptive-bracket pass over a doll-sized 12-bit frame.
 // Run: out/bench/srf_acquire_bench
+//
+// The allocator is kept warm for every kernel alike: glibc maps each allocation above its mmap
+// threshold afresh and unmaps it when freed, so a function that allocates image-sized temporaries
+// on every call pays a page fault per 4 KiB page each time. OpenCV's MergeDebevec at 1360x1032
+// (about ten 16.8 MB temporaries a call) took 84,747 faults in 1.4 s and ran 16x slower than with
+// the memory reused, while a capture process reuses its heap (glibc raises the threshold after
+// its first frees; `srf bench --suite acquire` measures there). The figures are the kernels', not
+// the first touch of fresh pages.
+
+#include <malloc.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <random>
 
@@ -14,6 +25,16 @@
 #include "acquire/hdr.h"
 
 namespace {
+
+[[maybe_unused]] const bool kWarmAllocator = [] {
+  // 32 MiB is glibc's largest mmap threshold on 64 bits; the trim threshold keeps freed heap.
+  const bool ok =
+      mallopt(M_MMAP_THRESHOLD, 32 << 20) == 1 && mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1;
+  if (!ok) std::fprintf(stderr, "srf_acquire_bench: mallopt failed; the allocator is cold\n");
+  benchmark::AddCustomContext("allocator",
+                              ok ? "warm (mmap threshold 32 MiB, trim 1 GiB)" : "cold");
+  return ok;
+}();
 
 using srf::acquire::Bracket;
 
