@@ -1,4 +1,4 @@
-# The reference doll (issue 3, after the paper's Figs. 12, 13, 17): a wooden base, a fabric skirt,
+# The reference doll (after the paper's Figs. 12, 13, 17): a wooden base, a fabric skirt,
 # a body, a ribbon belt and a braid with anisotropic gloss, a head, and two arms as separate
 # parts, each posed at its shoulder so a skinning warp can lift it. Acq frame, metres, z up.
 # Schema: sim/scene.h.

@@ -1,7 +1,10 @@
 #include "bench/report.h"
 
+#include <unistd.h>
+
 #include <regex>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
@@ -38,7 +41,7 @@ fs::path MakeScan(const std::string& name) {
   const std::string text = YAML::Dump(root);
   const Rig rig = ParseRig(YAML::Load(text), "small.yaml");
   auto world = sim::SimWorld::FromRig(rig);
-  const fs::path dir = fs::temp_directory_path() / name;
+  const fs::path dir = fs::temp_directory_path() / fmt::format("{}_{}", name, ::getpid());
   fs::remove_all(dir);
   sim::WriteTruthScan(*world, text, dir);
   WriteFileAtomic(dir / layout::Response("cam0"),
@@ -79,7 +82,7 @@ TEST(Report, EveryPictureOnThePageIsAFileAndMissingStagesAreNamed) {
   EXPECT_GE(captions, 2);
   // This scan has no calibration report and no compressed field: the page says how to make them.
   EXPECT_NE(html.find("srf build"), std::string::npos);
-  EXPECT_THROW(WriteReport(fs::temp_directory_path() / "srf_no_such_scan", {}), InputError);
+  EXPECT_THROW(WriteReport(fs::temp_directory_path() / fmt::format("srf_no_such_scan_{}", ::getpid()), {}), InputError);
   fs::remove_all(scan);
 }
 
@@ -88,7 +91,7 @@ TEST(Report, LoadsInHeadlessChromiumWithEveryPicture) {
   ASSERT_FALSE(chromium.empty()) << "chromium is missing: scripts/install-deps installs it";
   const fs::path scan = MakeScan("srf_report_chromium");
   const ReportSummary s = WriteReport(scan, {});
-  const fs::path profile = fs::temp_directory_path() / "srf_report_chromium_profile";
+  const fs::path profile = fs::temp_directory_path() / fmt::format("srf_report_chromium_profile_{}", ::getpid());
   fs::remove_all(profile);
   const ProcessResult r = RunProcess(
       {"chromium", "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",

@@ -1,7 +1,10 @@
 #include "scan/surfels_ply.h"
 
+#include <unistd.h>
+
 #include <random>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
 
@@ -34,7 +37,7 @@ SurfelSet RandomSurfels(int n, uint32_t seed) {
 }
 
 TEST(Surfels, PlyRoundTripKeepsEveryAttributeToFloatPrecision) {
-  const fs::path dir = fs::temp_directory_path() / "srf_surfels_test";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_surfels_test_{}", ::getpid());
   fs::remove_all(dir);
   const SurfelSet s = RandomSurfels(500, 3);
   WriteSurfelsPly(dir / "surfels.ply", s);
@@ -51,7 +54,7 @@ TEST(Surfels, PlyRoundTripKeepsEveryAttributeToFloatPrecision) {
 }
 
 TEST(Surfels, RejectsTruncatedInflatedAndForeignFiles) {
-  const fs::path dir = fs::temp_directory_path() / "srf_surfels_bad";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_surfels_bad_{}", ::getpid());
   fs::remove_all(dir);
   WriteSurfelsPly(dir / "s.ply", RandomSurfels(10, 1));
   const std::string good = ReadFile(dir / "s.ply");

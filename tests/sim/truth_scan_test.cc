@@ -1,5 +1,8 @@
 #include "sim/truth_scan.h"
 
+#include <unistd.h>
+
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
@@ -18,7 +21,7 @@ TEST(TruthScan, WritesEveryViewLampAndTheTrueCalibration) {
   const std::string text = YAML::Dump(root);
   const Rig rig = ParseRig(YAML::Load(text), "small.yaml");
   auto world = SimWorld::FromRig(rig);
-  const fs::path dir = fs::temp_directory_path() / "srf_truth_scan_test";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_truth_scan_test_{}", ::getpid());
   fs::remove_all(dir);
   WriteTruthScan(*world, text, dir);
   const ScanFolder scan = ScanFolder::Open(dir);

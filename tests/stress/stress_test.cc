@@ -7,11 +7,14 @@
 // Stage-specific stress (rig bundle adjustment, splatting, the renderer's warps) lives with the
 // stage's tests.
 
+#include <unistd.h>
+
 #include <cmath>
 #include <functional>
 #include <numbers>
 #include <random>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -291,7 +294,7 @@ TEST(Stress, PcaOfConstantRankDeficientZeroAndExtremeBlocks) {
 TEST(Stress, SinglePrecisionStorageAgainstDouble) {
   // Surfel positions are stored as float32 in hull/surfels.ply: the largest difference from the
   // double values over object sizes 1e-3 .. 1e3 m must stay below 1e-6 of the object size.
-  const fs::path dir = fs::temp_directory_path() / "srf_stress_float";
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_stress_float_{}", ::getpid());
   double worst_relative = 0;
   for (double scale = 1e-3; scale <= 1e3 * 1.001; scale *= 10) {
     SurfelSet s;
