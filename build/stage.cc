@@ -376,7 +376,7 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
        {layout::kCalibratedRig, layout::kMasks, layout::kHdr}, {layout::kReflectance}, [&] {
          report.pca = PcaReport{};
          report.pca.options = options.pca;
-         report.views_from_parts = CompressOrMerge(scan, s, options.pca, current->inputs,
+         report.views_from_parts = CompressOrMerge(scan, s, options.pca, current->input_files,
                                                    steps.require_parts, &report.pca);
          report.compressed = true;
        });

@@ -75,7 +75,26 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   std::set<std::string> wanted;
   for (const auto& [path, rec] : produced)
     if (rec.first != "missing") wanted.insert(path);
+  // An input folder ("<folder>/", format 2) is recorded as one listing digest. The listing it
+  // should have is that of the files below it now and those a stage recorded writing there, each
+  // with its producer's digest (the producer check names a changed or missing file) or, for a
+  // file no stage wrote, the digest it has now (read here).
+  std::map<std::string, std::vector<std::string>> folder_files;
   for (const auto& [path, uses] : consumed) {
+    if (path.size() < 2 || path.back() != '/') continue;
+    std::set<std::string> files;
+    for (std::string& f : scan.ListFiles(path.substr(0, path.size() - 1))) {
+      const auto prod = produced.find(f);
+      if (prod == produced.end() || prod->second.first == "missing") wanted.insert(f);
+      files.insert(std::move(f));
+    }
+    for (auto it = produced.lower_bound(path); it != produced.end() && it->first.starts_with(path);
+         ++it)
+      if (it->second.first != "missing") files.insert(it->first);
+    folder_files.emplace(path, std::vector<std::string>(files.begin(), files.end()));
+  }
+  for (const auto& [path, uses] : consumed) {
+    if (folder_files.contains(path)) continue;
     const auto prod = produced.find(path);
     for (const auto& [want, stage] : uses)
       if (want != "missing" && !(prod != produced.end() && prod->second.first == want))
@@ -105,7 +124,28 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
           {path, fmt::format("changed since {} ran (its SHA-256 differs from the one recorded); {}",
                              rec.second, RerunCommand(rec.second, scan_root.string()))});
   }
+  for (const auto& [folder, files] : folder_files) {
+    std::vector<std::string> expected;
+    expected.reserve(files.size());
+    for (const std::string& f : files) {
+      const auto prod = produced.find(f);
+      expected.push_back(prod != produced.end() && prod->second.first != "missing"
+                             ? prod->second.first
+                             : digest(f));
+    }
+    const std::string listing = FolderDigest(files, expected);
+    for (const auto& [want, stage] : consumed.at(folder)) {
+      if (files.empty())
+        report.problems.push_back({folder, fmt::format("missing (read by {})", stage)});
+      else if (listing != want)
+        report.problems.push_back(
+            {folder, fmt::format("changed since {} ran (a file below it was added, removed or "
+                                 "changed); {}",
+                                 stage, RerunCommand(stage, scan_root.string()))});
+    }
+  }
   for (const auto& [path, uses] : consumed) {
+    if (folder_files.contains(path)) continue;
     auto prod = produced.find(path);
     for (const auto& [want, stage] : uses) {
       if (want == "missing") continue;

@@ -102,7 +102,12 @@ void CheckRecordFiles(const fs::path& mf, const fs::path& canonical_root,
       if (!digest.is_string())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
                          "expected a SHA-256 as a string");
-      const std::string why = OutsideTheScan(canonical_root, entry, folders);
+      // An input folder is "<folder>/": the folder's own path must stay inside.
+      const std::string path =
+          std::string(key) == "inputs" && entry.size() > 1 && entry.back() == '/'
+              ? entry.substr(0, entry.size() - 1)
+              : entry;
+      const std::string why = OutsideTheScan(canonical_root, path, folders);
       if (!why.empty())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
                          fmt::format("malformed manifest: expected a path inside the scan folder, "
@@ -130,6 +135,18 @@ bool SameDigests(const nlohmann::json& record, const char* key,
 }
 
 }  // namespace
+
+std::string FolderDigest(const std::vector<std::string>& files,
+                         const std::vector<std::string>& digests) {
+  if (files.size() != digests.size())
+    throw RuntimeError("FolderDigest: one digest per file expected");
+  Sha256 listing;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const std::string line = fmt::format("{}  {}\n", digests[i], files[i]);
+    listing.Update(line.data(), line.size());
+  }
+  return listing.FinalHex();
+}
 
 std::string NowUtc() {
   const std::time_t t = std::time(nullptr);
@@ -228,6 +245,37 @@ std::map<std::string, std::string> ScanFolder::Digest(const std::vector<std::str
   return d;
 }
 
+void ScanFolder::DigestInputs(const std::vector<std::string>& paths, StageRecord* record) const {
+  std::map<std::string, std::string>& d = record->inputs;
+  // Every file of every input, digested in one batch on the program's threads; then each folder's
+  // files folded into its listing digest.
+  std::vector<std::string> files;
+  std::vector<std::pair<std::string, std::pair<size_t, size_t>>> folders;  // key -> [begin, end)
+  for (std::string rel : paths) {
+    while (rel.size() > 1 && rel.back() == '/') rel.pop_back();
+    std::vector<std::string> under = ListFiles(rel);
+    if (under.empty()) {
+      d[rel] = "missing";
+    } else if (fs::is_directory(root_ / rel)) {
+      folders.push_back({rel + "/", {files.size(), files.size() + under.size()}});
+    } else {
+      d[rel] = "";  // filled below
+    }
+    files.insert(files.end(), std::make_move_iterator(under.begin()),
+                 std::make_move_iterator(under.end()));
+  }
+  const std::vector<std::string> digests = Digests().Digest(root_, files);
+  for (size_t i = 0; i < files.size(); ++i)
+    if (auto it = d.find(files[i]); it != d.end() && it->second.empty()) it->second = digests[i];
+  for (const auto& [key, range] : folders) {
+    const auto b = std::ptrdiff_t(range.first), e = std::ptrdiff_t(range.second);
+    d[key] = FolderDigest({files.begin() + b, files.begin() + e},
+                          {digests.begin() + b, digests.begin() + e});
+  }
+  for (size_t i = 0; i < files.size(); ++i)
+    record->input_files.emplace(std::move(files[i]), digests[i]);
+}
+
 std::vector<LeftTemporary> ScanFolder::FindTemporaries() const {
   // Who writes what: a recorded output by its path, else by its folder (the first stage in
   // pipeline order with an output there).
@@ -275,7 +323,7 @@ StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::jso
   StageRecord r;
   r.stage = stage;
   r.options = options;
-  r.inputs = Digest(inputs);
+  DigestInputs(inputs, &r);
   r.started_utc = NowUtc();
   r.start_steady = SteadySeconds();
   return r;
@@ -333,6 +381,7 @@ void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outp
                              const std::string& status) {
   r.outputs = Digest(outputs);
   r.status = status;
+  manifest_["format_version"] = kScanFormatVersion;  // a version 1 scan is version 2 from here
   r.seconds = SteadySeconds() - r.start_steady;
   nlohmann::json rec = {
       {"stage", r.stage},     {"options", r.options},

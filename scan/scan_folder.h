@@ -10,8 +10,10 @@
 //   scan.FinishStage(rec, {"hull/surfels.ply"});  // digests outputs, records the run
 //
 // scan.json holds the format version, the tool version and one record per stage (its effective
-// options, the SHA-256 of each input and output file, status, start time and duration). Inputs and
-// outputs are paths relative to the scan folder; a folder stands for every file below it.
+// options, the digests of its inputs and outputs, status, start time and duration). Inputs and
+// outputs are paths relative to the scan folder. An output folder stands for every file below it,
+// each with its SHA-256; an input folder is one digest of its listing (FolderDigest), so a stage
+// that reads 25,920 images records one entry, not 25,920 (the producer's outputs name each file).
 // BeginStage, IsUpToDate and FinishStage take a file's digest from the scan's digest cache while
 // its stat is unchanged (scan/digest_cache.h), so an up-to-date stage reads no image again;
 // `srf verify` reads every file.
@@ -28,7 +30,8 @@
 
 namespace srf {
 
-inline constexpr int kScanFormatVersion = 1;
+// 2: an input folder is recorded as "<folder>/" -> FolderDigest (1: every file below it).
+inline constexpr int kScanFormatVersion = 2;
 
 // The stages in pipeline order, as listings show them (`srf scan info`, the report): a stage
 // rerun later keeps its place. Stages not named here follow in record order.
@@ -47,13 +50,25 @@ struct LeftTemporary {
 struct StageRecord {
   std::string stage;
   nlohmann::json options;
-  std::map<std::string, std::string> inputs;   // relative path -> sha256
-  std::map<std::string, std::string> outputs;  // relative path -> sha256
+  // An input file -> its SHA-256; an input folder, as "<folder>/" -> FolderDigest of the files
+  // below it; an input with no file -> "missing".
+  std::map<std::string, std::string> inputs;
+  std::map<std::string, std::string> outputs;  // every output file -> its SHA-256 (or "missing")
+  // Every input file -> its SHA-256, as BeginStage read them; not stored (a stage's shards key
+  // their parts by the files of their views).
+  std::map<std::string, std::string> input_files;
   std::string status;                          // "ok" or "failed"
   std::string started_utc;
   double seconds = 0;
   double start_steady = 0;  // not stored
 };
+
+// The digest of a folder's listing: SHA-256 of one line "<sha256>  <path>\n" per file, in the
+// order given (ListFiles': sorted by path), the lines `sha256sum` prints. So, in the scan folder,
+//   find hdr -type f ! -name '*.tmp.*' | LC_ALL=C sort | xargs sha256sum | sha256sum
+// prints the digest recorded for input "hdr/".
+std::string FolderDigest(const std::vector<std::string>& files,
+                         const std::vector<std::string>& digests);
 
 class ScanFolder {
  public:
@@ -97,6 +112,8 @@ class ScanFolder {
  private:
   explicit ScanFolder(fs::path root) : root_(std::move(root)) {}
   std::map<std::string, std::string> Digest(const std::vector<std::string>& paths) const;
+  // The record's inputs (files, folders' listings, "missing") and every input file's digest.
+  void DigestInputs(const std::vector<std::string>& paths, StageRecord* record) const;
   DigestCache& Digests() const;
   void Save() const;
   fs::path root_;

@@ -107,6 +107,24 @@ TEST(CliRecords, VerifyNamesTheStageToRerunAndCountsOneProblem) {
   EXPECT_NE(r.out.find("verified, 1 problem\n"), std::string::npos) << r.out;
 }
 
+// An input folder is recorded as one listing digest: a file that no stage wrote, added below a
+// folder a stage read, names the folder and the stage that read it.
+TEST(CliRecords, VerifyNamesAnInputFolderThatChangedSinceItsReaderRan) {
+  TempDir dir("verify_folder");
+  const fs::path root = dir.path / "scan";
+  ScanWithRecordsOutOfOrder(root);
+  WriteFileAtomic(root / "hull/masks/f99.png", "not written by a stage");
+  const auto r = Srf(fmt::format("verify {}", root.string()));
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find(fmt::format("hull/masks/: changed since render ran (a file below it was "
+                                   "added, removed or changed); rerun render: srf render {} "
+                                   "--anim ANIM --force",
+                                   root.string())),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("verified, 1 problem\n"), std::string::npos) << r.out;
+}
+
 // A temporary file of a killed writer is a warning (the real file is intact, the scan verifies),
 // naming the stage whose next run removes it.
 TEST(CliRecords, VerifyListsTheTemporaryFileAKilledStageLeft) {

@@ -9,6 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/process.h"
+#include "core/version.h"
 #include "scan/layout.h"
 
 namespace srf {
@@ -54,6 +56,77 @@ TEST_F(ScanTest, CreateOpenAndStageUpToDate) {
   ScanFolder older = ScanFolder::Open(dir_);
   EXPECT_FALSE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"})));
   EXPECT_TRUE(older.IsUpToDate(older.BeginStage("build", opts, {"calib"}), /*same_tool=*/false));
+}
+
+// An input folder is recorded as one entry, "<folder>/", the digest of its listing: the one
+// coreutils' sha256sum makes from its files (a judge independent of FolderDigest).
+TEST_F(ScanTest, AnInputFolderIsOneDigestOfItsListingAsSha256sumPrintsIt) {
+  ScanFolder scan = ScanFolder::Create(dir_);
+  WriteFileAtomic(scan.Path("calib/rig.json"), "{}");
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l00.exr"), "a");
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "b");
+  WriteFileAtomic(scan.Path("hdr/cam1/s000_l00.exr"), "c");
+  WriteFileAtomic(scan.Path("hdr/cam1/s000_l00.exr.tmp.1.0"), "a temporary, not listed");
+  const std::vector<std::string> inputs = {"calib/rig.json", "hdr", "background"};
+  StageRecord r = scan.BeginStage("build-silhouettes", {}, inputs);
+  ASSERT_EQ(r.inputs.size(), 3u);
+  EXPECT_EQ(r.inputs.at("calib/rig.json"), Sha256Hex("{}"));
+  EXPECT_EQ(r.inputs.at("background"), "missing");
+  const ProcessResult listing = RunProcess(
+      {"sh", "-c",
+       fmt::format("cd '{}' && find hdr -type f ! -name '*.tmp.*' | LC_ALL=C sort | "
+                   "xargs sha256sum | sha256sum",
+                   dir_.string())},
+      "coreutils");
+  ASSERT_EQ(listing.exit_code, 0) << listing.output;
+  EXPECT_EQ(r.inputs.at("hdr/"), listing.output.substr(0, 64));
+  scan.FinishStage(r, {});
+
+  ScanFolder again = ScanFolder::Open(dir_);
+  EXPECT_EQ(again.manifest()["format_version"], kScanFormatVersion);
+  EXPECT_EQ(again.manifest()["stages"][0]["inputs"].size(), 3u);
+  const auto up_to_date = [&] {
+    return again.IsUpToDate(again.BeginStage("build-silhouettes", {}, inputs));
+  };
+  EXPECT_TRUE(up_to_date());
+  // A file added below the folder, one changed, one renamed: each makes the stage stale.
+  WriteFileAtomic(scan.Path("hdr/cam1/s000_l01.exr"), "d");
+  EXPECT_FALSE(up_to_date());
+  fs::remove(scan.Path("hdr/cam1/s000_l01.exr"));
+  EXPECT_TRUE(up_to_date());
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "B");
+  EXPECT_FALSE(up_to_date());
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "b");
+  EXPECT_TRUE(up_to_date());
+  fs::rename(scan.Path("hdr/cam1/s000_l00.exr"), scan.Path("hdr/cam1/s000_l02.exr"));
+  EXPECT_FALSE(up_to_date());
+}
+
+// A version 1 scan (every file of an input folder recorded) opens; its stages with folder inputs
+// run again once, and the scan is version 2 from its next record.
+TEST_F(ScanTest, AVersion1ScanOpensAndBecomesVersion2) {
+  ScanFolder::Create(dir_);
+  WriteFileAtomic(dir_ / "hdr/a.exr", "a");
+  WriteFileAtomic(dir_ / "calib/rig.json", "{}");
+  const nlohmann::json v1 = {
+      {"format", "srfkit-scan"},
+      {"format_version", 1},
+      {"stages",
+       {{{"stage", "build-hull"},
+         {"options", nlohmann::json::object()},
+         {"inputs", {{"calib/rig.json", Sha256Hex("{}")}, {"hdr/a.exr", Sha256Hex("a")}}},
+         {"outputs", nlohmann::json::object()},
+         {"status", "ok"},
+         {"tool_version", fmt::format("{} ({})", kVersion, kGitRevision)}}}}};
+  WriteFileAtomic(dir_ / layout::kManifest, v1.dump(2));
+  ScanFolder scan = ScanFolder::Open(dir_);
+  EXPECT_EQ(scan.manifest()["format_version"], 1);
+  const StageRecord r = scan.BeginStage("build-hull", nlohmann::json::object(),
+                                        {"calib/rig.json", "hdr"});
+  EXPECT_FALSE(scan.IsUpToDate(r));
+  scan.FinishStage(r, {});
+  EXPECT_EQ(ScanFolder::Open(dir_).manifest()["format_version"], 2);
+  EXPECT_TRUE(ScanFolder::Open(dir_).IsUpToDate(r));
 }
 
 TEST_F(ScanTest, CreateRefusesNonEmptyAndOpenRejectsBadManifest) {
@@ -113,12 +186,17 @@ TEST_F(ScanTest, OpenRejectsRecordedPathsOutsideTheScan) {
   rejected("outputs", "hull/../../" + outside.filename().string() + "/outside.txt",
            "a path that leaves it through \"..\"");
   rejected("inputs", "", "an empty path");
+  // An input folder's own path, "<folder>/", is checked alike.
+  rejected("inputs", "/etc/", "an absolute path");
+  rejected("inputs", "/", "an absolute path");
+  rejected("inputs", "../../x/", "a path that leaves it through \"..\"");
   // Through symbolic links inside the scan: to a file, and a folder, outside it.
   fs::create_symlink(outside / "outside.txt", dir_ / "hull/linked.ply");
   rejected("outputs", "hull/linked.ply", "a path whose symbolic link leads to");
   fs::create_directory_symlink(outside / "folder", dir_ / "hdr");
   rejected("inputs", "hdr/v000.exr", "a path whose symbolic link leads to");
   rejected("inputs", "hdr/not_there.exr", "a path whose symbolic link leads to");
+  rejected("inputs", "hdr/", "a path whose symbolic link leads to");
   // Paths inside are fine: a ".." that stays inside, a link to a file inside, a missing file.
   fs::create_symlink(dir_ / "hull/hull.ply", dir_ / "hull/alias.ply");
   manifest("outputs", {{"hull/masks/../hull.ply", "0"}, {"hull/alias.ply", "0"}, {"srf/x", "0"}});
