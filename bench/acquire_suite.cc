@@ -135,10 +135,38 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   rep->AddFigure(tag + ": HDR merge throughput ours / OpenCV", t_cv / t_ours, "x");
 }
 
+// The capture's steady state at the doll's 1360x1032: 60 lamp units of one table step (15 arm
+// positions x 4 lamps) with the cameras replaying their frames (sim.replay_frames), so the
+// simulator's rendering, which a real rig's cameras do not put on the host, leaves the two cores
+// to the capture software. The frames are of the doll under one lamp, not of each unit's state:
+// no accuracy is measured here, only the software's share of the device time.
+void SteadyStateWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) {
+  TempDir dir;
+  acquire::CaptureOptions fixed;
+  fixed.targets = false;
+  const acquire::CaptureSummary f = RunCapture(rig, dir.path / "fixed", fixed);
+  acquire::CaptureOptions adaptive = fixed;
+  adaptive.bracket = acquire::BracketMode::kAdaptive;
+  const acquire::CaptureSummary a = RunCapture(rig, dir.path / "adaptive", adaptive);
+  rep->AddFigure(tag + ": units", double(f.units_written), "units");
+  rep->AddFigure(tag + ": device time, fixed bracket (timing model)", f.device_model_s, "s");
+  rep->AddFigure(tag + ": wall time, fixed bracket", f.wall_s, "s");
+  rep->AddFigure(tag + ": software time, fixed bracket", f.software_s, "s");
+  rep->AddFigure(tag + ": device time, adaptive (timing model)", a.device_model_s, "s");
+  rep->AddFigure(tag + ": software time, adaptive", a.software_s, "s");
+  AddBreakdown(tag + ", fixed", f, rep);
+  AddBreakdown(tag + ", adaptive", a, rep);
+  rep->AddTarget(tag + ": software share of capture time, fixed bracket", Share(f), "%", "<=", 5,
+                 "capture target");
+  rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
+                 "capture target");
+}
+
 }  // namespace
 
 // sim-small with 2 of its 12 table steps (every camera, lamp and arm position: 52 units), in
-// real time; with --doll also sim-doll with 1 table step and 2 arm positions (10 units).
+// real time; with --doll also sim-doll with 1 table step and 2 arm positions (10 units), and the
+// steady state of sim-doll's 60 lamp units of one table step with its frames replayed.
 void AcquireSuite(const BenchOptions& o, SuiteReport* rep) {
   TempDir dir;
   const fs::path rigs = fs::path(SRF_SOURCE_DIR) / "configs/rigs";
@@ -153,6 +181,13 @@ void AcquireSuite(const BenchOptions& o, SuiteReport* rep) {
     text = Replace(text, "  positions: 15\n", "  positions: 2\n");
     acquire::testing::WriteText(doll, text);
     RigWorkload("sim-doll (1 table step, 2 arm positions)", doll, rep);
+    const fs::path steady = dir.path / "sim-doll-steady.yaml";
+    text = ReadFile(rigs / "sim-doll.yaml");
+    text = Replace(text, "  steps: 72\n", "  steps: 1\n");
+    text = Replace(text, "\nsim:\n", "\nsim:\n  replay_frames: true\n");
+    acquire::testing::WriteText(steady, text);
+    SteadyStateWorkload("sim-doll steady state (1 table step, 60 lamp units, frames replayed)",
+                        steady, rep);
   }
 }
 

@@ -16,6 +16,16 @@ namespace {
 
 uint64_t Bits(double v) { return std::bit_cast<uint64_t>(v); }
 
+// The kind of a frame for sim.replay_frames: the settings that make its pixels, what stands on
+// the table, the backlight and how many lamps are on (not the angles, nor which lamps).
+std::string ReplayKey(const hw::CameraSettings& settings, const PixelFormatInfo& format,
+                      const WorldSnapshot& world) {
+  return fmt::format("{:x} {:x} {} {} {} {} {}", Bits(settings.exposure_us), Bits(settings.gain),
+                     int(format.layout), format.container_bits, int(world.content),
+                     world.backlight_on,
+                     std::count(world.lamps_on.begin(), world.lamps_on.end(), true));
+}
+
 }  // namespace
 
 uint64_t CaptureUnitSeed(uint64_t seed, int camera, const WorldSnapshot& w, double exposure_us,
@@ -283,11 +293,27 @@ hw::Frame SimCamera::Grab(double timeout_s) {
     lock.unlock();
     clock_->SleepFor(std::max(0.0, wait));
 
-    const Image radiance = world_->Render(camera_, p.world);
     const Sensor s(world_->config().sensor, std::min(config_.bit_depth, format.container_bits));
-    cv::Mat image = s.Expose(radiance, p.settings.exposure_us * 1e-6, p.settings.gain, format,
-                             CaptureUnitSeed(world_->config().seed, camera_, p.world,
-                                             p.settings.exposure_us, p.settings.gain));
+    const bool replay = world_->config().replay_frames;
+    const std::string kind =
+        replay ? ReplayKey(p.settings, format, p.world) : std::string();
+    cv::Mat image;
+    if (replay) {
+      lock.lock();
+      if (const auto hit = replayed_.find(kind); hit != replayed_.end()) image = hit->second.clone();
+      lock.unlock();
+    }
+    if (image.empty()) {
+      const Image radiance = world_->Render(camera_, p.world);
+      image = s.Expose(radiance, p.settings.exposure_us * 1e-6, p.settings.gain, format,
+                       CaptureUnitSeed(world_->config().seed, camera_, p.world,
+                                       p.settings.exposure_us, p.settings.gain));
+      if (replay) {
+        lock.lock();
+        replayed_.emplace(kind, image.clone());
+        lock.unlock();
+      }
+    }
     if (faulty && fault == FaultKind::kCorrupt) {
       // A band of garbage rows where a corrupted packet landed, different per exposure.
       const int rows = std::max(1, image.rows / 8);

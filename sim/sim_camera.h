@@ -29,12 +29,17 @@
 // gives the value in use (as cameras report the auto value). TurnAutoOff sets both Off; the
 // values stay where the auto loop left them (SFNC: Off, "user controlled using ExposureTime").
 //
+// With sim.replay_frames (benchmarks of the capture software only, sim/sim_config.h) a frame is
+// rendered once per kind and delivered again for every later exposure of that kind.
+//
 // Noise is seeded per capture unit: a frame's noise depends only on sim.seed, the camera, the
 // world state and the settings, so rerunning a capture (or resuming one) gives identical bytes.
 
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <vector>
 
 #include "core/error.h"
@@ -106,6 +111,7 @@ class SimCamera : public hw::Camera {
   double busy_until_s_ = 0;  // free run: when the sensor is free for the next exposure
   double auto_exposure_us_ = 0, auto_gain_ = 0;  // the auto loop's current values
   hw::FrameSequence sequence_;
+  std::map<std::string, cv::Mat> replayed_;  // sim.replay_frames: a frame per kind (ReplayKey)
 };
 
 // The noise seed of a capture unit: everything that defines the frame (sim.seed, camera, world

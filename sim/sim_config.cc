@@ -129,6 +129,7 @@ SimConfig ParseSimConfig(const Rig& rig) {
   c.lamp_radius_m = m.Get<double>("lamp_radius_m", c.lamp_radius_m, Check::kNonNegative);
   c.room_radiance = m.Get<double>("room_radiance", c.room_radiance, Check::kNonNegative);
   c.camera_auto = m.Get<bool>("camera_auto", c.camera_auto);
+  c.replay_frames = m.Get<bool>("replay_frames", c.replay_frames);
   std::vector<YamlMap> faults;
   if (m.Has("faults")) faults = m.MapList("faults");
   m.Raw("faults");

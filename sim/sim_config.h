@@ -18,6 +18,7 @@
 //     lamp_radius_m: 0.02          # each lamp a small emitting disc (the sphere's highlights)
 //     room_radiance: 0.1           # what the mirror sphere reflects apart from the lamps
 //     camera_auto: true            # cameras start with ExposureAuto, GainAuto Continuous
+//     replay_frames: false         # benchmarks only: a camera renders each kind of frame once
 //     faults:
 //       - {camera: cam1, kind: timeout, frames: [3, 17]}   # kinds: timeout, drop, corrupt, late
 //     random_faults: {probability: 0.001, seed: 7, kinds: [drop, corrupt]}
@@ -91,6 +92,13 @@ struct SimConfig {
   // Whether the simulated cameras start with SFNC ExposureAuto and GainAuto Continuous, as many
   // cameras ship (the driver must turn them Off: SimCamera).
   bool camera_auto = true;
+  // For benchmarks of the capture software only: each camera renders a frame once per kind (its
+  // exposure, gain and pixel format, what stands on the table, the backlight, how many lamps are
+  // on) and delivers that frame again for every later exposure of the kind, whatever the angles
+  // and which lamps. The frames are then not of the world's state, but the simulator's tracing
+  // and sensor model no longer take the cores from the software it measures: a real camera's
+  // frame reaches the host by DMA and costs it no computation.
+  bool replay_frames = false;
 
   // The fault, if any, of exposure `frame` of camera `camera_id`.
   bool FaultAt(const std::string& camera_id, int64_t frame, FaultKind* kind) const;

@@ -220,6 +220,48 @@ TEST(SimCamera, LateFrameArrivesAfterTheNextTriggerAndIsDiscarded) {
   EXPECT_THROW(cam.Grab(0.2), TimeoutError);
 }
 
+// sim.replay_frames (benchmarks of the capture software): a frame is rendered once per kind and
+// delivered again whatever the angles; another kind (lamps on, exposure) is rendered anew.
+TEST(SimCamera, ReplayFramesRendersEachKindOnceForBenchmarks) {
+  Fixture fx;
+  Rig rig = fx.rig;
+  rig.sim["replay_frames"] = true;
+  const std::shared_ptr<SimWorld> replaying = SimWorld::FromRig(rig);
+  const auto frames = [&](std::shared_ptr<SimWorld> world) {
+    auto state = std::make_shared<WorldState>(1);
+    SimCamera cam(world, state, 1, fx.clock);
+    cam.TurnAutoOff();
+    cam.SetExposureUs(20000);
+    cam.StartAcquisition();
+    std::vector<cv::Mat> out;
+    const auto grab = [&] {
+      cam.Trigger();
+      out.push_back(cam.Grab(1.0).image);
+    };
+    state->Update([](WorldSnapshot& s) { s.lamps_on[0] = true; });
+    grab();  // 0: lit, table at 0 degrees
+    state->Update([](WorldSnapshot& s) { s.table_deg = 90; });
+    grab();  // 1: lit, table at 90 degrees
+    state->Update([](WorldSnapshot& s) { s.lamps_on[0] = false; });
+    grab();  // 2: no lamp
+    state->Update([](WorldSnapshot& s) { s.lamps_on[0] = true; });
+    cam.SetExposureUs(40000);
+    grab();  // 3: lit, another exposure
+    return out;
+  };
+  const auto same = [](const cv::Mat& a, const cv::Mat& b) {
+    return cv::norm(a, b, cv::NORM_INF) == 0.0;
+  };
+  const std::vector<cv::Mat> replayed = frames(replaying), rendered = frames(fx.world);
+  EXPECT_TRUE(same(replayed[0], rendered[0]));  // the first of a kind is the rendered frame
+  EXPECT_TRUE(same(replayed[1], replayed[0]));  // the table turned: the same frame again
+  EXPECT_FALSE(same(rendered[1], rendered[0]));
+  EXPECT_FALSE(same(replayed[2], replayed[0]));
+  EXPECT_TRUE(same(replayed[2], rendered[2]));
+  EXPECT_FALSE(same(replayed[3], replayed[0]));
+  EXPECT_TRUE(same(replayed[3], rendered[3]));
+}
+
 TEST(SimCamera, OnePerRigCameraOnAVirtualClock) {
   Fixture fx;
   const auto cams = MakeSimCameras(fx.world, fx.state, MakeSimClock(fx.world->config()));
