@@ -52,6 +52,26 @@ void AddBreakdown(const std::string& tag, const acquire::CaptureSummary& s, Suit
   rep->AddFigure(tag + ": writer thread busy", s.write_busy_s, "s");
 }
 
+// Units, device and software time of a fixed (f) and an adaptive (a) capture, where the software
+// time went, and the software share against its target; `raw` and `plus_raw` name a fixed
+// capture that kept its raw frames.
+void AddTimes(const std::string& tag, const acquire::CaptureSummary& f,
+              const acquire::CaptureSummary& a, const std::string& raw,
+              const std::string& plus_raw, SuiteReport* rep) {
+  rep->AddFigure(tag + ": units", double(f.units_written), "units");
+  rep->AddFigure(tag + ": device time, fixed bracket (timing model)", f.device_model_s, "s");
+  rep->AddFigure(tag + ": wall time, fixed bracket", f.wall_s, "s");
+  rep->AddFigure(tag + ": software time, fixed bracket" + raw, f.software_s, "s");
+  rep->AddFigure(tag + ": device time, adaptive (timing model)", a.device_model_s, "s");
+  rep->AddFigure(tag + ": software time, adaptive", a.software_s, "s");
+  AddBreakdown(tag + ", fixed", f, rep);
+  AddBreakdown(tag + ", adaptive", a, rep);
+  rep->AddTarget(tag + ": software share of capture time, fixed bracket" + plus_raw, Share(f), "%",
+                 "<=", 5, "capture target");
+  rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
+                 "capture target");
+}
+
 void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) {
   TempDir dir;
   acquire::CaptureOptions fixed;
@@ -63,18 +83,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   adaptive.keep_raw = false;
   const acquire::CaptureSummary a = RunCapture(rig, dir.path / "adaptive", adaptive);
 
-  rep->AddFigure(tag + ": units", double(f.units_written), "units");
-  rep->AddFigure(tag + ": device time, fixed bracket (timing model)", f.device_model_s, "s");
-  rep->AddFigure(tag + ": wall time, fixed bracket", f.wall_s, "s");
-  rep->AddFigure(tag + ": software time, fixed bracket (with --keep-raw)", f.software_s, "s");
-  rep->AddFigure(tag + ": device time, adaptive (timing model)", a.device_model_s, "s");
-  rep->AddFigure(tag + ": software time, adaptive", a.software_s, "s");
-  AddBreakdown(tag + ", fixed", f, rep);
-  AddBreakdown(tag + ", adaptive", a, rep);
-  rep->AddTarget(tag + ": software share of capture time, fixed bracket + raw", Share(f), "%",
-                 "<=", 5, "capture target");
-  rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
-                 "capture target");
+  AddTimes(tag, f, a, " (with --keep-raw)", " + raw", rep);
   rep->AddFigure(tag + ": exposures, fixed four", double(f.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (taken)", double(a.exposures_taken), "exposures");
   rep->AddFigure(tag + ": exposures, adaptive (merged)", double(a.exposures_kept), "exposures");
@@ -148,18 +157,7 @@ void SteadyStateWorkload(const std::string& tag, const fs::path& rig, SuiteRepor
   acquire::CaptureOptions adaptive = fixed;
   adaptive.bracket = acquire::BracketMode::kAdaptive;
   const acquire::CaptureSummary a = RunCapture(rig, dir.path / "adaptive", adaptive);
-  rep->AddFigure(tag + ": units", double(f.units_written), "units");
-  rep->AddFigure(tag + ": device time, fixed bracket (timing model)", f.device_model_s, "s");
-  rep->AddFigure(tag + ": wall time, fixed bracket", f.wall_s, "s");
-  rep->AddFigure(tag + ": software time, fixed bracket", f.software_s, "s");
-  rep->AddFigure(tag + ": device time, adaptive (timing model)", a.device_model_s, "s");
-  rep->AddFigure(tag + ": software time, adaptive", a.software_s, "s");
-  AddBreakdown(tag + ", fixed", f, rep);
-  AddBreakdown(tag + ", adaptive", a, rep);
-  rep->AddTarget(tag + ": software share of capture time, fixed bracket", Share(f), "%", "<=", 5,
-                 "capture target");
-  rep->AddTarget(tag + ": software share of capture time, adaptive", Share(a), "%", "<=", 5,
-                 "capture target");
+  AddTimes(tag, f, a, "", "", rep);
 }
 
 }  // namespace
