@@ -56,8 +56,8 @@ void AddBreakdown(const std::string& tag, const acquire::CaptureSummary& s, Suit
 // time went, and the software share against its target; `raw` and `plus_raw` name a fixed
 // capture that kept its raw frames.
 void AddTimes(const std::string& tag, const acquire::CaptureSummary& f,
-              const acquire::CaptureSummary& a, const std::string& raw,
-              const std::string& plus_raw, SuiteReport* rep) {
+              const acquire::CaptureSummary& a, const std::string& raw, const std::string& plus_raw,
+              SuiteReport* rep) {
   rep->AddFigure(tag + ": units", double(f.units_written), "units");
   rep->AddFigure(tag + ": device time, fixed bracket (timing model)", f.device_model_s, "s");
   rep->AddFigure(tag + ": wall time, fixed bracket", f.wall_s, "s");
@@ -135,7 +135,7 @@ void RigWorkload(const std::string& tag, const fs::path& rig, SuiteReport* rep) 
   cv::Mat cv_response, cv_hdr;
   cv::createCalibrateDebevec()->process(b8.images, cv_response, times);
   auto merge = cv::createMergeDebevec();
-  const double px = double(b8.images[0].total());
+  const auto px = double(b8.images[0].total());
   const double t_ours = MedianSeconds(5, [&] { acquire::MergeHdr(b8, g8); });
   const double t_cv =
       MedianSeconds(5, [&] { merge->process(b8.images, cv_hdr, times, cv_response); });

@@ -106,7 +106,8 @@ void WriteStreamAtomic(const fs::path& path, const std::function<void(std::ostre
 }
 
 void WriteFileAtomic(const fs::path& path, std::string_view bytes) {
-  WriteStreamAtomic(path, [&](std::ostream& o) { o.write(bytes.data(), std::streamsize(bytes.size())); });
+  WriteStreamAtomic(path,
+                    [&](std::ostream& o) { o.write(bytes.data(), std::streamsize(bytes.size())); });
 }
 
 void RequireFile(const fs::path& path, const std::string& what) {

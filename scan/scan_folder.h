@@ -57,7 +57,7 @@ struct StageRecord {
   // Every input file -> its SHA-256, as BeginStage read them; not stored (a stage's shards key
   // their parts by the files of their views).
   std::map<std::string, std::string> input_files;
-  std::string status;                          // "ok" or "failed"
+  std::string status;  // "ok" or "failed"
   std::string started_utc;
   double seconds = 0;
   double start_steady = 0;  // not stored

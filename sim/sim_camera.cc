@@ -295,12 +295,12 @@ hw::Frame SimCamera::Grab(double timeout_s) {
 
     const Sensor s(world_->config().sensor, std::min(config_.bit_depth, format.container_bits));
     const bool replay = world_->config().replay_frames;
-    const std::string kind =
-        replay ? ReplayKey(p.settings, format, p.world) : std::string();
+    const std::string kind = replay ? ReplayKey(p.settings, format, p.world) : std::string();
     cv::Mat image;
     if (replay) {
       lock.lock();
-      if (const auto hit = replayed_.find(kind); hit != replayed_.end()) image = hit->second.clone();
+      if (const auto hit = replayed_.find(kind); hit != replayed_.end())
+        image = hit->second.clone();
       lock.unlock();
     }
     if (image.empty()) {

@@ -82,7 +82,9 @@ TEST(Report, EveryPictureOnThePageIsAFileAndMissingStagesAreNamed) {
   EXPECT_GE(captions, 2);
   // This scan has no calibration report and no compressed field: the page says how to make them.
   EXPECT_NE(html.find("srf build"), std::string::npos);
-  EXPECT_THROW(WriteReport(fs::temp_directory_path() / fmt::format("srf_no_such_scan_{}", ::getpid()), {}), InputError);
+  EXPECT_THROW(
+      WriteReport(fs::temp_directory_path() / fmt::format("srf_no_such_scan_{}", ::getpid()), {}),
+      InputError);
   fs::remove_all(scan);
 }
 
@@ -91,7 +93,8 @@ TEST(Report, LoadsInHeadlessChromiumWithEveryPicture) {
   ASSERT_FALSE(chromium.empty()) << "chromium is missing: scripts/install-deps installs it";
   const fs::path scan = MakeScan("srf_report_chromium");
   const ReportSummary s = WriteReport(scan, {});
-  const fs::path profile = fs::temp_directory_path() / fmt::format("srf_report_chromium_profile_{}", ::getpid());
+  const fs::path profile =
+      fs::temp_directory_path() / fmt::format("srf_report_chromium_profile_{}", ::getpid());
   fs::remove_all(profile);
   const ProcessResult r = RunProcess(
       {"chromium", "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",

@@ -72,12 +72,12 @@ TEST_F(ScanTest, AnInputFolderIsOneDigestOfItsListingAsSha256sumPrintsIt) {
   ASSERT_EQ(r.inputs.size(), 3u);
   EXPECT_EQ(r.inputs.at("calib/rig.json"), Sha256Hex("{}"));
   EXPECT_EQ(r.inputs.at("background"), "missing");
-  const ProcessResult listing = RunProcess(
-      {"sh", "-c",
-       fmt::format("cd '{}' && find hdr -type f ! -name '*.tmp.*' | LC_ALL=C sort | "
-                   "xargs sha256sum | sha256sum",
-                   dir_.string())},
-      "coreutils");
+  const ProcessResult listing =
+      RunProcess({"sh", "-c",
+                  fmt::format("cd '{}' && find hdr -type f ! -name '*.tmp.*' | LC_ALL=C sort | "
+                              "xargs sha256sum | sha256sum",
+                              dir_.string())},
+                 "coreutils");
   ASSERT_EQ(listing.exit_code, 0) << listing.output;
   EXPECT_EQ(r.inputs.at("hdr/"), listing.output.substr(0, 64));
   scan.FinishStage(r, {});
@@ -121,8 +121,8 @@ TEST_F(ScanTest, AVersion1ScanOpensAndBecomesVersion2) {
   WriteFileAtomic(dir_ / layout::kManifest, v1.dump(2));
   ScanFolder scan = ScanFolder::Open(dir_);
   EXPECT_EQ(scan.manifest()["format_version"], 1);
-  const StageRecord r = scan.BeginStage("build-hull", nlohmann::json::object(),
-                                        {"calib/rig.json", "hdr"});
+  const StageRecord r =
+      scan.BeginStage("build-hull", nlohmann::json::object(), {"calib/rig.json", "hdr"});
   EXPECT_FALSE(scan.IsUpToDate(r));
   scan.FinishStage(r, {});
   EXPECT_EQ(ScanFolder::Open(dir_).manifest()["format_version"], 2);

@@ -21,7 +21,8 @@ TEST(TruthScan, WritesEveryViewLampAndTheTrueCalibration) {
   const std::string text = YAML::Dump(root);
   const Rig rig = ParseRig(YAML::Load(text), "small.yaml");
   auto world = SimWorld::FromRig(rig);
-  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_truth_scan_test_{}", ::getpid());
+  const fs::path dir =
+      fs::temp_directory_path() / fmt::format("srf_truth_scan_test_{}", ::getpid());
   fs::remove_all(dir);
   WriteTruthScan(*world, text, dir);
   const ScanFolder scan = ScanFolder::Open(dir);
