@@ -1,9 +1,9 @@
 #pragma once
 // A JSON document written to a file atomically without its text in memory: serialized straight
 // into the temporary file (core/fs.h WriteStreamAtomic), then renamed. The bytes
-// are those of dump() followed by a newline. A manifest of a paper-count scan is 17 MB
-// of text: dump() into a string held up to three times that while the string grew, the largest
-// allocation of an up-to-date stage.
+// are those of dump() followed by a newline. A manifest of a paper-count scan was 17 MB of text
+// in scan.json version 1 (5.9 MB in version 2): dump() into a string held up to three times that
+// while the string grew, the largest allocation of an up-to-date stage.
 
 #include <nlohmann/json.hpp>
 
