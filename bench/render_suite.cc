@@ -93,7 +93,34 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
 struct TradeOff {
   std::vector<RenderOptions> settings;
   std::vector<TradeOffPoint> points;  // errors filled by TradeOffErrors, times by TradeOffTimes
+  // Per setting, the RMS of the frames' second temporal difference over that of their first: the
+  // light moves smoothly, so a ratio near the truth's is a smooth animation and one well above
+  // it (1 or more) is popping between lamps or views.
+  std::vector<double> second_over_first;
+  double truth_second_over_first = 0;
 };
+
+// RMS of the second temporal difference over RMS of the first, on pixels inside every mask of
+// the three (or two) frames involved.
+double SecondOverFirst(const std::vector<Image>& img, const std::vector<std::vector<uint8_t>>& masks) {
+  double s1 = 0, n1 = 0, s2 = 0, n2 = 0;
+  for (size_t t = 0; t + 1 < img.size(); ++t)
+    for (size_t i = 0; i < masks[t].size(); ++i) {
+      if (!masks[t][i] || !masks[t + 1][i]) continue;
+      for (int c = 0; c < 3; ++c) {
+        const size_t k = 3 * i + c;
+        const double d1 = double(img[t + 1].data[k]) - img[t].data[k];
+        s1 += d1 * d1;
+        n1 += 1;
+        if (t + 2 < img.size() && masks[t + 2][i]) {
+          const double d2 = double(img[t + 2].data[k]) - 2.0 * img[t + 1].data[k] + img[t].data[k];
+          s2 += d2 * d2;
+          n2 += 1;
+        }
+      }
+    }
+  return n1 > 0 && n2 > 0 && s1 > 0 ? std::sqrt(s2 / n2) / std::sqrt(s1 / n1) : 0.0;
+}
 
 TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& frames,
                         const std::vector<Image>& truths,
@@ -109,6 +136,7 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
         out.settings.push_back(ro);
       }
   const size_t nf = frames.size();
+  out.truth_second_over_first = SecondOverFirst(truths, masks);
   double peak = 0;
   for (size_t t = 0; t < nf; ++t)
     peak = std::max(peak, render::testing::MaskPeak(truths[t], masks[t]));
@@ -139,6 +167,7 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
         fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
     p.error = std::sqrt(se / std::max(n, 1.0)) / peak;
     p.temporal_error = std::sqrt(se_t / std::max(n_t, 1.0)) / peak;
+    out.second_over_first.push_back(SecondOverFirst(img, masks));
     for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
       RenderOptions preset;
       RenderOptions::FromPreset(named.value, &preset);
@@ -218,6 +247,20 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): temporal PSNR", name, p.label),
                    db(p.temporal_error), "dB");
   }
+  // Popping: settings whose second temporal difference reaches their first (the truth's ratio
+  // beside it).
+  rep->AddFigure("light sweep: truth's second / first temporal difference",
+                 sweep->truth_second_over_first, "");
+  std::string popping;
+  int pops = 0;
+  for (size_t i = 0; i < points.size(); ++i)
+    if (sweep->second_over_first[i] >= 1.0) {
+      ++pops;
+      popping += (popping.empty() ? "" : "; ") + points[i].label;
+    }
+  rep->AddFigure("light sweep: settings that pop (second / first temporal difference >= 1)",
+                 double(pops), "settings");
+  spdlog::info("bench: settings that pop under the light sweep: {}", popping.empty() ? "none" : popping);
   for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
     const char* name = named.name;
     bool found = false, on_front = false;
@@ -230,25 +273,30 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
                        db(points[i].error), "dB");
         rep->AddFigure(fmt::format("trade-off: preset {}: temporal PSNR", name),
                        db(points[i].temporal_error), "dB");
+        rep->AddFigure(
+            fmt::format("light sweep: preset {}: second / first temporal difference", name),
+            sweep->second_over_first[i], "");
       }
     rep->AddTarget(fmt::format("trade-off: preset {} lies on the Pareto front", name),
                    found && on_front ? 1 : 0, "", ">=", 1, "render trade-off target");
   }
   if (!o.out_dir.empty()) {
     const std::string what =
-        fmt::format("8 frames of the small rig; time at {}k surfels", (surfels + 500) / 1000);
+        fmt::format("16 frames of the small rig; time at {}k surfels", (surfels + 500) / 1000);
     cv::Mat plot;
     cv::hconcat(PlotTradeOff(points, front, what, "RMS error / peak"),
                 PlotTradeOff(points, front, what, "temporal RMS error / peak", true), plot);
     WritePng(fs::path(o.out_dir) / "render_tradeoff.png", plot);
-    std::string csv = "setting,seconds,psnr_db,temporal_psnr_db,on_front,on_error_front,preset\n";
+    std::string csv =
+        "setting,seconds,psnr_db,temporal_psnr_db,second_over_first,on_front,on_error_front,"
+        "preset\n";
     for (size_t i = 0; i < points.size(); ++i) {
       auto on = [&](const std::vector<int>& f) {
         return std::find(f.begin(), f.end(), int(i)) != f.end() ? 1 : 0;
       };
-      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{},{},{}\n", points[i].label, points[i].seconds,
-                         db(points[i].error), db(points[i].temporal_error), on(front), on(errors),
-                         points[i].preset);
+      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{:.4f},{},{},{}\n", points[i].label,
+                         points[i].seconds, db(points[i].error), db(points[i].temporal_error),
+                         sweep->second_over_first[i], on(front), on(errors), points[i].preset);
     }
     WriteFileAtomic(fs::path(o.out_dir) / "render_tradeoff.csv", csv);
   }
@@ -323,19 +371,26 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
                 "render target");
   }
   // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
-  // views, the light ±20°, over 8 frames.
+  // views while the light sweeps 120° of azimuth about the eye's and rises from 10° to 50° of
+  // elevation, at 1.5 m, over 16 frames: it crosses many lamp directions, so popping between
+  // lamps shows in the temporal error.
   std::vector<FrameSpec> frames;
   std::vector<Image> truths;
   std::vector<std::vector<uint8_t>> masks;
-  for (int t = 0; t < 8; ++t) {
-    const double u = t / 7.0 - 0.5;
+  constexpr int kSweepFrames = 16;
+  const double eye_az = std::atan2(eye.y(), eye.x());
+  for (int t = 0; t < kSweepFrames; ++t) {
+    const double u = t / double(kSweepFrames - 1) - 0.5;
     const Eigen::AngleAxisd swing(u * 24 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
-    const Eigen::AngleAxisd turn(u * 40 * std::numbers::pi / 180, Eigen::Vector3d::UnitZ());
+    const double az = eye_az + u * 120 * std::numbers::pi / 180;
+    const double el = (30 + u * 40) * std::numbers::pi / 180;
     FrameSpec ft = ViewFrame(scene, view);
     ft.time_s = t / 24.0;
     ft.warp_still = t > 0;  // as srf render marks an animation without a warp
     ft.camera.cam_from_object = Rigid3d::LookAt(swing * eye, {0, 0, 0.1}, {0, 0, 1});
-    const Eigen::Vector3d lt = turn * light;
+    const Eigen::Vector3d lt =
+        1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)) +
+        Eigen::Vector3d(0, 0, 0.1);
     ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
     Image at;
     truths.push_back(TruthImage(world.tracer(), ft.camera.intrinsics, ft.camera.cam_from_object, lt,
@@ -344,6 +399,65 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     frames.push_back(ft);
   }
   return TradeOffErrors(scene, frames, truths, masks);
+}
+
+// Choices of the renderer against the truth, with the balanced preset: the impostor-normal light
+// cut on and off (a light from the front and one from behind the object), Zwicker's EWA
+// normalisation on and off in a minified view (the camera four times farther), and the most
+// negative sample of those frames (the clamp of render/shading.h keeps it at 0).
+void RendererChoices(const AccuracyScene& a, SuiteReport* rep) {
+  sim::SimWorld& world = *a.world;
+  const RenderScene& scene = a.scene;
+  const CalibratedRig& cr = a.scene.rig;
+  const int view = a.view;
+  const Eigen::Vector3d eye = cr.cam_from_acq[view].Center();
+  RenderOptions base;
+  RenderOptions::FromPreset(RenderPreset::kBalanced, &base);
+  float lowest = 0;
+  auto render = [&](const RenderOptions& ro, const FrameSpec& f) {
+    FrameRenderer r(scene, ro);
+    Image img;
+    r.Render(f, &img);
+    for (float x : img.data) lowest = std::min(lowest, x);
+    return img;
+  };
+  const Eigen::Vector3d front = 1.4 * eye.normalized() + Eigen::Vector3d(0.3, 0.2, 0.4);
+  const Eigen::Vector3d behind(-1.1 * eye.x(), -1.1 * eye.y(), 0.6);
+  for (const auto& [where, light] :
+       std::vector<std::pair<std::string, Eigen::Vector3d>>{{"front", front}, {"behind", behind}}) {
+    FrameSpec f = ViewFrame(scene, view);
+    f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
+    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+    Image alpha;
+    const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
+                                   light, a.lamp_intensity, &alpha);
+    const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+    RenderOptions cut = base;
+    cut.light_cut = true;
+    AddAccuracy(rep, "light from the " + where + ", no light cut (balanced)", render(base, f),
+                truth, mask, 0, "");
+    AddAccuracy(rep, "light from the " + where + ", impostor-normal light cut", render(cut, f),
+                truth, mask, 0, "");
+  }
+  {
+    FrameSpec f = ViewFrame(scene, view);
+    const Eigen::Vector3d centre(0, 0, 0.1);
+    f.camera.cam_from_object = Rigid3d::LookAt(centre + 4 * (eye - centre), centre, {0, 0, 1});
+    const Eigen::Vector3d light = 1.4 * eye.normalized() + Eigen::Vector3d(0.3, 0.2, 0.4);
+    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+    Image alpha;
+    const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
+                                   light, a.lamp_intensity, &alpha);
+    const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+    RenderOptions plain = base;
+    plain.ewa_normalization = false;
+    AddAccuracy(rep, "minified view (camera 4x farther), EWA normalised", render(base, f), truth,
+                mask, 0, "");
+    AddAccuracy(rep, "minified view (camera 4x farther), EWA unnormalised", render(plain, f),
+                truth, mask, 0, "");
+  }
+  rep->AddTarget("most negative sample of these frames", lowest, "", ">=", 0,
+                 "render issue: frames are never negative");
 }
 
 // The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
@@ -617,6 +731,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
   a.view = cr.ViewIndex(a.cam, a.step);
   CapturedViewAccuracy(a, rep);
   TradeOff sweep = NovelViewAccuracy(a, rep);
+  RendererChoices(a, rep);
   WaveAccuracy(a, rep);
   MappingComparison(a, rep);
   RigidInvariance(a, rep);
@@ -673,8 +788,9 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     heap = std::max(heap, HeapMiB());  // with the renderer and its buffers alive
     const std::string tag = fmt::format("preset {}", preset);
     if (named.value == RenderPreset::kBalanced) {
-      rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 1.0,
-                     "render target (doll scale with --doll)");
+      rep->AddFigure(tag + ": views x lamps blended", double(ro.k_views * ro.k_lamps), "");
+      rep->AddTarget(tag + ": frame time (512x512, 5 point lights)", t, "s", "<=", 0.25,
+                     "render issue target (doll scale with --doll)");
       // The machine is shared: CPU seconds of one more frame over all threads, and the load.
       const double cpu0 = ProcessCpuSeconds();
       r.Render(f, &img);
@@ -686,12 +802,52 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     }
     rep->AddFigure(tag + ": visible surfels", double(st.visible), "surfels");
     rep->AddFigure(tag + ": shading operations", double(st.shading.ops), "ops");
-    rep->AddFigure(tag + ": block cache hit rate", st.shading.HitRate(), "");
+    rep->AddFigure(tag + ": lamp terms per operation",
+                   double(st.shading.terms) / double(std::max<int64_t>(1, st.shading.ops)), "");
+    rep->AddFigure(tag + ": block folds per operation",
+                   double(st.shading.decodes) / double(std::max<int64_t>(1, st.shading.ops)), "");
     rep->AddFigure(tag + ": time impostor", st.seconds_impostor, "s");
     rep->AddFigure(tag + ": time visibility", st.seconds_visibility, "s");
     rep->AddFigure(tag + ": time queries (ULR)", st.seconds_queries, "s");
     rep->AddFigure(tag + ": time shading", st.seconds_shading, "s");
     rep->AddFigure(tag + ": time splat", st.seconds_splat, "s");
+  }
+  // The settings of the earlier balanced preset (4 views, 1 lamp) in this binary; the lamps
+  // looked up one by one (the per-lamp path); the impostor-normal light cut.
+  {
+    auto frame_time = [&](const RenderOptions& ro, FrameStats* st) {
+      FrameRenderer r(scene, ro);
+      Image img;
+      return MedianSeconds(o.repeats, [&] { *st = r.Render(f, &img); });
+    };
+    RenderOptions balanced, four_by_one, per_lamp, cut;
+    RenderOptions::FromPreset(RenderPreset::kBalanced, &balanced);
+    four_by_one.k_views = 4;
+    four_by_one.k_lamps = 1;
+    per_lamp = balanced;
+    per_lamp.fold_lamps = false;
+    cut = balanced;
+    cut.light_cut = true;
+    FrameStats st;
+    rep->AddFigure("4 views x 1 lamp (the earlier balanced settings): frame time",
+                   frame_time(four_by_one, &st), "s");
+    rep->AddFigure("balanced, lamps looked up one by one: frame time", frame_time(per_lamp, &st),
+                   "s");
+    rep->AddFigure("balanced, lamps looked up one by one: time shading", st.seconds_shading, "s");
+    rep->AddFigure("balanced, with the impostor-normal light cut: frame time",
+                   frame_time(cut, &st), "s");
+    rep->AddFigure("balanced, with the impostor-normal light cut: (surfel, light) pairs cut",
+                   double(st.light_skips), "pairs");
+    // One thread against all: the renderer's buffers are sized by the thread count, so each
+    // renderer is made under its own count.
+    const int threads = ThreadCount();
+    SetThreadCount(1);
+    const double one = frame_time(balanced, &st);
+    SetThreadCount(threads);
+    const double all = frame_time(balanced, &st);
+    rep->AddFigure("balanced: frame time on 1 thread", one, "s");
+    rep->AddFigure(fmt::format("balanced: {} threads against 1 (speed-up)", threads), one / all,
+                   "x");
   }
   // Sorted against naive order, the same operations through the same cache size.
   {

@@ -135,11 +135,11 @@ void RenderOptions::FromPreset(RenderPreset preset, RenderOptions* o) {
       break;
     case RenderPreset::kBalanced:
       o->k_views = 4;
-      o->k_lamps = 1;
+      o->k_lamps = 2;
       break;
     case RenderPreset::kBest:
       o->k_views = 4;
-      o->k_lamps = 2;
+      o->k_lamps = 3;
       break;
   }
   o->low_pass = true;
@@ -218,7 +218,7 @@ struct LampCandidates {
 constexpr double kLampReuseRad = 0.03;
 
 struct FrameRenderer::OpScratch {
-  std::vector<ShadingOp> ops;
+  ShadingBatch batch;
   std::vector<SurfelLight> lights;
   std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
   BlendStats views, lamps;
@@ -232,8 +232,9 @@ FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& opti
       options_(options),
       mapping_(options.mapping),
       mode_(options.mode),
-      shader_(*scene.reflectance, {options.cache_blocks,
-                                   options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive}) {
+      shader_(*scene.reflectance,
+              {options.cache_blocks, options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive,
+               options.fold_lamps}) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
   CHECK_MSG(scene_.Check().empty(), "{}", scene_.Check());
 }
@@ -400,7 +401,7 @@ void FrameRenderer::PrepareSurfel(const FrameSpec& frame, const ShadeContext& ct
       sl.inv_d2 = ctx.inv_dc2;
       sl.query = m * to_light;
     }
-    if (normal_.col(i).dot(to_light) <= 0) {
+    if (options_.light_cut && normal_.col(i).dot(to_light) <= 0) {
       ++sc.light_skips;
       continue;
     }
@@ -454,6 +455,7 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
     Eigen::Vector2d uv;
     if (!ProjectIntoView(view, g.p0, &uv, sc)) continue;
     const int step = s.rig.StepOfView(view);
+    // One operation per view: the lamps of every light are its terms (render/shading.h).
     for (SurfelLight& sl : sc.lights) {
       BlendLamps(ctx, view, step, sl, sc);
       const BlendList& lb = sl.lamps;
@@ -462,16 +464,13 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
         const int lamp = lb[j].index;
         const double dj2 = ctx.near ? (s.rig.lamp_in_acq[step][lamp] - g.p0).squaredNorm() : 1.0;
         const double w = vw * lb[j].weight * dj2 * sl.inv_d2;
-        ShadingOp op;
-        op.surfel = int32_t(i);
-        op.view = uint16_t(view);
-        op.lamp = uint16_t(lamp);
-        op.x = float(uv.x());
-        op.y = float(uv.y());
-        for (int c = 0; c < 3; ++c) op.weight[c] = float(w * rgb[c]);
-        sc.ops.push_back(op);
+        ShadingTerm term;
+        term.lamp = uint16_t(lamp);
+        for (int c = 0; c < 3; ++c) term.weight[c] = float(w * rgb[c]);
+        sc.batch.terms.push_back(term);
       }
     }
+    sc.batch.AddOp(int32_t(i), uint16_t(view), float(uv.x()), float(uv.y()));
   }
 }
 
@@ -515,11 +514,11 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   scratch.resize(ThreadCount());
   for (OpScratch& sc : scratch) {
     sc.lamp_candidates.assign(frame.lights.size() * size_t(ctx.groups), LampCandidates{});
-    sc.ops.clear();
+    sc.batch.clear();
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;
   }
-  std::vector<ShadingOp>& ops = ops_;
+  ShadingBatch& batch = batch_;
   // The colour mode shades through lookups; the blending-field pictures colour surfels directly.
   const bool lookups = mode_ == RenderMode::kColor;
   for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
@@ -538,14 +537,14 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
           colours_.col(i) = BlendingField(ctx, g, vb, sc);
       }
     });
-    ops.clear();
+    batch.clear();
     for (OpScratch& sc : scratch) {
-      ops.insert(ops.end(), sc.ops.begin(), sc.ops.end());
-      sc.ops.clear();
+      batch.Append(sc.batch);
+      sc.batch.clear();
     }
     stats->seconds_queries += Seconds(t0);
     const auto t1 = std::chrono::steady_clock::now();
-    if (!ops.empty()) stats->shading += shader_.Execute(&ops, begin, end, &colours_);
+    if (!batch.empty()) stats->shading += shader_.Execute(&batch, begin, end, &colours_);
     stats->seconds_shading += Seconds(t1);
   }
   for (const OpScratch& sc : scratch) {
@@ -597,6 +596,7 @@ FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
   SplatOptions so;
   so.cutoff_sigmas = std::max(options_.cutoff_sigmas, so.disc_sigmas);
   so.low_pass = options_.low_pass;
+  so.normalize = options_.ewa_normalization;
   so.depth_tolerance_rel = options_.depth_tolerance_rel;
   so.mode =
       mode_ == RenderMode::kStretchAnisotropy ? SplatMode::kStretchAnisotropy : SplatMode::kColor;

@@ -1,31 +1,49 @@
 #pragma once
-// Deferred, sorted shading (paper section V-C, Table II). Every reflectance lookup
-// of a frame is one shading operation: the target surfel, the view and lamp of the reflectance
-// image, the look-up position in that view (pixels, OpenCV centres) and an RGB weight (the ULR
-// view weight × the lamp weight × the light's colour and attenuation, eq. 11). Operations are
-// collected in large batches and executed together:
+// Deferred, sorted shading (paper section V-C, Table II). One shading operation is one look-up
+// position of a surfel in one captured view (pixels, OpenCV centres) and its terms: the lamps of
+// that view the look-up blends, each with an RGB weight (the ULR view weight × the lamp weight ×
+// the light's colour and attenuation, eq. 11), over every light of the frame:
 //
-//   colour[surfel] += weight ⊙ bilinear(image(view, lamp), x, y)
+//   colour[surfel] += max(0, Σ_terms weight ⊙ bilinear(image(view, lamp), x, y))
 //
-// The reflectance image is never decoded whole: a lookup reads the decoded 8×8 blocks of its
-// bilinear taps from a small cache of blocks per thread (direct-mapped on (view, block, lamp);
-// a miss decodes the block under that one lamp, scan/pca_block.h). Sorted order (kSorted) sorts
-// a batch by view (counting sort), then inside each view by one 64-bit word per operation,
-// (block · lamps + lamp) << 32 | index, with an LSD radix sort over the key's bits (std::sort for
-// short runs), so each block is decoded about once per batch and the
-// cache can stay small, as the paper found; kNaive executes in the order the operations were made
-// (surfel by surfel), the paper's baseline, through the same cache.
+// Folded (the default). The images of one view share each 8×8 block's PCA basis
+// (scan/pca_block.h), so the weighted sum of the terms' reconstructions is one reconstruction with
+// the weights folded into the block's coefficients, per colour channel:
+//
+//   a_c[k] = σ_k Σ_terms w_c u[lamp][k],   value_c(j) = m_c mean[j] + Σ_k a_c[k] e[j][k]
+//
+// so an operation costs one fold per block its bilinear taps touch (one, or up to four at a block
+// edge) and 3K multiply-adds per tap, whatever the number of lamps and lights. The fold and the
+// taps run in double, as the block decoder does (a component can be far larger than the pixel).
+//
+// Per lamp (fold_lamps = false, the earlier path, kept as the reference in tests and benchmarks):
+// every term is its own look-up through a small cache of decoded blocks per thread (direct-mapped
+// on (view, block, lamp); a miss decodes the block under that one lamp). Both paths give the same
+// result to float rounding.
+//
+// Order. kSorted sorts a batch by view (counting sort), then inside each view by one 64-bit word
+// per operation, key << 32 | index, with an LSD radix sort over the key's bits (std::sort for short
+// runs): key = block (folded) or block · lamps + lamp (per lamp), so a block's data is read once
+// per batch while it is in cache, as the paper found. kNaive executes in the order the operations
+// were made (surfel by surfel), the paper's baseline.
 //
 // Taps outside the image are clamped to its edge; taps in a block the file does not store (outside
-// the silhouette) are left out and the remaining taps renormalised; an operation with no stored
-// tap adds nothing and is counted (unstored).
+// the silhouette) are left out and the remaining taps renormalised; an operation with no stored tap
+// adds nothing and is counted (unstored).
+//
+// Clamp. Every weight is ≥ 0 (view and lamp weights, light colours, attenuation), so a negative
+// channel of an operation's sum is the PCA reconstruction's ringing, never light: it is clamped
+// to zero (clamp_negative; counted in clamped). Frames are therefore never negative.
 //
 // Work is split in contiguous ranges of the executed order, one per thread, each accumulating into
 // its own colour buffer, summed in thread order: the result is identical run to run for a thread
 // count, and sorted and naive orders agree to float rounding.
 //
+//   ShadingBatch batch;
+//   batch.terms.push_back({lamp, {r, g, b}});  ...
+//   batch.AddOp(surfel, view, x, y);           // takes the terms added since the last op
 //   Shader shader(file, {});
-//   shader.Execute(&ops, first_surfel, end_surfel, &colours);   // adds into colours
+//   shader.Execute(&batch, first_surfel, end_surfel, &colours);   // adds into colours
 
 #include <cstdint>
 #include <string>
@@ -38,29 +56,56 @@
 
 namespace srf::render {
 
-// Table II of the paper. 28 bytes.
+// One lamp of an operation's view and its RGB weight. 16 bytes.
+struct ShadingTerm {
+  uint16_t lamp = 0;
+  float weight[3] = {0, 0, 0};
+};
+
+// Table II of the paper, its lamp weights moved to ShadingBatch::terms. 20 bytes.
 struct ShadingOp {
   int32_t surfel = 0;
   uint16_t view = 0;
-  uint16_t lamp = 0;
+  uint16_t num_terms = 0;
   float x = 0, y = 0;  // look-up position in the view, pixels
-  float weight[3] = {0, 0, 0};
+  uint32_t first_term = 0;  // into ShadingBatch::terms
+};
+
+// The operations of a batch and their terms.
+struct ShadingBatch {
+  std::vector<ShadingOp> ops;
+  std::vector<ShadingTerm> terms;
+
+  // An operation of the terms added since the previous operation (none: nothing is added).
+  void AddOp(int32_t surfel, uint16_t view, float x, float y);
+  // Appends another batch's operations and terms, its term indices moved behind ours.
+  void Append(const ShadingBatch& other);
+  void clear() {
+    ops.clear();
+    terms.clear();
+  }
+  bool empty() const { return ops.empty(); }
 };
 
 enum class ShadingOrder { kSorted, kNaive };
 
 struct ShadingOptions {
-  int cache_blocks = 256;  // decoded blocks per thread (a power of two)
+  int cache_blocks = 256;  // decoded blocks per thread of the per-lamp path (a power of two)
   ShadingOrder order = ShadingOrder::kSorted;
+  bool fold_lamps = true;      // false: the per-lamp path (reference)
+  bool clamp_negative = true;  // false: an operation's negative channels are kept (tests)
   std::string Check() const;
 };
 
 struct ShadingStats {
   int64_t ops = 0;
+  int64_t terms = 0;     // lamp look-ups the operations stand for
   int64_t taps = 0;      // bilinear taps read from stored blocks
-  int64_t decodes = 0;   // cache misses: blocks decoded
+  int64_t decodes = 0;   // folded: block folds; per lamp: cache misses (blocks decoded)
   int64_t unstored = 0;  // operations with no stored tap
+  int64_t clamped = 0;   // operations with a negative channel clamped to zero
   ShadingStats& operator+=(const ShadingStats& o);
+  // Per lamp: the block cache's hit rate; folded: 0.
   double HitRate() const { return taps > 0 ? 1.0 - double(decodes) / double(taps) : 0.0; }
 };
 
@@ -74,22 +119,38 @@ class Shader {
 
   // Executes the operations (reordered in place when sorted) and adds their results into the
   // columns [surfel_begin, surfel_end) of colours (3×N, linear RGB); every op's surfel must lie
-  // in that range (CHECK). Clears the operations.
-  ShadingStats Execute(std::vector<ShadingOp>* ops, int64_t surfel_begin, int64_t surfel_end,
+  // in that range (CHECK). Clears the batch.
+  ShadingStats Execute(ShadingBatch* batch, int64_t surfel_begin, int64_t surfel_end,
                        Eigen::Matrix3Xf* colours);
 
   const ShadingOptions& options() const { return options_; }
 
  private:
   struct Scratch;
+  // One term as its own operation (the per-lamp path).
+  struct LampOp {
+    int32_t surfel;
+    uint32_t op;  // the operation it belongs to
+    uint16_t view, lamp;
+    float x, y;
+    float weight[3];
+  };
+  template <typename Op, typename Key>
+  void Sort(std::vector<Op>* ops, std::vector<Op>* sorted, Key key, bool by_lamp);
+  ShadingStats ExecuteFolded(ShadingBatch* batch, int64_t begin, int64_t end,
+                             Eigen::Matrix3Xf* colours);
+  ShadingStats ExecutePerLamp(const ShadingBatch& batch, int64_t begin, int64_t end,
+                              Eigen::Matrix3Xf* colours);
+
   const ReflectanceFile* file_;
   ShadingOptions options_;
   std::vector<Scratch> scratch_;                      // per thread
-  std::vector<uint64_t> keys_;                        // (block · lamps + lamp) << 32 | index
+  std::vector<uint64_t> keys_;                        // key << 32 | index
   std::vector<std::vector<uint64_t>> radix_scratch_;  // per thread
   std::vector<uint32_t> order_;
   std::vector<int64_t> bucket_;
   std::vector<ShadingOp> sorted_;
+  std::vector<LampOp> lamp_ops_, sorted_lamp_ops_;
 };
 
 }  // namespace srf::render

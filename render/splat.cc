@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include <fmt/format.h>
 
@@ -19,6 +20,7 @@ struct SplatSetup {
   float qa, qb, qc;  // conic Q = [qa qb; qb qc]
   float z, gx, gy;   // depth at the centre and its screen gradient (surfel plane)
   float z_range;     // |z − Z| is clamped to this (the plane far from the centre means nothing)
+  float amp;           // the normalisation factor of the weight (1 without)
   float r, g, b;
   int x0, y0, x1, y1;  // inclusive pixel bounding box, clipped to the image
 };
@@ -122,6 +124,16 @@ Outcome SetUp(const SplatSurfels& in, int64_t i, const CameraIntrinsics& camera,
   s->y1 = std::min(camera.height - 1, int(std::floor(hi_y)));
   if (s->x0 > s->x1 || s->y0 > s->y1) return Outcome::kOff;
 
+  // |det J| / (2π √det V) with |det J| = |det [Ju Jv]| / r² (render/splat.h). A factor that is
+  // not a positive finite float (an edge-on splat: det [Ju Jv] = 0) leaves the splat no weight.
+  double amp = 1.0;
+  if (o.normalize) {
+    const double area = std::abs(ju.x() * jv.y() - jv.x() * ju.y()) / (scale * scale);
+    amp = area / (2 * std::numbers::pi * std::sqrt(det));
+    if (!(std::isfinite(amp) && float(amp) > 0 && std::isfinite(float(amp))))
+      return Outcome::kDegenerate;
+  }
+  s->amp = float(amp);
   s->mx = float(m.x());
   s->my = float(m.y());
   s->qa = float(vyy / det);
@@ -281,7 +293,7 @@ int64_t RasterizeTile(const SplatOptions& options, int tx0, int ty0, int tx1, in
           if (pass == 0) {
             zmin = std::min(zmin, z);
           } else if (z <= zmin + tol_abs + tol_rel * zmin) {
-            const float w = std::exp(-0.5f * q);
+            const float w = s.amp * std::exp(-0.5f * q);
             sc.w[size_t(row + x)] += w;
             float* rgb = &sc.rgb[3 * size_t(row + x)];
             rgb[0] += w * s.r;

@@ -16,6 +16,14 @@
 // cut off where dᵀ Q d > c² (c = cutoff_sigmas). Pixel x has the colour Σ wᵢ cᵢ / Σ wᵢ over the
 // splats that pass the fuzzy depth test; a pixel no splat reaches gets the background.
 //
+// Normalisation (Zwicker et al. eq. 19, normalize = true): the weight is the resampling kernel
+//   ρ(x) = 1/|J⁻¹| · 1/(2π√det V) · exp(−½ dᵀ Q d),
+// with J the 2×2 map from the surfel's tangent plane (metres, the rest radius r) to pixels,
+// |det J| = |det [Ju Jv]| / r², and the object-space kernel a unit-mass Gaussian of r/k metres.
+// A splat thus weighs by the area it covers: magnified (V ≈ J Vʳ Jᵀ) every splat peaks at the
+// object-space kernel's k²/(2π r²); minified (V ≈ I) its weight shrinks with its projected area,
+// where without the factor every sub-pixel splat would count as much as a large one.
+//
 // Skewed tangents: the surfel coordinates (s, t) of a screen offset d are M⁻¹ d, the dual basis
 // of the columns of M, NOT the projections (d·Ju/|Ju|², d·Jv/|Jv|²), which agree only when Ju ⊥
 // Jv. Without the low-pass filter, dᵀQd = |M⁻¹d|² = k²(s² + t²), so the cut-off follows the
@@ -72,6 +80,9 @@ struct SplatOptions {
   // smaller than a pixel are widened to one, which removes aliasing and keeps edge-on splats
   // from vanishing between pixel centres.
   bool low_pass = true;
+  // Weights each splat by the normalisation above; false: exp(−½ dᵀ Q d) alone (the earlier
+  // weight, for comparisons).
+  bool normalize = true;
   // Skips surfels whose normal u × v faces away from the camera.
   bool cull_backfaces = false;
   // Splats whose screen bounding box half-width exceeds this many pixels are skipped and counted

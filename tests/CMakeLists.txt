@@ -34,7 +34,7 @@ srf_add_test(srf_scan_tests
   LIBS srf_scan srf_build)
 
 srf_add_test(srf_render_tests
-  SOURCES render/impostor_test.cc render/splat_test.cc render/ulr_test.cc
+  SOURCES render/impostor_test.cc render/shading_test.cc render/splat_test.cc render/ulr_test.cc
   LIBS srf_render)
 
 srf_add_test(srf_cli_tests SOURCES cli/cli_test.cc cli/conventions_test.cc LIBS srf_core srf_scan)

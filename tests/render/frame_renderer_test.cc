@@ -88,24 +88,72 @@ TEST(FrameRendererTest, CapturedViewAndLampMatchTheTruth) {
   EXPECT_GT(st.view_blend.exact, st.view_blend.queries / 2);
 }
 
+// The largest difference of two renderers' surfel colours, relative to the first's (+1e-3).
+double WorstRelative(const FrameRenderer& a, const FrameRenderer& b) {
+  double worst = 0;
+  for (int64_t i = 0; i < a.colours().size(); ++i)
+    worst = std::max(worst, double(std::abs(a.colours().data()[i] - b.colours().data()[i])) /
+                                (1e-3 + std::abs(a.colours().data()[i])));
+  return worst;
+}
+
 TEST(FrameRendererTest, SortedAndNaiveShadingAgree) {
   Fixture& fx = Shared();
   FrameSpec f = CapturedFrame(fx.scene, 5, 1);
   f.camera.cam_from_object = Rigid3d::LookAt({0.5, 0.6, 0.4}, {0, 0, 0.1}, {0, 0, 1});
   RenderOptions naive;
   naive.sorted = false;
-  naive.cache_blocks = 4;
   FrameRenderer a(fx.scene, {}), b(fx.scene, naive);
   Image ia, ib;
   const FrameStats sa = a.Render(f, &ia), sb = b.Render(f, &ib);
+  EXPECT_GT(sa.shading.ops, 0);
   EXPECT_EQ(sa.shading.ops, sb.shading.ops);
   EXPECT_EQ(sa.shading.taps, sb.shading.taps);
-  EXPECT_LT(sa.shading.decodes, sb.shading.decodes);  // the point of sorting
-  double worst = 0;
-  for (int64_t i = 0; i < a.colours().size(); ++i)
-    worst = std::max(worst, double(std::abs(a.colours().data()[i] - b.colours().data()[i])) /
-                                (1e-3 + std::abs(a.colours().data()[i])));
-  EXPECT_LT(worst, 1e-4);
+  EXPECT_EQ(sa.shading.decodes, sb.shading.decodes);  // folded: one fold per block an op reads
+  EXPECT_LT(WorstRelative(a, b), 1e-4);
+  // The per-lamp path through a small cache: sorting saves decodes.
+  RenderOptions lamps_sorted, lamps_naive;
+  lamps_sorted.fold_lamps = lamps_naive.fold_lamps = false;
+  lamps_sorted.cache_blocks = lamps_naive.cache_blocks = 4;
+  lamps_naive.sorted = false;
+  FrameRenderer c(fx.scene, lamps_sorted), d(fx.scene, lamps_naive);
+  const FrameStats sc = c.Render(f, &ia), sd = d.Render(f, &ib);
+  EXPECT_EQ(sc.shading.terms, sd.shading.terms);
+  EXPECT_LT(sc.shading.decodes, sd.shading.decodes);  // the point of sorting
+  EXPECT_LT(WorstRelative(c, d), 1e-4);
+}
+
+TEST(FrameRendererTest, FoldedLampsEqualTheLampsLookedUpOneByOne) {
+  Fixture& fx = Shared();
+  FrameSpec f = CapturedFrame(fx.scene, 5, 1);
+  f.camera.cam_from_object = Rigid3d::LookAt({0.5, 0.6, 0.4}, {0, 0, 0.1}, {0, 0, 1});
+  f.lights.push_back({true, Eigen::Vector3d(-0.4, 0.5, 0.6), Eigen::Vector3d(0.2, 0.5, 1.0)});
+  for (int k_lamps : {1, 3}) {
+    RenderOptions folded, per_lamp;
+    folded.k_lamps = per_lamp.k_lamps = k_lamps;
+    per_lamp.fold_lamps = false;
+    FrameRenderer a(fx.scene, folded), b(fx.scene, per_lamp);
+    Image ia, ib;
+    const FrameStats sa = a.Render(f, &ia), sb = b.Render(f, &ib);
+    EXPECT_EQ(sa.shading.ops, sb.shading.ops);
+    EXPECT_EQ(sa.shading.terms, sb.shading.terms);
+    EXPECT_GT(sa.shading.terms, sa.shading.ops * (k_lamps == 1 ? 1 : 2));  // lamps and lights
+    EXPECT_EQ(sa.shading.clamped, sb.shading.clamped);
+    EXPECT_LT(WorstRelative(a, b), 1e-4) << "k_lamps " << k_lamps;
+  }
+}
+
+TEST(FrameRendererTest, LightsBehindTheImpostorNormalAreShadedUnlessCut) {
+  Fixture& fx = Shared();
+  FrameSpec f = CapturedFrame(fx.scene, 5, 1);
+  RenderOptions cut;
+  cut.light_cut = true;
+  FrameRenderer a(fx.scene, {}), b(fx.scene, cut);
+  Image ia, ib;
+  const FrameStats sa = a.Render(f, &ia), sb = b.Render(f, &ib);
+  EXPECT_EQ(sa.light_skips, 0);
+  EXPECT_GT(sb.light_skips, 0);
+  EXPECT_GT(sa.shading.terms, sb.shading.terms);
 }
 
 TEST(FrameRendererTest, RigidWarpWithCameraAndLightMovedIsInvariant) {
@@ -154,7 +202,7 @@ TEST(FrameRendererTest, StressWarpsAndLightsGiveNoNaN) {
   fold.amplitude_m = 0.05;
   fold.wavelength_m = 0.02;  // slope 2πA/λ ≫ 1: the surface folds over itself
   warps.push_back(Warp({fold}));
-  int64_t fallbacks = 0, light_skips = 0;
+  int64_t fallbacks = 0;
   for (const Warp& w : warps) {
     f.warp = w;
     FrameRenderer r(fx.scene, {});
@@ -164,10 +212,20 @@ TEST(FrameRendererTest, StressWarpsAndLightsGiveNoNaN) {
     EXPECT_EQ(st.non_finite_pixels, 0);
     EXPECT_TRUE(r.colours().allFinite());
     fallbacks += st.impostor.surfels - st.impostor.regular;
-    light_skips += st.light_skips;
   }
   EXPECT_GT(fallbacks, 0);
-  EXPECT_GT(light_skips, 0);
+  // A light exactly on a visible surfel has no direction there: that pair is skipped.
+  f.warp = Warp();
+  FrameRenderer r(fx.scene, {});
+  Image img;
+  r.Render(f, &img);
+  int64_t visible = 0;
+  while (visible < fx.scene.surfels.size() && r.skip()[visible]) ++visible;
+  ASSERT_LT(visible, fx.scene.surfels.size());
+  f.lights.push_back({true, fx.scene.surfels.p0.col(visible), Eigen::Vector3d::Ones()});
+  const FrameStats st = r.Render(f, &img);
+  EXPECT_TRUE(AllFinite(img));
+  EXPECT_GE(st.light_skips, 1);
 }
 
 TEST(FrameRendererTest, AllViewsOccludedFallsBackToNearest) {

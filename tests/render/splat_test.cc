@@ -241,7 +241,9 @@ TEST(SplatTest, SkewedTangentsUseTheDualBasis) {
       if (w > 0) x_min = std::min(x_min, x), x_max = std::max(x_max, x);
       if (std::abs(r2 - 1) < 1e-4) continue;  // on the rim: rounding decides
       if ((naive <= 1) != (r2 <= 1)) ++naive_disagrees;
-      const double expected = r2 <= 1 ? std::exp(-0.5 * 4 * r2) : 0.0;  // k = disc_sigmas = 2
+      // k = disc_sigmas = 2; Zwicker's factor |det J| / (2π √det V) with V = M Mᵀ / k²:
+      // |det m| / (2π |det m| / k²) = k² / 2π, the object-space kernel's peak.
+      const double expected = r2 <= 1 ? 4 / (2 * std::numbers::pi) * std::exp(-0.5 * 4 * r2) : 0.0;
       max_err = std::max(max_err, std::abs(w - expected));
       ++checked;
     }
@@ -257,7 +259,9 @@ TEST(SplatTest, SkewedTangentsUseTheDualBasis) {
   // With the low-pass filter: w = exp(−½ dᵀ (M Mᵀ / k² + I)⁻¹ d).
   SplatOptions lp;
   Splat(c.View(), cam, Rigid3d(), lp, &im);
-  const Eigen::Matrix2d q = (m * m.transpose() / 4 + Eigen::Matrix2d::Identity()).inverse();
+  const Eigen::Matrix2d v_lp = m * m.transpose() / 4 + Eigen::Matrix2d::Identity();
+  const Eigen::Matrix2d q = v_lp.inverse();
+  const double amp = std::abs(m.determinant()) / (2 * std::numbers::pi * std::sqrt(v_lp.determinant()));
   double max_err_lp = 0;
   for (int y = 0; y < 64; ++y) {
     for (int x = 0; x < 64; ++x) {
@@ -265,10 +269,35 @@ TEST(SplatTest, SkewedTangentsUseTheDualBasis) {
       const double e = d.dot(q * d);
       if (std::abs(e - 4) < 1e-4) continue;
       max_err_lp = std::max(max_err_lp,
-                            std::abs(im.weight.at(x, y, 0) - (e <= 4 ? std::exp(-0.5 * e) : 0.0)));
+                            std::abs(im.weight.at(x, y, 0) - (e <= 4 ? amp * std::exp(-0.5 * e) : 0.0)));
     }
   }
   EXPECT_LE(max_err_lp, 1e-5);
+}
+
+TEST(SplatTest, MinifiedSplatsWeighByTheirProjectedArea) {
+  // Two sub-pixel surfels at one point, 10 m away (f = 100: a 1 cm disc is 0.1 px): one faces
+  // the camera (red), one is turned 60° about y (blue), so its projected area is half. Zwicker's
+  // normalisation weighs them 2 : 1; the unnormalised weight, both one-pixel Gaussians, 1 : 1.
+  const CameraIntrinsics cam = CameraIntrinsics::Pinhole(16, 16, 100, 100, 8, 8);
+  Cloud c;
+  c.Resize(2);
+  const double r = 0.01, a = std::numbers::pi / 3;
+  c.p.col(0) = c.p.col(1) = Eigen::Vector3d(0, 0, 10);
+  c.u.col(0) = Eigen::Vector3d(r, 0, 0);
+  c.v.col(0) = c.v.col(1) = Eigen::Vector3d(0, -r, 0);
+  c.u.col(1) = Eigen::Vector3d(r * std::cos(a), 0, r * std::sin(a));
+  c.color.col(0) = Eigen::Vector3f(1, 0, 0);
+  c.color.col(1) = Eigen::Vector3f(0, 0, 1);
+  for (bool normalize : {true, false}) {
+    SplatOptions o;
+    o.normalize = normalize;
+    SplatImages im;
+    ASSERT_EQ(Splat(c.View(), cam, Rigid3d(), o, &im).splatted, 2);
+    const float red = im.color.at(8, 8, 0), blue = im.color.at(8, 8, 2);
+    ASSERT_GT(red + blue, 0.99f);
+    EXPECT_NEAR(red / blue, normalize ? 2.0 : 1.0, 2e-3) << "normalize " << normalize;
+  }
 }
 
 TEST(SplatTest, NearerPlaneWinsAndPlanesWithinToleranceBlend) {
@@ -398,11 +427,18 @@ TEST(SplatTest, DegenerateSplatsAreCountedAndWriteNoNaN) {
   EXPECT_EQ(st.skipped, 1);
   EXPECT_TRUE(AllFinite(im.color) && AllFinite(im.depth) && AllFinite(im.weight));
   EXPECT_NEAR(im.color.at(32, 32, 0), 0.5f, 1e-6f);
-  // With the low-pass filter the collapsed surfel is a one-pixel Gaussian dot, not degenerate.
+  // With the low-pass filter the collapsed surfel has a covariance, but no area: the EWA
+  // normalisation gives it no weight, so it is still degenerate. Without the normalisation it is
+  // a one-pixel Gaussian dot.
   opt.low_pass = true;
   const SplatStats st_lp = Splat(c.View(), cam, Rigid3d(), opt, &im);
-  EXPECT_EQ(st_lp.splatted, 2);
-  EXPECT_EQ(st_lp.degenerate, 0);
+  EXPECT_EQ(st_lp.splatted, 1);
+  EXPECT_EQ(st_lp.degenerate, 1);
+  EXPECT_TRUE(AllFinite(im.color) && AllFinite(im.depth) && AllFinite(im.weight));
+  opt.normalize = false;
+  const SplatStats st_dot = Splat(c.View(), cam, Rigid3d(), opt, &im);
+  EXPECT_EQ(st_dot.splatted, 2);
+  EXPECT_EQ(st_dot.degenerate, 0);
   EXPECT_TRUE(AllFinite(im.color) && AllFinite(im.depth) && AllFinite(im.weight));
 }
 
