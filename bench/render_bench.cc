@@ -288,4 +288,35 @@ BENCHMARK(BM_DollFrame)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
+// The same frame rendered again and again by one renderer, as frames of an animation are (its
+// buffers and lamp cells kept; the frame marked as moved, so nothing is reused). Arguments:
+// preset, surfel count.
+void BM_DollAnimationFrame(benchmark::State& state) {
+  const srf::fs::path file =
+      srf::fs::temp_directory_path() / fmt::format("srf_render_bench_anim_{}.srfr", ::getpid());
+  srf::render::RenderScene scene = srf::bench::DollScaleScene(int(state.range(1)), file);
+  const srf::render::FrameSpec frame = srf::bench::DollScaleFrame();
+  srf::render::RenderOptions options;
+  srf::render::RenderOptions::FromPreset(srf::render::kRenderPresetNames[state.range(0)].value,
+                                         &options);
+  srf::render::FrameRenderer renderer(scene, options);
+  srf::Image image;
+  srf::render::FrameStats stats = renderer.Render(frame, &image);
+  for (auto _ : state) {
+    stats = renderer.Render(frame, &image);
+    benchmark::DoNotOptimize(image.data.data());
+  }
+  state.counters["queries_s"] = stats.seconds_queries;
+  state.counters["shading_s"] = stats.seconds_shading;
+  state.counters["splat_s"] = stats.seconds_splat;
+  state.counters["impostor_s"] = stats.seconds_impostor;
+  state.counters["visibility_s"] = stats.seconds_visibility;
+  scene.reflectance.reset();
+  srf::fs::remove(file);
+}
+BENCHMARK(BM_DollAnimationFrame)
+    ->Args({1, 530000})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
 }  // namespace

@@ -502,9 +502,7 @@ void MappingComparison(const AccuracyScene& a, SuiteReport* rep) {
   const CalibratedRig& cr = a.scene.rig;
   const int steps = a.scene.rig.steps;
   const int cam = a.cam;
-  const int step = a.step;
   const int lamp = a.lamp;
-  const int view = a.view;
   const Eigen::Vector3f lamp_intensity = a.lamp_intensity;
   const RenderOptions& ro = a.ro;
   const int braid_part = world.scene().FindPart("braid");

@@ -203,24 +203,9 @@ struct FrameRenderer::SurfelLight {
   BlendList lamps;
 };
 
-// The lamp candidates of one (light, lamp group) near the last query direction that needed new
-// ones (LampSet::Candidates): in the renderer's query, p0 + L (P − p*) − o, the surfel's own
-// position cancels up to the warp, so neighbouring and even distant surfels of one frame ask
-// for nearly the same direction.
-struct LampCandidates {
-  Eigen::Vector3d q0 = Eigen::Vector3d::Zero();
-  int count = -1;  // -1: none yet, or more than fit (then the full search)
-  bool built = false;
-  std::array<int32_t, 32> lamps;
-};
-
-// How far a query may be from q0 to reuse its candidates: more reuse against more candidates.
-constexpr double kLampReuseRad = 0.03;
-
 struct FrameRenderer::OpScratch {
   ShadingBatch batch;
   std::vector<SurfelLight> lights;
-  std::vector<LampCandidates> lamp_candidates;  // per light and lamp group
   BlendStats views, lamps;
   int64_t light_skips = 0, unprojectable = 0;
 };
@@ -232,6 +217,7 @@ FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& opti
       options_(options),
       mapping_(options.mapping),
       mode_(options.mode),
+      lamp_cells_(*scene.lamps, options.k_lamps),
       shader_(*scene.reflectance,
               {options.cache_blocks, options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive,
                options.fold_lamps}) {
@@ -351,8 +337,6 @@ struct FrameRenderer::ShadeContext {
   double f_out = 0;    // the output camera's focal length in pixels
   bool near = false;   // lamps at their calibrated positions (else distant)
   double inv_dc2 = 0;  // directional lights: 1 / d_c²
-  int groups = 0;      // lamp groups
-  double cos_reuse = 0;
 };
 
 // One surfel's place in the frame: p (deformed), p0 (as captured) and the direction map m from
@@ -425,23 +409,9 @@ bool FrameRenderer::ProjectIntoView(int view, const Eigen::Vector3d& p0, Eigen::
   return true;
 }
 
-void FrameRenderer::BlendLamps(const ShadeContext& ctx, int view, int step, SurfelLight& sl,
-                               OpScratch& sc) const {
+void FrameRenderer::BlendLamps(int view, int step, SurfelLight& sl, OpScratch& sc) const {
   if (sl.step == step) return;
-  const LampSet& lamps = *scene_.lamps;
-  LampCandidates& lc = sc.lamp_candidates[size_t(sl.index) * ctx.groups + lamps.GroupOfView(view)];
-  if (!lc.built || sl.query.dot(lc.q0) < ctx.cos_reuse) {
-    lc.q0 = sl.query;
-    lc.count = lamps.Candidates(view, sl.query, options_.k_lamps, kLampReuseRad,
-                                int(lc.lamps.size()), lc.lamps.data());
-    lc.built = true;
-  }
-  if (lc.count > 0) {
-    lamps.BlendAmong(view, sl.query, options_.k_lamps, lc.lamps.data(), lc.count, &sl.lamps,
-                     &sc.lamps);
-  } else {
-    lamps.Blend(view, sl.query, options_.k_lamps, &sl.lamps, &sc.lamps);
-  }
+  lamp_cells_.Blend(view, sl.query, &sl.lamps, &sc.lamps);
   sl.step = step;
 }
 
@@ -457,7 +427,7 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
     const int step = s.rig.StepOfView(view);
     // One operation per view: the lamps of every light are its terms (render/shading.h).
     for (SurfelLight& sl : sc.lights) {
-      BlendLamps(ctx, view, step, sl, sc);
+      BlendLamps(view, step, sl, sc);
       const BlendList& lb = sl.lamps;
       const Eigen::Vector3d& rgb = frame.lights[sl.index].rgb;
       for (int j = 0; j < lb.size; ++j) {
@@ -489,7 +459,7 @@ Eigen::Vector3f FrameRenderer::BlendingField(const ShadeContext& ctx, const Surf
     if (!ProjectIntoView(view, g.p0, &uv, sc)) continue;
     const int step = scene_.rig.StepOfView(view);
     for (SurfelLight& sl : sc.lights) {
-      BlendLamps(ctx, view, step, sl, sc);
+      BlendLamps(view, step, sl, sc);
       if (&sl != &sc.lights.front()) continue;
       const BlendList& lb = sl.lamps;
       for (int j = 0; j < lb.size; ++j) field += float(vw * lb[j].weight) * IndexColor(lb[j].index);
@@ -506,14 +476,11 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   ctx.f_out = 0.5 * (frame.camera.intrinsics.fx() + frame.camera.intrinsics.fy());
   ctx.near = s.rig.lamp_model == LampModel::kNear;
   ctx.inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
-  ctx.groups = s.lamps->NumGroups();
-  ctx.cos_reuse = std::cos(kLampReuseRad);
   colours_.setZero(3, n);
   // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
   std::vector<OpScratch>& scratch = op_scratch_;
   scratch.resize(ThreadCount());
   for (OpScratch& sc : scratch) {
-    sc.lamp_candidates.assign(frame.lights.size() * size_t(ctx.groups), LampCandidates{});
     sc.batch.clear();
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;

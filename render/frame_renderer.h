@@ -6,13 +6,14 @@
 //              Lᵀ n0), not hidden in a conservative depth buffer of the surfels' inner discs
 //   queries    per visible surfel v* = (eye − p*)/|eye − p*| and, per light, l*; in acq L v*, L l*
 //   ULR        k views at p0 (visibility bits, render/visibility.h), per view k lamps
-//              (render/ulr.h); lights behind the surface (n̄ · l* ≤ 0) are skipped. Per thread,
-//              light and lamp group the lamp candidates of the last query are reused for queries
-//              within 0.03 rad of it (LampSet::Candidates, exact), since the lamp query below
-//              hardly depends on the surfel
-//   lookups    one shading operation per (view, lamp, light) at p0's projection into the view,
-//              weight = view weight × lamp weight × light colour × attenuation (render/lights.h,
-//              eq. 11), executed deferred and sorted (render/shading.h) into surfel colours
+//              (render/ulr.h), the lamp candidates of a query direction read from a cube map
+//              of precomputed cells (LampCells, exact). Every light is shaded whatever the
+//              impostor normal says (the captured images hold the shadows; light_cut, which no
+//              preset uses, skips lights behind the surface, n̄ · l* ≤ 0)
+//   lookups    one shading operation per view at p0's projection into the view, a term per
+//              (light, lamp) of weight view weight × lamp weight × light colour × attenuation
+//              (render/lights.h, eq. 11), the terms folded into the PCA coefficients, executed
+//              deferred and sorted (render/shading.h) into surfel colours, clamped at zero
 //   splat      EWA splatting of the visible surfels (render/splat.h)
 //
 // Point lights and near lamps. The lamps are indexed by their direction from the object centre
@@ -218,8 +219,7 @@ class FrameRenderer {
                      SurfelGeometry* g, BlendList* vb) const;
   bool ProjectIntoView(int view, const Eigen::Vector3d& p0, Eigen::Vector2d* uv,
                        OpScratch& sc) const;
-  void BlendLamps(const ShadeContext& ctx, int view, int step, SurfelLight& sl,
-                  OpScratch& sc) const;
+  void BlendLamps(int view, int step, SurfelLight& sl, OpScratch& sc) const;
   void EmitShadingOps(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
                       const SurfelGeometry& g, const BlendList& vb, OpScratch& sc) const;
   Eigen::Vector3f BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
@@ -240,6 +240,7 @@ class FrameRenderer {
   std::vector<float> pass_depth_;
   std::vector<int32_t> pass_pixel_;
   std::vector<OpScratch> op_scratch_;  // per thread
+  LampCells lamp_cells_;               // the lamp candidates per query direction
   ShadingBatch batch_;
   Shader shader_;
   SplatImages splat_images_;

@@ -1,5 +1,7 @@
 #include "render/ulr.h"
 
+#include <algorithm>
+#include <array>
 #include <limits>
 #include <numbers>
 #include <utility>
@@ -366,8 +368,14 @@ void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
 
 int LampSet::Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
                         int32_t* out) const {
+  return GroupCandidates(group_of_view_[view], q0, k, eps, capacity, out);
+}
+
+int LampSet::GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps,
+                             int capacity, int32_t* out) const {
   k = std::clamp(k, 1, kMaxBlend);
-  const Group& g = groups_[group_of_view_[view]];
+  CHECK(group >= 0 && group < NumGroups());
+  const Group& g = groups_[group];
   const int n = int(g.directions.size());
   if (n > kMaxLampScan) return -1;
   if (n <= k + 1) {
@@ -419,8 +427,26 @@ void LampSet::BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* cand
       const int j = candidates[c];
       dot[c] = g.x[j] * lx + g.y[j] * ly + g.z[j] * lz;
     }
-    // (MthLargest pads dot past count; it leaves dot[0, count) as it is.)
-    const double cut = MthLargest(dot.data(), count, m) - 1e-9;
+    // The m-th largest dot product: by insertion into the m largest for a short list (a lamp
+    // cell's), else MthLargest (which pads dot past count and leaves dot[0, count) as it is).
+    double cut;
+    if (count <= 16) {
+      std::array<double, kMaxBlend + 1> top_dot;
+      int size = 0;
+      for (int c = 0; c < count; ++c) {
+        const double d = dot[c];
+        if (size == m && !(d > top_dot[m - 1])) continue;
+        int j = size < m ? size++ : m - 1;
+        while (j > 0 && top_dot[j - 1] < d) {
+          top_dot[j] = top_dot[j - 1];
+          --j;
+        }
+        top_dot[j] = d;
+      }
+      cut = top_dot[m - 1] - 1e-9;
+    } else {
+      cut = MthLargest(dot.data(), count, m) - 1e-9;
+    }
     for (int c = 0; c < count; ++c)
       if (dot[c] >= cut)
         top.Insert(ulr_detail::Angle(g.directions[candidates[c]], l), candidates[c]);
@@ -465,6 +491,104 @@ void LampSet::Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendSta
   }
   ++stats->exhaustive;
   ScanAndFinish(g, l, k, out, stats);
+}
+
+// ---- lamp cells ----
+
+Eigen::Vector3d LampCells::CellPoint(int face, double a, double b) {
+  const int axis = face >> 1;
+  Eigen::Vector3d d;
+  d[axis] = (face & 1) ? -1.0 : 1.0;
+  d[(axis + 1) % 3] = a;
+  d[(axis + 2) % 3] = b;
+  return d.normalized();
+}
+
+int LampCells::CellOf(const Eigen::Vector3d& q, int n) {
+  const double ax = std::abs(q.x()), ay = std::abs(q.y()), az = std::abs(q.z());
+  const int axis = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2);
+  const double major = q[axis];
+  const int face = 2 * axis + (major < 0 ? 1 : 0);
+  const double inv = 1.0 / std::abs(major);
+  auto index = [&](double c) {
+    const double t = (c * inv + 1.0) * 0.5 * n;
+    if (!(t > 0)) return 0;  // also NaN (a zero or non-finite q)
+    return t >= n ? n - 1 : int(t);
+  };
+  const int col = index(q[(axis + 1) % 3]), row = index(q[(axis + 2) % 3]);
+  return (face * n + row) * n + col;
+}
+
+struct LampCells::Cell {
+  std::atomic<uint8_t> state{0};  // kEmpty, kFilling, kReady, kNone
+  uint8_t count = 0;
+  std::array<uint16_t, kCapacity> lamps{};
+};
+
+namespace {
+enum : uint8_t { kEmpty = 0, kFilling = 1, kReady = 2, kNone = 3 };
+}  // namespace
+
+LampCells::LampCells(const LampSet& lamps, int k, int face_cells)
+    : lamps_(&lamps),
+      k_(std::clamp(k, 1, kMaxBlend)),
+      n_(face_cells),
+      cells_per_group_(6 * int64_t(face_cells) * face_cells) {
+  CHECK(n_ >= 1 && n_ <= 1024);
+  cells_ = std::make_unique<Cell[]>(size_t(lamps.NumGroups() * cells_per_group_));
+}
+
+LampCells::~LampCells() = default;
+
+void LampCells::Blend(int view, const Eigen::Vector3d& q, BlendList* out,
+                      BlendStats* stats) const {
+  const int group = lamps_->GroupOfView(view);
+  const int cell = CellOf(q, n_);
+  Cell& c = cells_[size_t(group * cells_per_group_ + cell)];
+  uint8_t state = c.state.load(std::memory_order_acquire);
+  if (state == kEmpty && c.state.compare_exchange_strong(state, kFilling,
+                                                         std::memory_order_acq_rel)) {
+    // The cell's centre and angular radius (its largest angle to a corner).
+    const int face = cell / (n_ * n_), row = cell / n_ % n_, col = cell % n_;
+    const double a0 = -1 + 2.0 * col / n_, a1 = -1 + 2.0 * (col + 1) / n_;
+    const double b0 = -1 + 2.0 * row / n_, b1 = -1 + 2.0 * (row + 1) / n_;
+    const Eigen::Vector3d centre = CellPoint(face, 0.5 * (a0 + a1), 0.5 * (b0 + b1));
+    double radius = 0;
+    for (double a : {a0, a1})
+      for (double b : {b0, b1})
+        radius = std::max(radius, ulr_detail::Angle(CellPoint(face, a, b), centre));
+    std::array<int32_t, kCapacity> found;
+    const int count = lamps_->GroupCandidates(group, centre, k_, radius, kCapacity, found.data());
+    if (count > 0) {
+      c.count = uint8_t(count);
+      for (int j = 0; j < count; ++j) c.lamps[j] = uint16_t(found[j]);
+    }
+    state = count > 0 ? kReady : kNone;
+    c.state.store(state, std::memory_order_release);
+  }
+  if (state == kReady) {
+    std::array<int32_t, kCapacity> list;
+    for (int j = 0; j < c.count; ++j) list[j] = c.lamps[j];
+    lamps_->BlendAmong(view, q, k_, list.data(), c.count, out, stats);
+    return;
+  }
+  lamps_->Blend(view, q, k_, out, stats);  // being filled by another thread, or too many
+}
+
+int64_t LampCells::FilledCells() const {
+  int64_t n = 0;
+  for (int64_t i = 0; i < lamps_->NumGroups() * cells_per_group_; ++i) {
+    const uint8_t s = cells_[size_t(i)].state.load(std::memory_order_acquire);
+    n += s == kReady || s == kNone;
+  }
+  return n;
+}
+
+int64_t LampCells::CellsWithCandidates() const {
+  int64_t n = 0;
+  for (int64_t i = 0; i < lamps_->NumGroups() * cells_per_group_; ++i)
+    n += cells_[size_t(i)].state.load(std::memory_order_acquire) == kReady;
+  return n;
 }
 
 }  // namespace srf::render

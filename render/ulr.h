@@ -66,6 +66,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -333,6 +334,9 @@ class LampSet {
   // penalties are the same atan2 angles.
   int Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
                  int32_t* out) const;
+  // The same for lamp group `group` (0 ≤ group < NumGroups()).
+  int GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps, int capacity,
+                      int32_t* out) const;
   void BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* candidates, int count,
                   BlendList* out, BlendStats* stats) const;
   int GroupOfView(int view) const { return group_of_view_[view]; }
@@ -351,6 +355,46 @@ class LampSet {
   std::vector<Group> groups_;
   std::vector<int> group_of_view_;
   BlendOptions options_;
+};
+
+// The lamp candidates of every lamp group on a cube map of query directions: cell c of a group
+// holds the lamps that can be among the k+1 best for any unit direction inside it
+// (LampSet::GroupCandidates at the cell's centre, eps its angular radius). A cell is a square of
+// a cube face, so on the sphere a quadrilateral of great-circle arcs; the angle from its centre
+// is largest at a corner (on a short great-circle arc the angle to a fixed nearby point peaks at
+// an end, and inside the cell at the boundary), so eps = the largest centre-to-corner angle.
+// LampSet::BlendAmong over a cell's list therefore equals LampSet::Blend for every direction in
+// the cell: a query costs a cell look-up instead of a candidate search, and the lists are short
+// (cells a few degrees wide, lamps tens of degrees apart).
+//
+// A cell is filled on its first query (a frame touches a few per cent of them), under an atomic
+// state: the thread that claims it fills it; a query meeting a cell another thread is filling,
+// or one with more than kCapacity candidates, takes LampSet::Blend, which gives the same blend.
+// Safe to query from many threads at once.
+class LampCells {
+ public:
+  static constexpr int kCapacity = 12;
+  // face_cells: cells along a cube face's side.
+  LampCells(const LampSet& lamps, int k, int face_cells = 24);
+  ~LampCells();
+
+  int k() const { return k_; }
+  // LampSet::Blend(view, q, k) through q's cell (q unit and finite).
+  void Blend(int view, const Eigen::Vector3d& q, BlendList* out, BlendStats* stats) const;
+  // Cube-map cell of a direction: face · n² + row · n + column (0 for a zero or non-finite q).
+  static int CellOf(const Eigen::Vector3d& q, int n);
+  // The unit direction of the point (a, b) ∈ [-1, 1]² of face f.
+  static Eigen::Vector3d CellPoint(int face, double a, double b);
+  // Cells filled so far, and those of them with candidates (the rest go to LampSet::Blend).
+  int64_t FilledCells() const;
+  int64_t CellsWithCandidates() const;
+
+ private:
+  struct Cell;
+  const LampSet* lamps_;
+  int k_ = 1, n_ = 24;
+  int64_t cells_per_group_ = 0;
+  std::unique_ptr<Cell[]> cells_;
 };
 
 // ---- implementation of the templates ----

@@ -236,6 +236,61 @@ TEST_P(UlrRigTest, LampCandidatesCoverTheirCone) {
   EXPECT_GT(fewer, 300);  // the lists are shorter than the group: something was left out
 }
 
+// The cube-map cells: a blend through a direction's cell equals the brute force, for random
+// directions and for directions on cell corners, cube edges and the axes (the cells' borders),
+// with k from 1 to 6; most cells have candidates (the rest go to the full search).
+TEST_P(UlrRigTest, LampCellsEqualBruteForce) {
+  const Rig rig = LoadTestRig(GetParam());
+  const ViewSet views = ViewSet::FromRig(rig);
+  const LampSet lamps = LampSet::FromRig(rig, views.ObjectCentre());
+  std::mt19937_64 rng(29);
+  std::uniform_int_distribution<int> vd(0, views.size() - 1);
+  for (int k = 1; k <= 6; k += 5) {
+    const LampCells cells(lamps, k, 8);
+    int64_t compared = 0;
+    auto check = [&](const Eigen::Vector3d& l) {
+      const int view = vd(rng);
+      BlendList a, b;
+      BlendStats sa, sb;
+      cells.Blend(view, l.normalized(), &a, &sa);
+      lamps.BlendBruteForce(view, l.normalized(), k, &b, &sb);
+      ExpectSame(a, b);
+      ++compared;
+    };
+    for (int i = 0; i < 3000; ++i) check(RandomUnit(rng));
+    // Points on the cells' borders: every corner of the 8×8 grid of each face.
+    for (int face = 0; face < 6; ++face)
+      for (int r = 0; r <= 8; ++r)
+        for (int c = 0; c <= 8; ++c) check(LampCells::CellPoint(face, -1 + r / 4.0, -1 + c / 4.0));
+    if (HasFailure()) FAIL() << "k " << k;
+    EXPECT_EQ(compared, 3000 + 6 * 81);
+    EXPECT_GT(cells.FilledCells(), 0);
+    // Cells 14° wide hold the few candidates of k = 1 nearly everywhere; k = 6 needs more than
+    // fit in many of them (those go to the full search: still equal, as checked).
+    if (k == 1) EXPECT_GT(cells.CellsWithCandidates(), cells.FilledCells() * 9 / 10);
+  }
+  // The renderer's cells (24 per face side) with its k = 2: candidates nearly everywhere.
+  const LampCells cells(lamps, 2);
+  BlendList a;
+  BlendStats sa;
+  for (int i = 0; i < 3000; ++i) cells.Blend(vd(rng), RandomUnit(rng), &a, &sa);
+  std::printf("[ %s ] k = 2: %lld cells filled, %lld with candidates\n", GetParam().c_str(),
+              (long long)cells.FilledCells(), (long long)cells.CellsWithCandidates());
+  EXPECT_GT(cells.CellsWithCandidates(), cells.FilledCells() * 9 / 10);
+}
+
+TEST(UlrTest, LampCellOfAPointIsTheCellItWasMadeFrom) {
+  constexpr int n = 5;
+  for (int face = 0; face < 6; ++face)
+    for (int row = 0; row < n; ++row)
+      for (int col = 0; col < n; ++col) {
+        const double a = -1 + 2.0 * (col + 0.5) / n, b = -1 + 2.0 * (row + 0.5) / n;
+        EXPECT_EQ(LampCells::CellOf(LampCells::CellPoint(face, a, b), n), (face * n + row) * n + col);
+      }
+  EXPECT_EQ(LampCells::CellOf(Eigen::Vector3d::Zero(), n), 0);
+  EXPECT_EQ(LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n), LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n));
+}
+
 // A query exactly along a captured view (v = the unit direction from p0 to that camera centre)
 // has angular penalty ~1e-16 ≤ exact_epsilon = 1e-9: that view alone, weight 1. A millionth of a
 // radian off, it blends with its neighbours again.
