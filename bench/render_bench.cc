@@ -314,9 +314,6 @@ void BM_DollAnimationFrame(benchmark::State& state) {
   scene.reflectance.reset();
   srf::fs::remove(file);
 }
-BENCHMARK(BM_DollAnimationFrame)
-    ->Args({1, 530000})
-    ->UseRealTime()
-    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DollAnimationFrame)->Args({1, 530000})->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

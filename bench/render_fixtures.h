@@ -6,6 +6,7 @@
 // doll's surface area seen by the doll rig's cameras and lamps, its visibility exact (a view sees
 // a surfel when the surfel faces it).
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <numbers>
@@ -95,12 +96,25 @@ inline void WriteSyntheticReflectance(const fs::path& path, const CalibratedRig&
 
 // The doll-scale scene: n surfels on a sphere of radius 0.15 m at the origin, the rig of
 // DollScaleRig(192) and its synthetic reflectance file at `file` (4 components per block), which
-// the caller removes when done.
-inline render::RenderScene DollScaleScene(int n, const fs::path& file) {
+// the caller removes when done. The surfels are in the build's order (spatially coherent), or
+// with `shuffled` in a seeded random order (a scan whose surfels came in no order).
+inline render::RenderScene DollScaleScene(int n, const fs::path& file, bool shuffled = false) {
   render::RenderScene scene;
   scene.rig = DollScaleRig(192);
   render::ImpostorSurfels s = FibonacciSphereSurfels(n, 0.15, Eigen::Vector3d::Zero());
   OrderLikeTheBuild(0.15 * std::sqrt(4 * std::numbers::pi / n), &s);
+  if (shuffled) {
+    std::vector<int64_t> order(n);
+    for (int64_t i = 0; i < n; ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), std::mt19937(11));
+    render::ImpostorSurfels t = s;
+    for (int64_t i = 0; i < n; ++i) {
+      t.p0.col(i) = s.p0.col(order[i]);
+      t.r0_mrp.col(i) = s.r0_mrp.col(order[i]);
+      t.radius[i] = s.radius[order[i]];
+    }
+    s = t;
+  }
   scene.surfels = s;
   scene.n0 = s.p0 / 0.15;
   WriteSyntheticReflectance(file, scene.rig, 4);

@@ -93,16 +93,23 @@ void AddAccuracy(SuiteReport* rep, const std::string& name, const Image& img, co
 struct TradeOff {
   std::vector<RenderOptions> settings;
   std::vector<TradeOffPoint> points;  // errors filled by TradeOffErrors, times by TradeOffTimes
-  // Per setting, the RMS of the frames' second temporal difference over that of their first: the
-  // light moves smoothly, so a ratio near the truth's is a smooth animation and one well above
-  // it (1 or more) is popping between lamps or views.
+  // Per setting, the RMS of the frames' second temporal difference over that of their first, on
+  // a still camera's light sweep: a rendering whose ratio exceeds the truth's pops between lamps
+  // (or views) where the truth changes smoothly.
   std::vector<double> second_over_first;
   double truth_second_over_first = 0;
+  // Per setting, PSNR of the captured, novel and wave frames (SettingsAccuracy).
+  std::vector<std::array<double, 3>> frame_psnr;
 };
+
+// A setting pops when its ratio exceeds the truth's by more than this share: the truth's own
+// frames are not smooth in this measure (shadow edges and highlights cross pixels in steps).
+constexpr double kPopMargin = 0.1;
 
 // RMS of the second temporal difference over RMS of the first, on pixels inside every mask of
 // the three (or two) frames involved.
-double SecondOverFirst(const std::vector<Image>& img, const std::vector<std::vector<uint8_t>>& masks) {
+double SecondOverFirst(const std::vector<Image>& img,
+                       const std::vector<std::vector<uint8_t>>& masks) {
   double s1 = 0, n1 = 0, s2 = 0, n2 = 0;
   for (size_t t = 0; t + 1 < img.size(); ++t)
     for (size_t i = 0; i < masks[t].size(); ++i) {
@@ -122,9 +129,20 @@ double SecondOverFirst(const std::vector<Image>& img, const std::vector<std::vec
   return n1 > 0 && n2 > 0 && s1 > 0 ? std::sqrt(s2 / n2) / std::sqrt(s1 / n1) : 0.0;
 }
 
-TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& frames,
-                        const std::vector<Image>& truths,
-                        const std::vector<std::vector<uint8_t>>& masks) {
+// Frames of an animation with the truth's images and object masks.
+struct TruthAnimation {
+  std::vector<FrameSpec> frames;
+  std::vector<Image> truths;
+  std::vector<std::vector<uint8_t>> masks;
+};
+
+// `moving`: the animation of the errors; `sweep`: the still camera's light sweep of the popping
+// ratio (SecondOverFirst).
+TradeOff TradeOffErrors(const RenderScene& scene, const TruthAnimation& moving,
+                        const TruthAnimation& sweep) {
+  const std::vector<FrameSpec>& frames = moving.frames;
+  const std::vector<Image>& truths = moving.truths;
+  const std::vector<std::vector<uint8_t>>& masks = moving.masks;
   TradeOff out;
   for (int kv : {1, 2, 3, 4, 6})
     for (int kl : {1, 2, 3, 4})
@@ -136,7 +154,7 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
         out.settings.push_back(ro);
       }
   const size_t nf = frames.size();
-  out.truth_second_over_first = SecondOverFirst(truths, masks);
+  out.truth_second_over_first = SecondOverFirst(sweep.truths, sweep.masks);
   double peak = 0;
   for (size_t t = 0; t < nf; ++t)
     peak = std::max(peak, render::testing::MaskPeak(truths[t], masks[t]));
@@ -167,7 +185,12 @@ TradeOff TradeOffErrors(const RenderScene& scene, const std::vector<FrameSpec>& 
         fmt::format("k_views={} k_lamps={} cutoff={}", ro.k_views, ro.k_lamps, ro.cutoff_sigmas);
     p.error = std::sqrt(se / std::max(n, 1.0)) / peak;
     p.temporal_error = std::sqrt(se_t / std::max(n_t, 1.0)) / peak;
-    out.second_over_first.push_back(SecondOverFirst(img, masks));
+    {
+      std::vector<Image> swept(sweep.frames.size());
+      FrameRenderer rs(scene, ro);
+      for (size_t t = 0; t < swept.size(); ++t) rs.Render(sweep.frames[t], &swept[t]);
+      out.second_over_first.push_back(SecondOverFirst(swept, sweep.masks));
+    }
     for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
       RenderOptions preset;
       RenderOptions::FromPreset(named.value, &preset);
@@ -247,20 +270,24 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
     rep->AddFigure(fmt::format("trade-off: front's {} ({}): temporal PSNR", name, p.label),
                    db(p.temporal_error), "dB");
   }
-  // Popping: settings whose second temporal difference reaches their first (the truth's ratio
-  // beside it).
+  // Popping: settings whose second temporal difference under the still camera's light sweep,
+  // against their first, exceeds the truth's ratio by more than kPopMargin.
   rep->AddFigure("light sweep: truth's second / first temporal difference",
                  sweep->truth_second_over_first, "");
   std::string popping;
   int pops = 0;
+  const double pop_bound = sweep->truth_second_over_first * (1 + kPopMargin);
   for (size_t i = 0; i < points.size(); ++i)
-    if (sweep->second_over_first[i] >= 1.0) {
+    if (sweep->second_over_first[i] > pop_bound) {
       ++pops;
       popping += (popping.empty() ? "" : "; ") + points[i].label;
     }
-  rep->AddFigure("light sweep: settings that pop (second / first temporal difference >= 1)",
+  rep->AddFigure(fmt::format("light sweep: settings that pop (second / first temporal difference "
+                             "above the truth's by more than {:.0f} %)",
+                             100 * kPopMargin),
                  double(pops), "settings");
-  spdlog::info("bench: settings that pop under the light sweep: {}", popping.empty() ? "none" : popping);
+  spdlog::info("bench: settings that pop under the light sweep: {}",
+               popping.empty() ? "none" : popping);
   for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
     const char* name = named.name;
     bool found = false, on_front = false;
@@ -288,15 +315,17 @@ void TradeOffTimes(const BenchOptions& o, const RenderScene& scene, const FrameS
                 PlotTradeOff(points, front, what, "temporal RMS error / peak", true), plot);
     WritePng(fs::path(o.out_dir) / "render_tradeoff.png", plot);
     std::string csv =
-        "setting,seconds,psnr_db,temporal_psnr_db,second_over_first,on_front,on_error_front,"
-        "preset\n";
+        "setting,seconds,psnr_db,temporal_psnr_db,second_over_first,captured_psnr_db,"
+        "novel_psnr_db,wave_psnr_db,on_front,on_error_front,preset\n";
     for (size_t i = 0; i < points.size(); ++i) {
       auto on = [&](const std::vector<int>& f) {
         return std::find(f.begin(), f.end(), int(i)) != f.end() ? 1 : 0;
       };
-      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{:.4f},{},{},{}\n", points[i].label,
-                         points[i].seconds, db(points[i].error), db(points[i].temporal_error),
-                         sweep->second_over_first[i], on(front), on(errors), points[i].preset);
+      const std::array<double, 3>& fp = sweep->frame_psnr[i];
+      csv += fmt::format("{},{:.6f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{:.4f},{},{},{}\n",
+                         points[i].label, points[i].seconds, db(points[i].error),
+                         db(points[i].temporal_error), sweep->second_over_first[i], fp[0], fp[1],
+                         fp[2], on(front), on(errors), points[i].preset);
     }
     WriteFileAtomic(fs::path(o.out_dir) / "render_tradeoff.csv", csv);
   }
@@ -312,28 +341,100 @@ struct AccuracyScene {
   RenderOptions ro;  // the default (balanced) for the mapping, invariance and stress figures
 };
 
+// One accuracy frame with its truth and object mask.
+struct TruthFrame {
+  FrameSpec frame;
+  Image truth;
+  std::vector<uint8_t> mask;
+};
+
+// A captured view under a captured lamp.
+TruthFrame CapturedTruth(const AccuracyScene& a) {
+  TruthFrame t;
+  t.frame = ViewFrame(a.scene, a.view);
+  t.frame.lights.push_back(
+      {true, a.scene.rig.lamp_in_acq[a.step][a.lamp], Eigen::Vector3d::Ones()});
+  Image alpha;
+  t.truth = a.world->RenderView(a.cam, a.step, a.lamp, false, &alpha);
+  t.mask = render::testing::ObjectMask(alpha);
+  return t;
+}
+
+// The eye of the novel view: between two cameras and two table steps.
+Eigen::Vector3d NovelEye(const AccuracyScene& a) {
+  const CalibratedRig& cr = a.scene.rig;
+  const Eigen::Vector3d c0 = cr.cam_from_acq[cr.ViewIndex(a.cam, a.step)].Center();
+  const Eigen::Vector3d c1 = cr.cam_from_acq[cr.ViewIndex(std::min(a.cam + 1, cr.NumCameras() - 1),
+                                                          (a.step + 1) % cr.steps)]
+                                 .Center();
+  return 0.5 * (c0 + c1);
+}
+
+// A camera (the accuracy view's intrinsics) under one white point light, and the truth.
+TruthFrame PointLightTruth(const AccuracyScene& a, const Rigid3d& cam_from_object,
+                           const Eigen::Vector3d& light) {
+  TruthFrame t;
+  t.frame = ViewFrame(a.scene, a.view);
+  t.frame.camera.cam_from_object = cam_from_object;
+  t.frame.lights.push_back({true, light, Eigen::Vector3d::Ones()});
+  Image alpha;
+  t.truth = TruthImage(a.world->tracer(), t.frame.camera.intrinsics, cam_from_object, light,
+                       a.lamp_intensity, &alpha);
+  t.mask = render::testing::ObjectMask(alpha);
+  return t;
+}
+
+// The novel view under a novel point light.
+TruthFrame NovelTruth(const AccuracyScene& a) {
+  return PointLightTruth(a, Rigid3d::LookAt(NovelEye(a), {0, 0, 0.1}, {0, 0, 1}),
+                         Eigen::Vector3d(0.9, -0.7, 1.1));
+}
+
+// The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s)
+// under the captured lamp.
+TruthFrame WaveTruth(const AccuracyScene& a) {
+  SinusoidalWarp wave;
+  wave.amplitude_m = 0.05 * 0.23;
+  wave.wavelength_m = 0.12;
+  wave.phase_rad = std::numbers::pi / 2;
+  TruthFrame t;
+  t.frame = ViewFrame(a.scene, a.view);
+  t.frame.warp = Warp({wave});
+  t.frame.lights.push_back(
+      {true, a.scene.rig.lamp_in_acq[a.step][a.lamp], Eigen::Vector3d::Ones()});
+  Image alpha;
+  t.truth = sim::RenderWarpedView(*a.world, t.frame.warp, a.cam, a.step, a.lamp, &alpha);
+  t.mask = render::testing::ObjectMask(alpha);
+  return t;
+}
+
+// The three single-frame figures (captured, novel, wave PSNR) of every setting of the sweep,
+// for the CSV: the presets are chosen against them too.
+void SettingsAccuracy(const AccuracyScene& a, TradeOff* sweep) {
+  const TruthFrame frames[3] = {CapturedTruth(a), NovelTruth(a), WaveTruth(a)};
+  for (const RenderOptions& ro : sweep->settings) {
+    std::array<double, 3> psnr;
+    for (int k = 0; k < 3; ++k) {
+      FrameRenderer r(a.scene, ro);
+      Image img;
+      r.Render(frames[k].frame, &img);
+      psnr[k] = render::testing::ObjectPsnr(img, frames[k].truth, frames[k].mask);
+    }
+    sweep->frame_psnr.push_back(psnr);
+  }
+}
+
 // A captured view under a captured lamp.
 void CapturedViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
-  sim::SimWorld& world = *a.world;
-  const RenderScene& scene = a.scene;
-  const CalibratedRig& cr = a.scene.rig;
-  const int cam = a.cam;
-  const int step = a.step;
-  const int lamp = a.lamp;
-  const int view = a.view;
+  const TruthFrame t = CapturedTruth(a);
   for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
-    const std::string preset = named.name;
     RenderOptions po;
     RenderOptions::FromPreset(named.value, &po);
-    FrameSpec f = ViewFrame(scene, view);
-    f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
-    FrameRenderer r(scene, po);
-    Image img, alpha;
-    r.Render(f, &img);
-    const Image truth = world.RenderView(cam, step, lamp, false, &alpha);
-    AddAccuracy(rep, "captured view, captured lamp, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 38 : 0,
-                "render target");
+    FrameRenderer r(a.scene, po);
+    Image img;
+    r.Render(t.frame, &img);
+    AddAccuracy(rep, std::string("captured view, captured lamp, ") + named.name, img, t.truth,
+                t.mask, named.value == RenderPreset::kBalanced ? 38 : 0, "render target");
   }
 }
 
@@ -341,42 +442,29 @@ void CapturedViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
 TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
   sim::SimWorld& world = *a.world;
   const RenderScene& scene = a.scene;
-  const CalibratedRig& cr = a.scene.rig;
-  const int steps = a.scene.rig.steps;
-  const int cams = a.scene.rig.NumCameras();
-  const int cam = a.cam;
-  const int step = a.step;
   const int view = a.view;
   const Eigen::Vector3f lamp_intensity = a.lamp_intensity;
-  const Eigen::Vector3d c0 = cr.cam_from_acq[cr.ViewIndex(cam, step)].Center();
-  const Eigen::Vector3d c1 =
-      cr.cam_from_acq[cr.ViewIndex(std::min(cam + 1, cams - 1), (step + 1) % steps)].Center();
-  const Eigen::Vector3d eye = 0.5 * (c0 + c1);
-  FrameSpec f = ViewFrame(scene, view);
-  f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
-  const Eigen::Vector3d light(0.9, -0.7, 1.1);
-  f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-  Image alpha;
-  const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
-                                 light, lamp_intensity, &alpha);
-  for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
-    const std::string preset = named.name;
-    RenderOptions po;
-    RenderOptions::FromPreset(named.value, &po);
-    FrameRenderer r(scene, po);
-    Image img;
-    r.Render(f, &img);
-    AddAccuracy(rep, "novel view, novel point light, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 30 : 0,
-                "render target");
+  const Eigen::Vector3d eye = NovelEye(a);
+  {
+    const TruthFrame t = NovelTruth(a);
+    for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
+      RenderOptions po;
+      RenderOptions::FromPreset(named.value, &po);
+      FrameRenderer r(scene, po);
+      Image img;
+      r.Render(t.frame, &img);
+      AddAccuracy(rep, std::string("novel view, novel point light, ") + named.name, img, t.truth,
+                  t.mask, named.value == RenderPreset::kBalanced ? 30 : 0, "render target");
+    }
   }
   // The trade-off sweep's animation: the eye swings ±12° about the table's axis through novel
   // views while the light sweeps 120° of azimuth about the eye's and rises from 10° to 50° of
   // elevation, at 1.5 m, over 16 frames: it crosses many lamp directions, so popping between
   // lamps shows in the temporal error.
-  std::vector<FrameSpec> frames;
-  std::vector<Image> truths;
-  std::vector<std::vector<uint8_t>> masks;
+  TruthAnimation moving, sweep;
+  std::vector<FrameSpec>& frames = moving.frames;
+  std::vector<Image>& truths = moving.truths;
+  std::vector<std::vector<uint8_t>>& masks = moving.masks;
   constexpr int kSweepFrames = 16;
   const double eye_az = std::atan2(eye.y(), eye.x());
   for (int t = 0; t < kSweepFrames; ++t) {
@@ -388,9 +476,9 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     ft.time_s = t / 24.0;
     ft.warp_still = t > 0;  // as srf render marks an animation without a warp
     ft.camera.cam_from_object = Rigid3d::LookAt(swing * eye, {0, 0, 0.1}, {0, 0, 1});
-    const Eigen::Vector3d lt =
-        1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)) +
-        Eigen::Vector3d(0, 0, 0.1);
+    const Eigen::Vector3d lt = 1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az),
+                                                     std::cos(el) * std::sin(az), std::sin(el)) +
+                               Eigen::Vector3d(0, 0, 0.1);
     ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
     Image at;
     truths.push_back(TruthImage(world.tracer(), ft.camera.intrinsics, ft.camera.cam_from_object, lt,
@@ -398,7 +486,28 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
     masks.push_back(render::testing::ObjectMask(at));
     frames.push_back(ft);
   }
-  return TradeOffErrors(scene, frames, truths, masks);
+  // The popping measure's animation: the eye still, the light sweeping 180° of azimuth about the
+  // eye's and rising from 10° to 50°, at 1.5 m, over 16 frames (the measure of the render
+  // issue: the frames' second temporal difference against their first).
+  for (int t = 0; t < kSweepFrames; ++t) {
+    const double u = t / double(kSweepFrames - 1) - 0.5;
+    const double az = eye_az + u * 180 * std::numbers::pi / 180;
+    const double el = (30 + u * 40) * std::numbers::pi / 180;
+    FrameSpec ft = ViewFrame(scene, view);
+    ft.time_s = t / 24.0;
+    ft.warp_still = t > 0;
+    ft.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
+    const Eigen::Vector3d lt = 1.5 * Eigen::Vector3d(std::cos(el) * std::cos(az),
+                                                     std::cos(el) * std::sin(az), std::sin(el)) +
+                               Eigen::Vector3d(0, 0, 0.1);
+    ft.lights.push_back({true, lt, Eigen::Vector3d::Ones()});
+    Image at;
+    sweep.truths.push_back(TruthImage(world.tracer(), ft.camera.intrinsics,
+                                      ft.camera.cam_from_object, lt, lamp_intensity, &at));
+    sweep.masks.push_back(render::testing::ObjectMask(at));
+    sweep.frames.push_back(ft);
+  }
+  return TradeOffErrors(scene, moving, sweep);
 }
 
 // Choices of the renderer against the truth, with the balanced preset: the impostor-normal light
@@ -406,11 +515,8 @@ TradeOff NovelViewAccuracy(const AccuracyScene& a, SuiteReport* rep) {
 // normalisation on and off in a minified view (the camera four times farther), and the most
 // negative sample of those frames (the clamp of render/shading.h keeps it at 0).
 void RendererChoices(const AccuracyScene& a, SuiteReport* rep) {
-  sim::SimWorld& world = *a.world;
   const RenderScene& scene = a.scene;
-  const CalibratedRig& cr = a.scene.rig;
-  const int view = a.view;
-  const Eigen::Vector3d eye = cr.cam_from_acq[view].Center();
+  const Eigen::Vector3d eye = a.scene.rig.cam_from_acq[a.view].Center();
   RenderOptions base;
   RenderOptions::FromPreset(RenderPreset::kBalanced, &base);
   float lowest = 0;
@@ -423,71 +529,42 @@ void RendererChoices(const AccuracyScene& a, SuiteReport* rep) {
   };
   const Eigen::Vector3d front = 1.4 * eye.normalized() + Eigen::Vector3d(0.3, 0.2, 0.4);
   const Eigen::Vector3d behind(-1.1 * eye.x(), -1.1 * eye.y(), 0.6);
+  const Eigen::Vector3d centre(0, 0, 0.1);
   for (const auto& [where, light] :
        std::vector<std::pair<std::string, Eigen::Vector3d>>{{"front", front}, {"behind", behind}}) {
-    FrameSpec f = ViewFrame(scene, view);
-    f.camera.cam_from_object = Rigid3d::LookAt(eye, {0, 0, 0.1}, {0, 0, 1});
-    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-    Image alpha;
-    const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
-                                   light, a.lamp_intensity, &alpha);
-    const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+    const TruthFrame t = PointLightTruth(a, Rigid3d::LookAt(eye, centre, {0, 0, 1}), light);
     RenderOptions cut = base;
     cut.light_cut = true;
-    AddAccuracy(rep, "light from the " + where + ", no light cut (balanced)", render(base, f),
-                truth, mask, 0, "");
-    AddAccuracy(rep, "light from the " + where + ", impostor-normal light cut", render(cut, f),
-                truth, mask, 0, "");
+    AddAccuracy(rep, "light from the " + where + ", no light cut (balanced)", render(base, t.frame),
+                t.truth, t.mask, 0, "");
+    AddAccuracy(rep, "light from the " + where + ", impostor-normal light cut",
+                render(cut, t.frame), t.truth, t.mask, 0, "");
   }
   {
-    FrameSpec f = ViewFrame(scene, view);
-    const Eigen::Vector3d centre(0, 0, 0.1);
-    f.camera.cam_from_object = Rigid3d::LookAt(centre + 4 * (eye - centre), centre, {0, 0, 1});
-    const Eigen::Vector3d light = 1.4 * eye.normalized() + Eigen::Vector3d(0.3, 0.2, 0.4);
-    f.lights.push_back({true, light, Eigen::Vector3d::Ones()});
-    Image alpha;
-    const Image truth = TruthImage(world.tracer(), f.camera.intrinsics, f.camera.cam_from_object,
-                                   light, a.lamp_intensity, &alpha);
-    const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+    const TruthFrame t =
+        PointLightTruth(a, Rigid3d::LookAt(centre + 4 * (eye - centre), centre, {0, 0, 1}), front);
     RenderOptions plain = base;
     plain.ewa_normalization = false;
-    AddAccuracy(rep, "minified view (camera 4x farther), EWA normalised", render(base, f), truth,
-                mask, 0, "");
-    AddAccuracy(rep, "minified view (camera 4x farther), EWA unnormalised", render(plain, f),
-                truth, mask, 0, "");
+    AddAccuracy(rep, "minified view (camera 4x farther), EWA normalised", render(base, t.frame),
+                t.truth, t.mask, 0, "");
+    AddAccuracy(rep, "minified view (camera 4x farther), EWA unnormalised", render(plain, t.frame),
+                t.truth, t.mask, 0, "");
   }
   rep->AddTarget("most negative sample of these frames", lowest, "", ">=", 0,
                  "render issue: frames are never negative");
 }
 
-// The paper's Fig. 13 wave at 5% of the doll's height (configs/anims/wave.yaml at t = 0.5 s).
+// The wave frame's accuracy per preset.
 void WaveAccuracy(const AccuracyScene& a, SuiteReport* rep) {
-  sim::SimWorld& world = *a.world;
-  const RenderScene& scene = a.scene;
-  const CalibratedRig& cr = a.scene.rig;
-  const int cam = a.cam;
-  const int step = a.step;
-  const int lamp = a.lamp;
-  const int view = a.view;
-  SinusoidalWarp wave;
-  wave.amplitude_m = 0.05 * 0.23;
-  wave.wavelength_m = 0.12;
-  wave.phase_rad = std::numbers::pi / 2;
-  FrameSpec f = ViewFrame(scene, view);
-  f.warp = Warp({wave});
-  f.lights.push_back({true, cr.lamp_in_acq[step][lamp], Eigen::Vector3d::Ones()});
-  Image alpha;
-  const Image truth = sim::RenderWarpedView(world, f.warp, cam, step, lamp, &alpha);
+  const TruthFrame t = WaveTruth(a);
   for (const EnumName<RenderPreset>& named : kRenderPresetNames) {
-    const std::string preset = named.name;
     RenderOptions po;
     RenderOptions::FromPreset(named.value, &po);
-    FrameRenderer r(scene, po);
+    FrameRenderer r(a.scene, po);
     Image img;
-    const FrameStats st = r.Render(f, &img);
-    AddAccuracy(rep, "sinusoidal warp, 5% of height, " + preset, img, truth,
-                render::testing::ObjectMask(alpha), named.value == RenderPreset::kBalanced ? 28 : 0,
-                "render target");
+    const FrameStats st = r.Render(t.frame, &img);
+    AddAccuracy(rep, std::string("sinusoidal warp, 5% of height, ") + named.name, img, t.truth,
+                t.mask, named.value == RenderPreset::kBalanced ? 28 : 0, "render target");
     if (named.value == RenderPreset::kBalanced)
       rep->AddFigure("sinusoidal warp: impostor fall-backs",
                      double(st.impostor.surfels - st.impostor.regular), "surfels");
@@ -729,6 +806,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
   a.view = cr.ViewIndex(a.cam, a.step);
   CapturedViewAccuracy(a, rep);
   TradeOff sweep = NovelViewAccuracy(a, rep);
+  SettingsAccuracy(a, &sweep);
   RendererChoices(a, rep);
   WaveAccuracy(a, rep);
   MappingComparison(a, rep);
@@ -760,6 +838,44 @@ double PeakRssMiB() {
 double HeapMiB() {
   const struct mallinfo2 m = mallinfo2();
   return double(m.uordblks + m.hblkhd) / (1024.0 * 1024.0);
+}
+
+// The balanced preset's shading pass in each order: sorted, naive and the automatic choice (and
+// which it chose), the shading and frame times each the median of the repeats.
+void ShadingOrders(const BenchOptions& o, const RenderScene& scene, const FrameSpec& f,
+                   const std::string& tag, SuiteReport* rep) {
+  double shading[3] = {0, 0, 0}, frame[3] = {0, 0, 0};
+  int64_t sorted_batches = 0, batches = 0;
+  const render::ShadingOrder orders[3] = {
+      render::ShadingOrder::kSorted, render::ShadingOrder::kNaive, render::ShadingOrder::kAuto};
+  for (int k = 0; k < 3; ++k) {
+    RenderOptions ro;
+    RenderOptions::FromPreset(RenderPreset::kBalanced, &ro);
+    ro.order = orders[k];
+    FrameRenderer r(scene, ro);
+    Image img;
+    std::vector<double> shade;
+    FrameStats st;
+    frame[k] = MedianSeconds(o.repeats, [&] {
+      st = r.Render(f, &img);
+      shade.push_back(st.seconds_shading);
+    });
+    std::nth_element(shade.begin(), shade.begin() + shade.size() / 2, shade.end());
+    shading[k] = shade[shade.size() / 2];
+    if (orders[k] == render::ShadingOrder::kAuto) {
+      sorted_batches = st.shading.sorted_batches;
+      batches = st.shading.batches;
+    }
+  }
+  rep->AddFigure(tag + "shading time sorted", shading[0], "s");
+  rep->AddFigure(tag + "shading time naive", shading[1], "s");
+  rep->AddFigure(tag + "shading time auto", shading[2], "s");
+  rep->AddFigure(tag + "shading naive / sorted", shading[1] / shading[0], "x");
+  rep->AddFigure(tag + "frame naive / sorted", frame[1] / frame[0], "x");
+  rep->AddFigure(tag + "auto: batches sorted", double(sorted_batches), "batches");
+  rep->AddFigure(tag + "auto: batches", double(batches), "batches");
+  rep->AddFigure(tag + "shading auto / the better of sorted and naive",
+                 shading[2] / std::min(shading[0], shading[1]), "x");
 }
 
 void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
@@ -832,8 +948,8 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     rep->AddFigure("balanced, lamps looked up one by one: frame time", frame_time(per_lamp, &st),
                    "s");
     rep->AddFigure("balanced, lamps looked up one by one: time shading", st.seconds_shading, "s");
-    rep->AddFigure("balanced, with the impostor-normal light cut: frame time",
-                   frame_time(cut, &st), "s");
+    rep->AddFigure("balanced, with the impostor-normal light cut: frame time", frame_time(cut, &st),
+                   "s");
     rep->AddFigure("balanced, with the impostor-normal light cut: (surfel, light) pairs cut",
                    double(st.light_skips), "pairs");
     // One thread against all: the renderer's buffers are sized by the thread count, so each
@@ -847,23 +963,16 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
     rep->AddFigure(fmt::format("balanced: {} threads against 1 (speed-up)", threads), one / all,
                    "x");
   }
-  // Sorted against naive order, the same operations through the same cache size.
+  // Sorted against naive order and the automatic choice, on the build-ordered surfels and on the
+  // same surfels shuffled.
+  ShadingOrders(o, scene, f, "", rep);
   {
-    RenderOptions sorted, naive;
-    naive.sorted = false;
-    FrameRenderer a(scene, sorted), b(scene, naive);
-    Image img;
-    FrameStats sa, sb;
-    const int reps = std::max(1, o.repeats / 2);
-    const double ta = MedianSeconds(reps, [&] { sa = a.Render(f, &img); });
-    const double tb = MedianSeconds(reps, [&] { sb = b.Render(f, &img); });
-    rep->AddFigure("shading time sorted", sa.seconds_shading, "s");
-    rep->AddFigure("shading time naive", sb.seconds_shading, "s");
-    rep->AddFigure("shading naive / sorted", sb.seconds_shading / sa.seconds_shading, "x");
-    rep->AddFigure("frame naive / sorted", tb / ta, "x");
-    rep->AddFigure("block decodes naive / sorted",
-                   double(sb.shading.decodes) / double(std::max<int64_t>(1, sa.shading.decodes)),
-                   "x");
+    const fs::path shuffled_file =
+        fs::temp_directory_path() / fmt::format("srf_render_bench_shuffled_{}.srfr", ::getpid());
+    RenderScene shuffled = DollScaleScene(n, shuffled_file, true);
+    ShadingOrders(o, shuffled, f, "surfels shuffled: ", rep);
+    shuffled.reflectance.reset();
+    fs::remove(shuffled_file);
   }
   // Indexed against brute-force ULR over the frame's view queries.
   {

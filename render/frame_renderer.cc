@@ -123,23 +123,26 @@ std::string RenderOptions::Check() const {
 }
 
 void RenderOptions::FromPreset(RenderPreset preset, RenderOptions* o) {
-  // From the trade-off sweep of `srf bench --suite render`: each lies on the Pareto
+  // From the trade-off sweep of `srf bench --suite render --doll true`: each lies on the Pareto
   // front of run time (doll-scale rig) against the error of each frame and the temporal error
-  // over an animation of novel views under a moving light. fast: the nearest view, two lamps;
-  // best: four views, two lamps (no setting is more accurate in both measures); balanced: four
-  // views and the nearest lamp, the knee the sweep suggested in three of four runs here.
+  // over an animation of novel views under a light sweeping 120° of azimuth, and blends at
+  // least two lamps per view. fast: the nearest view, two lamps (pops under a light sweep);
+  // balanced: two views, four lamps: it does not pop (its frames' second temporal difference
+  // within 10 % of the truth's), blends views (1 view × 4 lamps is faster and does not pop
+  // either, but shows one view alone) and has 0.9 dB less temporal error than the earlier
+  // 4 views × 1 lamp; best: six views, four lamps, the most accurate in both measures.
   switch (preset) {
     case RenderPreset::kFast:
       o->k_views = 1;
       o->k_lamps = 2;
       break;
     case RenderPreset::kBalanced:
-      o->k_views = 4;
-      o->k_lamps = 2;
+      o->k_views = 2;
+      o->k_lamps = 4;
       break;
     case RenderPreset::kBest:
-      o->k_views = 4;
-      o->k_lamps = 3;
+      o->k_views = 6;
+      o->k_lamps = 4;
       break;
   }
   o->low_pass = true;
@@ -153,8 +156,9 @@ std::string FrameStats::Summary() const {
       "views: {} queries, {} regular, {} exact, {} few-valid, {} uniform, {} relaxed, {} nearest, "
       "{} invalid, {} exhaustive; {} unprojectable\n"
       "lamps: {} queries, {} regular, {} exact, {} few-valid, {} uniform, {} invalid; {} lights, "
-      "{} skipped behind the surface\n"
-      "shading: {} ops, {} taps, {} decodes (hit rate {:.3f}), {} unstored\n"
+      "{} (surfel, light) pairs skipped\n"
+      "shading: {} ops ({} lamp terms), {} taps, {} block decodes, {} unstored, {} clamped at "
+      "zero; {} of {} batches sorted\n"
       "splat: {}\n"
       "time: impostor {:.3f} s, visibility {:.3f} s, queries {:.3f} s, shading {:.3f} s, splat "
       "{:.3f} s, total {:.3f} s{}{}; non-finite pixels {}",
@@ -162,11 +166,11 @@ std::string FrameStats::Summary() const {
       view_blend.regular, view_blend.exact, view_blend.few_valid, view_blend.uniform,
       view_blend.relaxed, view_blend.nearest, view_blend.invalid_input, view_blend.exhaustive,
       unprojectable, lamp_blend.queries, lamp_blend.regular, lamp_blend.exact, lamp_blend.few_valid,
-      lamp_blend.uniform, lamp_blend.invalid_input, lights, light_skips, shading.ops, shading.taps,
-      shading.decodes, shading.HitRate(), shading.unstored, splat.Summary(), seconds_impostor,
-      seconds_visibility, seconds_queries, seconds_shading, seconds_splat, seconds_total,
-      reused_geometry ? " (geometry reused)" : "", reused_image ? " (image reused)" : "",
-      non_finite_pixels);
+      lamp_blend.uniform, lamp_blend.invalid_input, lights, light_skips, shading.ops, shading.terms,
+      shading.taps, shading.decodes, shading.unstored, shading.clamped, shading.sorted_batches,
+      shading.batches, splat.Summary(), seconds_impostor, seconds_visibility, seconds_queries,
+      seconds_shading, seconds_splat, seconds_total, reused_geometry ? " (geometry reused)" : "",
+      reused_image ? " (image reused)" : "", non_finite_pixels);
 }
 
 Eigen::Vector3f IndexColor(int index) {
@@ -205,6 +209,10 @@ struct FrameRenderer::SurfelLight {
 
 struct FrameRenderer::OpScratch {
   ShadingBatch batch;
+  // Per lamp index, its term in the operation being made (-1: none yet): lights that pick the
+  // same lamp of a view share one term, so an operation has at most the view's lamp count of
+  // terms however many lights the frame has (an environment map's hundreds).
+  std::vector<int32_t> term_of_lamp;
   std::vector<SurfelLight> lights;
   BlendStats views, lamps;
   int64_t light_skips = 0, unprojectable = 0;
@@ -218,9 +226,7 @@ FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& opti
       mapping_(options.mapping),
       mode_(options.mode),
       lamp_cells_(*scene.lamps, options.k_lamps),
-      shader_(*scene.reflectance,
-              {options.cache_blocks, options.sorted ? ShadingOrder::kSorted : ShadingOrder::kNaive,
-               options.fold_lamps}) {
+      shader_(*scene.reflectance, {options.cache_blocks, options.order, options.fold_lamps}) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
   CHECK_MSG(scene_.Check().empty(), "{}", scene_.Check());
 }
@@ -426,6 +432,8 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
     if (!ProjectIntoView(view, g.p0, &uv, sc)) continue;
     const int step = s.rig.StepOfView(view);
     // One operation per view: the lamps of every light are its terms (render/shading.h).
+    std::vector<ShadingTerm>& terms = sc.batch.terms;
+    const size_t first = terms.size();
     for (SurfelLight& sl : sc.lights) {
       BlendLamps(view, step, sl, sc);
       const BlendList& lb = sl.lamps;
@@ -434,12 +442,16 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
         const int lamp = lb[j].index;
         const double dj2 = ctx.near ? (s.rig.lamp_in_acq[step][lamp] - g.p0).squaredNorm() : 1.0;
         const double w = vw * lb[j].weight * dj2 * sl.inv_d2;
-        ShadingTerm term;
-        term.lamp = uint16_t(lamp);
-        for (int c = 0; c < 3; ++c) term.weight[c] = float(w * rgb[c]);
-        sc.batch.terms.push_back(term);
+        int32_t& at = sc.term_of_lamp[lamp];
+        if (at < 0) {
+          at = int32_t(terms.size() - first);
+          terms.push_back({uint16_t(lamp), {0, 0, 0}});
+        }
+        ShadingTerm& term = terms[first + at];
+        for (int c = 0; c < 3; ++c) term.weight[c] += float(w * rgb[c]);
       }
     }
+    for (size_t t = first; t < terms.size(); ++t) sc.term_of_lamp[terms[t].lamp] = -1;
     sc.batch.AddOp(int32_t(i), uint16_t(view), float(uv.x()), float(uv.y()));
   }
 }
@@ -482,6 +494,7 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   scratch.resize(ThreadCount());
   for (OpScratch& sc : scratch) {
     sc.batch.clear();
+    sc.term_of_lamp.assign(size_t(s.rig.NumLampDirections()), -1);
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;
   }

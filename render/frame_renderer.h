@@ -115,18 +115,18 @@ constexpr std::span<const EnumName<RenderPreset>> NamesOf(RenderPreset) {
 }
 
 struct RenderOptions {
-  int k_views = 4;              // ULR views per surfel (the balanced preset)
-  int k_lamps = 2;              // ULR lamps per view
+  int k_views = 2;              // ULR views per surfel (the balanced preset)
+  int k_lamps = 4;              // ULR lamps per view
   bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
   int batch_surfels = 16384;    // surfels whose operations are sorted and executed together
   int cache_blocks = 256;       // decoded blocks per thread (render/shading.h)
-  bool sorted = true;           // false: the naive order (benchmarks)
-  bool fold_lamps = true;       // false: each lamp its own look-up (render/shading.h, reference)
+  ShadingOrder order = ShadingOrder::kAuto;  // shading order (render/shading.h)
+  bool fold_lamps = true;  // false: each lamp its own look-up (render/shading.h, reference)
   // Skip a light where the impostor normal faces away from it. No preset uses it: the normal has
   // no say in the reflectance (paper IV-D, V-B), the captured images hold the shadows.
   bool light_cut = false;
-  double cutoff_sigmas = 2.0;   // EWA cut-off radius (render/splat.h)
-  bool low_pass = true;         // EWA's one-pixel low-pass filter
+  double cutoff_sigmas = 2.0;     // EWA cut-off radius (render/splat.h)
+  bool low_pass = true;           // EWA's one-pixel low-pass filter
   bool ewa_normalization = true;  // EWA's 1/|J⁻¹| · 1/(2π√det V) splat weight (render/splat.h)
   double depth_tolerance_rel = 0.01;  // fuzzy depth test and the visibility pass
   DirectionMapping mapping = DirectionMapping::kRigidL;
@@ -138,9 +138,10 @@ struct RenderOptions {
     v("k_lamps", k_lamps, "ULR lamps blended per view (1..16)");
     v("resolution_term", resolution_term, "ULR resolution penalty against the output pixel size");
     v("batch_surfels", batch_surfels, "surfels per batch of sorted shading operations");
-    v("cache_blocks", cache_blocks, "decoded reflectance blocks cached per thread (power of 2)");
-    v("sorted", sorted, "sort shading operations by view and block (false: naive order)");
-    v("fold_lamps", fold_lamps, "fold the lamp weights into the PCA coefficients (false: per lamp)");
+    v("cache_blocks", cache_blocks, "decoded blocks cached per thread, per-lamp path (power of 2)");
+    v("order", order, "shading order (auto: sorted where the naive order misses the cache)");
+    v("fold_lamps", fold_lamps,
+      "fold the lamp weights into the PCA coefficients (false: per lamp)");
     v("light_cut", light_cut, "skip lights the impostor normal faces away from (no preset)");
     v("cutoff_sigmas", cutoff_sigmas, "EWA splat cut-off radius in standard deviations");
     v("low_pass", low_pass, "EWA one-pixel low-pass filter");

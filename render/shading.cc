@@ -19,6 +19,8 @@ std::string ShadingOptions::Check() const {
 }
 
 ShadingStats& ShadingStats::operator+=(const ShadingStats& o) {
+  batches += o.batches;
+  sorted_batches += o.sorted_batches;
   ops += o.ops;
   terms += o.terms;
   taps += o.taps;
@@ -48,9 +50,9 @@ void ShadingBatch::Append(const ShadingBatch& other) {
 }
 
 struct Shader::Scratch {
-  std::vector<uint64_t> tag;  // per-lamp cache, per line: view << 40 | slot << 16 | lamp, ~0 empty
-  std::vector<float> data;    // per-lamp cache, per line: B*B*3 decoded samples
-  std::vector<float> accum;   // 3 per surfel of the executed range (folded) or 4 per op (per lamp)
+  std::vector<uint64_t> tag;   // per-lamp cache, per line: view << 40 | slot << 16 | lamp, ~0 empty
+  std::vector<float> data;     // per-lamp cache, per line: B*B*3 decoded samples
+  std::vector<float> accum;    // 3 per surfel of the executed range (folded) or 4 per op (per lamp)
   std::vector<double> folded;  // 3 K coefficients of the block being folded
   ShadingStats stats;
 };
@@ -212,12 +214,46 @@ void Shader::Sort(std::vector<Op>* ops_in, std::vector<Op>* sorted, Key key, boo
   ops.swap(*sorted);
 }
 
+double Shader::NaiveMissRate(const std::vector<ShadingOp>& ops) const {
+  if (ops.empty()) return 0;
+  // The table's lines: the cache's bytes over the mean bytes of a stored block of the first
+  // operation's view (its PCA data, scan/pca_block.h), a power of two in [16, 2^16].
+  const ReflectanceView& first = file_->View(ops.front().view);
+  const int64_t stored = std::max<int64_t>(1, first.stored_blocks());
+  const double block_bytes = std::max(1.0, double(first.data_bytes()) / double(stored));
+  const auto want = uint64_t(std::clamp(double(kAutoCacheBytes) / block_bytes, 16.0, 65536.0));
+  const uint64_t lines = std::bit_floor(want);
+  line_.assign(lines, ~uint64_t(0));
+  // The first kAutoWindow operations: the naive order's locality shows in any stretch of it,
+  // and the whole batch would cost a tenth of the shading pass.
+  const size_t n = std::min(ops.size(), size_t(kAutoWindow));
+  int64_t misses = 0;
+  int view_index = -1;
+  const ReflectanceView* view = nullptr;
+  for (size_t i = 0; i < n; ++i) {
+    const ShadingOp& op = ops[i];
+    if (op.view != view_index) {
+      view = &file_->View(op.view);
+      view_index = op.view;
+    }
+    const uint64_t key = uint64_t(op.view) << 32 | BlockOf(*view, op.x, op.y);
+    uint64_t& slot = line_[Line(key, uint32_t(lines - 1))];
+    misses += slot != key;
+    slot = key;
+  }
+  return double(misses) / double(n);
+}
+
 ShadingStats Shader::Execute(ShadingBatch* batch, int64_t begin, int64_t end,
                              Eigen::Matrix3Xf* colours) {
   CHECK(begin >= 0 && begin <= end && end <= colours->cols());
   for (Scratch& s : scratch_) s.stats = {};
-  const ShadingStats total = options_.fold_lamps ? ExecuteFolded(batch, begin, end, colours)
-                                                 : ExecutePerLamp(*batch, begin, end, colours);
+  sort_ = options_.order == ShadingOrder::kSorted ||
+          (options_.order == ShadingOrder::kAuto && NaiveMissRate(batch->ops) > kAutoSortMissRate);
+  ShadingStats total = options_.fold_lamps ? ExecuteFolded(batch, begin, end, colours)
+                                           : ExecutePerLamp(*batch, begin, end, colours);
+  total.batches = 1;
+  total.sorted_batches = sort_ ? 1 : 0;
   batch->clear();
   return total;
 }
@@ -228,7 +264,7 @@ ShadingStats Shader::ExecuteFolded(ShadingBatch* batch, int64_t begin, int64_t e
   const std::vector<ShadingTerm>& terms = batch->terms;
   const auto n = int64_t(ops.size());
   const int B = file_->block_size();
-  if (options_.order == ShadingOrder::kSorted && n > 1)
+  if (sort_ && n > 1)
     Sort(
         &ops, &sorted_,
         [](const ShadingOp& op, const ReflectanceView& rv) { return BlockOf(rv, op.x, op.y); },
@@ -293,7 +329,7 @@ ShadingStats Shader::ExecuteFolded(ShadingBatch* batch, int64_t begin, int64_t e
       float* acc = s.accum.data() + 3 * (op.surfel - begin);
       bool clamped = false;
       for (int c = 0; c < 3; ++c) {
-        float value = float(rgb[c] / wsum);
+        auto value = float(rgb[c] / wsum);
         if (clamp && value < 0) {
           value = 0;
           clamped = true;
@@ -327,13 +363,18 @@ ShadingStats Shader::ExecutePerLamp(const ShadingBatch& batch, int64_t begin, in
     CHECK(size_t(op.first_term) + op.num_terms <= batch.terms.size());
     for (int k = 0; k < op.num_terms; ++k) {
       const ShadingTerm& term = batch.terms[op.first_term + k];
-      lamp_ops.push_back({op.surfel, uint32_t(j), op.view, term.lamp, op.x, op.y,
+      lamp_ops.push_back({op.surfel,
+                          uint32_t(j),
+                          op.view,
+                          term.lamp,
+                          op.x,
+                          op.y,
                           {term.weight[0], term.weight[1], term.weight[2]}});
     }
   }
   const auto n = int64_t(lamp_ops.size());
   const int B = file_->block_size();
-  if (options_.order == ShadingOrder::kSorted && n > 1)
+  if (sort_ && n > 1)
     Sort(
         &lamp_ops, &sorted_lamp_ops_,
         [](const LampOp& op, const ReflectanceView& rv) {
@@ -341,7 +382,7 @@ ShadingStats Shader::ExecutePerLamp(const ShadingBatch& batch, int64_t begin, in
         },
         true);
 
-  const uint32_t mask = uint32_t(options_.cache_blocks - 1);
+  const auto mask = uint32_t(options_.cache_blocks - 1);
   const int samples = B * B * 3;
   std::vector<int> used(scratch_.size(), 0);
   // Per thread and operation: RGB and whether a term had a stored tap.

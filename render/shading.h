@@ -25,7 +25,15 @@
 // per operation, key << 32 | index, with an LSD radix sort over the key's bits (std::sort for short
 // runs): key = block (folded) or block · lamps + lamp (per lamp), so a block's data is read once
 // per batch while it is in cache, as the paper found. kNaive executes in the order the operations
-// were made (surfel by surfel), the paper's baseline.
+// were made (surfel by surfel), the paper's baseline. kAuto (the default) decides per batch from
+// the operations' spread: it replays the naive order (its first kAutoWindow operations) through
+// a direct-mapped table of (view, block) pairs as large as kAutoCacheBytes holds of the file's
+// blocks, a model of the cache a
+// core has, and sorts when more than kAutoSortMissRate of the look-ups miss it. The sort costs
+// about a quarter of the folded shading pass, so it pays only when the naive order's blocks do
+// not stay in cache: surfels in the build's order (spatially coherent) touch few blocks in a row,
+// and even surfels in no order touch few enough when the blocks are small (measured in
+// `srf bench --suite render --doll true`, both orders).
 //
 // Taps outside the image are clamped to its edge; taps in a block the file does not store (outside
 // the silhouette) are left out and the remaining taps renormalised; an operation with no stored tap
@@ -52,6 +60,7 @@
 
 #include <Eigen/Core>
 
+#include "core/enum_names.h"
 #include "scan/reflectance_file.h"
 
 namespace srf::render {
@@ -67,7 +76,7 @@ struct ShadingOp {
   int32_t surfel = 0;
   uint16_t view = 0;
   uint16_t num_terms = 0;
-  float x = 0, y = 0;  // look-up position in the view, pixels
+  float x = 0, y = 0;       // look-up position in the view, pixels
   uint32_t first_term = 0;  // into ShadingBatch::terms
 };
 
@@ -87,11 +96,21 @@ struct ShadingBatch {
   bool empty() const { return ops.empty(); }
 };
 
-enum class ShadingOrder { kSorted, kNaive };
+enum class ShadingOrder { kAuto, kSorted, kNaive };
+inline constexpr EnumName<ShadingOrder> kShadingOrderNames[] = {{ShadingOrder::kAuto, "auto"},
+                                                                {ShadingOrder::kSorted, "sorted"},
+                                                                {ShadingOrder::kNaive, "naive"}};
+constexpr std::span<const EnumName<ShadingOrder>> NamesOf(ShadingOrder) {
+  return kShadingOrderNames;
+}
+// kAuto's model of the cache and its threshold (render/shading.cc).
+inline constexpr int64_t kAutoCacheBytes = int64_t(4) << 20;
+inline constexpr double kAutoSortMissRate = 0.25;
+inline constexpr int kAutoWindow = 4096;  // operations replayed
 
 struct ShadingOptions {
   int cache_blocks = 256;  // decoded blocks per thread of the per-lamp path (a power of two)
-  ShadingOrder order = ShadingOrder::kSorted;
+  ShadingOrder order = ShadingOrder::kAuto;
   bool fold_lamps = true;      // false: the per-lamp path (reference)
   bool clamp_negative = true;  // false: an operation's negative channels are kept (tests)
   std::string Check() const;
@@ -104,6 +123,7 @@ struct ShadingStats {
   int64_t decodes = 0;   // folded: block folds; per lamp: cache misses (blocks decoded)
   int64_t unstored = 0;  // operations with no stored tap
   int64_t clamped = 0;   // operations with a negative channel clamped to zero
+  int64_t batches = 0, sorted_batches = 0;  // batches executed, and of them sorted
   ShadingStats& operator+=(const ShadingStats& o);
   // Per lamp: the block cache's hit rate; folded: 0.
   double HitRate() const { return taps > 0 ? 1.0 - double(decodes) / double(taps) : 0.0; }
@@ -124,6 +144,9 @@ class Shader {
                        Eigen::Matrix3Xf* colours);
 
   const ShadingOptions& options() const { return options_; }
+  // kAuto's measure: the share of the first kAutoWindow operations' look-ups, in the order
+  // given, that miss a direct-mapped table of (view, block) pairs of kAutoCacheBytes.
+  double NaiveMissRate(const std::vector<ShadingOp>& ops) const;
 
  private:
   struct Scratch;
@@ -144,6 +167,7 @@ class Shader {
 
   const ReflectanceFile* file_;
   ShadingOptions options_;
+  bool sort_ = false;                                 // the batch being executed is sorted
   std::vector<Scratch> scratch_;                      // per thread
   std::vector<uint64_t> keys_;                        // key << 32 | index
   std::vector<std::vector<uint64_t>> radix_scratch_;  // per thread
@@ -151,6 +175,7 @@ class Shader {
   std::vector<int64_t> bucket_;
   std::vector<ShadingOp> sorted_;
   std::vector<LampOp> lamp_ops_, sorted_lamp_ops_;
+  mutable std::vector<uint64_t> line_;  // NaiveMissRate's table
 };
 
 }  // namespace srf::render

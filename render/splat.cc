@@ -20,7 +20,7 @@ struct SplatSetup {
   float qa, qb, qc;  // conic Q = [qa qb; qb qc]
   float z, gx, gy;   // depth at the centre and its screen gradient (surfel plane)
   float z_range;     // |z − Z| is clamped to this (the plane far from the centre means nothing)
-  float amp;           // the normalisation factor of the weight (1 without)
+  float amp;         // the normalisation factor of the weight (1 without)
   float r, g, b;
   int x0, y0, x1, y1;  // inclusive pixel bounding box, clipped to the image
 };

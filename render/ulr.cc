@@ -371,8 +371,8 @@ int LampSet::Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, 
   return GroupCandidates(group_of_view_[view], q0, k, eps, capacity, out);
 }
 
-int LampSet::GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps,
-                             int capacity, int32_t* out) const {
+int LampSet::GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps, int capacity,
+                             int32_t* out) const {
   k = std::clamp(k, 1, kMaxBlend);
   CHECK(group >= 0 && group < NumGroups());
   const Group& g = groups_[group];
@@ -540,14 +540,13 @@ LampCells::LampCells(const LampSet& lamps, int k, int face_cells)
 
 LampCells::~LampCells() = default;
 
-void LampCells::Blend(int view, const Eigen::Vector3d& q, BlendList* out,
-                      BlendStats* stats) const {
+void LampCells::Blend(int view, const Eigen::Vector3d& q, BlendList* out, BlendStats* stats) const {
   const int group = lamps_->GroupOfView(view);
   const int cell = CellOf(q, n_);
   Cell& c = cells_[size_t(group * cells_per_group_ + cell)];
   uint8_t state = c.state.load(std::memory_order_acquire);
-  if (state == kEmpty && c.state.compare_exchange_strong(state, kFilling,
-                                                         std::memory_order_acq_rel)) {
+  if (state == kEmpty &&
+      c.state.compare_exchange_strong(state, kFilling, std::memory_order_acq_rel)) {
     // The cell's centre and angular radius (its largest angle to a corner).
     const int face = cell / (n_ * n_), row = cell / n_ % n_, col = cell % n_;
     const double a0 = -1 + 2.0 * col / n_, a1 = -1 + 2.0 * (col + 1) / n_;

@@ -402,6 +402,7 @@ void ReflectanceFile::VerifyView(int i) const {
   for (uint64_t k = 0; k < sigma_count; ++k)
     if (!(std::isfinite(v.sigma_[k]) && v.sigma_[k] >= 0))
       fail(fmt::format("sigma {}: finite and >= 0, got {}", k, v.sigma_[k]));
+  v.data_bytes_ = sigma_count * sizeof(float) + half_count * sizeof(uint16_t);
   views_[size_t(i)] = v;
 }
 

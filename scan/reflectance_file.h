@@ -81,6 +81,8 @@ class ReflectanceView {
   int blocks_x() const { return blocks_x_; }
   int blocks_y() const { return blocks_y_; }
   int64_t stored_blocks() const { return stored_; }
+  // Bytes of the stored blocks' PCA data (sigmas and halves).
+  uint64_t data_bytes() const { return data_bytes_; }
 
   // The stored-block index of grid block (bx, by), -1 when not stored (outside the silhouette).
   int32_t Slot(int bx, int by) const;
@@ -98,6 +100,7 @@ class ReflectanceView {
   friend class ReflectanceFile;
   int width_ = 0, height_ = 0, lamps_ = 0, block_size_ = 0, blocks_x_ = 0, blocks_y_ = 0;
   int64_t stored_ = 0;
+  uint64_t data_bytes_ = 0;
   const int32_t* slot_ = nullptr;
   const uint16_t* num_components_ = nullptr;
   const float* mean_scale_ = nullptr;

@@ -101,9 +101,10 @@ TEST(FrameRendererTest, SortedAndNaiveShadingAgree) {
   Fixture& fx = Shared();
   FrameSpec f = CapturedFrame(fx.scene, 5, 1);
   f.camera.cam_from_object = Rigid3d::LookAt({0.5, 0.6, 0.4}, {0, 0, 0.1}, {0, 0, 1});
-  RenderOptions naive;
-  naive.sorted = false;
-  FrameRenderer a(fx.scene, {}), b(fx.scene, naive);
+  RenderOptions sorted, naive;
+  sorted.order = ShadingOrder::kSorted;
+  naive.order = ShadingOrder::kNaive;
+  FrameRenderer a(fx.scene, sorted), b(fx.scene, naive);
   Image ia, ib;
   const FrameStats sa = a.Render(f, &ia), sb = b.Render(f, &ib);
   EXPECT_GT(sa.shading.ops, 0);
@@ -115,7 +116,8 @@ TEST(FrameRendererTest, SortedAndNaiveShadingAgree) {
   RenderOptions lamps_sorted, lamps_naive;
   lamps_sorted.fold_lamps = lamps_naive.fold_lamps = false;
   lamps_sorted.cache_blocks = lamps_naive.cache_blocks = 4;
-  lamps_naive.sorted = false;
+  lamps_naive.order = ShadingOrder::kNaive;
+  lamps_sorted.order = ShadingOrder::kSorted;
   FrameRenderer c(fx.scene, lamps_sorted), d(fx.scene, lamps_naive);
   const FrameStats sc = c.Render(f, &ia), sd = d.Render(f, &ib);
   EXPECT_EQ(sc.shading.terms, sd.shading.terms);

@@ -53,7 +53,7 @@ TEST(RenderStage, RecordsItselfSkipsWhenUpToDateAndRerendersAChangedOption) {
   EXPECT_FALSE(RenderScan(scan, o, Force::kAlways).skipped);
 
   RenderStageOptions changed = o;
-  changed.render.k_views = 2;
+  changed.render.k_views = 3;  // not the default
   const RenderStageResult again = RenderScan(scan, changed);
   EXPECT_FALSE(again.skipped);
   EXPECT_EQ(again.job.frames, 3);

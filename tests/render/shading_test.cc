@@ -22,7 +22,7 @@ constexpr int kW = 37, kH = 29, kB = 8, kLamps = 9, kViews = 3;
 // Views of kW×kH with blocks stored except a few, K = 1..4 components, random data; `offset` is
 // added to the means (a negative one makes sums below zero common).
 fs::path WriteFile(const std::string& name, float offset) {
-  const fs::path path = fs::temp_directory_path() / fmt::format("{}_{}.srfr", name, ::getpid());
+  fs::path path = fs::temp_directory_path() / fmt::format("{}_{}.srfr", name, ::getpid());
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1.f, 1.f);
   ReflectanceWriter w(path, kViews, kLamps, kB);

@@ -261,15 +261,16 @@ TEST(SplatTest, SkewedTangentsUseTheDualBasis) {
   Splat(c.View(), cam, Rigid3d(), lp, &im);
   const Eigen::Matrix2d v_lp = m * m.transpose() / 4 + Eigen::Matrix2d::Identity();
   const Eigen::Matrix2d q = v_lp.inverse();
-  const double amp = std::abs(m.determinant()) / (2 * std::numbers::pi * std::sqrt(v_lp.determinant()));
+  const double amp =
+      std::abs(m.determinant()) / (2 * std::numbers::pi * std::sqrt(v_lp.determinant()));
   double max_err_lp = 0;
   for (int y = 0; y < 64; ++y) {
     for (int x = 0; x < 64; ++x) {
       const Eigen::Vector2d d(x - 32.0, y - 32.0);
       const double e = d.dot(q * d);
       if (std::abs(e - 4) < 1e-4) continue;
-      max_err_lp = std::max(max_err_lp,
-                            std::abs(im.weight.at(x, y, 0) - (e <= 4 ? amp * std::exp(-0.5 * e) : 0.0)));
+      max_err_lp = std::max(
+          max_err_lp, std::abs(im.weight.at(x, y, 0) - (e <= 4 ? amp * std::exp(-0.5 * e) : 0.0)));
     }
   }
   EXPECT_LE(max_err_lp, 1e-5);

@@ -285,10 +285,12 @@ TEST(UlrTest, LampCellOfAPointIsTheCellItWasMadeFrom) {
     for (int row = 0; row < n; ++row)
       for (int col = 0; col < n; ++col) {
         const double a = -1 + 2.0 * (col + 0.5) / n, b = -1 + 2.0 * (row + 0.5) / n;
-        EXPECT_EQ(LampCells::CellOf(LampCells::CellPoint(face, a, b), n), (face * n + row) * n + col);
+        EXPECT_EQ(LampCells::CellOf(LampCells::CellPoint(face, a, b), n),
+                  (face * n + row) * n + col);
       }
   EXPECT_EQ(LampCells::CellOf(Eigen::Vector3d::Zero(), n), 0);
-  EXPECT_EQ(LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n), LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n));
+  EXPECT_EQ(LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n),
+            LampCells::CellOf(Eigen::Vector3d(std::nan(""), 0, 1), n));
 }
 
 // A query exactly along a captured view (v = the unit direction from p0 to that camera centre)
