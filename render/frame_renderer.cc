@@ -456,8 +456,8 @@ void FrameRenderer::EmitShadingOps(const FrameSpec& frame, const ShadeContext& c
   }
 }
 
-Eigen::Vector3f FrameRenderer::BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
-                                             const BlendList& vb, OpScratch& sc) const {
+Eigen::Vector3f FrameRenderer::BlendingField(const SurfelGeometry& g, const BlendList& vb,
+                                             OpScratch& sc) const {
   Eigen::Vector3f field = Eigen::Vector3f::Zero();
   for (int e = 0; e < vb.size; ++e) {
     const int view = vb[e].index;
@@ -514,7 +514,7 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
         if (lookups)
           EmitShadingOps(frame, ctx, i, g, vb, sc);
         else
-          colours_.col(i) = BlendingField(ctx, g, vb, sc);
+          colours_.col(i) = BlendingField(g, vb, sc);
       }
     });
     batch.clear();

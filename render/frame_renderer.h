@@ -223,8 +223,7 @@ class FrameRenderer {
   void BlendLamps(int view, int step, SurfelLight& sl, OpScratch& sc) const;
   void EmitShadingOps(const FrameSpec& frame, const ShadeContext& ctx, int64_t i,
                       const SurfelGeometry& g, const BlendList& vb, OpScratch& sc) const;
-  Eigen::Vector3f BlendingField(const ShadeContext& ctx, const SurfelGeometry& g,
-                                const BlendList& vb, OpScratch& sc) const;
+  Eigen::Vector3f BlendingField(const SurfelGeometry& g, const BlendList& vb, OpScratch& sc) const;
 
   const RenderScene& scene_;
   RenderOptions options_;
