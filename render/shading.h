@@ -125,8 +125,6 @@ struct ShadingStats {
   int64_t clamped = 0;   // operations with a negative channel clamped to zero
   int64_t batches = 0, sorted_batches = 0;  // batches executed, and of them sorted
   ShadingStats& operator+=(const ShadingStats& o);
-  // Per lamp: the block cache's hit rate; folded: 0.
-  double HitRate() const { return taps > 0 ? 1.0 - double(decodes) / double(taps) : 0.0; }
 };
 
 class Shader {

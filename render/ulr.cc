@@ -366,11 +366,6 @@ void LampSet::ScanBest(const Group& g, const Eigen::Vector3d& l, int k,
   }
 }
 
-int LampSet::Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
-                        int32_t* out) const {
-  return GroupCandidates(group_of_view_[view], q0, k, eps, capacity, out);
-}
-
 int LampSet::GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps, int capacity,
                              int32_t* out) const {
   k = std::clamp(k, 1, kMaxBlend);

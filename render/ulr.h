@@ -325,16 +325,13 @@ class LampSet {
   // The k best lamps of view `view` for the unit light direction l in acq, through the index.
   void Blend(int view, Eigen::Vector3d l, int k, BlendList* out, BlendStats* stats) const;
 
-  // Reuse over nearby queries. Candidates() writes the lamps of the view's group that can be
-  // among the k+1 best for any unit direction within the angle eps of the unit q0: with θ_m the
-  // (k+1)-th smallest angle at q0, those with angle ≤ θ_m + 2 eps (+1e-7 for rounding), since
-  // each angle moves by at most eps. It returns their count, or -1 when there are more than
-  // `capacity` or the group has more than kMaxLampScan lamps. BlendAmong() over such a list then
-  // equals Blend() for any l within eps of q0: the k+1 best are among the candidates, and their
-  // penalties are the same atan2 angles.
-  int Candidates(int view, const Eigen::Vector3d& q0, int k, double eps, int capacity,
-                 int32_t* out) const;
-  // The same for lamp group `group` (0 ≤ group < NumGroups()).
+  // Reuse over nearby queries (LampCells). GroupCandidates() writes the lamps of lamp group
+  // `group` (0 ≤ group < NumGroups()) that can be among the k+1 best for any unit direction within
+  // the angle eps of the unit q0: with θ_m the (k+1)-th smallest angle at q0, those with angle ≤
+  // θ_m + 2 eps (+1e-7 for rounding), since each angle moves by at most eps. It returns their
+  // count, or -1 when there are more than `capacity` or the group has more than kMaxLampScan lamps.
+  // BlendAmong() for a view of that group over such a list then equals Blend() for any l within eps
+  // of q0: the k+1 best are among the candidates, and their penalties are the same atan2 angles.
   int GroupCandidates(int group, const Eigen::Vector3d& q0, int k, double eps, int capacity,
                       int32_t* out) const;
   void BlendAmong(int view, Eigen::Vector3d l, int k, const int32_t* candidates, int count,

@@ -215,7 +215,8 @@ TEST_P(UlrRigTest, LampCandidatesCoverTheirCone) {
     const double eps = c % 2 ? 0.03 : 0.2;
     const Eigen::Vector3d q0 = RandomUnit(rng);
     std::array<int32_t, 64> cand;
-    const int count = lamps.Candidates(view, q0, k, eps, int(cand.size()), cand.data());
+    const int count =
+        lamps.GroupCandidates(lamps.GroupOfView(view), q0, k, eps, int(cand.size()), cand.data());
     ASSERT_GT(count, 0);
     fewer += count < lamps.NumLamps(view);
     for (int q = 0; q < 20; ++q) {
