@@ -225,8 +225,7 @@ FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& opti
       options_(options),
       mapping_(options.mapping),
       mode_(options.mode),
-      lamp_cells_(*scene.lamps, options.k_lamps),
-      shader_(*scene.reflectance, {options.cache_blocks, options.order, options.fold_lamps}) {
+      lamp_cells_(*scene.lamps, options.k_lamps) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
   CHECK_MSG(scene_.Check().empty(), "{}", scene_.Check());
 }
@@ -480,6 +479,31 @@ Eigen::Vector3f FrameRenderer::BlendingField(const SurfelGeometry& g, const Blen
   return field;
 }
 
+// What a tile of the shading pass needs besides the frame: taken from the pool by the thread
+// that runs the tile, so a worker serves one tile at a time and tiles need no barrier between
+// their queries and their shading.
+struct FrameRenderer::TileWorker {
+  OpScratch sc;
+  Shader shader;  // on the calling thread (threads = 1)
+  ShadingStats shading;
+  double seconds_queries = 0, seconds_shading = 0;
+  TileWorker(const ReflectanceFile& file, const ShadingOptions& options)
+      : shader(file, options, 1) {}
+};
+
+FrameRenderer::TileWorker* FrameRenderer::TakeWorker() {
+  std::lock_guard<std::mutex> lock(pool_mutex_);
+  CHECK(!free_workers_.empty());
+  TileWorker* w = free_workers_.back();
+  free_workers_.pop_back();
+  return w;
+}
+
+void FrameRenderer::ReturnWorker(TileWorker* w) {
+  std::lock_guard<std::mutex> lock(pool_mutex_);
+  free_workers_.push_back(w);
+}
+
 void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   const int64_t n = scene_.surfels.size();
   const RenderScene& s = scene_;
@@ -489,50 +513,70 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   ctx.near = s.rig.lamp_model == LampModel::kNear;
   ctx.inv_dc2 = 1.0 / (s.lamp_distance_m * s.lamp_distance_m);
   colours_.setZero(3, n);
-  // Kept between frames (cleared, not freed): a frame's operations are tens of megabytes.
-  std::vector<OpScratch>& scratch = op_scratch_;
-  scratch.resize(ThreadCount());
-  for (OpScratch& sc : scratch) {
+  // One worker per thread, kept between frames (cleared, not freed: a tile's operations are
+  // megabytes).
+  const ShadingOptions so{options_.cache_blocks, options_.order, options_.fold_lamps};
+  while (int(workers_.size()) < ThreadCount())
+    workers_.push_back(std::make_unique<TileWorker>(*s.reflectance, so));
+  free_workers_.clear();
+  for (auto& w : workers_) {
+    OpScratch& sc = w->sc;
     sc.batch.clear();
     sc.term_of_lamp.assign(size_t(s.rig.NumLampDirections()), -1);
     sc.views = sc.lamps = {};
     sc.light_skips = sc.unprojectable = 0;
+    w->shading = {};
+    w->seconds_queries = w->seconds_shading = 0;
+    free_workers_.push_back(w.get());
   }
-  ShadingBatch& batch = batch_;
   // The colour mode shades through lookups; the blending-field pictures colour surfels directly.
   const bool lookups = mode_ == RenderMode::kColor;
-  for (int64_t begin = 0; begin < n; begin += options_.batch_surfels) {
-    const int64_t end = std::min(n, begin + int64_t(options_.batch_surfels));
+  // Tiles of batch_surfels surfels, taken by whichever thread is free (work stealing): a tile's
+  // operations are made and executed by one worker into the tile's own columns of colours_, so
+  // the colours do not depend on the thread count or on which thread ran a tile.
+  const int64_t tile = options_.batch_surfels;
+  const auto pass_start = std::chrono::steady_clock::now();
+  ParallelFor((n + tile - 1) / tile, [&](int64_t t) {
+    TileWorker* w = TakeWorker();
+    struct Return {
+      FrameRenderer* r;
+      TileWorker* w;
+      ~Return() { r->ReturnWorker(w); }
+    } give_back{this, w};
+    OpScratch& sc = w->sc;
+    const int64_t begin = t * tile, end = std::min(n, begin + tile);
     const auto t0 = std::chrono::steady_clock::now();
-    ParallelForChunks(end - begin, [&](int64_t a, int64_t b, int t) {
-      OpScratch& sc = scratch[t];
-      BlendList vb;
-      SurfelGeometry g;
-      for (int64_t i = begin + a; i < begin + b; ++i) {
-        if (skip_[i]) continue;
-        PrepareSurfel(frame, ctx, i, sc, &g, &vb);
-        if (lookups)
-          EmitShadingOps(frame, ctx, i, g, vb, sc);
-        else
-          colours_.col(i) = BlendingField(g, vb, sc);
-      }
-    });
-    batch.clear();
-    for (OpScratch& sc : scratch) {
-      batch.Append(sc.batch);
-      sc.batch.clear();
+    BlendList vb;
+    SurfelGeometry g;
+    for (int64_t i = begin; i < end; ++i) {
+      if (skip_[i]) continue;
+      PrepareSurfel(frame, ctx, i, sc, &g, &vb);
+      if (lookups)
+        EmitShadingOps(frame, ctx, i, g, vb, sc);
+      else
+        colours_.col(i) = BlendingField(g, vb, sc);
     }
-    stats->seconds_queries += Seconds(t0);
+    w->seconds_queries += Seconds(t0);
     const auto t1 = std::chrono::steady_clock::now();
-    if (!batch.empty()) stats->shading += shader_.Execute(&batch, begin, end, &colours_);
-    stats->seconds_shading += Seconds(t1);
-  }
-  for (const OpScratch& sc : scratch) {
+    if (!sc.batch.empty()) w->shading += w->shader.Execute(&sc.batch, begin, end, &colours_);
+    w->seconds_shading += Seconds(t1);
+  });
+  // The pass's wall time, split between queries and shading as the workers' time was.
+  const double wall = Seconds(pass_start);
+  double queries = 0, shading = 0;
+  for (const auto& w : workers_) {
+    const OpScratch& sc = w->sc;
     stats->view_blend += sc.views;
     stats->lamp_blend += sc.lamps;
     stats->light_skips += sc.light_skips;
     stats->unprojectable += sc.unprojectable;
+    stats->shading += w->shading;
+    queries += w->seconds_queries;
+    shading += w->seconds_shading;
   }
+  const double busy = queries + shading;
+  stats->seconds_queries += busy > 0 ? wall * queries / busy : wall;
+  stats->seconds_shading += busy > 0 ? wall * shading / busy : 0;
 }
 
 FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {

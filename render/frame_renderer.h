@@ -36,6 +36,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -118,7 +119,8 @@ struct RenderOptions {
   int k_views = 2;              // ULR views per surfel (the balanced preset)
   int k_lamps = 4;              // ULR lamps per view
   bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
-  int batch_surfels = 16384;    // surfels whose operations are sorted and executed together
+  int batch_surfels = 16384;    // a tile of the shading pass: its operations are ordered and
+                                // executed together, by one thread
   int cache_blocks = 256;       // decoded blocks per thread (render/shading.h)
   ShadingOrder order = ShadingOrder::kAuto;  // shading order (render/shading.h)
   bool fold_lamps = true;  // false: each lamp its own look-up (render/shading.h, reference)
@@ -137,7 +139,8 @@ struct RenderOptions {
     v("k_views", k_views, "ULR views blended per surfel (1..16)");
     v("k_lamps", k_lamps, "ULR lamps blended per view (1..16)");
     v("resolution_term", resolution_term, "ULR resolution penalty against the output pixel size");
-    v("batch_surfels", batch_surfels, "surfels per batch of sorted shading operations");
+    v("batch_surfels", batch_surfels,
+      "surfels per tile of the shading pass (its operations ordered and executed together)");
     v("cache_blocks", cache_blocks, "decoded blocks cached per thread, per-lamp path (power of 2)");
     v("order", order, "shading order (auto: sorted where the naive order misses the cache)");
     v("fold_lamps", fold_lamps,
@@ -186,6 +189,8 @@ struct FrameStats {
   ShadingStats shading;
   SplatStats splat;
   bool reused_geometry = false, reused_image = false;
+  // Wall times. The shading pass makes and executes each tile's operations in turn: its wall time
+  // is split between seconds_queries and seconds_shading as its threads' time was.
   double seconds_impostor = 0, seconds_visibility = 0, seconds_queries = 0, seconds_shading = 0,
          seconds_splat = 0, seconds_total = 0;
   int64_t non_finite_pixels = 0;  // NaN or Inf in the image (should be 0)
@@ -215,6 +220,9 @@ class FrameRenderer {
   struct SurfelGeometry;
   struct SurfelLight;
   struct OpScratch;
+  struct TileWorker;
+  TileWorker* TakeWorker();
+  void ReturnWorker(TileWorker* w);
   void ShadeSurfels(const FrameSpec& frame, FrameStats* stats);
   void PrepareSurfel(const FrameSpec& frame, const ShadeContext& ctx, int64_t i, OpScratch& sc,
                      SurfelGeometry* g, BlendList* vb) const;
@@ -239,10 +247,11 @@ class FrameRenderer {
   std::vector<uint8_t> pass_state_;
   std::vector<float> pass_depth_;
   std::vector<int32_t> pass_pixel_;
-  std::vector<OpScratch> op_scratch_;  // per thread
-  LampCells lamp_cells_;               // the lamp candidates per query direction
-  ShadingBatch batch_;
-  Shader shader_;
+  LampCells lamp_cells_;  // the lamp candidates per query direction
+  // The shading pass's workers, one per thread, and those no tile holds.
+  std::vector<std::unique_ptr<TileWorker>> workers_;
+  std::vector<TileWorker*> free_workers_;
+  std::mutex pool_mutex_;
   SplatImages splat_images_;
   bool have_frame_ = false;
   Image last_image_;

@@ -57,11 +57,12 @@ struct Shader::Scratch {
   ShadingStats stats;
 };
 
-Shader::Shader(const ReflectanceFile& file, ShadingOptions options)
-    : file_(&file), options_(options) {
+Shader::Shader(const ReflectanceFile& file, ShadingOptions options, int threads)
+    : file_(&file), options_(options), serial_(threads == 1) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
+  CHECK_MSG(threads == 0 || threads == 1, "Shader threads must be 0 or 1, got {}", threads);
   const int samples = file.block_size() * file.block_size() * 3;
-  scratch_.resize(ThreadCount());
+  scratch_.resize(serial_ ? 1 : ThreadCount());
   for (Scratch& s : scratch_) {
     if (!options_.fold_lamps) {
       s.tag.assign(options_.cache_blocks, ~uint64_t(0));
@@ -178,6 +179,15 @@ inline void EvalFolded(const PcaBlock& b, const double* a, const double* mf, int
 
 }  // namespace
 
+template <typename Body>
+void Shader::Chunks(int64_t n, Body&& body) const {
+  if (!serial_) {
+    ParallelForChunks(n, body);
+  } else if (n > 0) {
+    body(int64_t(0), n, 0);
+  }
+}
+
 // Counting sort by view (stable), then each view's operations by key(op, view) << 32 | index:
 // a total order, the result independent of the sort's stability.
 template <typename Op, typename Key>
@@ -187,7 +197,7 @@ void Shader::Sort(std::vector<Op>* ops_in, std::vector<Op>* sorted, Key key, boo
   const int views = file_->num_views();
   CHECK(n < (int64_t(1) << 32));  // an operation's index fits the low half of a sort key
   bucket_.assign(views + 1, 0);
-  radix_scratch_.resize(ThreadCount());
+  radix_scratch_.resize(scratch_.size());
   for (const Op& op : ops) {
     CHECK(op.view < views);
     ++bucket_[op.view + 1];
@@ -199,7 +209,7 @@ void Shader::Sort(std::vector<Op>* ops_in, std::vector<Op>* sorted, Key key, boo
     for (int64_t i = 0; i < n; ++i) order_[next[ops[i].view]++] = uint32_t(i);
   }
   keys_.resize(n);
-  ParallelFor(views, [&](int64_t v, int t) {
+  auto sort_view = [&](int64_t v, int t) {
     const int64_t a = bucket_[v], b = bucket_[v + 1];
     if (a == b) return;
     const ReflectanceView& rv = file_->View(int(v));
@@ -208,9 +218,16 @@ void Shader::Sort(std::vector<Op>* ops_in, std::vector<Op>* sorted, Key key, boo
     CHECK_MSG(max_key <= (uint64_t(1) << 32), "view {}: {} sort keys", v, max_key);
     for (int64_t j = a; j < b; ++j) keys_[j] = key(ops[order_[j]], rv) << 32 | order_[j];
     SortKeys(keys_.data() + a, b - a, max_key, &radix_scratch_[t]);
-  });
+  };
   sorted->resize(n);
-  ParallelFor(n, [&](int64_t j) { (*sorted)[j] = ops[uint32_t(keys_[j])]; });
+  auto gather = [&](int64_t j) { (*sorted)[j] = ops[uint32_t(keys_[j])]; };
+  if (serial_) {
+    for (int v = 0; v < views; ++v) sort_view(v, 0);
+    for (int64_t j = 0; j < n; ++j) gather(j);
+  } else {
+    ParallelFor(views, sort_view);
+    ParallelFor(n, gather);
+  }
   ops.swap(*sorted);
 }
 
@@ -272,7 +289,7 @@ ShadingStats Shader::ExecuteFolded(ShadingBatch* batch, int64_t begin, int64_t e
   const int64_t range = end - begin;
   const bool clamp = options_.clamp_negative;
   std::vector<int> used(scratch_.size(), 0);
-  ParallelForChunks(n, [&](int64_t a, int64_t b, int t) {
+  Chunks(n, [&](int64_t a, int64_t b, int t) {
     Scratch& s = scratch_[t];
     used[t] = 1;
     s.accum.assign(size_t(range) * 3, 0.f);
@@ -386,7 +403,7 @@ ShadingStats Shader::ExecutePerLamp(const ShadingBatch& batch, int64_t begin, in
   const int samples = B * B * 3;
   std::vector<int> used(scratch_.size(), 0);
   // Per thread and operation: RGB and whether a term had a stored tap.
-  ParallelForChunks(n, [&](int64_t a, int64_t b, int t) {
+  Chunks(n, [&](int64_t a, int64_t b, int t) {
     Scratch& s = scratch_[t];
     used[t] = 1;
     s.accum.assign(size_t(num_ops) * 4, 0.f);

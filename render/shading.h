@@ -45,7 +45,9 @@
 //
 // Work is split in contiguous ranges of the executed order, one per thread, each accumulating into
 // its own colour buffer, summed in thread order: the result is identical run to run for a thread
-// count, and sorted and naive orders agree to float rounding.
+// count, and sorted and naive orders agree to float rounding. Folded, an operation is summed and
+// clamped whole by one thread and added in the executed order, so colours that start at zero end
+// the same bits for any thread count; per lamp, an operation's terms may be split between threads.
 //
 //   ShadingBatch batch;
 //   batch.terms.push_back({lamp, {r, g, b}});  ...
@@ -130,7 +132,10 @@ struct ShadingStats {
 class Shader {
  public:
   // The file must outlive the shader. Views and lamps of the operations must exist in it.
-  Shader(const ReflectanceFile& file, ShadingOptions options);
+  // threads: 0, Execute splits a batch over the loops' threads (core/parallel.h); 1, it runs on
+  // the calling thread alone, so that shaders of their own run at once on several threads (the
+  // frame renderer's tiles). Both give the same colours (see "Work is split" above).
+  Shader(const ReflectanceFile& file, ShadingOptions options, int threads = 0);
   ~Shader();
   Shader(Shader&&) noexcept;
   Shader& operator=(Shader&&) noexcept;
@@ -156,6 +161,9 @@ class Shader {
     float x, y;
     float weight[3];
   };
+  // body(begin, end, chunk) over [0, n): the loops' chunks, or one chunk on this thread.
+  template <typename Body>
+  void Chunks(int64_t n, Body&& body) const;
   template <typename Op, typename Key>
   void Sort(std::vector<Op>* ops, std::vector<Op>* sorted, Key key, bool by_lamp);
   ShadingStats ExecuteFolded(ShadingBatch* batch, int64_t begin, int64_t end,
@@ -165,6 +173,7 @@ class Shader {
 
   const ReflectanceFile* file_;
   ShadingOptions options_;
+  bool serial_ = false;                               // threads = 1
   bool sort_ = false;                                 // the batch being executed is sorted
   std::vector<Scratch> scratch_;                      // per thread
   std::vector<uint64_t> keys_;                        // key << 32 | index

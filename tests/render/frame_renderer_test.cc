@@ -4,6 +4,7 @@
 // view occluded): no NaN or Inf, fall-backs counted.
 
 #include <cmath>
+#include <cstring>
 #include <memory>
 
 #include <gtest/gtest.h>
@@ -123,6 +124,40 @@ TEST(FrameRendererTest, SortedAndNaiveShadingAgree) {
   EXPECT_EQ(sc.shading.terms, sd.shading.terms);
   EXPECT_LT(sc.shading.decodes, sd.shading.decodes);  // the point of sorting
   EXPECT_LT(WorstRelative(c, d), 1e-4);
+}
+
+// Tiles of the shading pass go to whichever thread is free, and each is shaded whole by one:
+// the colours are the same bits for 1 and 3 threads, in both orders and both paths (per lamp: a
+// tile's operations are not split between threads either).
+TEST(FrameRendererTest, ColoursAreTheSameBitsForAnyThreadCount) {
+  Fixture& fx = Shared();
+  FrameSpec f = CapturedFrame(fx.scene, 5, 1);
+  f.camera.cam_from_object = Rigid3d::LookAt({0.5, 0.6, 0.4}, {0, 0, 0.1}, {0, 0, 1});
+  f.lights.push_back({true, Eigen::Vector3d(-0.4, 0.5, 0.6), Eigen::Vector3d(0.2, 0.5, 1.0)});
+  for (ShadingOrder order : {ShadingOrder::kSorted, ShadingOrder::kNaive}) {
+    for (bool fold : {true, false}) {
+      RenderOptions o;
+      o.order = order;
+      o.fold_lamps = fold;
+      o.batch_surfels = 97;  // many tiles, of uneven work
+      Eigen::Matrix3Xf colours[2];
+      int64_t ops[2] = {0, 0};
+      for (int run = 0; run < 2; ++run) {
+        SetThreadCount(run == 0 ? 1 : 3);
+        FrameRenderer r(fx.scene, o);
+        Image image;
+        ops[run] = r.Render(f, &image).shading.ops;
+        colours[run] = r.colours();
+      }
+      SetThreadCount(0);
+      EXPECT_GT(ops[0], 0);
+      EXPECT_EQ(ops[0], ops[1]);
+      ASSERT_EQ(colours[0].cols(), colours[1].cols());
+      EXPECT_EQ(0, std::memcmp(colours[0].data(), colours[1].data(),
+                               sizeof(float) * size_t(colours[0].size())))
+          << "order " << int(order) << " fold " << fold;
+    }
+  }
 }
 
 TEST(FrameRendererTest, FoldedLampsEqualTheLampsLookedUpOneByOne) {
