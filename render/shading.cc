@@ -40,15 +40,6 @@ void ShadingBatch::AddOp(int32_t surfel, uint16_t view, float x, float y) {
   ops.push_back({surfel, view, uint16_t(count), x, y, first});
 }
 
-void ShadingBatch::Append(const ShadingBatch& other) {
-  CHECK(terms.size() + other.terms.size() <= 0xffffffffu);
-  const auto shift = uint32_t(terms.size());
-  const size_t at = ops.size();
-  ops.insert(ops.end(), other.ops.begin(), other.ops.end());
-  for (size_t i = at; i < ops.size(); ++i) ops[i].first_term += shift;
-  terms.insert(terms.end(), other.terms.begin(), other.terms.end());
-}
-
 struct Shader::Scratch {
   std::vector<uint64_t> tag;   // per-lamp cache, per line: view << 40 | slot << 16 | lamp, ~0 empty
   std::vector<float> data;     // per-lamp cache, per line: B*B*3 decoded samples

@@ -89,8 +89,6 @@ struct ShadingBatch {
 
   // An operation of the terms added since the previous operation (none: nothing is added).
   void AddOp(int32_t surfel, uint16_t view, float x, float y);
-  // Appends another batch's operations and terms, its term indices moved behind ours.
-  void Append(const ShadingBatch& other);
   void clear() {
     ops.clear();
     terms.clear();

@@ -182,14 +182,6 @@ TEST(ShaderTest, AnOperationTakesTheTermsAddedSinceThePreviousOne) {
   EXPECT_EQ(a.ops[0].num_terms, 2);
   EXPECT_EQ(a.ops[1].first_term, 2u);
   EXPECT_EQ(a.ops[1].num_terms, 1);
-  ShadingBatch b;
-  b.terms.push_back({5, {1, 1, 1}});
-  b.AddOp(7, 2, 0, 0);
-  b.Append(a);
-  ASSERT_EQ(b.ops.size(), 3u);
-  EXPECT_EQ(b.ops[1].first_term, 1u);
-  EXPECT_EQ(b.ops[2].first_term, 3u);
-  EXPECT_EQ(b.terms[b.ops[2].first_term].lamp, 4);
 }
 
 }  // namespace
