@@ -198,6 +198,31 @@ void BM_UlrLamps(benchmark::State& state) {
 BENCHMARK(BM_UlrLamps<false>)->Name("BM_UlrLamps/brute")->Arg(3)->Arg(6);
 BENCHMARK(BM_UlrLamps<true>)->Name("BM_UlrLamps/indexed")->Arg(3)->Arg(6);
 
+// The angle of the ULR penalties: std::atan2 against ulr_detail::Atan2NonNegative, on the
+// (|a × b|, a · b) pairs of unit directions at random angles.
+template <bool kOurs>
+void BM_Atan2(benchmark::State& state) {
+  constexpr int kPairs = 4096;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<double> y(kPairs), x(kPairs);
+  for (int i = 0; i < kPairs; ++i) {
+    const Eigen::Vector3d a = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Eigen::Vector3d b = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    y[i] = a.cross(b).norm();
+    x[i] = a.dot(b);
+  }
+  double sum = 0;
+  for (auto _ : state) {
+    for (int i = 0; i < kPairs; ++i)
+      sum += kOurs ? srf::render::ulr_detail::Atan2NonNegative(y[i], x[i]) : std::atan2(y[i], x[i]);
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetItemsProcessed(state.iterations() * kPairs);
+}
+BENCHMARK(BM_Atan2<false>)->Name("BM_Atan2/std");
+BENCHMARK(BM_Atan2<true>)->Name("BM_Atan2/ulr");
+
 // EWA splatting (render/splat.h) of a closed Fibonacci sphere, radius 0.15 m at 0.5 m, filling a
 // 512×512 image (projected radius 189 px; splats about 1.4 px across on the front). Splats per
 // second. Arguments: surfel count, threads (0 = all), cull back faces.

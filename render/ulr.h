@@ -170,10 +170,43 @@ struct TopList {
   }
 };
 
+// atan2(y, x) for y ≥ 0, in [0, π], within 3 units in the last place of std::atan2 and about
+// half its time (tests/render/ulr_test.cc, bench/render_bench.cc BM_Atan2): the angle
+// queries make millions of them a frame. With n ≤ d the smaller and larger of y and |x|,
+// atan(n / d) = j π/8 + atan u with u = (n − T d) / (d + T n), T = tan(j π/8) and j ∈ {0, 1, 2}
+// the nearest multiple (n / d against tan π/16 and tan 3π/16), so |u| ≤ tan π/16 ≈ 0.199 and the
+// odd Taylor series through u^21 leaves a remainder below u^23 / 23 < 2e-17 |u|. One division, no
+// branch on the data; zeros, infinities and NaN go to std::atan2.
+inline double Atan2NonNegative(double y, double x) {
+  constexpr double kPi = std::numbers::pi;
+  const double ax = std::abs(x);
+  const double n = std::min(y, ax), d = std::max(y, ax);
+  if (!(d > 0) || !std::isfinite(d) || !std::isfinite(x)) return std::atan2(y, x);
+  const int j = int(n > 0.19891236737965800691 * d) + int(n > 0.66817863791929891999 * d);
+  static constexpr double kTan[3] = {0.0, 0.41421356237309504880, 1.0};
+  const double t = kTan[j];
+  const double u = (n - t * d) / (d + t * n);
+  const double z = u * u;
+  // atan u = u + u z s, s = Σ_{i=1..10} c_i z^(i−1) with c_i = (−1)^i / (2i + 1), by Estrin's
+  // scheme (pairs, then pairs of pairs: a short dependency chain, written out as -O2 does not
+  // unroll a loop).
+  constexpr double c1 = -1.0 / 3, c2 = 1.0 / 5, c3 = -1.0 / 7, c4 = 1.0 / 9, c5 = -1.0 / 11;
+  constexpr double c6 = 1.0 / 13, c7 = -1.0 / 15, c8 = 1.0 / 17, c9 = -1.0 / 19, c10 = 1.0 / 21;
+  const double z2 = z * z, z4 = z2 * z2, z8 = z4 * z4;
+  const double s = ((c1 + c2 * z) + (c3 + c4 * z) * z2) +
+                   ((c5 + c6 * z) + (c7 + c8 * z) * z2) * z4 + (c9 + c10 * z) * z8;
+  const double a = j * (kPi / 8) + (u + u * z * s);
+  // atan(y / |x|): a, or π/2 − a when y > |x|; then π minus that for x < 0. Selected by tables.
+  static constexpr double kSign[2] = {1.0, -1.0}, kHalf[2] = {0.0, kPi / 2}, kFull[2] = {0.0, kPi};
+  const int swap = int(y > ax), left = int(x < 0);
+  const double r = kSign[swap] * a + kHalf[swap];
+  return kSign[left] * r + kFull[left];
+}
+
 // Angle between a (any length) and unit b, in [0, π]; 0 for a = 0. atan2 of |a×b| and a·b is
 // accurate near 0 and π, where acos of the normalised dot product loses half the digits.
 inline double Angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b));
+  return Atan2NonNegative(a.cross(b).norm(), a.dot(b));
 }
 
 // Weights from the k+1 (or fewer, when few_valid) best in `top`; top.size ≥ 1.

@@ -280,6 +280,40 @@ TEST_P(UlrRigTest, LampCellsEqualBruteForce) {
   EXPECT_GT(cells.CellsWithCandidates(), cells.FilledCells() * 9 / 10);
 }
 
+// Against std::atan2: angles from 1e-14 rad to π, both signs of x, and around the reduction's
+// borders (tan π/16, tan 3π/16, 1); within 3 units in the last place of the larger of the two.
+TEST(UlrTest, Atan2NonNegativeMatchesStdAtan2) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> unit(0, 1), exponent(-14, 2);
+  auto check = [](double y, double x) {
+    const double ours = ulr_detail::Atan2NonNegative(y, x), ref = std::atan2(y, x);
+    const double ulp = std::nextafter(std::max(ours, ref), 10.0) - std::max(ours, ref);
+    EXPECT_LE(std::abs(ours - ref), 3 * ulp) << "y " << y << " x " << x;
+  };
+  for (int i = 0; i < 200000; ++i) {
+    const double y = unit(rng) * std::pow(10.0, exponent(rng));
+    const double x = (unit(rng) - 0.5) * std::pow(10.0, exponent(rng));
+    check(y, x);
+    check(y, std::abs(x));
+  }
+  for (double t : {0.19891236737965800691, 0.66817863791929891999, 1.0})
+    for (double f : {1 - 1e-15, 1.0, 1 + 1e-15}) {
+      check(t * f, 1.0);
+      check(1.0, t * f);
+      check(t * f, -1.0);
+    }
+  // The edges std::atan2 defines: zeros, infinities, NaN.
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(0.0, 0.0), 0.0);
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(0.0, -0.0), std::numbers::pi);
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(0.0, -2.0), std::numbers::pi);
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(3.0, 0.0), std::numbers::pi / 2);
+  const double inf = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(inf, inf), std::atan2(inf, inf));
+  EXPECT_EQ(ulr_detail::Atan2NonNegative(1.0, -inf), std::numbers::pi);
+  EXPECT_TRUE(std::isnan(ulr_detail::Atan2NonNegative(1.0, std::nan(""))));
+  EXPECT_TRUE(std::isnan(ulr_detail::Atan2NonNegative(std::nan(""), 1.0)));
+}
+
 TEST(UlrTest, LampCellOfAPointIsTheCellItWasMadeFrom) {
   constexpr int n = 5;
   for (int face = 0; face < 6; ++face)
