@@ -225,7 +225,9 @@ FrameRenderer::FrameRenderer(const RenderScene& scene, const RenderOptions& opti
       options_(options),
       mapping_(options.mapping),
       mode_(options.mode),
-      lamp_cells_(*scene.lamps, options.k_lamps) {
+      views_(ViewSet::FromCalibratedRig(scene.rig, scene.centre, {options.view_weights})),
+      lamps_(LampSet::FromCalibratedRig(scene.rig, scene.centre, {options.lamp_weights})),
+      lamp_cells_(lamps_, options.k_lamps) {
   CHECK_MSG(options_.Check().empty(), "{}", options_.Check());
   CHECK_MSG(scene_.Check().empty(), "{}", scene_.Check());
 }
@@ -363,7 +365,7 @@ void FrameRenderer::PrepareSurfel(const FrameSpec& frame, const ShadeContext& ct
   const Eigen::Matrix3d& m = g->m;
   const Eigen::Vector3d v_acq = m * (ctx.eye - p).normalized();
   const double footprint = options_.resolution_term ? (ctx.eye - p).norm() / ctx.f_out : 0.0;
-  s.views->Blend(
+  views_.Blend(
       g->p0, v_acq.normalized(), options_.k_views,
       [&](int view, bool relaxed) { return s.visibility.Sees(i, view, relaxed); }, vb, &sc.views,
       footprint);

@@ -119,9 +119,12 @@ struct RenderOptions {
   int k_views = 2;              // ULR views per surfel (the balanced preset)
   int k_lamps = 4;              // ULR lamps per view
   bool resolution_term = true;  // ULR's resolution penalty against the output's pixel footprint
-  int batch_surfels = 16384;    // a tile of the shading pass: its operations are ordered and
-                                // executed together, by one thread
-  int cache_blocks = 256;       // decoded blocks per thread (render/shading.h)
+  // ULR weights of the views and of the lamps (render/ulr.h, "Weights").
+  BlendWeights view_weights = BlendWeights::kInterpolating;
+  BlendWeights lamp_weights = BlendWeights::kInterpolating;
+  int batch_surfels = 16384;  // a tile of the shading pass: its operations are ordered and
+                              // executed together, by one thread
+  int cache_blocks = 256;     // decoded blocks per thread (render/shading.h)
   ShadingOrder order = ShadingOrder::kAuto;  // shading order (render/shading.h)
   bool fold_lamps = true;  // false: each lamp its own look-up (render/shading.h, reference)
   // Skip a light where the impostor normal faces away from it. No preset uses it: the normal has
@@ -139,6 +142,8 @@ struct RenderOptions {
     v("k_views", k_views, "ULR views blended per surfel (1..16)");
     v("k_lamps", k_lamps, "ULR lamps blended per view (1..16)");
     v("resolution_term", resolution_term, "ULR resolution penalty against the output pixel size");
+    v("view_weights", view_weights, "ULR weights of the views");
+    v("lamp_weights", lamp_weights, "ULR weights of the lamps");
     v("batch_surfels", batch_surfels,
       "surfels per tile of the shading pass (its operations ordered and executed together)");
     v("cache_blocks", cache_blocks, "decoded blocks cached per thread, per-lamp path (power of 2)");
@@ -247,7 +252,11 @@ class FrameRenderer {
   std::vector<uint8_t> pass_state_;
   std::vector<float> pass_depth_;
   std::vector<int32_t> pass_pixel_;
-  LampCells lamp_cells_;  // the lamp candidates per query direction
+  // The scene's views and lamps with this renderer's weights, and the lamp candidates per query
+  // direction.
+  ViewSet views_;
+  LampSet lamps_;
+  LampCells lamp_cells_;
   // The shading pass's workers, one per thread, and those no tile holds.
   std::vector<std::unique_ptr<TileWorker>> workers_;
   std::vector<TileWorker*> free_workers_;

@@ -146,7 +146,9 @@ BlendPath Finish(const TopList& top, int k, const BlendOptions& options, BlendLi
   double sum = 0;
   int size = 0;
   for (int i = 0; i < m; ++i) {
-    const double w = threshold > 0 ? 1.0 - top.penalty[i] / threshold : 0.0;
+    double w = threshold > 0 ? 1.0 - top.penalty[i] / threshold : 0.0;
+    // penalty[i] ≥ penalty[0] > exact_epsilon ≥ 0 here, so the quotient is finite.
+    if (options.weights == BlendWeights::kInterpolating && w > 0) w /= top.penalty[i];
     if (w > 0) {
       out->entries[size++] = {top.index[i], w};
       sum += w;
@@ -262,6 +264,7 @@ LampSet::LampSet(std::vector<std::vector<Eigen::Vector3d>> directions,
                  std::vector<int> group_of_view, BlendOptions options)
     : group_of_view_(std::move(group_of_view)), options_(options) {
   CHECK(options_.lamp_scan_max >= 0 && options_.lamp_scan_max <= kMaxLampScan);
+  CHECK(options_.exact_epsilon >= 0 && options_.threshold_margin > 0);
   for (auto& dirs : directions) {
     CHECK_MSG(!dirs.empty(), "a lamp group needs lamps");
     for (Eigen::Vector3d& d : dirs) {

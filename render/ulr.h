@@ -11,6 +11,13 @@
 // ρ the footprint the output wants (0: no resolution term). Views that do not see p0 are out.
 // With k wanted, the threshold t is the (k+1)-th smallest penalty and the k best get
 //   w_i = 1 − p_i / t, normalised to sum 1 (Buehler section 4, "k nearest").
+// Weights. That linear weight leaves the neighbours of a captured direction a share even at it
+// (with k = 4 lamps on a ring of spacing s and t ≈ 1.4 s, each neighbour keeps about 0.3 against
+// the nearest's 1): only the exact fall-back below returns the capture. BlendWeights::
+// kInterpolating divides by the penalty, w̃_i = (1 − p_i / t) / p_i: the nearest's share tends
+// to 1 as its penalty tends to 0, so the blend interpolates the captures, and every weight still
+// falls to 0 at the threshold, so a candidate enters and leaves the blend without a jump. The
+// renderer measures both (srf bench --suite render: the wave, novel-view and sweep figures).
 // Lamps are cameras at infinity (paper V-B): p_j = angle(d_j, l) with d_j the unit direction from
 // the object centre to lamp j at the view's table step and arm position; no visibility test
 // (shadows are in the images). Same weighting and fall-backs.
@@ -77,6 +84,7 @@
 #include <Eigen/Core>
 
 #include "core/calibrated_rig.h"
+#include "core/enum_names.h"
 #include "core/rig.h"
 
 namespace srf::render {
@@ -118,7 +126,20 @@ struct BlendStats {
   BlendStats& operator+=(const BlendStats& o);
 };
 
+// The weight of a candidate below the threshold t (section comment above, "Weights").
+enum class BlendWeights {
+  kLinear,         // Buehler's w̃ = 1 − p / t
+  kInterpolating,  // w̃ = (1 − p / t) / p
+};
+inline constexpr EnumName<BlendWeights> kBlendWeightsNames[] = {
+    {BlendWeights::kLinear, "linear", "Buehler's 1 - p/t"},
+    {BlendWeights::kInterpolating, "interpolating", "(1 - p/t)/p"}};
+constexpr std::span<const EnumName<BlendWeights>> NamesOf(BlendWeights) {
+  return kBlendWeightsNames;
+}
+
 struct BlendOptions {
+  BlendWeights weights = BlendWeights::kLinear;
   double alpha = 0.05;             // α: radians of penalty per unit of relative footprint excess
   double exact_epsilon = 1e-9;     // radians
   double threshold_margin = 0.25;  // few_valid: t = p_max (1 + margin) + exact_epsilon

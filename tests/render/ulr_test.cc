@@ -424,6 +424,41 @@ TEST(UlrTest, KLargerThanTheViewsUsesAllWithAMargin) {
   EXPECT_EQ(int(b.path), int(BlendPath::kRegular));
 }
 
+// The two weightings on three views 30° apart, k = 2 (the third view sets t): at a query an
+// angle a from view 0 toward view 1, linear gives w̃ = 1 − p/t and interpolating (1 − p/t)/p, as
+// the header writes them. Near the capture the interpolating share of view 0 tends to 1; the
+// linear one stays near 2/3 (view 1 keeps 1 − 30/60).
+TEST(UlrTest, InterpolatingWeightsTendToTheCapture) {
+  std::vector<CapturedView> cams;
+  for (int i = 0; i < 3; ++i) {
+    const double a = i * std::numbers::pi / 6;
+    cams.push_back({i, Eigen::Vector3d(std::cos(a), std::sin(a), 0), 800});
+  }
+  BlendOptions interpolating;
+  interpolating.weights = BlendWeights::kInterpolating;
+  const ViewSet linear_set(cams, Eigen::Vector3d::Zero()),
+      interp_set(cams, Eigen::Vector3d::Zero(), interpolating);
+  for (double a : {1e-6, 1e-3, 0.1, 0.25}) {
+    const Eigen::Vector3d v(std::cos(a), std::sin(a), 0);
+    const double p[2] = {a, std::numbers::pi / 6 - a}, t = std::numbers::pi / 3 - a;
+    BlendList lin, in;
+    BlendStats s;
+    linear_set.Blend(Eigen::Vector3d::Zero(), v, 2, AllVisible{}, &lin, &s);
+    interp_set.Blend(Eigen::Vector3d::Zero(), v, 2, AllVisible{}, &in, &s);
+    ASSERT_EQ(lin.size, 2);
+    ASSERT_EQ(in.size, 2);
+    ExpectWellFormed(in, 2);
+    const double l0 = 1 - p[0] / t, l1 = 1 - p[1] / t;
+    const double i0 = l0 / p[0], i1 = l1 / p[1];
+    EXPECT_NEAR(lin[0].weight, l0 / (l0 + l1), 1e-12) << a;
+    EXPECT_NEAR(in[0].weight, i0 / (i0 + i1), 1e-12) << a;
+    if (a <= 1e-3) {
+      EXPECT_GT(in[0].weight, 0.997) << a;
+      EXPECT_LT(lin[0].weight, 0.67) << a;
+    }
+  }
+}
+
 TEST(UlrTest, AllOccludedFallsBackToRelaxedThenNearest) {
   const Rig rig = LoadTestRig("sim-small");
   const ViewSet views = ViewSet::FromRig(rig);
