@@ -24,6 +24,7 @@
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/parallel.h"
+#include "render/animation.h"
 #include "render/frame_renderer.h"
 #include "sim/sim_world.h"
 #include "sim/tracer.h"
@@ -554,6 +555,73 @@ void RendererChoices(const AccuracyScene& a, SuiteReport* rep) {
                  "render issue: frames are never negative");
 }
 
+// Frame 25 of configs/anims/fig17.yaml (the doll bent and twisted under three coloured point
+// lights, the frame whose seams the render issue showed) against the truth, with the balanced
+// preset, the same with the impostor-normal light cut and linear ULR weights, and the earlier
+// balanced settings (4 views x 1 lamp, light cut, linear). With out_dir, the picture
+// fig17_frame25_vs_truth.png: render, truth and |render - truth| x 4 at one exposure.
+void Fig17FrameAccuracy(const AccuracyScene& a, const std::string& out_dir, SuiteReport* rep) {
+  constexpr int kFrame = 25;
+  const render::Animation anim =
+      render::LoadAnimation((fs::path(SRF_SOURCE_DIR) / "configs/anims/fig17.yaml").string());
+  const FrameSpec f =
+      anim.Frame(anim.TimeOfFrame(kFrame), -1, a.scene.rig, anim.Lights(a.scene.rig));
+  const sim::SurfaceMap map = sim::WarpSurfaceMap(f.warp);
+  const sim::Tracer tracer(a.world->scene(), a.world->tracer().options(), &map);
+  sim::ViewGeometry g;
+  tracer.TraceView(f.camera.intrinsics, f.camera.cam_from_object, &g);
+  const int w = f.camera.intrinsics.width, h = f.camera.intrinsics.height;
+  Image truth(w, h, 3), alpha(w, h, 1);
+  for (const LightSample& l : f.lights) {
+    CHECK(l.point);  // fig17's lights are point lights
+    tracer.ShadeLamp(g, l.position_or_direction, a.lamp_intensity.cwiseProduct(l.rgb.cast<float>()),
+                     truth.data.data());
+  }
+  alpha.data = g.alpha;
+  const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+  RenderOptions balanced, cut, earlier;
+  RenderOptions::FromPreset(RenderPreset::kBalanced, &balanced);
+  cut = balanced;
+  cut.light_cut = true;
+  cut.view_weights = cut.lamp_weights = render::BlendWeights::kLinear;
+  earlier = cut;
+  earlier.k_views = 4;
+  earlier.k_lamps = 1;
+  Image shown;
+  for (const auto& [label, ro] : std::vector<std::pair<std::string, RenderOptions>>{
+           {"balanced", balanced},
+           {"balanced with the light cut and linear weights", cut},
+           {"4 views x 1 lamp, light cut, linear weights (the earlier balanced)", earlier}}) {
+    FrameRenderer r(a.scene, ro);
+    Image img;
+    r.Render(f, &img);
+    AddAccuracy(rep, "fig17 frame 25 (bent, twisted, 3 coloured lights), " + label, img, truth,
+                mask, 0, "");
+    if (label == "balanced") shown = img;
+  }
+  if (out_dir.empty()) return;
+  // One exposure for the three: the truth's 99.5th percentile on the object half a stop below
+  // white (as srf render picks it from a captured image).
+  std::vector<float> values;
+  for (size_t i = 0; i < mask.size(); ++i)
+    if (mask[i])
+      for (int c = 0; c < 3; ++c) values.push_back(truth.data[3 * i + c]);
+  double stops = 0;
+  if (!values.empty()) {
+    const size_t k = std::min(values.size() - 1, size_t(0.995 * double(values.size())));
+    std::nth_element(values.begin(), values.begin() + k, values.end());
+    if (values[k] > 0) stops = -std::log2(double(values[k])) - 0.5;
+  }
+  Image error(w, h, 3);
+  for (size_t j = 0; j < error.data.size(); ++j)
+    error.data[j] = 4.f * std::abs(shown.data[j] - truth.data[j]);
+  cv::Mat row;
+  cv::hconcat(std::vector<cv::Mat>{TonemapToSrgb8(shown, stops), TonemapToSrgb8(truth, stops),
+                                   TonemapToSrgb8(error, stops)},
+              row);
+  WritePng(fs::path(out_dir) / "fig17_frame25_vs_truth.png", row);
+}
+
 // The wave frame's accuracy per preset.
 void WaveAccuracy(const AccuracyScene& a, SuiteReport* rep) {
   const TruthFrame t = WaveTruth(a);
@@ -774,7 +842,7 @@ void StressWarps(const AccuracyScene& a, SuiteReport* rep) {
                  "queries");
 }
 
-TradeOff AccuracyPart(SuiteReport* rep) {
+TradeOff AccuracyPart(const std::string& out_dir, SuiteReport* rep) {
   // The small reference rig (configs/rigs/sim-small.yaml): 72 views, 24 lamp directions, 256×256,
   // the doll.
   const std::string yaml = ReadFile(fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml");
@@ -809,6 +877,7 @@ TradeOff AccuracyPart(SuiteReport* rep) {
   SettingsAccuracy(a, &sweep);
   RendererChoices(a, rep);
   WaveAccuracy(a, rep);
+  Fig17FrameAccuracy(a, out_dir, rep);
   MappingComparison(a, rep);
   RigidInvariance(a, rep);
   StressWarps(a, rep);
@@ -1013,7 +1082,7 @@ void SpeedPart(const BenchOptions& o, TradeOff* sweep, SuiteReport* rep) {
 }  // namespace
 
 void RenderSuite(const BenchOptions& o, SuiteReport* rep) {
-  TradeOff sweep = AccuracyPart(rep);
+  TradeOff sweep = AccuracyPart(o.out_dir, rep);
   SpeedPart(o, &sweep, rep);
 }
 
