@@ -147,7 +147,7 @@ TradeOff TradeOffErrors(const RenderScene& scene, const TruthAnimation& moving,
   TradeOff out;
   for (int kv : {1, 2, 3, 4, 6})
     for (int kl : {1, 2, 3, 4})
-      for (double cutoff : {1.5, 2.0, 2.5}) {
+      for (double cutoff : {2.0, 2.5, 3.0}) {
         RenderOptions ro;
         ro.k_views = kv;
         ro.k_lamps = kl;

@@ -115,8 +115,11 @@ std::string RenderOptions::Check() const {
     return fmt::format("k_lamps must be in 1..{}, got {}", kMaxBlend, k_lamps);
   if (batch_surfels < 1) return fmt::format("batch_surfels must be >= 1, got {}", batch_surfels);
   if (std::string m = ShadingOptions{cache_blocks}.Check(); !m.empty()) return m;
-  if (!(cutoff_sigmas >= 1 && cutoff_sigmas <= 4))
-    return fmt::format("cutoff_sigmas must be in [1, 4], got {}", cutoff_sigmas);
+  // From the disc's edge (SplatOptions::disc_sigmas, 2): a splat cut inside its own disc would
+  // leave holes between discs that close the surface.
+  if (!(cutoff_sigmas >= SplatOptions{}.disc_sigmas && cutoff_sigmas <= 4))
+    return fmt::format("cutoff_sigmas must be in [{}, 4] (from the surfel disc's edge), got {}",
+                       SplatOptions{}.disc_sigmas, cutoff_sigmas);
   if (!(depth_tolerance_rel >= 0 && depth_tolerance_rel < 1))
     return fmt::format("depth_tolerance_rel must be in [0, 1), got {}", depth_tolerance_rel);
   return {};
@@ -620,7 +623,7 @@ FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
   in.radius = &scene_.surfels.radius;
   in.skip = &skip_;
   SplatOptions so;
-  so.cutoff_sigmas = std::max(options_.cutoff_sigmas, so.disc_sigmas);
+  so.cutoff_sigmas = options_.cutoff_sigmas;  // >= so.disc_sigmas (Check)
   so.low_pass = options_.low_pass;
   so.normalize = options_.ewa_normalization;
   so.depth_tolerance_rel = options_.depth_tolerance_rel;

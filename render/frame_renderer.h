@@ -151,7 +151,8 @@ struct RenderOptions {
     v("fold_lamps", fold_lamps,
       "fold the lamp weights into the PCA coefficients (false: per lamp)");
     v("light_cut", light_cut, "skip lights the impostor normal faces away from (no preset)");
-    v("cutoff_sigmas", cutoff_sigmas, "EWA splat cut-off radius in standard deviations");
+    v("cutoff_sigmas", cutoff_sigmas,
+      "EWA splat cut-off radius in standard deviations (2..4: from the disc's edge)");
     v("low_pass", low_pass, "EWA one-pixel low-pass filter");
     v("ewa_normalization", ewa_normalization, "EWA splat weight by projected area (Zwicker)");
     v("depth_tolerance_rel", depth_tolerance_rel, "fuzzy depth test tolerance, fraction of depth");

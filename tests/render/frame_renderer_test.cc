@@ -346,6 +346,22 @@ TEST(FrameRendererTest, BlendingFieldAndStretchPictures) {
   }
 }
 
+// Settings out of range are refused by name, not quietly replaced: a cut-off inside the disc's
+// edge (2σ) would have been raised to 2 without a word.
+TEST(FrameRendererTest, OptionsOutOfRangeAreRefused) {
+  EXPECT_EQ(RenderOptions{}.Check(), "");
+  RenderOptions o;
+  o.cutoff_sigmas = 1.5;
+  EXPECT_NE(o.Check().find("cutoff_sigmas must be in [2, 4]"), std::string::npos) << o.Check();
+  o.cutoff_sigmas = 2;
+  EXPECT_EQ(o.Check(), "");
+  o.cutoff_sigmas = std::nan("");
+  EXPECT_NE(o.Check(), "");
+  o = {};
+  o.k_lamps = 0;
+  EXPECT_NE(o.Check(), "");
+}
+
 TEST(FrameRendererTest, StillFramesReuseTheImage) {
   Fixture& fx = Shared();
   const Animation anim = ParseAnimation(
