@@ -42,10 +42,12 @@ SimScan MakeScan(const std::string& name, int steps,
   s.dir = fs::temp_directory_path() / fmt::format("{}_{}", name, ::getpid());
   fs::remove_all(s.dir);
   fs::create_directories(s.dir);
-  const fs::path rig_file = s.dir.parent_path() / (name + ".yaml");
+  // Beside the scan, per process too; read once (SimWorld resolves the scene from it), then gone.
+  const fs::path rig_file = s.dir.string() + ".yaml";
   WriteFileAtomic(rig_file, text);
   fs::remove_all(s.dir);
   s.world = sim::SimWorld::FromRig(LoadRig(rig_file));
+  fs::remove(rig_file);
   sim::TruthScanOptions none;
   none.hdr = none.backgrounds = none.calibration = none.masks = false;
   sim::WriteTruthScan(*s.world, text, s.dir, none);
