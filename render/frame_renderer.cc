@@ -496,12 +496,34 @@ struct FrameRenderer::TileWorker {
       : shader(file, options, 1) {}
 };
 
+std::unique_ptr<FrameRenderer::TileWorker> FrameRenderer::MakeWorker() const {
+  return std::make_unique<TileWorker>(
+      *scene_.reflectance,
+      ShadingOptions{options_.cache_blocks, options_.order, options_.fold_lamps});
+}
+
 FrameRenderer::TileWorker* FrameRenderer::TakeWorker() {
   std::lock_guard<std::mutex> lock(pool_mutex_);
-  CHECK(!free_workers_.empty());
+  if (free_workers_.empty()) {
+    // More tiles at once than ThreadCount() workers (a loop's threads are at most that many, so
+    // this is not expected): one more worker, kept like the others.
+    workers_.push_back(MakeWorker());
+    ResetWorker(*workers_.back());
+    return workers_.back().get();
+  }
   TileWorker* w = free_workers_.back();
   free_workers_.pop_back();
   return w;
+}
+
+void FrameRenderer::ResetWorker(TileWorker& w) const {
+  OpScratch& sc = w.sc;
+  sc.batch.clear();
+  sc.term_of_lamp.assign(size_t(scene_.rig.NumLampDirections()), -1);
+  sc.views = sc.lamps = {};
+  sc.light_skips = sc.unprojectable = 0;
+  w.shading = {};
+  w.seconds_queries = w.seconds_shading = 0;
 }
 
 void FrameRenderer::ReturnWorker(TileWorker* w) {
@@ -520,18 +542,10 @@ void FrameRenderer::ShadeSurfels(const FrameSpec& frame, FrameStats* stats) {
   colours_.setZero(3, n);
   // One worker per thread, kept between frames (cleared, not freed: a tile's operations are
   // megabytes).
-  const ShadingOptions so{options_.cache_blocks, options_.order, options_.fold_lamps};
-  while (int(workers_.size()) < ThreadCount())
-    workers_.push_back(std::make_unique<TileWorker>(*s.reflectance, so));
+  while (int(workers_.size()) < ThreadCount()) workers_.push_back(MakeWorker());
   free_workers_.clear();
   for (auto& w : workers_) {
-    OpScratch& sc = w->sc;
-    sc.batch.clear();
-    sc.term_of_lamp.assign(size_t(s.rig.NumLampDirections()), -1);
-    sc.views = sc.lamps = {};
-    sc.light_skips = sc.unprojectable = 0;
-    w->shading = {};
-    w->seconds_queries = w->seconds_shading = 0;
+    ResetWorker(*w);
     free_workers_.push_back(w.get());
   }
   // The colour mode shades through lookups; the blending-field pictures colour surfels directly.

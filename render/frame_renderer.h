@@ -227,7 +227,9 @@ class FrameRenderer {
   struct SurfelLight;
   struct OpScratch;
   struct TileWorker;
+  std::unique_ptr<TileWorker> MakeWorker() const;
   TileWorker* TakeWorker();
+  void ResetWorker(TileWorker& w) const;
   void ReturnWorker(TileWorker* w);
   void ShadeSurfels(const FrameSpec& frame, FrameStats* stats);
   void PrepareSurfel(const FrameSpec& frame, const ShadeContext& ctx, int64_t i, OpScratch& sc,
