@@ -188,7 +188,7 @@ void Shader::Sort(std::vector<Op>* ops_in, std::vector<Op>* sorted, Key key, boo
   const int views = file_->num_views();
   CHECK(n < (int64_t(1) << 32));  // an operation's index fits the low half of a sort key
   bucket_.assign(views + 1, 0);
-  radix_scratch_.resize(scratch_.size());
+  radix_scratch_.resize(serial_ ? 1 : ThreadCount());  // indexed by the loop's chunk
   for (const Op& op : ops) {
     CHECK(op.view < views);
     ++bucket_[op.view + 1];
