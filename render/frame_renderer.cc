@@ -35,7 +35,6 @@ void RenderScene::Finish() {
   centre = n > 0 ? Eigen::Vector3d(surfels.p0.rowwise().mean()) : Eigen::Vector3d::Zero();
   if (!centre.allFinite()) centre.setZero();
   views = std::make_unique<ViewSet>(ViewSet::FromCalibratedRig(rig, centre));
-  lamps = std::make_unique<LampSet>(LampSet::FromCalibratedRig(rig, centre));
   lamp_distance_m = 1;
   if (rig.lamp_model == LampModel::kNear) {
     double sum = 0;
@@ -64,7 +63,7 @@ std::string RenderScene::Check() const {
     return "more than 65535 views or lamps";
   if (visibility.surfels() != surfels.size() || visibility.views() != rig.NumViews())
     return "visibility does not match the surfels and views";
-  if (!views || !lamps) return "Finish() was not called";
+  if (!views) return "Finish() was not called";
   return {};
 }
 

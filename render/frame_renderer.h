@@ -65,15 +65,16 @@ struct RenderScene {
   Eigen::Matrix3Xd n0;  // rest normals (the third column of R0)
   CalibratedRig rig;
   std::unique_ptr<ReflectanceFile> reflectance;
+  // The views with BlendOptions' defaults, for callers outside the renderer (the bench's query
+  // timing); a FrameRenderer builds its views and lamps with its own weights.
   std::unique_ptr<ViewSet> views;
-  std::unique_ptr<LampSet> lamps;
   SurfelVisibility visibility;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // object centre o (mean of p0)
   double lamp_distance_m = 1;  // d_c: the lamps' mean distance from o (1 for distant lamps)
 
-  // Builds views, lamps, centre and lamp distance from rig and surfels (the others given).
+  // Builds views, centre and lamp distance from rig and surfels (the others given).
   void Finish();
-  // "" when the parts agree (views, lamps, surfel counts), else what is wrong.
+  // "" when the parts agree (views, surfel counts), else what is wrong.
   std::string Check() const;
 };
 
