@@ -108,9 +108,19 @@ std::string Material::Check() const {
   if (diffuse.a.minCoeff() < 0 || diffuse.b.minCoeff() < 0)
     return "albedo colours must be non-negative";
   if (ks.minCoeff() < 0) return "ks must be non-negative";
+  if (dielectric()) {
+    if (!(ior >= 1.0 && ior <= 4.0)) return "ior must be in [1, 4]";
+    if (!(absorption_per_m.minCoeff() >= 0) || !absorption_per_m.allFinite())
+      return "absorption_per_m must be finite and non-negative";
+    return {};
+  }
+  if (!(transmission.minCoeff() >= 0) || !transmission.allFinite())
+    return "transmission must be finite and non-negative";
   const float s = lobe == LobeModel::kNone ? 0.f : ks.maxCoeff();
-  if (d + s > 1.0f + 1e-6f)
-    return fmt::format("not energy conserving: max albedo {:.3f} + ks {:.3f} > 1", d, s);
+  const float t = transmission.maxCoeff();
+  if (d + s + t > 1.0f + 1e-6f)
+    return fmt::format(
+        "not energy conserving: max albedo {:.3f} + ks {:.3f} + transmission {:.3f} > 1", d, s, t);
   if (lobe == LobeModel::kBlinnPhong && !(exponent >= 1 && exponent <= 1e5))
     return "exponent must be in [1, 100000]";
   if (lobe == LobeModel::kWard &&
@@ -122,6 +132,8 @@ std::string Material::Check() const {
 Eigen::Vector3f EvalBrdf(const Material& m, const Eigen::Vector3f& rho_d, const Eigen::Vector3d& wi,
                          const Eigen::Vector3d& wo) {
   const double ci = wi.z(), co = wo.z();
+  if (m.dielectric()) return Eigen::Vector3f::Zero();
+  if (ci < 0 && co > 0 && m.translucent()) return m.transmission * float(1.0 / kPi);
   if (ci <= 0 || co <= 0) return Eigen::Vector3f::Zero();
   Eigen::Vector3f f = rho_d * float(1.0 / kPi);
   if (m.lobe == LobeModel::kNone) return f;
@@ -137,6 +149,20 @@ Eigen::Vector3f EvalBrdf(const Material& m, const Eigen::Vector3f& rho_d, const 
            (4 * kPi * m.alpha_x * m.alpha_y * std::sqrt(ci * co));
   }
   return f + m.ks * float(lobe);
+}
+
+double FresnelDielectric(double cos_i, double n1, double n2, double* cos_t) {
+  const double eta = n1 / n2;
+  const double sin2_t = eta * eta * std::max(0.0, 1 - cos_i * cos_i);
+  if (sin2_t >= 1) {
+    if (cos_t) *cos_t = 0;
+    return 1;
+  }
+  const double ct = std::sqrt(1 - sin2_t);
+  if (cos_t) *cos_t = ct;
+  const double rs = (n1 * cos_i - n2 * ct) / (n1 * cos_i + n2 * ct);
+  const double rp = (n2 * cos_i - n1 * ct) / (n2 * cos_i + n1 * ct);
+  return 0.5 * (rs * rs + rp * rp);
 }
 
 cv::Mat LoadTextureImage(const std::string& file, const std::string& where) {

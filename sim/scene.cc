@@ -111,7 +111,18 @@ Texture ParseTexture(YamlMap& m, const std::string& key, const fs::path& base_di
 Material ParseMaterial(YamlMap& m, const std::string& default_name, const fs::path& base_dir) {
   Material mat;
   mat.name = m.Get<std::string>("name", default_name);
+  if (auto d = m.OptionalMap("dielectric")) {
+    for (const char* other : {"diffuse", "specular", "transmission"})
+      if (m.Has(other))
+        throw m.ErrorAt(other, "a dielectric has no diffuse, specular or transmission term");
+    mat.ior = d->Get<double>("ior", Check::kPositive);
+    mat.absorption_per_m = GetColor(*d, "absorption_per_m", Eigen::Vector3f::Zero());
+    d->Finish();
+    if (const std::string err = mat.Check(); !err.empty()) throw m.ErrorAt("dielectric", err);
+    return mat;
+  }
   mat.diffuse = ParseTexture(m, "diffuse", base_dir);
+  mat.transmission = GetColor(m, "transmission", Eigen::Vector3f::Zero());
   if (auto s = m.OptionalMap("specular")) {
     const std::string model = s->Get<std::string>("model");
     if (model == "blinn_phong") {
@@ -193,6 +204,15 @@ Shape ParseShape(YamlMap& s, const fs::path& base_dir) {
     const auto e = s.GetVector("size_m", 3);
     shape.size = 0.5 * Eigen::Vector3d(e[0], e[1], e[2]);
     if (shape.size.minCoeff() <= 0) throw s.ErrorAt("size_m", "expected positive sizes");
+  } else if (type == "cup") {
+    shape.kind = ShapeKind::kCup;
+    const double r = s.Get<double>("radius_m", Check::kPositive);
+    const double inner = s.Get<double>("inner_radius_m", Check::kPositive);
+    const double h = s.Get<double>("height_m", Check::kPositive);
+    shape.floor_m = s.Get<double>("floor_m", Check::kPositive);
+    if (inner >= r) throw s.ErrorAt("inner_radius_m", "expected less than radius_m");
+    if (shape.floor_m >= h) throw s.ErrorAt("floor_m", "expected less than height_m");
+    shape.size = Eigen::Vector3d(r, inner, 0.5 * h);
   } else if (type == "torus") {
     shape.kind = ShapeKind::kTorus;
     const double big = s.Get<double>("major_radius_m", Check::kPositive);
@@ -217,7 +237,8 @@ Shape ParseShape(YamlMap& s, const fs::path& base_dir) {
   } else {
     throw s.ErrorAt(
         "type",
-        fmt::format("expected sphere, ellipsoid, cylinder, box, torus or mesh, got \"{}\"", type));
+        fmt::format("expected sphere, ellipsoid, cylinder, cup, box, torus or mesh, got \"{}\"",
+                    type));
   }
   shape.part_from_shape = ParsePose(s, "pose");
   s.Finish();
@@ -242,6 +263,8 @@ Scene ParseScene(const YAML::Node& root, const std::string& file, const fs::path
     scene.backdrop_radiance = GetColor(s, "backdrop_radiance", scene.backdrop_radiance);
     scene.backlight_radiance = GetColor(s, "backlight_radiance", scene.backlight_radiance);
     scene.lamp_intensity = GetColor(s, "lamp_intensity", scene.lamp_intensity);
+    scene.backlight_distance_m =
+        s.Get<double>("backlight_distance_m", scene.backlight_distance_m, Check::kPositive);
     s.Finish();
   }
   for (YamlMap& p : top.MapList("parts")) {

@@ -19,6 +19,7 @@ SimWorld::SimWorld(Rig nominal_rig, SimConfig config, Scene scene, int cache_vie
   true_ = TrueRig(nominal_, config_);
   TracerOptions opt;
   opt.samples_per_pixel = config_.samples_per_pixel;
+  opt.lamp_radius_m = config_.lamp_radius_m;  // the lamps as glass reflects them
   tracer_ = std::make_unique<Tracer>(*scene_, opt);
   capacity_ =
       cache_views > 0 ? size_t(cache_views) : 2 * std::max<size_t>(1, nominal_.cameras.size());
@@ -103,7 +104,10 @@ Image SimWorld::Render(int camera, const WorldSnapshot& s, Image* alpha) {
     if (s.lamps_on[j])
       tracer_->ShadeLamp(*view, LampInAcq(int(j), s.arm_deg, s.table_deg), scene_->lamp_intensity,
                          img.data.data());
-  tracer_->AddBackground(*view, background, img.data.data());
+  BacklightPlate plate;
+  plate.distance_m = scene_->backlight_distance_m;
+  plate.room_radiance = scene_->backdrop_radiance;
+  tracer_->AddBackground(*view, background, img.data.data(), s.backlight_on ? &plate : nullptr);
   if (alpha) {
     *alpha = Image(in.width, in.height, 1);
     alpha->data = view->alpha;

@@ -9,6 +9,22 @@
 // ray and a BRDF evaluation per lit sample. A pixel is the box-filtered mean of its samples, in
 // linear radiance; the backdrop (or the backlit plate) fills the samples that miss the object.
 //
+// Glass and translucent objects (sim/material.h). A primary ray that meets a dielectric follows
+// its specular chain: at each interface it splits into the reflected ray (weight F, the exact
+// unpolarised Fresnel factor) and the refracted one (1 - F, bent by Snell's law), with
+// Beer-Lambert absorption along every segment inside; a branch ends when it reaches a surface of
+// another material (a chain vertex, shaded like a primary hit with the chain's weight), leaves the
+// scene (an escape, which sees the background, the backlit plate or a lamp), passes
+// TracerOptions::max_specular_depth interfaces (then it is dropped), or its weight falls below
+// min_throughput. Radiance is not rescaled by eta^2 across interfaces: exact when both ends of a
+// chain are in air, as every chain here is. Shadow rays are not bent: each crossing of a
+// dielectric interface multiplies them by 1 - F, F taken at the ray's angle as if on the
+// interface's thinner side (so a parallel slab passes (1 - F)^2, and there is no total internal
+// reflection), and by the absorption along the straight path inside; so a lamp's light reaches
+// what is inside or behind glass, without caustics. A lamp is seen in a chain's escape as a sphere
+// of lamp_radius_m (radiance I / (pi r^2), the same lamp model as the mirror sphere's,
+// sim/calib_objects.h); the directional and environment lights are deltas, which no escape meets.
+//
 // Warps plug in through SurfaceMap: with one, TraceView stores
 // the hit in the deformed space p* for shadow rays, and evaluates the material at the
 // undeformed point p0 in the frame rotated by L(p0), i.e. shading uses L^T n0 and L^T t0 so that
@@ -27,11 +43,29 @@
 
 namespace srf::sim {
 
+// A surface point reached through a specular chain (sim/tracer.h's header comment), or a chain
+// ray that left the scene. `weight` is the chain's throughput per channel for one sample (the
+// pixel's 1/spp is applied when shading).
+struct ChainVertex {
+  uint32_t pixel = 0;  // y * width + x
+  int32_t material = 0;
+  float weight[3] = {0, 0, 0};
+  float p[3], g[3], n[3], t[3], albedo[3];  // as ViewGeometry's per-sample attributes
+  float wo[3];                              // unit, towards where the chain came from
+};
+struct ChainEscape {
+  uint32_t pixel = 0;
+  float weight[3] = {0, 0, 0};
+  float origin[3], dir[3];  // in acq; dir unit
+};
+
 // Primary hits of one view as arrays of attributes, one entry per sample; sample s of pixel
 // (x, y) is entry (y * width + x) * spp + s.
 struct ViewGeometry {
   int width = 0, height = 0, spp = 0;
   Eigen::Vector3d camera_center_in_acq = Eigen::Vector3d::Zero();
+  CameraIntrinsics camera;  // the traced camera (for the backlit plate's extent)
+  Rigid3d cam_from_acq;
   std::vector<int32_t> material;  // -1: the ray missed the object
   std::vector<float> px, py, pz;  // hit point in acq (deformed space under a warp)
   std::vector<float> gx, gy, gz;  // geometric normal facing the camera (shadow-ray offset)
@@ -39,6 +73,11 @@ struct ViewGeometry {
   std::vector<float> tx, ty, tz;  // shading tangent, orthogonal to n
   std::vector<float> ar, ag, ab;  // diffuse albedo at the point
   std::vector<float> alpha;       // per pixel: fraction of samples on the object
+  // Specular chains, in pixel order: row y's entries are [chain_row[y], chain_row[y + 1]) (and
+  // likewise escape_row). Empty when the view meets no dielectric.
+  std::vector<ChainVertex> chain;
+  std::vector<ChainEscape> escapes;
+  std::vector<uint32_t> chain_row, escape_row;
 
   size_t NumSamples() const { return material.size(); }
   void Resize(int w, int h, int samples);
@@ -60,6 +99,22 @@ struct TracerOptions {
   double shadow_offset_m = 1e-5;  // shadow rays start this far off the surface
   // Triangles per unit circle when analytic shapes are tessellated for a warp.
   int tessellation = 128;
+  // Specular chains through dielectrics: at most this many interfaces, and branches whose
+  // throughput falls below min_throughput are dropped (a glass slab's third internal reflection
+  // carries R^4 ~ 3e-6 of the light).
+  int max_specular_depth = 8;
+  double min_throughput = 1e-3;
+  // Radius of the sphere a lamp is seen as by a chain's escape (0: lamps are points, never seen).
+  double lamp_radius_m = 0;
+};
+
+// The backlit plate as escapes through glass see it: a plane facing the camera, `distance_m`
+// beyond the acq origin along the camera's optical axis, as wide as the camera's view at that
+// depth (so every ray that misses the object sees it, as without glass); a chain ray that
+// crosses the plane outside that frame, or never reaches it, sees the room instead.
+struct BacklightPlate {
+  double distance_m = 0.3;
+  Eigen::Vector3f room_radiance{0.01f, 0.01f, 0.01f};
 };
 
 class Tracer {
@@ -79,7 +134,9 @@ class Tracer {
                  ViewGeometry* view) const;
   // Adds the radiance of a point lamp at lamp_in_acq with radiant intensity `intensity`
   // (W/sr per channel) to rgb (width * height * 3, interleaved): per sample
-  //   L = f(wi, wo) * intensity * max(0, n.wi) / d^2, zero when the lamp is hidden.
+  //   L = f(wi, wo) * intensity * max(0, n.wi) / d^2 * T, T the shadow ray's transmittance
+  // (0 when the lamp is hidden; |n.wi| for a translucent material's transmission), and the lamp's
+  // sphere where a chain's escape meets it.
   void ShadeLamp(const ViewGeometry& view, const Eigen::Vector3d& lamp_in_acq,
                  const Eigen::Vector3f& intensity, float* rgb) const;
   // Adds a directional light (towards `to_light`, irradiance at normal incidence per channel):
@@ -93,9 +150,12 @@ class Tracer {
   //   L = sum_i f(wi, wo) * E_i * max(0, n.wi).
   void ShadeEnvironment(const ViewGeometry& view, const std::vector<Eigen::Vector3d>& to_light,
                         const std::vector<Eigen::Vector3f>& irradiance, float* rgb) const;
-  // Adds `radiance` times the fraction of each pixel's samples that missed the object.
-  void AddBackground(const ViewGeometry& view, const Eigen::Vector3f& radiance, float* rgb) const;
-  // True when the segment from `from` to `to` (both in acq) is blocked.
+  // Adds `radiance` times the fraction of each pixel's samples that missed the object, and what
+  // the chains' escapes see: `radiance` too without a plate, or with one, `radiance` where they
+  // reach the plate and plate->room_radiance elsewhere.
+  void AddBackground(const ViewGeometry& view, const Eigen::Vector3f& radiance, float* rgb,
+                     const BacklightPlate* plate = nullptr) const;
+  // True when the segment from `from` to `to` (both in acq) meets any surface (glass too).
   bool Occluded(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
 
   struct Impl;

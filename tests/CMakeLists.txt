@@ -89,6 +89,7 @@ srf_add_test(srf_build_stage_tests
 # The GigE Vision fake binds the GVCP port on 127.0.0.1, as the hw tests' fakes do.
 srf_add_test(srf_sim_tests
   SOURCES sim/material_test.cc sim/mesh_io_test.cc sim/scene_test.cc sim/tracer_test.cc
+          sim/glass_test.cc
           sim/sensor_test.cc sim/sim_camera_test.cc sim/gv_fake_camera_test.cc
           sim/truth_scan_test.cc sim/calib_objects_test.cc sim/truth_compare_test.cc
   LIBS srf_sim

@@ -79,6 +79,42 @@ TEST(Scene, ErrorsNameTheKeyAndLine) {
   EXPECT_NE(ErrorOf("scene: {name: t}\nparts: []\n").find("at least one part"), std::string::npos);
 }
 
+TEST(Scene, GlassTranslucencyAndCupsAreCheckedByName) {
+  const std::string head = "scene: {name: t}\nparts:\n  - name: a\n";
+  const std::string ball = "    shapes: [{type: sphere, radius_m: 1}]\n";
+  auto error_of = [&](const std::string& part) { return ErrorOf(head + part); };
+  EXPECT_NE(error_of(ball + "    material: {dielectric: {ior: 1.5}, diffuse: 0.5}\n")
+                .find("parts[0].material.diffuse: a dielectric has no diffuse"),
+            std::string::npos);
+  EXPECT_NE(
+      error_of(ball + "    material: {dielectric: {ior: 0.5}}\n").find("ior must be in [1, 4]"),
+      std::string::npos);
+  EXPECT_NE(error_of(ball + "    material: {dielectric: {ior: 1.5, absorption_per_m: -1}}\n")
+                .find("parts[0].material.dielectric.absorption_per_m: expected a non-negative"),
+            std::string::npos);
+  EXPECT_NE(error_of(ball + "    material: {diffuse: 0.6, transmission: 0.5}\n")
+                .find("transmission 0.500 > 1"),
+            std::string::npos);
+  EXPECT_NE(
+      error_of("    shapes: [{type: cup, radius_m: 0.04, inner_radius_m: 0.05, height_m: 0.1, "
+               "floor_m: 0.01}]\n    material: {}\n")
+          .find("parts[0].shapes[0].inner_radius_m: expected less than radius_m"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of("    shapes: [{type: cup, radius_m: 0.04, inner_radius_m: 0.03, height_m: 0.1, "
+               "floor_m: 0.2}]\n    material: {}\n")
+          .find("floor_m: expected less than height_m"),
+      std::string::npos);
+  const Scene ok = ParseScene(YamlMap::LoadString(head + ball +
+                                                      "    material: {dielectric: {ior: 1.33, "
+                                                      "absorption_per_m: [1, 2, 3]}}\n",
+                                                  "s.yaml"),
+                              "s.yaml", ".");
+  EXPECT_TRUE(ok.materials[0].dielectric());
+  EXPECT_DOUBLE_EQ(ok.materials[0].ior, 1.33);
+  EXPECT_EQ(ok.materials[0].absorption_per_m, Eigen::Vector3f(1, 2, 3));
+}
+
 TEST(Scene, ResolvesBareNamesAndPaths) {
   const fs::path rig = fs::path(SRF_SOURCE_DIR) / "configs/rigs/sim-small.yaml";
   EXPECT_TRUE(fs::exists(ResolveScenePath("doll", rig)));

@@ -10,6 +10,7 @@
 #include "core/warp.h"
 #include "core/yaml_map.h"
 #include "sim/warped_truth.h"
+#include "tests/sim/surface_maps.h"
 
 namespace srf::sim {
 namespace {
@@ -314,16 +315,8 @@ TEST(Tracer, RigidWarpTruthEqualsMovedCameraAndLamp) {
   const Scene scene = WarpTestScene();
   const Rigid3d W(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),
                   Eigen::Vector3d(0.03, -0.02, 0.05));
-  const Eigen::Matrix3d R = W.RotationMatrix();
-  SurfaceMap identity{[](const Eigen::Vector3d& p) { return p; },
-                      [](const Eigen::Vector3d&, const Eigen::Vector3d&, const Eigen::Vector3d&) {
-                        return Eigen::Matrix3d::Identity().eval();
-                      }};
-  // For a rigid warp the paper's L is R^T: it takes deformed directions back to acq.
-  SurfaceMap rigid{[W](const Eigen::Vector3d& p) { return W * p; },
-                   [R](const Eigen::Vector3d&, const Eigen::Vector3d&, const Eigen::Vector3d&) {
-                     return Eigen::Matrix3d(R.transpose());
-                   }};
+  const SurfaceMap identity = testing::IdentitySurfaceMap();
+  const SurfaceMap rigid = testing::RigidSurfaceMap(W);
   TracerOptions opt;
   opt.samples_per_pixel = 1;
   opt.tessellation = 96;
