@@ -26,6 +26,7 @@
 #include "core/parallel.h"
 #include "render/animation.h"
 #include "render/frame_renderer.h"
+#include "sim/score.h"
 #include "sim/sim_world.h"
 #include "sim/tracer.h"
 #include "sim/warped_truth.h"
@@ -566,19 +567,13 @@ void Fig17FrameAccuracy(const AccuracyScene& a, const std::string& out_dir, Suit
       render::LoadAnimation((fs::path(SRF_SOURCE_DIR) / "configs/anims/fig17.yaml").string());
   const FrameSpec f =
       anim.Frame(anim.TimeOfFrame(kFrame), -1, a.scene.rig, anim.Lights(a.scene.rig));
-  const sim::SurfaceMap map = sim::WarpSurfaceMap(f.warp);
-  const sim::Tracer tracer(a.world->scene(), a.world->tracer().options(), &map);
-  sim::ViewGeometry g;
-  tracer.TraceView(f.camera.intrinsics, f.camera.cam_from_object, &g);
-  const int w = f.camera.intrinsics.width, h = f.camera.intrinsics.height;
-  Image truth(w, h, 3), alpha(w, h, 1);
-  for (const LightSample& l : f.lights) {
-    CHECK(l.point);  // fig17's lights are point lights
-    tracer.ShadeLamp(g, l.position_or_direction, a.lamp_intensity.cwiseProduct(l.rgb.cast<float>()),
-                     truth.data.data());
-  }
-  alpha.data = g.alpha;
-  const std::vector<uint8_t> mask = render::testing::ObjectMask(alpha);
+  // The truth as `srf sim score` traces it (sim/score.h); the scan is the truth's own, so the
+  // gauge is the identity and the radiance scale 1.
+  const sim::TruthFrameImage t =
+      sim::TraceTruthFrame(*a.world, f, Rigid3d(), a.scene.lamp_distance_m);
+  const Image& truth = t.radiance;
+  const int w = truth.width, h = truth.height;
+  const std::vector<uint8_t> mask = render::testing::ObjectMask(t.alpha);
   RenderOptions balanced, cut, earlier;
   RenderOptions::FromPreset(RenderPreset::kBalanced, &balanced);
   cut = balanced;

@@ -421,6 +421,61 @@ void ReflectanceSection(Page& page, const ScanFolder& scan, const std::string& n
   page.EndSection();
 }
 
+// `srf sim score`'s report/score.json (sim/score.h): the renders against the simulator's truth.
+// Only for a scan of a simulated rig; one that has not been scored says how.
+void ScoreSection(Page& page, const ScanFolder& scan, const std::string& name) {
+  const fs::path file = scan.Path(layout::kScoreReport);
+  const bool exists = fs::exists(file);
+  if (!exists) {
+    const fs::path rig = scan.Path(layout::kRig);
+    bool simulated = false;
+    try {
+      simulated = fs::exists(rig) && LoadRig(rig).sim.IsDefined();
+    } catch (const std::exception&) {
+      simulated = false;  // the scan section reports a bad rig file
+    }
+    if (!simulated) return;
+  }
+  page.Section("Renders against the simulator's truth");
+  if (!exists) {
+    page.Missing("The score", "srf sim score " + name + " --anim configs/anims/fig17.yaml");
+    page.EndSection();
+    return;
+  }
+  const json j = json::parse(ReadFile(file), nullptr, false);
+  if (j.is_discarded() || !j.contains("summary") || !j.contains("frames")) {
+    page.Text(
+        fmt::format("<p class=missing>{} is not a score report.</p>\n", Escape(file.string())));
+    page.EndSection();
+    return;
+  }
+  const json& sum = j["summary"];
+  page.Text(fmt::format(
+      "<p>{} against its truth, frames {} to {}: PSNR mean {:.2f} dB, lowest "
+      "{:.2f} dB (frame {}), SSIM mean {:.4f}, temporal PSNR {:.2f} dB; "
+      "radiance scale {:.5g}.</p>\n",
+      Escape(j.value("animation", std::string())), j["frames_range"][0].get<int>(),
+      j["frames_range"][1].get<int>() - 1, sum.value("psnr_mean_db", 0.0),
+      sum.value("psnr_min_db", 0.0), sum.value("worst_frame", -1), sum.value("ssim_mean", 0.0),
+      sum.value("temporal_psnr_db", 0.0), j["radiance_scale"].value("k", 0.0)));
+  std::vector<std::vector<std::string>> rows;
+  for (const json& f : j["frames"])
+    rows.push_back({std::to_string(f.value("frame", 0)),
+                    fmt::format("{:.3f}", f.value("time_s", 0.0)),
+                    fmt::format("{:.2f}", f.value("psnr_db", 0.0)),
+                    fmt::format("{:.4f}", f.value("ssim", 0.0))});
+  page.Table({"frame", "time (s)", "PSNR (dB)", "SSIM"}, rows);
+  if (fs::exists(scan.Path(layout::kScoreSheet)))
+    page.CopyPicture("score_errors", scan.Path(layout::kScoreSheet),
+                     "|render − truth| × 4 on the object, frames spread over the animation");
+  const fs::path worst =
+      scan.Path(layout::kScoreDir) / fmt::format("frame_{:05d}.png", sum.value("worst_frame", -1));
+  if (fs::exists(worst))
+    page.CopyPicture("score_worst", worst,
+                     "the lowest-PSNR frame: render | truth | |render − truth| × 4");
+  page.EndSection();
+}
+
 // A contact sheet of the rendered PNG frames in o.frames.
 void FramesSection(Page& page, const ReportOptions& o) {
   if (o.frames.empty()) return;
@@ -495,6 +550,7 @@ ReportSummary WriteReport(const fs::path& root, const ReportOptions& o) {
   HullSection(page, scan, typed);
   ReflectanceSection(page, scan, typed);
   FramesSection(page, o);
+  ScoreSection(page, scan, typed);
   BenchSection(page, o);
 
   const std::string html = fmt::format(

@@ -77,20 +77,6 @@ int RenderStage(const RenderCommandArgs& a, const render::RenderOptions& options
   return 0;
 }
 
-// "A:B" or "I/N" into two integers.
-bool ParsePair(const std::string& s, char sep, int* a, int* b) {
-  const size_t at = s.find(sep);
-  if (at == std::string::npos) return false;
-  try {
-    size_t p1 = 0, p2 = 0;
-    *a = std::stoi(s.substr(0, at), &p1);
-    *b = std::stoi(s.substr(at + 1), &p2);
-    return p1 == at && p2 == s.size() - at - 1;
-  } catch (const std::exception&) {
-    return false;
-  }
-}
-
 int Render(RenderCommandArgs& a) {
   render::RenderOptions options;
   render::RenderOptions::FromPreset(

@@ -13,10 +13,14 @@
 #include "core/error.h"
 #include "core/fs.h"
 #include "core/image.h"
+#include "core/log.h"
+#include "core/options.h"
 #include "core/rig.h"
 #include "core/warp.h"
 #include "render/animation.h"
+#include "render/frame_renderer.h"
 #include "scan/layout.h"
+#include "sim/score.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -165,6 +169,44 @@ int SimCompare(const CompareArgs& a) {
   return 0;
 }
 
+struct ScoreArgs {
+  std::string scan, animation, frames, preset = "balanced", config;
+  bool no_images = false;
+  OptionFlags flags;
+};
+
+// Renders of the scan against the truth (sim/score.h).
+int SimScore(const ScoreArgs& a) {
+  sim::ScoreOptions o;
+  o.animation = a.animation;
+  render::RenderOptions::FromPreset(
+      EnumFromName<render::RenderPreset>(a.preset, "<flags>", "--preset"), &o.render);
+  if (!a.config.empty()) OptionsFromYaml(YamlMap::LoadFile(a.config), a.config, "", &o.render);
+  ApplyOptionFlags(a.flags, &o.render);
+  CheckOptions(o.render, "<flags>");
+  if (!a.frames.empty() && !ParsePair(a.frames, ':', &o.first, &o.end))
+    throw InputError("<flags>", "--frames", fmt::format("A:B, got \"{}\"", a.frames));
+  o.write_images = !a.no_images;
+  o.quiet = IsQuiet();
+  const sim::ScanScore s = sim::ScoreScan(a.scan, o);
+  fmt::print("radiance scale {:.5g} (the scan's captured images over the truth; per camera",
+             s.scale.k);
+  for (size_t c = 0; c < s.scale.cameras.size(); ++c)
+    fmt::print(" {} {:.4g}", s.scale.cameras[c], s.scale.per_camera[c]);
+  fmt::print(")\n{:>6} {:>8} {:>9} {:>7} {:>8} {:>9}\n", "frame", "time_s", "psnr_db", "ssim",
+             "pixels", "render_s");
+  for (const sim::FrameScore& f : s.frames)
+    fmt::print("{:>6} {:>8.3f} {:>9.2f} {:>7.4f} {:>8} {:>9.3f}\n", f.frame, f.time_s, f.psnr_db,
+               f.ssim, f.pixels, f.render_s);
+  fmt::print(
+      "{} frames of {} against the truth: PSNR mean {:.2f} dB, lowest {:.2f} dB (frame {}), "
+      "SSIM mean {:.4f}, temporal PSNR {:.2f} dB\n",
+      s.frames.size(), s.scene, s.psnr_mean_db, s.psnr_min_db, s.worst_frame, s.ssim_mean,
+      s.temporal_psnr_db);
+  fmt::print("wrote {}\n", s.json.string());
+  return 0;
+}
+
 }  // namespace
 
 std::vector<Registered> RegisterSim(CLI::App* parent) {
@@ -208,10 +250,27 @@ std::vector<Registered> RegisterSim(CLI::App* parent) {
   compare->add_option("scan", c->scan, "the scan folder")->required();
   compare->add_option("--stride", c->stride, "test every N-th true surface sample (default 4)")
       ->check(IntegerBetween(1, 1024));
+  CLI::App* score = sim->add_subcommand(
+      "score",
+      "Render an animation of a scan taken on a simulated rig and compare every frame with the "
+      "simulator's truth (same camera, lights, warp, time): PSNR and SSIM on the object, the "
+      "temporal error, error maps; writes report/score.json");
+  auto d = std::make_shared<ScoreArgs>();
+  score->add_option("scan", d->scan, "the scan folder")->required();
+  score->add_option("--anim", d->animation, "the animation (configs/anims/*.yaml)")->required();
+  score->add_option("--frames", d->frames, "score frames A <= i < B only (A:B)");
+  score->add_option(
+      "--preset", d->preset,
+      fmt::format("{} (default: balanced): as srf render's", NameList<render::RenderPreset>()));
+  score->add_option("--config", d->config, "render options YAML (flags override it)");
+  score->add_flag("--no-images", d->no_images,
+                  "write report/score.json only (no error maps or contact sheet)");
+  AddOptionFlags(score, render::RenderOptions{}, &d->flags);
   return {{sim, nullptr},
           {render, [a] { return SimRender(*a); }},
           {scan, [b] { return SimScan(*b); }},
-          {compare, [c] { return SimCompare(*c); }}};
+          {compare, [c] { return SimCompare(*c); }},
+          {score, [d] { return SimScore(*d); }}};
 }
 
 }  // namespace srf::cli

@@ -203,4 +203,17 @@ CLI::Validator NumberBetween(double min, double max) {
   });
 }
 
+bool ParsePair(const std::string& s, char sep, int* a, int* b) {
+  const size_t at = s.find(sep);
+  if (at == std::string::npos) return false;
+  try {
+    size_t p1 = 0, p2 = 0;
+    *a = std::stoi(s.substr(0, at), &p1);
+    *b = std::stoi(s.substr(at + 1), &p2);
+    return p1 == at && p2 == s.size() - at - 1;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 }  // namespace srf::cli

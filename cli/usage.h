@@ -29,6 +29,9 @@ std::shared_ptr<std::string> AddRigArgument(CLI::App* app, bool required,
 
 // Checks of a flag's value whose messages read as a user writes numbers: "expected an integer
 // >= 0, got "-1"", "expected a number from 0.01 to 90, got "95"".
+// "A:B" or "I/N" into two integers; false when `s` is not that.
+bool ParsePair(const std::string& s, char sep, int* a, int* b);
+
 CLI::Validator IntegerAtLeast(long long min);
 CLI::Validator NumberAtLeast(double min);
 CLI::Validator IntegerBetween(long long min, long long max);

@@ -22,11 +22,11 @@
 namespace srf::layout {
 
 // The scan's own files.
-inline constexpr char kManifest[] = "scan.json";     // stage records (scan/scan_folder.h)
-inline constexpr char kLock[] = ".lock";             // ScanLock's file
+inline constexpr char kManifest[] = "scan.json";         // stage records (scan/scan_folder.h)
+inline constexpr char kLock[] = ".lock";                 // ScanLock's file
 inline constexpr char kDigestCache[] = ".digests.json";  // file digests by stat (digest_cache.h)
-inline constexpr char kRig[] = "rig.yaml";           // the rig file of the capture
-inline constexpr char kJournal[] = "journal.jsonl";  // the capture's journal
+inline constexpr char kRig[] = "rig.yaml";               // the rig file of the capture
+inline constexpr char kJournal[] = "journal.jsonl";      // the capture's journal
 
 // The capture (srf acquire).
 inline constexpr char kResponses[] = "response";
@@ -87,6 +87,9 @@ inline constexpr char kSlurm[] = "slurm";
 inline constexpr char kReport[] = "report";
 inline constexpr char kReportPage[] = "report/index.html";
 inline constexpr char kTruthReport[] = "report/truth.json";
+inline constexpr char kScoreReport[] = "report/score.json";       // srf sim score (sim/score.h)
+inline constexpr char kScoreDir[] = "report/score";               // its per-frame pictures
+inline constexpr char kScoreSheet[] = "report/score_errors.png";  // its error maps' sheet
 inline constexpr char kTruth[] = "truth";
 std::string TruthMask(const std::string& cam, int step);  // truth/masks/<cam>/sSSS.png
 

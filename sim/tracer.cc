@@ -949,14 +949,14 @@ Eigen::Vector3f ShadePoint(const TraceContext& c, int mi, const Eigen::Vector3d&
   const double eps = c.options.shadow_offset_m;
   const Eigen::Vector3d org = p + (g.dot(wi) >= 0 ? eps : -eps) * g;
   Eigen::Vector3f tr = Eigen::Vector3f::Ones();
-  if (c.impl.transmissive) {
+  RTCRay ray = MakeRay(org, wi, float(tmax)).ray;
+  rtcInitIntersectContext(ctx);
+  rtcOccluded1(c.impl.scene, ctx, &ray);
+  if (ray.tfar < 0) {
+    // Something is in the way; through glass (or the translucent sheet itself) some light passes.
+    if (!c.impl.transmissive) return Eigen::Vector3f::Zero();
     tr = Transmittance(c, org, wi, tmax, mi);
     if (tr.maxCoeff() <= 0) return Eigen::Vector3f::Zero();
-  } else {
-    RTCRay ray = MakeRay(org, wi, float(tmax)).ray;
-    rtcInitIntersectContext(ctx);
-    rtcOccluded1(c.impl.scene, ctx, &ray);
-    if (ray.tfar < 0) return Eigen::Vector3f::Zero();
   }
   const Eigen::Vector3d b = n.cross(t);
   const Eigen::Vector3d wi_l(wi.dot(t), wi.dot(b), ci);
