@@ -47,13 +47,7 @@ Fixture& Shared() {
     testing::WriteSimScan(*fx->world, yaml, fx->root, so);
     fx->scene = LoadRenderScene(fx->root, {});
     // The scan's folder goes when the program ends (the fixture itself lives until then).
-    static const struct RemoveAtExit {
-      fs::path path;
-      ~RemoveAtExit() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-      }
-    } remove_at_exit{fx->root};
+    static const testing::RemoveAtExit remove_at_exit{fx->root};
     return fx;
   }();
   return *f;

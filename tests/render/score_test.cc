@@ -65,13 +65,7 @@ warps:
          angle_deg_per_m: 0}
       - {time_s: 0.5, angle_deg_per_m: 120}
 )");
-    static const struct RemoveAtExit {
-      fs::path path;
-      ~RemoveAtExit() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-      }
-    } remove_at_exit{fx->root};
+    static const render::testing::RemoveAtExit remove_at_exit{fx->root};
     return fx;
   }();
   return *f;

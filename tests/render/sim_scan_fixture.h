@@ -155,6 +155,15 @@ inline SimScanReport WriteSimScan(sim::SimWorld& world, const std::string& rig_y
   return report;
 }
 
+// Removes a fixture's folder when the test program ends (a function-local static of it).
+struct RemoveAtExit {
+  fs::path path;
+  ~RemoveAtExit() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
 // The object-pixel metrics moved to core/image_metrics.h; these names stay for the tests.
 using srf::MaskPeak;
 using srf::ObjectMask;
