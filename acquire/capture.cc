@@ -182,6 +182,7 @@ hw::TableContent ContentOf(UnitKind k) {
     case UnitKind::kMirrorSphere:
       return hw::TableContent::kMirrorSphere;
     case UnitKind::kObject:
+    case UnitKind::kObjectBacklit:
       return hw::TableContent::kObject;
   }
   return hw::TableContent::kObject;
@@ -201,6 +202,8 @@ std::string Stem(const Rig& rig, const CaptureUnit& u, int camera) {
       return layout::SphereStem(id, u.arm_position, u.lamp);
     case UnitKind::kObject:
       return layout::HdrStem(id, u.step, u.arm_position, u.lamp);
+    case UnitKind::kObjectBacklit:
+      return layout::ObjectBacklitStem(id, u.step);
   }
   return {};
 }
@@ -633,9 +636,10 @@ Grabbed Capturer::GrabUnit(int index, const CaptureUnit& u) {
     MoveAxis(dev_.lamp_arm.get(), *rig_.lamp_arm, &arm_deg_, rig_.ArmDeg(u.arm_position),
              &g.device_s);
   const int L = int(rig_.lamps.size());
-  std::vector<bool> on(L, u.kind != UnitKind::kBacklight && u.lamp < 0);
+  const bool backlit = u.kind == UnitKind::kBacklight || u.kind == UnitKind::kObjectBacklit;
+  std::vector<bool> on(L, !backlit && u.lamp < 0);
   if (u.lamp >= 0) on[u.lamp] = true;
-  SetLamps(on, u.kind == UnitKind::kBacklight);
+  SetLamps(on, backlit);
 
   // A kept raw frame goes to the raw writer at once, so it is written while the unit's later
   // exposures are taken; the unit's journal line waits for it (WriteUnit).

@@ -6,6 +6,8 @@
 
 #include <fmt/format.h>
 
+#include "core/error.h"
+
 namespace srf::acquire {
 namespace {
 
@@ -45,6 +47,8 @@ const char* UnitKindName(UnitKind k) {
       return "mirror-sphere";
     case UnitKind::kObject:
       return "object";
+    case UnitKind::kObjectBacklit:
+      return "object-backlit";
   }
   return "?";
 }
@@ -124,9 +128,14 @@ CapturePlan PlanCapture(const Rig& rig, const CaptureOptions& o) {
   if (o.targets && rig.mirror_sphere)
     for (int a = 0; a < arms; ++a)
       for (int l = 0; l < lamps; ++l) plan.units.push_back({UnitKind::kMirrorSphere, 0, a, l});
-  for (int s = 0; s < steps; ++s)
+  if (o.backlit_silhouettes && !rig.backlight)
+    throw InputError(rig.source.string(), "backlight",
+                     "a backlight, for acquire.backlit_silhouettes (the object against it)");
+  for (int s = 0; s < steps; ++s) {
+    if (o.backlit_silhouettes) plan.units.push_back({UnitKind::kObjectBacklit, s, -1, -1});
     for (int a = 0; a < arms; ++a)
       for (int l = 0; l < lamps; ++l) plan.units.push_back({UnitKind::kObject, s, a, l});
+  }
 
   const std::vector<double> fixed = o.FixedExposures();
   const int per_bracket = o.bracket == BracketMode::kFixed ? int(fixed.size()) : o.max_exposures;
@@ -179,7 +188,7 @@ std::string DescribePlan(const Rig& rig, const CapturePlan& p, const CaptureOpti
       fmt::format("capture plan for rig {} ({} cameras, {} table steps, {} lamp directions)\n",
                   rig.name, rig.cameras.size(), rig.turntable.steps, rig.NumLampDirections());
   for (UnitKind k : {UnitKind::kBackground, UnitKind::kBacklight, UnitKind::kTarget,
-                     UnitKind::kMirrorSphere, UnitKind::kObject}) {
+                     UnitKind::kMirrorSphere, UnitKind::kObjectBacklit, UnitKind::kObject}) {
     const int64_t n = p.Count(k);
     if (n) s += fmt::format("  {:<14} {:>8} brackets\n", UnitKindName(k), n);
   }

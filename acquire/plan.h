@@ -6,7 +6,8 @@
 // one backlit plate where the rig has a backlight), then the calibration target and the mirror
 // sphere (when the rig describes them and targets are not turned off: the target at every table
 // step, the sphere at table step 0 under every arm position and lamp), then the object: for each
-// table step, each arm position, each lamp, one exposure bracket with all cameras triggered
+// table step, with backlit_silhouettes first the object against the backlight (every lamp off),
+// then each arm position, each lamp, one exposure bracket with all cameras triggered
 // together. A unit is one bracket of all cameras; the journal records finished units.
 //
 // Device time of a unit: for each exposure, max over cameras of (exposure + readout). Motion:
@@ -31,8 +32,12 @@ struct CaptureOptions {
   BracketMode bracket = BracketMode::kFixed;
   std::string exposures_us = "1000,4000,16000,64000";  // fixed bracket; the paper's four
   int max_exposures = 6;                               // adaptive: most exposures per bracket
-  bool targets = true;         // capture the calibration target and mirror sphere
-  bool backgrounds = true;     // capture background plates
+  bool targets = true;      // capture the calibration target and mirror sphere
+  bool backgrounds = true;  // capture background plates
+  // Also capture the object against the backlight at every table step (hdr/<cam>/sSSS_backlit):
+  // for glass and objects that do not stand out from the backdrop under the lamps; the build's
+  // silhouettes then use it (build/silhouette.h). Needs a rig with a backlight.
+  bool backlit_silhouettes = false;
   bool keep_raw = false;       // keep raw brackets in raw/
   double meter_us = 1000;      // adaptive: the metering exposure
   double dynamic_range = 500;  // adaptive: expose well down to the brightest radiance / this
@@ -46,6 +51,9 @@ struct CaptureOptions {
     v("max_exposures", max_exposures, "adaptive: most exposures per bracket");
     v("targets", targets, "capture the calibration target and mirror sphere");
     v("backgrounds", backgrounds, "capture background plates");
+    v("backlit_silhouettes", backlit_silhouettes,
+      "also capture the object against the backlight at every table step (glass; needs a "
+      "backlight)");
     v("keep_raw", keep_raw, "keep raw exposure brackets");
     v("meter_us", meter_us, "adaptive: metering exposure time in microseconds");
     v("dynamic_range", dynamic_range,
@@ -59,7 +67,8 @@ struct CaptureOptions {
   std::vector<double> FixedExposures() const;
 };
 
-enum class UnitKind { kBackground, kBacklight, kTarget, kMirrorSphere, kObject };
+// kObjectBacklit: the object against the backlight, every lamp off (backlit_silhouettes).
+enum class UnitKind { kBackground, kBacklight, kTarget, kMirrorSphere, kObject, kObjectBacklit };
 const char* UnitKindName(UnitKind k);
 
 struct CaptureUnit {

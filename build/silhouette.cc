@@ -19,6 +19,7 @@ std::string SilhouetteOptions::Check() const {
   if (sil_close < 0 || sil_close > 16) return "sil_close must be in 0..16";
   if (sil_min_area < 0) return "sil_min_area must be >= 0";
   if (!(sil_keep >= 0 && sil_keep <= 1)) return "sil_keep must be in [0, 1]";
+  if (!(sil_backlit > 0 && sil_backlit < 1)) return "sil_backlit must be in (0, 1)";
   return "";
 }
 
@@ -61,6 +62,24 @@ void SilhouetteBuilder::AddLamp(const Image& image, const std::string& file) {
     }
   }
   ++lamps_;
+}
+
+void SilhouetteBuilder::AddBacklit(const Image& object, const Image& plate,
+                                   const std::string& file) {
+  for (const Image* im : {&object, &plate})
+    if (im->width != background_.width || im->height != background_.height || im->channels != 3)
+      throw InputError(
+          file, "size",
+          fmt::format("an RGB image of the background plate's size {}x{}, got "
+                      "{}x{}x{}",
+                      background_.width, background_.height, im->width, im->height, im->channels));
+  const float rel = float(options_.sil_backlit), floor = float(options_.sil_floor);
+  for (size_t i = 0; i < object.pixels(); ++i) {
+    const float* o = &object.data[3 * i];
+    const float* p = &plate.data[3 * i];
+    const float yo = (o[0] + o[1] + o[2]) / 3, yp = (p[0] + p[1] + p[2]) / 3;
+    if (std::isfinite(yo) && yp > floor && std::abs(yo - yp) > rel * yp) raw_.data[i] = 255;
+  }
 }
 
 cv::Mat SilhouetteBuilder::Raw() const {

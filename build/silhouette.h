@@ -27,8 +27,16 @@
 // generous at the edge (mixed pixels count as object from a few percent coverage on): carving
 // must never cut the object, and a hull a fraction of a pixel too large costs little.
 //
-// The backlit plate (background/<cam>/sSSS_backlit.exr) would need a capture of the object
-// against the backlight, which the scan folder does not define; it is not used.
+// Glass (and any object that does not stand out from the backdrop under the lamps) needs the
+// backlight: where the capture took the object against it (hdr/<cam>/sSSS_backlit.exr, the
+// acquire option backlit_silhouettes) and the empty table against it (the backlit plate
+// background/<cam>/sSSS_backlit.exr), a pixel is also object when the two differ,
+//
+//   |Y_o - Y_P| > backlit Y_P  and  Y_P > floor,
+//
+// since an object between the camera and the plate absorbs, reflects or bends some of the
+// plate's light: glass passes about (1 - F)^2 = 92 % of it in its middle, and near its rim, where
+// the rays refract away from the plate, it is dark.
 
 #include <string>
 #include <vector>
@@ -47,6 +55,7 @@ struct SilhouetteOptions {
   int sil_close = 1;          // closing radius in pixels (0: none)
   int sil_min_area = 8;       // smallest component kept, pixels
   double sil_keep = 0.01;     // components below this fraction of the largest are removed
+  double sil_backlit = 0.03;  // against the backlight: relative difference from the plate
   template <typename V>
   void Visit(V&& v) {
     v("sil_brighter", sil_brighter, "silhouette: relative margin above the background plate");
@@ -57,6 +66,9 @@ struct SilhouetteOptions {
     v("sil_close", sil_close, "silhouette: closing radius in pixels (0: none)");
     v("sil_min_area", sil_min_area, "silhouette: smallest component kept, pixels");
     v("sil_keep", sil_keep, "silhouette: keep components of at least this fraction of the largest");
+    v("sil_backlit", sil_backlit,
+      "silhouette: with backlit captures, object where they differ from the backlit plate by "
+      "more than this fraction");
   }
   std::string Check() const;
 };
@@ -68,6 +80,9 @@ class SilhouetteBuilder {
   SilhouetteBuilder(const Image& background, const SilhouetteOptions& options);
   // One lamp's image of the view (RGB, the plate's size; InputError naming `file` otherwise).
   void AddLamp(const Image& image, const std::string& file);
+  // The view against the backlight and the backlit plate (both RGB, the plate's size;
+  // InputError naming `file` otherwise).
+  void AddBacklit(const Image& object, const Image& plate, const std::string& file);
   // The cleaned mask: CV_8UC1, 255 inside.
   cv::Mat Finish() const;
   // The mean over the lamps added so far, tone mapped (8-bit BGR) and shrunk to at most

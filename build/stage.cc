@@ -266,6 +266,16 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
       const fs::path path = scan.Path(s.Hdr(int(v), d));
       builder.AddLamp(ReadExr(path), path.string());
     }
+    // Against the backlight, where the capture took the object so (acquire.backlit_silhouettes).
+    const fs::path backlit = scan.Path(layout::ObjectBacklitImage(s.Cam(int(v)), s.Step(int(v))));
+    if (fs::exists(backlit)) {
+      const fs::path plate = scan.Path(layout::BacklitImage(s.Cam(int(v)), s.Step(int(v))));
+      if (!fs::exists(plate))
+        throw InputError(
+            plate.string(), "",
+            fmt::format("the backlit plate that {} is compared with", backlit.string()));
+      builder.AddBacklit(ReadExr(backlit), ReadExr(plate), backlit.string());
+    }
     const cv::Mat mask = builder.Finish();
     WritePng(scan.Path(s.Mask(int(v))), mask);
     previews[v] = builder.Preview(128);

@@ -26,6 +26,10 @@ std::string HdrStem(const std::string& cam, int step, int arm, int lamp) {
   return fmt::format("{}/{}/s{:03}_a{:02}_l{:02}", kHdr, cam, step, arm, lamp);
 }
 
+std::string ObjectBacklitStem(const std::string& cam, int step) {
+  return fmt::format("{}/{}/s{:03}_backlit", kHdr, cam, step);
+}
+
 std::string Exr(const std::string& stem) { return stem + ".exr"; }
 
 std::string FlagsPng(const std::string& stem) { return stem + ".flags.png"; }
@@ -39,6 +43,12 @@ std::string BackgroundImage(const std::string& cam, int step) {
 }
 
 std::string TargetImage(const std::string& cam, int step) { return Exr(TargetStem(cam, step)); }
+
+std::string ObjectBacklitImage(const std::string& cam, int step) {
+  return Exr(ObjectBacklitStem(cam, step));
+}
+
+std::string BacklitImage(const std::string& cam, int step) { return Exr(BacklitStem(cam, step)); }
 
 std::string SphereImage(const std::string& cam, int arm, int lamp) {
   return Exr(SphereStem(cam, arm, lamp));

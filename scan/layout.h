@@ -42,6 +42,7 @@ std::string BacklitStem(const std::string& cam, int step);          // backgroun
 std::string TargetStem(const std::string& cam, int step);           // targets/target/<cam>/sSSS
 std::string SphereStem(const std::string& cam, int arm, int lamp);  // targets/sphere/<cam>/aAA_lLL
 std::string HdrStem(const std::string& cam, int step, int arm, int lamp);  // hdr/<cam>/sSSS_aAA_lLL
+std::string ObjectBacklitStem(const std::string& cam, int step);           // hdr/<cam>/sSSS_backlit
 std::string Exr(const std::string& stem);                                  // <stem>.exr
 std::string FlagsPng(const std::string& stem);                             // <stem>.flags.png
 std::string RawFrame(const std::string& stem, int exposure);  // raw/<stem>_eK.png (+ .json)
@@ -50,6 +51,8 @@ std::string BackgroundImage(const std::string& cam, int step);
 std::string TargetImage(const std::string& cam, int step);
 std::string SphereImage(const std::string& cam, int arm, int lamp);
 std::string HdrImage(const std::string& cam, int step, int arm, int lamp);
+std::string ObjectBacklitImage(const std::string& cam, int step);
+std::string BacklitImage(const std::string& cam, int step);  // the empty table's
 
 // The calibration (srf calibrate).
 inline constexpr char kCalib[] = "calib";

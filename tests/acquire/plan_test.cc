@@ -42,6 +42,21 @@ TEST(Plan, OrderAndTargets) {
   CaptureOptions no;
   no.targets = false;
   EXPECT_EQ(PlanCapture(rig, no).Count(UnitKind::kTarget), 0);
+  // Against the backlight: one unit per table step, before that step's lamps.
+  CaptureOptions backlit;
+  backlit.backlit_silhouettes = true;
+  const CapturePlan b = PlanCapture(rig, backlit);
+  EXPECT_EQ(b.Count(UnitKind::kObjectBacklit), 12);
+  EXPECT_EQ(b.Count(UnitKind::kObject), 12 * 24);
+  const auto first_backlit = std::find_if(b.units.begin(), b.units.end(), [](const CaptureUnit& u) {
+    return u.kind == UnitKind::kObjectBacklit;
+  });
+  EXPECT_EQ(first_backlit[1].kind, UnitKind::kObject);
+  EXPECT_EQ(first_backlit[1].step, first_backlit->step);
+  EXPECT_EQ(first_backlit[25].kind, UnitKind::kObjectBacklit);
+  Rig dark = rig;
+  dark.backlight.reset();
+  EXPECT_THROW(PlanCapture(dark, backlit), InputError);
 }
 
 TEST(Plan, TrapezoidMoveTime) {

@@ -89,6 +89,56 @@ TEST(Silhouette, MatchesTheTrueMasksOfTheDoll) {
   fs::remove_all(dir);
 }
 
+TEST(Silhouette, GlassNeedsTheBacklight) {
+  // The mug (configs/scenes/mug.yaml): under the lamps its glass shows the dark backdrop and is
+  // lost; against the backlit plate it passes less light than the plate (and none near its rim),
+  // so the backlit pair finds it.
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_silhouette_mug_{}", ::getpid());
+  fs::remove_all(dir);
+  const std::string text = testing::SmallRigYaml(2, 2, 96, "mug");
+  auto world = sim::SimWorld::FromRig(ParseRig(YAML::Load(text), "small.yaml"));
+  sim::WriteTruthScan(*world, text, dir);
+  const CalibratedRig rig = LoadCalibratedRig(dir / layout::kCalibratedRig);
+  int64_t truth_pixels = 0, missed_lamps = 0, missed = 0, missed_far = 0, extra = 0;
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    const int c = rig.CameraOfView(v), step = rig.StepOfView(v);
+    const std::string cam = rig.cameras[c].id;
+    const Image bg = ReadExr(dir / layout::BackgroundImage(cam, step));
+    SilhouetteBuilder b(bg, {});
+    for (int d = 0; d < rig.NumLampDirections(); ++d)
+      b.AddLamp(ReadExr(dir / layout::HdrImage(cam, step, d / rig.lamps_per_position,
+                                               d % rig.lamps_per_position)),
+                "hdr");
+    const cv::Mat lamps_only = b.Finish();
+    b.AddBacklit(world->RenderView(c, step, -1, true),
+                 ReadExr(dir / layout::BacklitImage(cam, step)), "backlit");
+    const cv::Mat m = b.Finish();
+    const cv::Mat truth = testing::TrueMask(*world, c, step);
+    cv::Mat grown, m_grown;
+    cv::dilate(truth, grown, cv::Mat::ones(3, 3, CV_8U));
+    cv::dilate(m, m_grown, cv::Mat::ones(3, 3, CV_8U));
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x) {
+        const bool t = truth.at<uint8_t>(y, x) != 0;
+        truth_pixels += t;
+        missed_lamps += t && !lamps_only.at<uint8_t>(y, x);
+        missed += t && !m.at<uint8_t>(y, x);
+        missed_far += t && !m_grown.at<uint8_t>(y, x);
+        extra += m.at<uint8_t>(y, x) && !grown.at<uint8_t>(y, x);
+      }
+  }
+  std::printf(
+      "[ figure ] mug silhouettes: %lld true pixels; lamps only miss %lld, with the backlight "
+      "%lld (%lld beyond a pixel), %lld beyond a pixel of the truth\n",
+      (long long)truth_pixels, (long long)missed_lamps, (long long)missed, (long long)missed_far,
+      (long long)extra);
+  EXPECT_GT(double(missed_lamps), 0.1 * double(truth_pixels));
+  EXPECT_LE(double(missed), 5e-3 * double(truth_pixels));
+  EXPECT_LE(double(missed_far), 1e-3 * double(truth_pixels));
+  EXPECT_LE(double(extra), 1e-3 * double(truth_pixels));
+  fs::remove_all(dir);
+}
+
 class BuildStage : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
