@@ -193,7 +193,10 @@ int SimScore(const ScoreArgs& a) {
              s.scale.k);
   for (size_t c = 0; c < s.scale.cameras.size(); ++c)
     fmt::print(" {} {:.4g}", s.scale.cameras[c], s.scale.per_camera[c]);
-  fmt::print(")\n{:>6} {:>8} {:>9} {:>7} {:>8} {:>9}\n", "frame", "time_s", "psnr_db", "ssim",
+  fmt::print(")\ncaptured image against the truth (what the capture keeps), PSNR per camera:");
+  for (size_t c = 0; c < s.scale.cameras.size(); ++c)
+    fmt::print(" {} {:.2f} dB", s.scale.cameras[c], s.scale.capture_psnr_db[c]);
+  fmt::print("\n{:>6} {:>8} {:>9} {:>7} {:>8} {:>9}\n", "frame", "time_s", "psnr_db", "ssim",
              "pixels", "render_s");
   for (const sim::FrameScore& f : s.frames)
     fmt::print("{:>6} {:>8.3f} {:>9.2f} {:>7.4f} {:>8} {:>9.3f}\n", f.frame, f.time_s, f.psnr_db,

@@ -116,6 +116,8 @@ std::string RenderOptions::Check() const {
   if (std::string m = ShadingOptions{cache_blocks}.Check(); !m.empty()) return m;
   // From the disc's edge (SplatOptions::disc_sigmas, 2): a splat cut inside its own disc would
   // leave holes between discs that close the surface.
+  if (!(low_pass_variance_px2 >= 0.01 && low_pass_variance_px2 <= 4))
+    return fmt::format("low_pass_variance_px2 must be in [0.01, 4], got {}", low_pass_variance_px2);
   if (!(cutoff_sigmas >= SplatOptions{}.disc_sigmas && cutoff_sigmas <= 4))
     return fmt::format("cutoff_sigmas must be in [{}, 4] (from the surfel disc's edge), got {}",
                        SplatOptions{}.disc_sigmas, cutoff_sigmas);
@@ -148,6 +150,7 @@ void RenderOptions::FromPreset(RenderPreset preset, RenderOptions* o) {
       break;
   }
   o->low_pass = true;
+  o->low_pass_variance_px2 = 0.25;
   o->cutoff_sigmas = 2.0;
 }
 
@@ -638,6 +641,7 @@ FrameStats FrameRenderer::Render(const FrameSpec& frame, Image* out) {
   SplatOptions so;
   so.cutoff_sigmas = options_.cutoff_sigmas;  // >= so.disc_sigmas (Check)
   so.low_pass = options_.low_pass;
+  so.low_pass_variance_px2 = options_.low_pass_variance_px2;
   so.normalize = options_.ewa_normalization;
   so.depth_tolerance_rel = options_.depth_tolerance_rel;
   so.mode =

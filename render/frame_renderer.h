@@ -131,8 +131,13 @@ struct RenderOptions {
   // Skip a light where the impostor normal faces away from it. No preset uses it: the normal has
   // no say in the reflectance (paper IV-D, V-B), the captured images hold the shadows.
   bool light_cut = false;
-  double cutoff_sigmas = 2.0;     // EWA cut-off radius (render/splat.h)
-  bool low_pass = true;           // EWA's one-pixel low-pass filter
+  double cutoff_sigmas = 2.0;  // EWA cut-off radius (render/splat.h)
+  bool low_pass = true;        // EWA's one-pixel low-pass filter
+  // Its variance, 0.25 px² (σ = ½ pixel) in every preset: Zwicker's 1 px² blurs a captured view
+  // rendered at its own resolution to 39.6 dB against the truth, 0.25 keeps 43.0 dB (doll, small
+  // rig, `srf sim score` with configs/anims/captured_view.yaml), while a splat stays at least a
+  // pixel across (no holes) and the wave and fig17 animations' temporal error does not change.
+  double low_pass_variance_px2 = 0.25;
   bool ewa_normalization = true;  // EWA's 1/|J⁻¹| · 1/(2π√det V) splat weight (render/splat.h)
   double depth_tolerance_rel = 0.01;  // fuzzy depth test and the visibility pass
   DirectionMapping mapping = DirectionMapping::kRigidL;
@@ -155,6 +160,8 @@ struct RenderOptions {
     v("cutoff_sigmas", cutoff_sigmas,
       "EWA splat cut-off radius in standard deviations (2..4: from the disc's edge)");
     v("low_pass", low_pass, "EWA one-pixel low-pass filter");
+    v("low_pass_variance_px2", low_pass_variance_px2,
+      "variance of the EWA low-pass filter in pixels^2 (0.01..4; Zwicker's is 1)");
     v("ewa_normalization", ewa_normalization, "EWA splat weight by projected area (Zwicker)");
     v("depth_tolerance_rel", depth_tolerance_rel, "fuzzy depth test tolerance, fraction of depth");
     v("mapping", mapping, "direction mapping");

@@ -105,8 +105,8 @@ Outcome SetUp(const SplatSurfels& in, int64_t i, const CameraIntrinsics& camera,
   double vxy = (ju.x() * ju.y() + jv.x() * jv.y()) * ik2;
   double vyy = (ju.y() * ju.y() + jv.y() * jv.y()) * ik2;
   if (o.low_pass) {
-    vxx += 1.0;
-    vyy += 1.0;
+    vxx += o.low_pass_variance_px2;
+    vyy += o.low_pass_variance_px2;
   }
   const double det = vxx * vyy - vxy * vxy;
   if (!std::isfinite(det) || !(det > (o.low_pass ? 0.0 : o.min_det_px4)))
@@ -207,6 +207,8 @@ std::string SplatOptions::Check() const {
                        depth_tolerance_abs_m);
   if (!(depth_tolerance_rel >= 0 && std::isfinite(depth_tolerance_rel)))
     return fmt::format("depth_tolerance_rel must be finite and >= 0, got {}", depth_tolerance_rel);
+  if (!(low_pass_variance_px2 >= 0.01 && low_pass_variance_px2 <= 4))
+    return fmt::format("low_pass_variance_px2 must be in [0.01, 4], got {}", low_pass_variance_px2);
   if (!(max_radius_px >= 1 && max_radius_px <= 1e5))
     return fmt::format("max_radius_px must be in [1, 1e5], got {}", max_radius_px);
   if (!(min_det_px4 > 0 && std::isfinite(min_det_px4)))

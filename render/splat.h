@@ -80,6 +80,9 @@ struct SplatOptions {
   // smaller than a pixel are widened to one, which removes aliasing and keeps edge-on splats
   // from vanishing between pixel centres.
   bool low_pass = true;
+  // Its variance in pixels² (Zwicker's is 1): smaller keeps more of a captured image's detail at
+  // its own resolution; a splat stays at least 2 σ = 2 √variance pixels across.
+  double low_pass_variance_px2 = 0.25;
   // Weights each splat by the normalisation above; false: exp(−½ dᵀ Q d) alone (the earlier
   // weight, for comparisons).
   bool normalize = true;

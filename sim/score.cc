@@ -77,6 +77,8 @@ RadianceScale MeasureRadianceScale(SimWorld& world, const fs::path& scan) {
   RadianceScale s;
   double num = 0, den = 0;
   const Rig& rig = world.nominal_rig();
+  std::vector<Image> captures, truths;
+  std::vector<std::vector<uint8_t>> masks;
   for (size_t c = 0; c < rig.cameras.size(); ++c) {
     const std::string& id = rig.cameras[c].id;
     const fs::path file = scan / layout::HdrImage(id, 0, 0, 0);
@@ -102,11 +104,18 @@ RadianceScale MeasureRadianceScale(SimWorld& world, const fs::path& scan) {
     s.per_camera.push_back(d > 0 ? n / d : 0);
     num += n;
     den += d;
+    masks.push_back(ObjectMask(alpha));
+    captures.push_back(captured);
+    truths.push_back(truth);
   }
   if (!(den > 0))
     throw InputError((scan / layout::kHdr).string(), "",
                      "captured images that show the object under lamp 0");
   s.k = num / den;
+  for (size_t c = 0; c < captures.size(); ++c) {
+    for (float& v : truths[c].data) v *= float(s.k);
+    s.capture_psnr_db.push_back(ObjectPsnr(captures[c], truths[c], masks[c]));
+  }
   return s;
 }
 
@@ -223,8 +232,10 @@ nlohmann::json ScanScoreToJson(const ScanScore& s, const ScoreOptions& o) {
                        s.frames.empty() ? 0 : s.frames.back().frame + 1};
   j["render_options"] = OptionsToJson(o.render);
   j["radiance_scale"] = {{"k", s.scale.k}, {"pixels", s.scale.pixels}};
-  for (size_t c = 0; c < s.scale.cameras.size(); ++c)
+  for (size_t c = 0; c < s.scale.cameras.size(); ++c) {
     j["radiance_scale"]["per_camera"][s.scale.cameras[c]] = s.scale.per_camera[c];
+    j["radiance_scale"]["capture_psnr_db"][s.scale.cameras[c]] = s.scale.capture_psnr_db[c];
+  }
   const Eigen::AngleAxisd aa(s.est_from_true.rotation);
   j["gauge"] = {{"rotation_deg", aa.angle() * 180 / 3.14159265358979323846},
                 {"translation_m",

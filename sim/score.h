@@ -63,11 +63,14 @@ TruthFrameImage TraceTruthFrame(const SimWorld& world, const render::FrameSpec& 
                                 const Rigid3d& est_from_true, double lamp_distance_m,
                                 double scale = 1);
 
-// The radiance scale k of a scan (header): ratio over all cameras and the per-camera ratios.
+// The radiance scale k of a scan (header): ratio over all cameras and the per-camera ratios;
+// and per camera the PSNR of that captured image against k times its truth, on the object: what
+// the capture (sensor noise, HDR merge, response recovery) keeps, a ceiling for any render.
 struct RadianceScale {
   double k = 1;
   std::vector<std::string> cameras;
   std::vector<double> per_camera;
+  std::vector<double> capture_psnr_db;
   int64_t pixels = 0;
 };
 // InputError naming a missing captured image.

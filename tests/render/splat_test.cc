@@ -256,10 +256,11 @@ TEST(SplatTest, SkewedTangentsUseTheDualBasis) {
   EXPECT_EQ(x_min, 32 - 12);
   EXPECT_EQ(x_max, 32 + 12);
 
-  // With the low-pass filter: w = exp(−½ dᵀ (M Mᵀ / k² + I)⁻¹ d).
+  // With the low-pass filter of variance s²: w = exp(−½ dᵀ (M Mᵀ / k² + s² I)⁻¹ d).
   SplatOptions lp;
   Splat(c.View(), cam, Rigid3d(), lp, &im);
-  const Eigen::Matrix2d v_lp = m * m.transpose() / 4 + Eigen::Matrix2d::Identity();
+  const Eigen::Matrix2d v_lp =
+      m * m.transpose() / 4 + lp.low_pass_variance_px2 * Eigen::Matrix2d::Identity();
   const Eigen::Matrix2d q = v_lp.inverse();
   const double amp =
       std::abs(m.determinant()) / (2 * std::numbers::pi * std::sqrt(v_lp.determinant()));
@@ -280,6 +281,7 @@ TEST(SplatTest, MinifiedSplatsWeighByTheirProjectedArea) {
   // Two sub-pixel surfels at one point, 10 m away (f = 100: a 1 cm disc is 0.1 px): one faces
   // the camera (red), one is turned 60° about y (blue), so its projected area is half. Zwicker's
   // normalisation weighs them 2 : 1; the unnormalised weight, both one-pixel Gaussians, 1 : 1.
+  // Zwicker's unit low-pass, against which the discs (0.1 px) are negligible.
   const CameraIntrinsics cam = CameraIntrinsics::Pinhole(16, 16, 100, 100, 8, 8);
   Cloud c;
   c.Resize(2);
@@ -293,6 +295,7 @@ TEST(SplatTest, MinifiedSplatsWeighByTheirProjectedArea) {
   for (bool normalize : {true, false}) {
     SplatOptions o;
     o.normalize = normalize;
+    o.low_pass_variance_px2 = 1.0;
     SplatImages im;
     ASSERT_EQ(Splat(c.View(), cam, Rigid3d(), o, &im).splatted, 2);
     const float red = im.color.at(8, 8, 0), blue = im.color.at(8, 8, 2);
