@@ -5,7 +5,7 @@ target_link_libraries(srf_bench PUBLIC srf_core srf_acquire srf_calibrate srf_bu
                       opencv_imgcodecs)
 # The acquire, calibrate, render and build suites capture or make their scans and masks with the simulator
 # (its devices, tests/render/sim_scan_fixture.h, the source tree's rig files).
-target_link_libraries(srf_bench PUBLIC srf_sim srf_sim_devices srf_sim_score opencv_imgproc opencv_photo)
+target_link_libraries(srf_bench PUBLIC srf_sim srf_sim_devices srf_score opencv_imgproc opencv_photo)
 target_compile_definitions(srf_bench PRIVATE SRF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 if(NOT SRF_BUILD_BENCH)

@@ -24,9 +24,9 @@
 #include "core/fs.h"
 #include "core/image.h"
 #include "core/parallel.h"
+#include "pipeline/score.h"
 #include "render/animation.h"
 #include "render/frame_renderer.h"
-#include "sim/score.h"
 #include "sim/sim_world.h"
 #include "sim/tracer.h"
 #include "sim/warped_truth.h"
@@ -567,10 +567,10 @@ void Fig17FrameAccuracy(const AccuracyScene& a, const std::string& out_dir, Suit
       render::LoadAnimation((fs::path(SRF_SOURCE_DIR) / "configs/anims/fig17.yaml").string());
   const FrameSpec f =
       anim.Frame(anim.TimeOfFrame(kFrame), -1, a.scene.rig, anim.Lights(a.scene.rig));
-  // The truth as `srf sim score` traces it (sim/score.h); the scan is the truth's own, so the
+  // The truth as `srf sim score` traces it (pipeline/score.h); the scan is the truth's own, so the
   // gauge is the identity and the radiance scale 1.
-  const sim::TruthFrameImage t =
-      sim::TraceTruthFrame(*a.world, f, Rigid3d(), a.scene.lamp_distance_m);
+  const pipeline::TruthFrameImage t =
+      pipeline::TraceTruthFrame(*a.world, f, Rigid3d(), a.scene.lamp_distance_m);
   const Image& truth = t.radiance;
   const int w = truth.width, h = truth.height;
   const std::vector<uint8_t> mask = render::testing::ObjectMask(t.alpha);

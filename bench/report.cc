@@ -421,7 +421,7 @@ void ReflectanceSection(Page& page, const ScanFolder& scan, const std::string& n
   page.EndSection();
 }
 
-// `srf sim score`'s report/score.json (sim/score.h): the renders against the simulator's truth.
+// `srf sim score`'s report/score.json (pipeline/score.h): the renders against the simulator's truth.
 // Only for a scan of a simulated rig; one that has not been scored says how.
 void ScoreSection(Page& page, const ScanFolder& scan, const std::string& name) {
   const fs::path file = scan.Path(layout::kScoreReport);

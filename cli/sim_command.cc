@@ -17,10 +17,10 @@
 #include "core/options.h"
 #include "core/rig.h"
 #include "core/warp.h"
+#include "pipeline/score.h"
 #include "render/animation.h"
 #include "render/frame_renderer.h"
 #include "scan/layout.h"
-#include "sim/score.h"
 #include "sim/sim_world.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -175,9 +175,9 @@ struct ScoreArgs {
   OptionFlags flags;
 };
 
-// Renders of the scan against the truth (sim/score.h).
+// Renders of the scan against the truth (pipeline/score.h).
 int SimScore(const ScoreArgs& a) {
-  sim::ScoreOptions o;
+  pipeline::ScoreOptions o;
   o.animation = a.animation;
   render::RenderOptions::FromPreset(
       EnumFromName<render::RenderPreset>(a.preset, "<flags>", "--preset"), &o.render);
@@ -188,7 +188,7 @@ int SimScore(const ScoreArgs& a) {
     throw InputError("<flags>", "--frames", fmt::format("A:B, got \"{}\"", a.frames));
   o.write_images = !a.no_images;
   o.quiet = IsQuiet();
-  const sim::ScanScore s = sim::ScoreScan(a.scan, o);
+  const pipeline::ScanScore s = pipeline::ScoreScan(a.scan, o);
   fmt::print("radiance scale {:.5g} (the scan's captured images over the truth; per camera",
              s.scale.k);
   for (size_t c = 0; c < s.scale.cameras.size(); ++c)
@@ -198,7 +198,7 @@ int SimScore(const ScoreArgs& a) {
     fmt::print(" {} {:.2f} dB", s.scale.cameras[c], s.scale.capture_psnr_db[c]);
   fmt::print("\n{:>6} {:>8} {:>9} {:>7} {:>8} {:>9}\n", "frame", "time_s", "psnr_db", "ssim",
              "pixels", "render_s");
-  for (const sim::FrameScore& f : s.frames)
+  for (const pipeline::FrameScore& f : s.frames)
     fmt::print("{:>6} {:>8.3f} {:>9.2f} {:>7.4f} {:>8} {:>9.3f}\n", f.frame, f.time_s, f.psnr_db,
                f.ssim, f.pixels, f.render_s);
   fmt::print(

@@ -1,7 +1,7 @@
 #pragma once
 // Accuracy of an image against a truth on the object's pixels (HDR: no fixed white): the mask of
-// pixels wholly on the object, PSNR and SSIM over it. Used by `srf sim score` (sim/score.h), the
-// render benchmark and the tests.
+// pixels wholly on the object, PSNR and SSIM over it. Used by `srf sim score` (pipeline/score.h),
+// the render benchmark and the tests.
 
 #include <cstdint>
 #include <vector>

@@ -90,8 +90,8 @@ inline constexpr char kSlurm[] = "slurm";
 inline constexpr char kReport[] = "report";
 inline constexpr char kReportPage[] = "report/index.html";
 inline constexpr char kTruthReport[] = "report/truth.json";
-inline constexpr char kScoreReport[] = "report/score.json";       // srf sim score (sim/score.h)
-inline constexpr char kScoreDir[] = "report/score";               // its per-frame pictures
+inline constexpr char kScoreReport[] = "report/score.json";  // srf sim score (pipeline/score.h)
+inline constexpr char kScoreDir[] = "report/score";          // its per-frame pictures
 inline constexpr char kScoreSheet[] = "report/score_errors.png";  // its error maps' sheet
 inline constexpr char kTruth[] = "truth";
 std::string TruthMask(const std::string& cam, int step);  // truth/masks/<cam>/sSSS.png

@@ -8,7 +8,4 @@ target_link_libraries(srf_sim PUBLIC srf_core srf_hw srf_scan embree opencv_imgp
                       PkgConfig::ARAVIS PRIVATE nanoflann::nanoflann)
 # Where bare scene names resolve when the rig file sits outside configs/rigs (a scan folder).
 target_compile_definitions(srf_sim PRIVATE SRF_CONFIG_DIR="${CMAKE_SOURCE_DIR}/configs")
-# srf_sim_score: renders of a simulated rig's scan against the truth (`srf sim score`, the bench).
-add_library(srf_sim_score score.cc)
-target_link_libraries(srf_sim_score PUBLIC srf_sim srf_render)
 add_subdirectory(devices)

@@ -113,8 +113,8 @@ srf_add_test(srf_render_frame_tests
   SOURCES render/frame_renderer_test.cc render/lights_test.cc
   LIBS srf_render srf_sim srf_build)
 
-# `srf sim score` (sim/score.h) on a tiny simulated scan.
-srf_add_test(srf_sim_score_tests SOURCES render/score_test.cc LIBS srf_sim_score srf_build)
+# `srf sim score` (pipeline/score.h) on a tiny simulated scan.
+srf_add_test(srf_score_tests SOURCES render/score_test.cc LIBS srf_score srf_build)
 
 # The capture on the simulated rig: in process (faults, disk, accuracy) and the real `srf` as a
 # child process (SIGKILL and SIGINT, then --resume).

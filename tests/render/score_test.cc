@@ -1,8 +1,8 @@
-// `srf sim score` (sim/score.h) on a tiny simulated scan: the radiance scale, the frames' PSNR
+// `srf sim score` (pipeline/score.h) on a tiny simulated scan: the radiance scale, the frames' PSNR
 // against the truth, the files, and the gauge: a frame given in a calibration frame off by T is
 // traced as the same frame in the true one.
 
-#include "sim/score.h"
+#include "pipeline/score.h"
 
 #include <unistd.h>
 
@@ -18,13 +18,13 @@
 #include "render/animation.h"
 #include "tests/render/sim_scan_fixture.h"
 
-namespace srf::sim {
+namespace srf::pipeline {
 namespace {
 
 constexpr int kSide = 64;
 
 struct Fixture {
-  std::unique_ptr<SimWorld> world;
+  std::unique_ptr<sim::SimWorld> world;
   fs::path root, anim;
 };
 
@@ -37,7 +37,7 @@ Fixture& Shared() {
     const std::string yaml = render::testing::TinyRigYaml(kSide, 3, 8, 2, 3, 2);
     Rig rig = ParseRig(YAML::Load(yaml), "tiny.yaml");
     rig.source = fs::path(SRF_SOURCE_DIR) / "configs/rigs/tiny.yaml";
-    fx->world = SimWorld::FromRig(rig);
+    fx->world = sim::SimWorld::FromRig(rig);
     fx->root = fs::temp_directory_path() / fmt::format("srf_score_test_{}", ::getpid());
     fs::remove_all(fx->root);
     render::testing::WriteSimScan(*fx->world, yaml, fx->root, {});
@@ -149,7 +149,7 @@ TEST(Score, TruthFrameFollowsTheGauge) {
   // Traced with the gauge T it equals the same frame given in the true frame with no gauge.
   Fixture& fx = Shared();
   const render::Animation anim = render::LoadAnimation(fx.anim.string());
-  const CalibratedRig rig = TrueCalibration(*fx.world);
+  const CalibratedRig rig = sim::TrueCalibration(*fx.world);
   const render::FrameSpec truth_frame = anim.Frame(0.5, -1, rig, anim.Lights(rig));
   const Rigid3d T(Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())),
                   Eigen::Vector3d(0.002, -0.001, 0.0005));
@@ -190,4 +190,4 @@ TEST(Score, TruthFrameFollowsTheGauge) {
 }
 
 }  // namespace
-}  // namespace srf::sim
+}  // namespace srf::pipeline

@@ -1,4 +1,4 @@
-#include "sim/score.h"
+#include "pipeline/score.h"
 
 #include <algorithm>
 #include <chrono>
@@ -18,7 +18,7 @@
 #include "sim/target_captures.h"
 #include "sim/warped_truth.h"
 
-namespace srf::sim {
+namespace srf::pipeline {
 namespace {
 
 RigidWarp AsWarp(const Rigid3d& r) {
@@ -37,7 +37,7 @@ std::string FrameStem(int frame) { return fmt::format("frame_{:05d}", frame); }
 
 }  // namespace
 
-TruthFrameImage TraceTruthFrame(const SimWorld& world, const render::FrameSpec& f,
+TruthFrameImage TraceTruthFrame(const sim::SimWorld& world, const render::FrameSpec& f,
                                 const Rigid3d& est_from_true, double lamp_distance_m,
                                 double scale) {
   const Rigid3d& T = est_from_true;
@@ -49,9 +49,9 @@ TruthFrameImage TraceTruthFrame(const SimWorld& world, const render::FrameSpec& 
     steps.push_back(AsWarp(true_from_est));
     warp = Warp(std::move(steps));
   }
-  const SurfaceMap map = WarpSurfaceMap(warp);
-  const Tracer tracer(world.scene(), world.tracer().options(), &map);
-  ViewGeometry g;
+  const sim::SurfaceMap map = sim::WarpSurfaceMap(warp);
+  const sim::Tracer tracer(world.scene(), world.tracer().options(), &map);
+  sim::ViewGeometry g;
   tracer.TraceView(f.camera.intrinsics, f.camera.cam_from_object * T, &g);
   const int w = f.camera.intrinsics.width, h = f.camera.intrinsics.height;
   TruthFrameImage out{Image(w, h, 3), Image(w, h, 1)};
@@ -73,7 +73,7 @@ TruthFrameImage TraceTruthFrame(const SimWorld& world, const render::FrameSpec& 
   return out;
 }
 
-RadianceScale MeasureRadianceScale(SimWorld& world, const fs::path& scan) {
+RadianceScale MeasureRadianceScale(sim::SimWorld& world, const fs::path& scan) {
   RadianceScale s;
   double num = 0, den = 0;
   const Rig& rig = world.nominal_rig();
@@ -133,10 +133,10 @@ ScanScore ScoreScan(const fs::path& scan, const ScoreOptions& o) {
                      fmt::format("frames A:B with 0 <= A < B <= {} (the animation's), got {}:{}",
                                  anim.frames, o.first, o.end));
   const render::RenderScene scene = render::LoadRenderScene(scan, {});
-  auto world = SimWorld::FromRig(rig);
+  auto world = sim::SimWorld::FromRig(rig);
   ScanScore out;
   out.scene = world->scene().name;
-  out.est_from_true = CompareWithTruth(*world, scene.rig).est_from_true;
+  out.est_from_true = sim::CompareWithTruth(*world, scene.rig).est_from_true;
   out.scale = MeasureRadianceScale(*world, scan);
   const render::LightRig lights = anim.Lights(scene.rig);
   render::FrameRenderer renderer(scene, o.render);
@@ -256,4 +256,4 @@ nlohmann::json ScanScoreToJson(const ScanScore& s, const ScoreOptions& o) {
   return j;
 }
 
-}  // namespace srf::sim
+}  // namespace srf::pipeline

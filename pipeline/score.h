@@ -48,7 +48,7 @@
 #include "render/frame_renderer.h"
 #include "sim/sim_world.h"
 
-namespace srf::sim {
+namespace srf::pipeline {
 
 // The truth of one animation frame, in the simulator's units (times `scale`).
 struct TruthFrameImage {
@@ -59,7 +59,7 @@ struct TruthFrameImage {
 // Traces frame f (in the calibration's frame, with the gauge est_from_true = T) on `world`:
 // lights as the header says, d_c = lamp_distance_m, the result times `scale`, plus `scale` times
 // the backdrop where the frame's rays leave the object (misses and what glass passes).
-TruthFrameImage TraceTruthFrame(const SimWorld& world, const render::FrameSpec& f,
+TruthFrameImage TraceTruthFrame(const sim::SimWorld& world, const render::FrameSpec& f,
                                 const Rigid3d& est_from_true, double lamp_distance_m,
                                 double scale = 1);
 
@@ -74,7 +74,7 @@ struct RadianceScale {
   int64_t pixels = 0;
 };
 // InputError naming a missing captured image.
-RadianceScale MeasureRadianceScale(SimWorld& world, const fs::path& scan);
+RadianceScale MeasureRadianceScale(sim::SimWorld& world, const fs::path& scan);
 
 struct ScoreOptions {
   std::string animation;         // the animation file
@@ -110,4 +110,4 @@ ScanScore ScoreScan(const fs::path& scan, const ScoreOptions& options);
 // report/score.json's content.
 nlohmann::json ScanScoreToJson(const ScanScore& s, const ScoreOptions& options);
 
-}  // namespace srf::sim
+}  // namespace srf::pipeline
