@@ -31,7 +31,7 @@ struct RunArgs {
   std::vector<std::string> force, set;
   double sim_speed = 20;
   double exposure = std::nan("");  // PNG tone mapping in stops; NaN: from the scan's images
-  bool yes = false, no_video = false;
+  bool yes = false, no_video = false, no_score = false;
 };
 
 // The status column: a stage that did not run says which flag left it out.
@@ -91,6 +91,9 @@ std::string Figures(const pipeline::PipelineReport& r, Stage stage) {
       if (d.status == StageStatus::kRan)
         f = fmt::format("{} frames, {:.2f} s a frame (slowest {:.2f} s)", d.frames, d.mean_frame_s,
                         d.slowest_frame_s);
+      if (d.score)
+        f += fmt::format("; vs truth: PSNR mean {:.2f} dB (lowest {:.2f}), temporal {:.2f} dB",
+                         d.score->psnr_mean_db, d.score->psnr_min_db, d.score->temporal_psnr_db);
       break;
     }
   }
@@ -125,6 +128,7 @@ int Run(const RunArgs& a) {
   for (const std::string& f : a.force) o.force.insert(EnumFromName<Stage>(f, "<flags>", "--force"));
   pipeline::SetStageOptions(a.config, a.set, &o);
   o.video = !a.no_video;
+  o.score = !a.no_score;
   o.exposure = a.exposure;
   o.devices = {a.sim_speed, a.yes};
   CheckOptions(o, "<flags>");
@@ -162,6 +166,9 @@ std::vector<Registered> RegisterRun(CLI::App* parent) {
                   "simulated rigs: how many times faster than real time the devices run");
   app->add_flag("--yes", a->yes, "real rigs: do not wait for the operator at the console");
   app->add_flag("--no-video", a->no_video, "render the frames without the MP4");
+  app->add_flag("--no-score", a->no_score,
+                "simulated rigs: do not score the rendered frames against the truth (srf sim "
+                "score)");
   app->add_option("--exposure", a->exposure,
                   "PNG tone mapping in stops (default: the first captured image's 99.5th "
                   "percentile half a stop below white)");

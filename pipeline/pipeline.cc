@@ -181,6 +181,13 @@ void Render(Chain& chain, RenderResult* out) {
   }
   out->frames = r.job.frames;
   out->mean_frame_s = sum / double(std::max<size_t>(1, r.job.stats.size()));
+  if (chain.rig.sim.IsDefined() && o.score) {
+    ScoreOptions so;
+    so.animation = o.animation;
+    so.render = o.render;
+    so.quiet = IsQuiet();
+    out->score = ScoreScan(chain.scan, so);
+  }
 }
 
 // Runs one stage, timing it.

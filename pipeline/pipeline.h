@@ -30,6 +30,7 @@
 #include "core/enum_names.h"
 #include "core/fs.h"
 #include "pipeline/devices.h"
+#include "pipeline/score.h"
 #include "render/frame_renderer.h"
 #include "sim/target_captures.h"
 #include "sim/truth_compare.h"
@@ -71,6 +72,7 @@ struct PipelineOptions {
   render::RenderOptions render;    // the balanced preset unless set
   bool video = true;               // the render stage's MP4
   double exposure = std::nan("");  // PNG tone mapping in stops; NaN: render::AutoExposure
+  bool score = true;               // simulated rigs: score the rendered frames against the truth
   DeviceSetup devices;             // how a capture's devices run
   // "" when valid, else what is wrong (the stages' own options included).
   std::string Check() const;
@@ -117,6 +119,9 @@ struct RenderResult : StageResult {
   int frames = 0;
   double mean_frame_s = 0, slowest_frame_s = 0;
   fs::path frames_dir, contact_sheet, video;  // set whenever the stage was asked for
+  // Simulated rigs, when the stage ran and PipelineOptions::score: the frames against the truth
+  // (`srf sim score`, pipeline/score.h; report/score.json).
+  std::optional<ScanScore> score;
 };
 
 struct PipelineReport {
