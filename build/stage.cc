@@ -1,9 +1,11 @@
 #include "build/stage.h"
 
+#include <atomic>
 #include <sstream>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <spdlog/spdlog.h>
 #include <opencv2/imgproc.hpp>
 
 #include "build/mesh_ply.h"
@@ -254,6 +256,7 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
 void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions& o) {
   Progress progress("silhouettes", s.views);
   std::vector<cv::Mat> previews(size_t(s.views)), thumbs(size_t(s.views));
+  std::atomic<int> backlit_views{0};
   ParallelFor(s.views, [&](int64_t v) {
     const std::string bg_rel = layout::BackgroundImage(s.Cam(int(v)), s.Step(int(v)));
     const Image bg = ReadExr(scan.Path(bg_rel));
@@ -275,6 +278,7 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
             plate.string(), "",
             fmt::format("the backlit plate that {} is compared with", backlit.string()));
       builder.AddBacklit(ReadExr(backlit), ReadExr(plate), backlit.string());
+      ++backlit_views;
     }
     const cv::Mat mask = builder.Finish();
     WritePng(scan.Path(s.Mask(int(v))), mask);
@@ -283,6 +287,16 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
     progress.Advance();
   });
   progress.Finish();
+  // What the lamp images alone cannot see, said where it matters: a rig with a backlight whose
+  // capture did not take the object against it.
+  if (backlit_views == 0 && fs::exists(scan.Path(layout::BacklitImage(s.Cam(0), s.Step(0)))))
+    spdlog::info(
+        "silhouettes from the lamp images alone (no capture against the backlight): glass, or "
+        "anything that looks like the backdrop under every lamp, would be cut from the hull "
+        "(acquire.backlit_silhouettes=true captures it against the backlight)");
+  else if (backlit_views > 0)
+    spdlog::info("silhouettes: {} of {} views also against the backlight", backlit_views.load(),
+                 s.views);
   WritePng(scan.Path(layout::kMaskSheet), ContactSheet(previews, thumbs, s.rig.NumCameras()));
 }
 
