@@ -126,6 +126,9 @@ std::map<std::string, Case> CasesFor(const std::string& scan, const std::string&
       {"sim scan",
        {fmt::format("--rig {} --no-hdr --no-backgrounds --out {}/s{{}}", rig, dir), true}},
       {"sim compare", {scan, true}},
+      // The truth scan has no surfels to render: the error alone.
+      {"sim score",
+       {fmt::format("{} --anim {}/configs/anims/captured_view.yaml", scan, SRF_SOURCE_DIR), false}},
       {"scan", {"", false}},
       {"scan info", {scan, true}},
       {"image", {"", false}},
