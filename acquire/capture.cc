@@ -208,13 +208,17 @@ std::string Stem(const Rig& rig, const CaptureUnit& u, int camera) {
   return {};
 }
 
-// Reads options written by OptionsToJson back, field by field.
+// Reads options written by OptionsToJson back, field by field. An option added after a journal
+// was written (kOptionsAddedLater) is absent from it and takes its default, which is what that
+// capture did; every other key must be there.
 CaptureOptions OptionsFromJournal(const json& j, const std::string& file) {
   CaptureOptions o;
   o.Visit([&](const char* key, auto& field, const char*) {
     using T = std::decay_t<decltype(field)>;
-    if (!j.contains(key))
+    if (!j.contains(key)) {
+      if (IsCaptureOptionAddedLater(key)) return;
       throw InputError(file, fmt::format("options.{}", key), "expected a value");
+    }
     const json& v = j[key];
     bool ok = false;
     if constexpr (std::is_same_v<T, std::string> || NamedEnum<T>)

@@ -35,6 +35,8 @@ std::string Duration(double s) {
 
 }  // namespace
 
+bool IsCaptureOptionAddedLater(const std::string& key) { return key == "backlit_silhouettes"; }
+
 const char* UnitKindName(UnitKind k) {
   switch (k) {
     case UnitKind::kBackground:

@@ -28,6 +28,10 @@ inline constexpr EnumName<BracketMode> kBracketModeNames[] = {
     {BracketMode::kAdaptive, "adaptive", "chosen per unit from a metering exposure"}};
 constexpr std::span<const EnumName<BracketMode>> NamesOf(BracketMode) { return kBracketModeNames; }
 
+// Options added after captures were made with this format (backlit_silhouettes, 2026-12): a
+// journal or acquire record without them was made with their default.
+bool IsCaptureOptionAddedLater(const std::string& key);
+
 struct CaptureOptions {
   BracketMode bracket = BracketMode::kFixed;
   std::string exposures_us = "1000,4000,16000,64000";  // fixed bracket; the paper's four

@@ -84,9 +84,19 @@ void Acquire(Chain& chain, AcquireResult* out) {
   }
   if (finished) {
     const bool same_rig = ReadFile(o.rig) == ReadFile(scan / layout::kRig);
-    if (!same_rig ||
-        !folder->IsUpToDate(folder->BeginStage("acquire", OptionsToJson(o.capture), {layout::kRig}),
-                            /*same_tool=*/false))
+    // A record made before an option existed lacks it; at its default it is the same capture.
+    nlohmann::json options = OptionsToJson(o.capture);
+    const acquire::CaptureOptions defaults;
+    const nlohmann::json default_json = OptionsToJson(defaults);
+    if (rec->contains("options") && (*rec)["options"].is_object())
+      for (auto it = options.begin(); it != options.end();)
+        if (acquire::IsCaptureOptionAddedLater(it.key()) && !(*rec)["options"].contains(it.key()) &&
+            *it == default_json[it.key()])
+          it = options.erase(it);
+        else
+          ++it;
+    if (!same_rig || !folder->IsUpToDate(folder->BeginStage("acquire", options, {layout::kRig}),
+                                         /*same_tool=*/false))
       throw InputError(
           scan.string(), "acquire",
           fmt::format("a capture made with this rig file and these capture options; {} "

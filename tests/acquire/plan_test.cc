@@ -57,6 +57,11 @@ TEST(Plan, OrderAndTargets) {
   Rig dark = rig;
   dark.backlight.reset();
   EXPECT_THROW(PlanCapture(dark, backlit), InputError);
+  // Journals and records from before the option lack it (made at its default); no other key
+  // may be missing.
+  EXPECT_TRUE(IsCaptureOptionAddedLater("backlit_silhouettes"));
+  EXPECT_FALSE(IsCaptureOptionAddedLater("bracket"));
+  EXPECT_FALSE(CaptureOptions{}.backlit_silhouettes);
 }
 
 TEST(Plan, TrapezoidMoveTime) {
