@@ -187,7 +187,6 @@ int SimScore(const ScoreArgs& a) {
   if (!a.frames.empty() && !ParsePair(a.frames, ':', &o.first, &o.end))
     throw InputError("<flags>", "--frames", fmt::format("A:B, got \"{}\"", a.frames));
   o.write_images = !a.no_images;
-  o.quiet = IsQuiet();
   const pipeline::ScanScore s = pipeline::ScoreScan(a.scan, o);
   fmt::print("radiance scale {:.5g} (the scan's captured images over the truth; per camera",
              s.scale.k);

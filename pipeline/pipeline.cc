@@ -195,7 +195,6 @@ void Render(Chain& chain, RenderResult* out) {
     ScoreOptions so;
     so.animation = o.animation;
     so.render = o.render;
-    so.quiet = IsQuiet();
     out->score = ScoreScan(chain.scan, so);
   }
 }

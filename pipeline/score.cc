@@ -141,7 +141,13 @@ ScanScore ScoreScan(const fs::path& scan, const ScoreOptions& o) {
   const render::LightRig lights = anim.Lights(scene.rig);
   render::FrameRenderer renderer(scene, o.render);
   const fs::path dir = scan / layout::kScoreDir;
-  if (o.write_images) fs::create_directories(dir);
+  if (o.write_images) {
+    fs::create_directories(dir);
+  } else {
+    // No pictures of an earlier score stay beside a report/score.json they do not belong to.
+    fs::remove_all(dir);
+    fs::remove(scan / layout::kScoreSheet);
+  }
   std::vector<fs::path> error_maps;
   Image prev_render, prev_truth;
   std::vector<uint8_t> prev_mask;

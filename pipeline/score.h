@@ -80,8 +80,7 @@ struct ScoreOptions {
   std::string animation;         // the animation file
   int first = 0, end = -1;       // frames [first, end); end < 0: to the animation's last
   render::RenderOptions render;  // the renderer's settings (srf render's flags)
-  bool write_images = true;      // the error maps and the contact sheet
-  bool quiet = false;            // no progress output
+  bool write_images = true;  // the error maps and the contact sheet (false: an earlier score's go)
 };
 
 struct FrameScore {

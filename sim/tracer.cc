@@ -706,8 +706,9 @@ void TraceChain(const TraceContext& c, uint32_t pixel, const Hit& first, const E
     int depth;
     Media media;
   };
-  // Every branch of a chain ends within max_specular_depth interfaces, and at most kMaxRays rays
-  // of one sample are followed (the weakest go first when the limit bites: none has so far).
+  // Every branch of a chain ends within max_specular_depth interfaces; beyond that, at most
+  // kMaxRays rays of one sample are followed and the rest dropped (the depth and throughput
+  // limits end the chains of every scene here far sooner).
   constexpr int kMaxRays = 256;
   std::vector<Pending> stack;
   const double eps = c.options.shadow_offset_m;
