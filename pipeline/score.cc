@@ -16,6 +16,7 @@
 #include "render/render_stage.h"
 #include "scan/layout.h"
 #include "sim/target_captures.h"
+#include "sim/truth_compare.h"
 #include "sim/warped_truth.h"
 
 namespace srf::pipeline {
@@ -120,12 +121,7 @@ RadianceScale MeasureRadianceScale(sim::SimWorld& world, const fs::path& scan) {
 }
 
 ScanScore ScoreScan(const fs::path& scan, const ScoreOptions& o) {
-  const fs::path rig_file = scan / layout::kRig;
-  if (!fs::exists(rig_file))
-    throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
-  const Rig rig = LoadRig(rig_file);
-  if (!rig.sim.IsDefined())
-    throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to score");
+  const Rig rig = sim::LoadSimulatedScanRig(scan, "score");
   const render::Animation anim = render::LoadAnimation(o.animation);
   const int end = o.end < 0 ? anim.frames : o.end;
   if (o.first < 0 || end > anim.frames || o.first >= end)

@@ -149,13 +149,19 @@ HullTruthComparison CompareScanHull(const fs::path& scan, SimWorld& world, const
                               est_from_true, stride);
 }
 
-ScanTruth CompareScanWithTruth(const fs::path& scan, int stride) {
+Rig LoadSimulatedScanRig(const fs::path& scan, const std::string& what) {
   const fs::path rig_file = scan / layout::kRig;
   if (!fs::exists(rig_file))
     throw InputError(rig_file.string(), "", "the scan's rig file (is this a scan folder?)");
-  const Rig rig = LoadRig(rig_file);
+  Rig rig = LoadRig(rig_file);
   if (!rig.sim.IsDefined())
-    throw InputError(rig_file.string(), "sim", "a simulated rig: only it has a truth to compare");
+    throw InputError(rig_file.string(), "sim",
+                     fmt::format("a simulated rig: only it has a truth to {}", what));
+  return rig;
+}
+
+ScanTruth CompareScanWithTruth(const fs::path& scan, int stride) {
+  const Rig rig = LoadSimulatedScanRig(scan, "compare");
   const fs::path calib = scan / layout::kCalibratedRig;
   if (!fs::exists(calib))
     throw InputError(calib.string(), "", "a calibrated rig: run `srf calibrate SCAN` first");

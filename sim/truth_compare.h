@@ -60,6 +60,10 @@ struct ScanTruth {
   std::optional<HullTruthComparison> hull;
 };
 
+// The rig file of a scan taken on a simulated rig (SCAN/rig.yaml); InputError when it is missing
+// or not simulated, naming what needs the truth (`what`: "compare", "score").
+Rig LoadSimulatedScanRig(const fs::path& scan, const std::string& what);
+
 // Loads the scan's rig and calibration; InputError when the rig file is missing or not simulated,
 // or the scan is not calibrated.
 ScanTruth CompareScanWithTruth(const fs::path& scan, int stride = 4);
