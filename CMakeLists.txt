@@ -60,7 +60,7 @@ if(SRF_BUILD_TESTS)
   include(GoogleTest)
 endif()
 
-# Layers: core <- scan, hw <- sim, acquire, calibrate, build, render <- bench <- pipeline <- cli. Each
+# Layers: core <- scan, hw <- sim, acquire, calibrate, build, render <- bench <- pipeline, view <- cli. Each
 # folder is one library target, so a stage that reaches into another stage fails to link.
 add_subdirectory(core)
 add_subdirectory(scan)
@@ -72,6 +72,7 @@ add_subdirectory(build)
 add_subdirectory(render)
 add_subdirectory(bench)
 add_subdirectory(pipeline)
+add_subdirectory(view)
 add_subdirectory(cli)
 if(SRF_BUILD_TESTS)
   add_subdirectory(tests)

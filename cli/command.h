@@ -32,5 +32,6 @@ std::vector<Registered> RegisterVerify(CLI::App* parent);
 std::vector<Registered> RegisterAcquire(CLI::App* parent);
 std::vector<Registered> RegisterRun(CLI::App* parent);
 std::vector<Registered> RegisterSlurm(CLI::App* parent);
+std::vector<Registered> RegisterView(CLI::App* parent);
 
 }  // namespace srf::cli

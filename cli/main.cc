@@ -41,9 +41,9 @@ int Run(int argc, char** argv) {
   // In the order a user meets them: the whole chain, the rig, the stages, then the tools.
   for (auto reg : {srf::cli::RegisterRun, srf::cli::RegisterRig, srf::cli::RegisterHw,
                    srf::cli::RegisterAcquire, srf::cli::RegisterCalibrate, srf::cli::RegisterBuild,
-                   srf::cli::RegisterRender, srf::cli::RegisterSlurm, srf::cli::RegisterVerify,
-                   srf::cli::RegisterReport, srf::cli::RegisterBench, srf::cli::RegisterSim,
-                   srf::cli::RegisterScan, srf::cli::RegisterImage}) {
+                   srf::cli::RegisterRender, srf::cli::RegisterView, srf::cli::RegisterSlurm,
+                   srf::cli::RegisterVerify, srf::cli::RegisterReport, srf::cli::RegisterBench,
+                   srf::cli::RegisterSim, srf::cli::RegisterScan, srf::cli::RegisterImage}) {
     auto r = reg(&app);
     commands.insert(commands.end(), r.begin(), r.end());
   }

@@ -38,6 +38,8 @@ srf_find_package(TBB libtbb-dev)
 srf_find_package(embree libembree-dev 3)
 srf_find_package(nanoflann libnanoflann-dev)
 srf_find_package(Threads libc6-dev)
+# Boost.Beast and Boost.Asio (header-only): srf view's HTTP and WebSocket server (view/server.h).
+srf_find_package(Boost libboost-dev 1.74)
 srf_pkg_check(ARAVIS aravis-0.8 libaravis-dev)
 srf_pkg_check(LIBUSB libusb-1.0 libusb-1.0-0-dev)
 srf_pkg_check(GPIODCXX "libgpiodcxx>=1.6" libgpiod-dev)

@@ -1,7 +1,9 @@
 #include "core/warp.h"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
+#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -241,6 +243,139 @@ void WarpStack::Add(KeyedWarp layer) {
   }
   l.keyed = std::move(layer);
   layers_.push_back(std::move(l));
+}
+
+namespace {
+
+std::string YamlVec(const Eigen::Vector3d& v) {
+  return fmt::format("[{}, {}, {}]", v[0], v[1], v[2]);
+}
+
+// rotation_axis and rotation_deg of a rotation (the identity about +z).
+std::string YamlRotation(const Eigen::Quaterniond& q) {
+  const Eigen::AngleAxisd aa(q.normalized());
+  const bool none = !(aa.angle() > 0);
+  return fmt::format("rotation_axis: {}, rotation_deg: {}",
+                     YamlVec(none ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d(aa.axis())),
+                     none ? 0.0 : aa.angle() / kDegToRad);
+}
+
+}  // namespace
+
+std::string WarpStepToYaml(const WarpStep& step) {
+  const std::string body = std::visit(
+      [](const auto& w) -> std::string {
+        using W = std::decay_t<decltype(w)>;
+        if constexpr (std::is_same_v<W, RigidWarp>) {
+          return fmt::format("{}, translation_m: {}, center_m: {}", YamlRotation(w.rotation),
+                             YamlVec(w.translation_m), YamlVec(w.center_m));
+        } else if constexpr (std::is_same_v<W, AffineWarp>) {
+          const Eigen::Matrix3d& a = w.matrix;
+          return fmt::format(
+              "matrix: [{}, {}, {}, {}, {}, {}, {}, {}, {}], translation_m: {}, "
+              "center_m: {}",
+              a(0, 0), a(0, 1), a(0, 2), a(1, 0), a(1, 1), a(1, 2), a(2, 0), a(2, 1), a(2, 2),
+              YamlVec(w.translation_m), YamlVec(w.center_m));
+        } else if constexpr (std::is_same_v<W, SinusoidalWarp>) {
+          return fmt::format(
+              "amplitude_m: {}, wavelength_m: {}, phase_deg: {}, "
+              "displacement_axis: {}, along_axis: {}",
+              w.amplitude_m, w.wavelength_m, w.phase_rad / kDegToRad, YamlVec(w.displacement_axis),
+              YamlVec(w.along_axis));
+        } else if constexpr (std::is_same_v<W, BendWarp>) {
+          return fmt::format("angle_deg_per_m: {}, center_m: {}, axis: {}, toward: {}",
+                             w.curvature_rad_per_m / kDegToRad, YamlVec(w.center_m),
+                             YamlVec(w.axis), YamlVec(w.toward));
+        } else if constexpr (std::is_same_v<W, TwistWarp>) {
+          return fmt::format("angle_deg_per_m: {}, center_m: {}, axis: {}",
+                             w.rate_rad_per_m / kDegToRad, YamlVec(w.center_m), YamlVec(w.axis));
+        } else if constexpr (std::is_same_v<W, TaperWarp>) {
+          return fmt::format("rate_per_m: {}, center_m: {}, axis: {}", w.rate_per_m,
+                             YamlVec(w.center_m), YamlVec(w.axis));
+        } else if constexpr (std::is_same_v<W, StretchWarp>) {
+          return fmt::format("scale: {}, center_m: {}, {}, inner_radius_m: {}, outer_radius_m: {}",
+                             YamlVec(w.scale), YamlVec(w.center_m), YamlRotation(w.axes),
+                             w.inner_radius_m, w.outer_radius_m);
+        } else if constexpr (std::is_same_v<W, LatticeWarp>) {
+          std::string d;
+          for (const Eigen::Vector3d& x : w.displacements_m)
+            d += (d.empty() ? "" : ", ") + YamlVec(x);
+          return fmt::format(
+              "origin_m: {}, size_m: {}, divisions: [{}, {}, {}], "
+              "displacements_m: [{}]",
+              YamlVec(w.origin_m), YamlVec(w.size_m), w.divisions[0], w.divisions[1],
+              w.divisions[2], d);
+        } else {
+          static_assert(std::is_same_v<W, SkinningWarp>);
+          std::string bones;
+          for (const Bone& b : w.bones)
+            bones += fmt::format(
+                "{}{{length_m: {}, falloff_m: {}, rest: {{{}, translation_m: {}}}, "
+                "posed: {{{}, translation_m: {}}}}}",
+                bones.empty() ? "" : ", ", b.length_m, b.falloff_m,
+                YamlRotation(b.acq_from_bone.rotation), YamlVec(b.acq_from_bone.translation),
+                YamlRotation(b.object_from_bone.rotation), YamlVec(b.object_from_bone.translation));
+          return fmt::format("bones: [{}]", bones);
+        }
+      },
+      step);
+  return fmt::format("{{type: {}, {}}}", WarpTypeName(step), body);
+}
+
+WarpStep WarpAmount(const WarpStep& step, double a) {
+  WarpStep out = step;
+  const auto from_identity = [a](const Eigen::Quaterniond& q) {
+    return Slerp(Eigen::Quaterniond::Identity(), q, a);
+  };
+  std::visit(
+      [&](auto& w) {
+        using W = std::decay_t<decltype(w)>;
+        if constexpr (std::is_same_v<W, RigidWarp>) {
+          w.rotation = from_identity(w.rotation);
+          w.translation_m *= a;
+        } else if constexpr (std::is_same_v<W, AffineWarp>) {
+          w.matrix = Eigen::Matrix3d::Identity() + a * (w.matrix - Eigen::Matrix3d::Identity());
+          w.translation_m *= a;
+        } else if constexpr (std::is_same_v<W, SinusoidalWarp>) {
+          w.amplitude_m *= a;
+        } else if constexpr (std::is_same_v<W, BendWarp>) {
+          w.curvature_rad_per_m *= a;
+        } else if constexpr (std::is_same_v<W, TwistWarp>) {
+          w.rate_rad_per_m *= a;
+        } else if constexpr (std::is_same_v<W, TaperWarp>) {
+          w.rate_per_m *= a;
+        } else if constexpr (std::is_same_v<W, StretchWarp>) {
+          for (int i = 0; i < 3; ++i) w.scale[i] = std::pow(w.scale[i], a);
+        } else if constexpr (std::is_same_v<W, LatticeWarp>) {
+          for (Eigen::Vector3d& d : w.displacements_m) d *= a;
+        } else if constexpr (std::is_same_v<W, SkinningWarp>) {
+          for (Bone& b : w.bones) {
+            const Rigid3d& rest = b.acq_from_bone;
+            b.object_from_bone =
+                Rigid3d(Slerp(rest.rotation, b.object_from_bone.rotation, a),
+                        rest.translation + a * (b.object_from_bone.translation - rest.translation));
+          }
+        } else {
+          static_assert(sizeof(W) == 0, "WarpAmount: a warp type without its amount");
+        }
+      },
+      out);
+  return out;
+}
+
+Warp WarpStack::At(double time_s, std::span<const double> amounts) const {
+  CHECK(amounts.size() == layers_.size());
+  Warp w = At(time_s);
+  if (std::all_of(amounts.begin(), amounts.end(), [](double a) { return a == 1; })) return w;
+  std::vector<WarpStep> steps;
+  for (size_t i = 0; i < amounts.size(); ++i) {
+    steps.push_back(amounts[i] == 1 ? w.steps()[i] : WarpAmount(w.steps()[i], amounts[i]));
+    if (const std::string e = CheckWarpStep(steps.back()); !e.empty())
+      throw InputError("<state>", fmt::format("warp_amounts[{}]", i),
+                       fmt::format("an amount that leaves the {} warp valid ({} at {})",
+                                   WarpTypeName(steps.back()), e, amounts[i]));
+  }
+  return Warp(std::move(steps));
 }
 
 Warp WarpStack::At(double time_s) const {

@@ -554,6 +554,21 @@ const char* WarpTypeName(const WarpStep& step);
 // lattice with the wrong number of displacements ...), or "" when they are valid.
 std::string CheckWarpStep(const WarpStep& step);
 
+// The step scaled in its parameters by `amount`: 0 is the identity, 1 the step itself, between
+// and beyond a proportion of it (srf view's warp sliders). What is scaled, per type: rigid and
+// skinning rotations are slerped from the identity (the rest pose) and their translations
+// scaled; affine I + a (A − I) and a t; sinusoidal the amplitude, bend the curvature, twist and
+// taper the rate; stretch the scale as s^a (per axis, so it stays positive); lattice the
+// displacements. Centres, axes, wavelengths and lattice extents are kept. The result may be
+// invalid (an affine with det ≤ 0, a taper that reaches zero): check it with CheckWarpStep.
+WarpStep WarpAmount(const WarpStep& step, double amount);
+
+// The step as one YAML flow map in the format ParseWarpStack reads, a layer without keys
+// ("{type: bend, angle_deg_per_m: 90, ...}"): every parameter written, numbers in the shortest
+// form that reads back to the same double (rotations through their axis and angle, so they read
+// back to within rounding).
+std::string WarpStepToYaml(const WarpStep& step);
+
 // A composition Ψ = Ψ_n ∘ … ∘ Ψ_1 of warps, applied in order; the empty warp is the identity.
 class Warp {
  public:
@@ -626,6 +641,9 @@ class WarpStack {
   // CHECKs CheckKeyedWarp(layer) is "".
   void Add(KeyedWarp layer);
   Warp At(double time_s) const;
+  // The same with layer i scaled by amounts[i] (WarpAmount; amounts.size() == size(), CHECKed).
+  // Throws InputError naming amounts[i] when a scaled layer is invalid. All amounts 1: At(t).
+  Warp At(double time_s, std::span<const double> amounts) const;
   size_t size() const { return layers_.size(); }
   const KeyedWarp& layer(size_t i) const { return layers_[i].keyed; }
 
