@@ -345,7 +345,10 @@ WarpStep WarpAmount(const WarpStep& step, double a) {
         } else if constexpr (std::is_same_v<W, TaperWarp>) {
           w.rate_per_m *= a;
         } else if constexpr (std::is_same_v<W, StretchWarp>) {
-          for (int i = 0; i < 3; ++i) w.scale[i] = std::pow(w.scale[i], a);
+          // s^a keeps a positive scale positive; a file may hold a zero or negative one, which
+          // is scaled linearly instead (s^a would be infinite or NaN).
+          for (int i = 0; i < 3; ++i)
+            w.scale[i] = w.scale[i] > 0 ? std::pow(w.scale[i], a) : 1 + a * (w.scale[i] - 1);
         } else if constexpr (std::is_same_v<W, LatticeWarp>) {
           for (Eigen::Vector3d& d : w.displacements_m) d *= a;
         } else if constexpr (std::is_same_v<W, SkinningWarp>) {
@@ -368,13 +371,8 @@ Warp WarpStack::At(double time_s, std::span<const double> amounts) const {
   Warp w = At(time_s);
   if (std::all_of(amounts.begin(), amounts.end(), [](double a) { return a == 1; })) return w;
   std::vector<WarpStep> steps;
-  for (size_t i = 0; i < amounts.size(); ++i) {
+  for (size_t i = 0; i < amounts.size(); ++i)
     steps.push_back(amounts[i] == 1 ? w.steps()[i] : WarpAmount(w.steps()[i], amounts[i]));
-    if (const std::string e = CheckWarpStep(steps.back()); !e.empty())
-      throw InputError("<state>", fmt::format("warp_amounts[{}]", i),
-                       fmt::format("an amount that leaves the {} warp valid ({} at {})",
-                                   WarpTypeName(steps.back()), e, amounts[i]));
-  }
   return Warp(std::move(steps));
 }
 

@@ -558,9 +558,11 @@ std::string CheckWarpStep(const WarpStep& step);
 // and beyond a proportion of it (srf view's warp sliders). What is scaled, per type: rigid and
 // skinning rotations are slerped from the identity (the rest pose) and their translations
 // scaled; affine I + a (A − I) and a t; sinusoidal the amplitude, bend the curvature, twist and
-// taper the rate; stretch the scale as s^a (per axis, so it stays positive); lattice the
-// displacements. Centres, axes, wavelengths and lattice extents are kept. The result may be
-// invalid (an affine with det ≤ 0, a taper that reaches zero): check it with CheckWarpStep.
+// taper the rate; stretch the scale as s^a (per axis, so it stays positive; 1 + a (s − 1) for
+// a scale ≤ 0); lattice the
+// displacements. Centres, axes, wavelengths and lattice extents are kept, so for a finite
+// amount the result is valid (CheckWarpStep) whenever the step is; like a warp file, it may fold
+// space (an affine of det ≤ 0 at some amount, a taper through zero), which the renderer takes.
 WarpStep WarpAmount(const WarpStep& step, double amount);
 
 // The step as one YAML flow map in the format ParseWarpStack reads, a layer without keys
@@ -641,8 +643,8 @@ class WarpStack {
   // CHECKs CheckKeyedWarp(layer) is "".
   void Add(KeyedWarp layer);
   Warp At(double time_s) const;
-  // The same with layer i scaled by amounts[i] (WarpAmount; amounts.size() == size(), CHECKed).
-  // Throws InputError naming amounts[i] when a scaled layer is invalid. All amounts 1: At(t).
+  // The same with layer i scaled by amounts[i] (WarpAmount; amounts.size() == size() and finite
+  // amounts, CHECKed). All amounts 1: At(t) itself.
   Warp At(double time_s, std::span<const double> amounts) const;
   size_t size() const { return layers_.size(); }
   const KeyedWarp& layer(size_t i) const { return layers_[i].keyed; }

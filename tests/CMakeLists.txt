@@ -133,6 +133,12 @@ srf_add_test(srf_acquire_gige_tests
   LIBS srf_acquire srf_sim srf_sim_devices PkgConfig::ARAVIS
   LABEL e2e)
 
+# srf view (view/): the request parser, the server against a test frame source (the
+# hostile-input checks among them) and the frame source on the renderer, on a tiny simulated scan.
+srf_add_test(srf_view_tests
+  SOURCES view/view_state_test.cc view/server_test.cc view/view_scene_test.cc
+  LIBS srf_view srf_render srf_sim srf_build opencv_imgcodecs)
+
 # Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
 srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim
   srf_build)

@@ -472,6 +472,61 @@ TEST(WarpYaml, ParsesEveryType) {
   EXPECT_TRUE(w.Evaluate(p).allFinite());
 }
 
+// WarpStepToYaml writes a layer that ParseWarpStack reads back to the same warp: every type, at
+// points around the lattice and the bones.
+TEST(WarpYaml, EveryTypeWritesAndReadsBack) {
+  const Warp w = LoadWarpStackFromString(kAllTypes, "anim.yaml").At(0.5);
+  std::string doc = "warps:\n";
+  for (const WarpStep& s : w.steps()) doc += "  - " + WarpStepToYaml(s) + "\n";
+  const Warp back = LoadWarpStackFromString(doc, "written.yaml").At(0);
+  ASSERT_EQ(back.steps().size(), w.steps().size()) << doc;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  for (size_t i = 0; i < w.steps().size(); ++i) {
+    const Warp one({w.steps()[i]}), one_back({back.steps()[i]});
+    for (int k = 0; k < 50; ++k) {
+      const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.3);
+      EXPECT_LT((one.Evaluate(p) - one_back.Evaluate(p)).norm(), 1e-12)
+          << WarpTypeName(w.steps()[i]) << " at " << p.transpose() << "\n"
+          << doc;
+    }
+  }
+}
+
+// WarpAmount: 1 is the step, 0 the identity, and in between the parameters scale (a half bend
+// is a bend of half the curvature).
+TEST(WarpAmount, OneIsTheStepZeroTheIdentity) {
+  const WarpStack stack = LoadWarpStackFromString(kAllTypes, "anim.yaml");
+  const Warp w = stack.At(0.5);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  for (const WarpStep& s : w.steps()) {
+    const Warp full({WarpAmount(s, 1)}), none({WarpAmount(s, 0)}), step({s});
+    for (int k = 0; k < 20; ++k) {
+      const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.3);
+      EXPECT_LT((full.Evaluate(p) - step.Evaluate(p)).norm(), 1e-12) << WarpTypeName(s);
+      EXPECT_LT((none.Evaluate(p) - p).norm(), 1e-12) << WarpTypeName(s);
+    }
+  }
+  BendWarp bend;
+  bend.curvature_rad_per_m = 2;
+  EXPECT_EQ(std::get<BendWarp>(WarpAmount(bend, 0.5)).curvature_rad_per_m, 1);
+  StretchWarp stretch;
+  stretch.scale = {4, 1, 0.25};
+  EXPECT_LT(
+      (std::get<StretchWarp>(WarpAmount(stretch, 0.5)).scale - Eigen::Vector3d(2, 1, 0.5)).norm(),
+      1e-15);
+  // The stack: all amounts 1 is At(t) itself, bit for bit.
+  const std::vector<double> ones(stack.size(), 1.0);
+  const Eigen::Vector3d p(0.1, -0.2, 0.35);
+  EXPECT_EQ(stack.At(0.5, ones).Evaluate(p), w.Evaluate(p));
+  std::vector<double> half(stack.size(), 1.0);
+  half[3] = 0.5;  // the bend
+  const Warp halved = stack.At(0.5, half);
+  EXPECT_EQ(std::get<BendWarp>(halved.steps()[3]).curvature_rad_per_m,
+            0.5 * std::get<BendWarp>(w.steps()[3]).curvature_rad_per_m);
+}
+
 // Each bad document fails with an InputError naming the key path and line.
 TEST(WarpYaml, ErrorsNameKeyAndLine) {
   struct Case {

@@ -18,4 +18,10 @@ srf_add_fuzzer(reflectance LIBS srf_scan)
 srf_add_fuzzer(image LIBS srf_core)
 srf_add_fuzzer(colmap LIBS srf_calibrate)
 srf_add_fuzzer(json LIBS srf_acquire)
-add_custom_target(fuzzers DEPENDS ${SRF_FUZZ_TARGETS})
+srf_add_fuzzer(view_request LIBS srf_view_server)
+# Not a fuzzer: srf view's server tests (tests/view/server_test.cc, the hostile-input checks among
+# them) under the same sanitizers; scripts/fuzz runs it after the fuzzers.
+find_package(GTest REQUIRED)
+add_executable(view_server_sanitized ../view/server_test.cc)
+target_link_libraries(view_server_sanitized PRIVATE srf_view_server GTest::gtest GTest::gtest_main)
+add_custom_target(fuzzers DEPENDS ${SRF_FUZZ_TARGETS} view_server_sanitized)
