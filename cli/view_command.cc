@@ -44,19 +44,23 @@ int View(const ViewArgs& a) {
     spdlog::warn(
         "srf view listens on {}: anyone who can reach it and has the URL can use the viewer",
         a.listen);
-  // Printed even with -q: the URL is what the command is for.
-  fmt::print("srf view: {} at {}x{}, {} warp layer(s); open\n  {}\n(Ctrl-C stops)\n",
-             fs::path(a.scan).filename().string(), scene.initial_state().width,
-             scene.initial_state().height, scene.limits().warp_layers, server.url());
+  // With -q the URL alone: it is what the command is for.
+  if (IsQuiet())
+    fmt::print("{}\n", server.url());
+  else
+    fmt::print("srf view: {} at {}x{}, {} warp layer(s); open\n  {}\n(Ctrl-C stops)\n",
+               fs::path(a.scan).filename().string(), scene.initial_state().width,
+               scene.initial_state().height, scene.limits().warp_layers, server.url());
   std::fflush(stdout);
   int signal = 0;
   sigwait(&signals, &signal);
   server.Stop();
   server.Wait();
   const view::ViewServer::Counters c = server.counters();
-  fmt::print("srf view: stopped ({}): {} requests, {} frames, {} refused, {} dropped as stale\n",
-             signal == SIGINT ? "SIGINT" : "SIGTERM", c.http_requests, c.frames, c.refused,
-             c.dropped);
+  if (!IsQuiet())
+    fmt::print("srf view: stopped ({}): {} requests, {} frames, {} refused, {} dropped as stale\n",
+               signal == SIGINT ? "SIGINT" : "SIGTERM", c.http_requests, c.frames, c.refused,
+               c.dropped);
   return 0;
 }
 

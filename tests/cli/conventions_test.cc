@@ -113,6 +113,8 @@ std::map<std::string, Case> CasesFor(const std::string& scan, const std::string&
       {"build", {scan, false}},
       {"render",
        {fmt::format("{} --anim {} --out {}/frames --frames 0:1", scan, kAnim, dir), false}},
+      // The truth scan has no surfels: the error alone (a view that starts runs until stopped).
+      {"view", {fmt::format("{} --port 0", scan), false}},
       {"slurm", {"", false}},
       {"slurm render",
        {fmt::format("{} --anim {} --out {}/frames --tasks 2 --dry-run", scan, kAnim, dir), true}},
