@@ -139,6 +139,16 @@ srf_add_test(srf_view_tests
   SOURCES view/view_state_test.cc view/server_test.cc view/view_scene_test.cc
   LIBS srf_view srf_render srf_sim srf_build opencv_imgcodecs)
 
+# srf view in a real browser: Debian's headless Chromium driven through the DevTools protocol
+# (tests/view/cdp.py, a client on the standard library): the page loads, its first frame is
+# `srf render --frame 0`'s still byte for byte, a light handle's drag relights, the timeline's
+# scrub deforms, requests and sockets without the token are refused. `--bench FILE` measures the
+# latencies (docs/GUIDE.md, section 8).
+add_test(NAME view.browser
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/view/view_browser_test.py
+          --srf $<TARGET_FILE:srf> --root ${CMAKE_SOURCE_DIR})
+set_tests_properties(view.browser PROPERTIES LABELS e2e TIMEOUT 300)
+
 # Sharded rendering and its encode step (render/render_job.h) on a tiny simulated scan.
 srf_add_test(srf_render_shard_tests SOURCES render/render_shard_test.cc LIBS srf_render srf_sim
   srf_build)

@@ -140,6 +140,7 @@ class SocketSession : public std::enable_shared_from_this<SocketSession> {
   void Accept(Request req) {
     ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
     ws_.read_message_max(kMaxMessageBytes);
+    ws_.auto_fragment(false);  // a frame is one WebSocket frame
     ws_.async_accept(req, [self = shared_from_this()](beast::error_code ec) {
       if (!ec) self->Read();
     });
@@ -459,6 +460,10 @@ void ViewServer::Impl::Accept() {
         socket.write_some(net::buffer(busy), ignored);
         socket.close(ignored);
       } else {
+        // Frames go out at once: with Nagle's algorithm the last piece of a frame waits for the
+        // browser's delayed acknowledgement, 40 ms on Linux.
+        beast::error_code ignored;
+        socket.set_option(tcp::no_delay(true), ignored);
         std::make_shared<HttpSession>(std::move(socket), *this)->Run();
       }
     }

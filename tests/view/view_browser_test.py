@@ -13,9 +13,10 @@ tests/docs/docs_commands.py does) unless --scan names a built one, starts
              socket is answered by an error message naming the field, a good one by a frame
   first      the page's first frame, full quality, is `srf render --frame 0`'s still.png, bit
              for bit
-  light      light handle 0 is on the picture; dragging it moves light 0 and changes the
-             picture (when handle 0 is hidden, that fails, and a light added by #add-light
-             is dragged instead, so the other checks still run)
+  light      light handle 0 is on the picture (a light behind the camera is pinned to its
+             edge); dragging it moves light 0 and changes the picture (when handle 0 cannot be
+             found, that fails, and a light added by #add-light is dragged instead, so the
+             other checks still run)
   time       scrubbing #time to the middle changes the picture and the object's silhouette
              (the wave warp deforms it; wave.yaml animates neither camera nor lights)
   errors     no JavaScript exception, srfView.errors empty
@@ -25,7 +26,7 @@ tests/docs/docs_commands.py does) unless --scan names a built one, starts
 light drag. --bench OUT.json measures latencies from
 the browser (without --scan it builds configs/rigs/sim-small.yaml's scan first, minutes):
 the page's own answer to an orbit drag (srfView.latencies, draft frames), and full frames at
-256 and 512 pixels requested through a socket the test opens inside the page (decode and draw
+256 and 512 pixels requested through the page's socket (srfView.request: decode and draw
 included), and writes them with the machine and the scan. Only the standard library is used;
 PNG frames are decoded here (zlib). Every failure says what was expected and what was seen;
 the exit code is then 1.
@@ -69,7 +70,7 @@ SKIP = 77  # no browser here: CTest's SKIP_RETURN_CODE
 # silhouette as it is (0 pixels). wave.yaml displaces along x, nearly the viewing axis of
 # captured view 0, so half a period later the contour moves by a fraction of a pixel on
 # average: 30 pixels in one silhouette only for a contour of 132 at 64 x 64, 259 for 588 at
-# 256 x 256 (/work/s30/dollscan); the shading changes by a mean |d| of 13 to 18.
+# 256 x 256 (the small rig's doll); the shading changes by a mean |d| of 13 to 18.
 LIGHT_MIN_MEAN_ABS_DIFF = 0.5    # mean |a - b| over the object's pixels and channels, of 255
 LIGHT_MIN_CHANGED = 0.10         # object pixels that differ at all, fraction
 TIME_MIN_MEAN_ABS_DIFF = 2.0
@@ -741,47 +742,25 @@ def orbit_cameras(scene, n, step_deg):
     return out
 
 
-SOCKET_BENCH_JS = """(async (reqs) => {
-  const token = new URLSearchParams(location.search).get('token');
-  const ws = new WebSocket(`ws://${location.host}/ws?token=${token}`);
-  ws.binaryType = 'arraybuffer';
-  await new Promise((ok, bad) => { ws.onopen = ok; ws.onerror = () => bad(new Error('ws')); });
-  const canvas = document.createElement('canvas'), ctx = canvas.getContext('2d');
+REQUEST_BENCH_JS = """(async (reqs) => {
   const out = [];
-  for (let i = 0; i < reqs.length; i++) {
-    const got = new Promise(ok => { ws.onmessage = e => ok(e.data); });
-    const t0 = performance.now();
-    ws.send(JSON.stringify(reqs[i]));
-    const data = await got;
-    if (typeof data === 'string') { ws.close(); throw new Error('server: ' + data); }
-    const n = new DataView(data).getUint32(0, true);
-    const h = JSON.parse(new TextDecoder().decode(new Uint8Array(data, 4, n)));
-    const type = h.format === 'png' ? 'image/png' : 'image/jpeg';
-    const bmp = await createImageBitmap(new Blob([new Uint8Array(data, 4 + n)], {type}));
-    canvas.width = bmp.width; canvas.height = bmp.height; ctx.drawImage(bmp, 0, 0);
-    ctx.getImageData(0, 0, 1, 1);  // the draw done
-    out.push({ms: performance.now() - t0, render_s: h.render_s, encode_s: h.encode_s,
-              width: h.width, height: h.height, bytes: data.byteLength, seq: h.seq});
-  }
-  ws.close();
+  for (const r of reqs) out.push(await srfView.request(r.quality, r.patch));
   return out;
 })"""
 
 
-def socket_bench(page, scene, base_state, side, quality, n):
-    cams = orbit_cameras(scene, n, 1.0)
-    reqs = []
-    for i, cam in enumerate(cams):
-        st = dict(base_state, width=side, height=side, camera=cam)
-        reqs.append({"type": "render", "seq": 1000 + i, "quality": quality, "state": st})
-    res = page.evaluate(f"({SOCKET_BENCH_JS})({json.dumps(reqs)})", await_promise=True,
+def request_bench(page, scene, side, quality, n):
+    """n orbit steps, each one request of `quality` at side x side through the page's own socket
+    (srfView.request): from sending to the frame drawn on #view."""
+    reqs = [{"quality": quality, "patch": {"width": side, "height": side, "camera": cam}}
+            for cam in orbit_cameras(scene, n, 1.0)]
+    res = page.evaluate(f"({REQUEST_BENCH_JS})({json.dumps(reqs)})", await_promise=True,
                         timeout=600)
+    if not res or any(r is None for r in res):
+        raise Fatal(f"bench: srfView.request answered {res!r:.200}")
     return summary([r["ms"] for r in res], [r["render_s"] for r in res],
-                   {"via": "a socket opened in the page: request to decoded and drawn",
-                    "quality": quality,
-                    "frame": [res[0]["width"], res[0]["height"]] if res else None,
-                    "mean_encode_s": round(statistics.fmean(r["encode_s"] for r in res), 4),
-                    "mean_bytes": round(statistics.fmean(r["bytes"] for r in res))})
+                   {"via": "srfView.request: the page's socket, request sent to frame drawn",
+                    "quality": quality, "frame": [res[0]["width"], res[0]["height"]]})
 
 
 def drag_bench(page, steps, pace_s):
@@ -835,13 +814,11 @@ def drag_bench(page, steps, pace_s):
 
 def bench(args, page, scene):
     n = args.bench_frames
-    base = page.evaluate("srfView.state()")
-    base.pop("camera", None)
     out = {"draft_drag_paced": drag_bench(page, n, 0.05),
            "draft_drag_each": drag_bench(page, n, None)}
     sides = {}
     for side in (256, 512):
-        sides[str(side)] = {"full": socket_bench(page, scene, base, side, "full", n // 2)}
+        sides[str(side)] = {"full": request_bench(page, scene, side, "full", n // 2)}
     for name, d in out.items():
         if d["frame"] and d["frame"][0] in (256, 512) and d["frame"] == [d["frame"][0]] * 2:
             sides[str(d["frame"][0])][name] = d

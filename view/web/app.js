@@ -43,9 +43,18 @@
   let notice = '';                // what the page itself last said (loading, saving)
 
   // For tests (docs/VIEWER.md, "The page").
+  const waiting = new Map();  // seq -> {resolve, sentMs} of srfView.request
   const view = window.srfView = {
     frames: [], latencies: [], lastFrame: null, errors: [], ready: false,
     state: () => copy(state),
+    // Changes the state by `patch`, sends one request of `quality` through the page's socket and
+    // resolves with the frame's record and the milliseconds from sending to drawn.
+    request: (quality, patch = {}) => new Promise((resolve) => {
+      Object.assign(state, copy(patch));
+      const s = send(quality);
+      if (s === null) return resolve(null);
+      waiting.set(s, {resolve, sentMs: performance.now()});
+    }),
   };
 
   // ---- #status ----------------------------------------------------------------------------------
@@ -297,6 +306,11 @@
     view.frames.push({seq: header.seq, quality: header.quality, width: header.width,
                       height: header.height, render_s: header.render_s, drawn_ms: drawnMs});
     view.ready = true;
+    const w = waiting.get(header.seq);
+    if (w) {
+      waiting.delete(header.seq);
+      w.resolve({...view.frames[view.frames.length - 1], ms: drawnMs - w.sentMs});
+    }
     if (play && play.waiting !== null && header.seq >= play.waiting) play.waiting = null;
     lastHeader = header;
     showStatus();
@@ -361,17 +375,20 @@
             fx: width / 2 / Math.tan(camera.fov_deg * Math.PI / 360)};
   }
 
-  // A point to frame pixels (u, v) and its depth z along f.
+  // A point to frame pixels (u, v) and its depth z along f (the inverse of pointAt, so a point
+  // behind the camera lands where it would in front of it).
   function project(cam, p) {
     const q = sub(p, cam.eye);
     const z = dot(q, cam.f);
-    return {u: cam.fx * dot(q, cam.r) / z + cam.cx, v: cam.fx * dot(q, cam.d) / z + cam.cy, z};
+    const s = cam.fx / Math.max(Math.abs(z), 1e-9);
+    return {u: s * dot(q, cam.r) + cam.cx, v: s * dot(q, cam.d) + cam.cy, z};
   }
 
-  // The ray through frame pixel (u, v), scaled so that its component along f is 1: the point at
-  // depth z on it is eye + z·ray.
-  const ray = (cam, u, v) =>
-    add(cam.f, add(scale(cam.r, (u - cam.cx) / cam.fx), scale(cam.d, (v - cam.cy) / cam.fx)));
+  // The point at depth z along f under frame pixel (u, v). For a point behind the camera (z < 0)
+  // the picture's offsets are taken at |z|, so that it moves the way the pointer does.
+  const pointAt = (cam, u, v, z) =>
+    add(add(cam.eye, scale(cam.f, z)),
+        scale(add(scale(cam.r, u - cam.cx), scale(cam.d, v - cam.cy)), Math.abs(z) / cam.fx));
 
   // The camera's eye about the scene's centre: azimuth, elevation (radians) and distance.
   function orbitOf(camera) {
@@ -416,8 +433,9 @@
     if (state.lights == null) state.lights = copy(scene.lights);
   }
 
-  // One circle.light-handle per light at its projection, in the light's colour; hidden behind
-  // the camera. Also keeps the light buttons and #light-color in step.
+  // One circle.light-handle per light at its projection, in the light's colour. A light behind
+  // the camera (a capture lamp often is) or outside the picture is pinned to the picture's edge
+  // (class "outside") and still drags. Also keeps the light buttons and #light-color in step.
   function drawHandles() {
     const svg = $('handles');
     const [width, height] = frameSize();
@@ -435,10 +453,12 @@
     lights.forEach((light, i) => {
       const circle = svg.children[i];
       const {u, v, z} = project(cam, light.position_m);
+      const inset = 9 * unit;
+      const pu = clamp(u, inset, width - inset), pv = clamp(v, inset, height - inset);
       circle.dataset.index = i;
-      circle.style.display = z > 0 ? '' : 'none';
-      circle.setAttribute('cx', z > 0 ? u : 0);
-      circle.setAttribute('cy', z > 0 ? v : 0);
+      circle.setAttribute('cx', pu);
+      circle.setAttribute('cy', pv);
+      circle.classList.toggle('outside', z <= 0 || pu !== u || pv !== v);
       circle.setAttribute('r', 7 * unit);
       circle.setAttribute('fill', colorToHex(light.color));
       circle.setAttribute('stroke-width', (i === selected ? 3 : 1.5) * unit);
@@ -468,7 +488,7 @@
       const start = shownLights()[selected].position_m;
       const z = project(cam, start).z;
       const [u, v] = framePoint(event);
-      drag = {light: selected, cam, z, offset: sub(start, add(cam.eye, scale(ray(cam, u, v), z)))};
+      drag = {light: selected, cam, z, offset: sub(start, pointAt(cam, u, v, z))};
       drawHandles();
     });
     stage.addEventListener('pointermove', (event) => {
@@ -481,8 +501,7 @@
         ensureLights();
         const [u, v] = framePoint(event);
         const {cam, z, offset} = drag;
-        state.lights[drag.light].position_m =
-            clampPosition(add(add(cam.eye, scale(ray(cam, u, v), z)), offset));
+        state.lights[drag.light].position_m = clampPosition(add(pointAt(cam, u, v, z), offset));
       }
       stateChanged();
     });
@@ -502,17 +521,22 @@
   }
 
   // ---- lights -----------------------------------------------------------------------------------
-  // A white capture lamp between the camera and the object, above and right of the centre.
+  // A white light between the camera and the object, up and right of the centre inside the
+  // picture, as bright there as the first light is where it stands (intensity ∝ distance²).
   function addLight() {
     ensureLights();
     if (state.lights.length >= scene.limits.max_lights) return false;
     const cam = pinhole(viewCamera());
     const centre = scene.centre_m;
-    const r = scene.radius_m;
     const depth = dot(sub(centre, cam.eye), cam.f);
-    const position = add(centre, add(scale(cam.f, -Math.min(2 * r, depth / 2)),
-                                      scale(sub(cam.r, cam.d), r)));
-    state.lights.push({position_m: clampPosition(position), color: [1, 1, 1], intensity: 1});
+    const toward = Math.min(2 * scene.radius_m, depth / 2);
+    const halfWidth = (depth - toward) * cam.cx / cam.fx;  // of the picture at the light's depth
+    const position = add(centre, add(scale(cam.f, -toward), scale(sub(cam.r, cam.d), 0.4 * halfWidth)));
+    const first = scene.lights[0];
+    const dist = (p) => Math.hypot(...sub(p, centre));
+    const intensity = first ? first.intensity * (dist(position) / dist(first.position_m)) ** 2 : 1;
+    state.lights.push({position_m: clampPosition(position), color: [1, 1, 1],
+                       intensity: clamp(intensity, 0, 1000)});
     selected = state.lights.length - 1;
   }
 
