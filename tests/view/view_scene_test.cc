@@ -5,6 +5,9 @@
 
 #include <unistd.h>
 
+#include <cmath>
+#include <random>
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -162,6 +165,57 @@ TEST_F(ViewSceneTest, TheSceneDocumentDescribesTheAnimation) {
   EXPECT_EQ(back.width, 40);
   EXPECT_EQ(back.warp_amounts, std::vector<double>{1.0});
   EXPECT_FALSE(back.camera);
+}
+
+// Random states anywhere inside the parser's limits (cameras inside the object or 100 m away,
+// 1° and 150° fields of view, 8 lights, every environment, warp amounts of ±2, every mode, k up
+// to 16): each renders a finite picture or is refused with an InputError, never a crash.
+TEST_F(ViewSceneTest, RandomStatesInsideTheLimitsRender) {
+  ViewScene scene(Scan(), Anim());
+  std::mt19937 rng(11);
+  const auto u = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng);
+  };
+  const auto pick = [&](int n) { return int(rng() % uint32_t(n)); };
+  const auto vec = [&](double r) { return Eigen::Vector3d(u(-r, r), u(-r, r), u(-r, r)); };
+  int rendered = 0;
+  for (int i = 0; i < 60; ++i) {
+    ViewState s = scene.initial_state();
+    s.time_s = u(0, scene.limits().duration_s);
+    s.width = pick(4) == 0 ? kMaxSide : kMinSide + pick(120);
+    s.height = kMinSide + pick(120);
+    if (pick(3) > 0) {
+      const double r = pick(2) ? 0.05 : kMaxCoordinate_m / 2;  // near (inside) or far
+      ViewCamera c{vec(r), vec(0.1), {0, 0, 1}, pick(2) ? u(1, 150) : 150.0};
+      if ((c.look_at_m - c.eye_m).norm() < 1e-3) c.look_at_m.x() += 0.01;
+      if ((c.look_at_m - c.eye_m).normalized().cross(c.up).norm() < 1e-6) c.up = {0, 1, 0};
+      s.camera = c;
+    }
+    if (pick(2)) {
+      std::vector<ViewLight> lights(size_t(pick(kMaxLights + 1)));
+      for (ViewLight& l : lights)
+        l = {vec(pick(2) ? 0.2 : kMaxCoordinate_m / 2),
+             Eigen::Vector3d(u(0, kMaxColor), u(0, 1), 0), u(0, kMaxIntensity)};
+      s.lights = lights;
+    }
+    s.environment = {scene.limits().environments[size_t(pick(4))], u(-360, 360), u(0, 10)};
+    for (double& a : s.warp_amounts) a = u(-kMaxAmount, kMaxAmount);
+    s.preset = scene.limits().presets[size_t(pick(3))];
+    s.mode = scene.limits().modes[size_t(pick(4))];
+    s.k_views = pick(kMaxK + 1);
+    s.k_lamps = pick(kMaxK + 1);
+    s.exposure = u(-20, 20);
+    // Through the parser, as the server takes it.
+    const ViewState checked =
+        ParseViewState(ViewStateToJson(s), scene.initial_state(), scene.limits());
+    render::FrameStats stats;
+    const Image image =
+        scene.RenderImage(checked, pick(2) ? Quality::kDraft : Quality::kFull, &stats);
+    for (float v : image.data) ASSERT_TRUE(std::isfinite(v)) << ViewStateToJson(s);
+    EXPECT_EQ(stats.non_finite_pixels, 0) << ViewStateToJson(s);
+    ++rendered;
+  }
+  EXPECT_EQ(rendered, 60);
 }
 
 TEST_F(ViewSceneTest, NoScanOrABadAnimationIsAnInputError) {
