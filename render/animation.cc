@@ -155,6 +155,12 @@ Animation LoadAnimation(const std::string& file) {
   return ParseAnimation(ReadFile(file), file);
 }
 
+CameraIntrinsics LensAtSize(const CameraIntrinsics& k, int width, int height) {
+  const double s = double(width) / k.width;
+  return CameraIntrinsics::Pinhole(width, height, k.fx() * s, k.fy() * s, (k.cx() + 0.5) * s - 0.5,
+                                   (k.cy() + 0.5) * double(height) / k.height - 0.5);
+}
+
 FrameCamera Animation::CameraAt(double t, const CalibratedRig& rig) const {
   if (camera.view >= rig.NumViews())
     throw InputError(file, "camera.view",
@@ -163,13 +169,8 @@ FrameCamera Animation::CameraAt(double t, const CalibratedRig& rig) const {
   fc.intrinsics = rig.Intrinsics(camera.view);
   fc.cam_from_object = rig.cam_from_acq[camera.view];
   CameraIntrinsics& k = fc.intrinsics;
-  if (camera.width > 0 && (camera.width != k.width || camera.height != k.height)) {
-    // The view's lens at another resolution: focal length and centre scale with the width.
-    const double s = double(camera.width) / k.width;
-    k = CameraIntrinsics::Pinhole(camera.width, camera.height, k.fx() * s, k.fy() * s,
-                                  (k.cx() + 0.5) * s - 0.5,
-                                  (k.cy() + 0.5) * double(camera.height) / k.height - 0.5);
-  }
+  if (camera.width > 0 && (camera.width != k.width || camera.height != k.height))
+    k = LensAtSize(k, camera.width, camera.height);  // the view's lens at another resolution
   if (camera.fov_deg > 0) {
     const double f = 0.5 * k.width / std::tan(0.5 * camera.fov_deg * std::numbers::pi / 180);
     k = CameraIntrinsics::Pinhole(k.width, k.height, f, f, 0.5 * (k.width - 1),

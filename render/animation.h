@@ -74,6 +74,10 @@ struct Animation {
                   const LightRig& lights) const;
 };
 
+// A lens at another image size: focal lengths scale with the width, the principal point with
+// each side (pixel centres kept). `srf view` takes the animation's camera to its sizes this way.
+CameraIntrinsics LensAtSize(const CameraIntrinsics& k, int width, int height);
+
 Animation LoadAnimation(const std::string& file);
 // The same from text; `file` names it in errors and anchors relative paths.
 Animation ParseAnimation(const std::string& text, const std::string& file);

@@ -205,12 +205,7 @@ FrameSpec ViewScene::Spec(const ViewState& s, int width, int height) const {
   } else {
     f.camera = animation_.CameraAt(s.time_s, scene_.rig);
     CameraIntrinsics& k = f.camera.intrinsics;
-    if (width != k.width || height != k.height) {
-      // The animation's lens at another size, as render/animation.h scales a view's lens.
-      const double sx = double(width) / k.width, sy = double(height) / k.height;
-      k = CameraIntrinsics::Pinhole(width, height, k.fx() * sx, k.fy() * sx,
-                                    (k.cx() + 0.5) * sx - 0.5, (k.cy() + 0.5) * sy - 0.5);
-    }
+    if (width != k.width || height != k.height) k = render::LensAtSize(k, width, height);
   }
   if (s.lights) {
     for (const ViewLight& l : *s.lights)
