@@ -165,8 +165,8 @@ std::string ViewScene::MakeSceneJson() const {
                       {"intensity", m}});
   }
   nlohmann::json warps = nlohmann::json::array();
-  for (const WarpStep& s : animation_.warps.At(0).steps())
-    warps.push_back({{"type", WarpTypeName(s)}});
+  const Warp at_start = animation_.warps.At(0);  // steps() refers into it: keep it alive
+  for (const WarpStep& s : at_start.steps()) warps.push_back({{"type", WarpTypeName(s)}});
   const nlohmann::json j = {
       {"scan", fs::absolute(scan_).lexically_normal().filename().string()},
       {"animation", animation_name_},
