@@ -3,6 +3,10 @@
 #include <sys/stat.h>
 #include <time.h>
 
+#include <algorithm>
+#include <cstdint>
+#include <fstream>
+
 #include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
@@ -32,9 +36,7 @@ bool SafeToRemember(const FileStat& stat, int64_t began_ns) {
   return stat.ctime_ns + margin < began_ns;
 }
 
-bool IsHexDigest(const nlohmann::json& j) {
-  if (!j.is_string()) return false;
-  const auto& s = j.get_ref<const std::string&>();
+bool IsHexDigest(const std::string& s) {
   if (s.size() != 64) return false;
   for (char c : s)
     if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
@@ -54,35 +56,114 @@ bool StatFile(const fs::path& path, FileStat* out) {
   return true;
 }
 
+// Reads the cache as nlohmann's SAX events, straight into the entries: at 432 views the cache
+// holds 55,000 files, and a DOM of it (about 40 MB) would be most of a stage's memory. Anything
+// but {"files": {path: [sha256, size, inode, device, mtime_ns, ctime_ns], ...}, "format":
+// "srfkit-digests", "format_version": 1} stops the parse.
+class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
+ public:
+  explicit Reader(std::map<std::string, Entry>* entries) : entries_(entries) {}
+  bool Complete() const { return format_ok_ && version_ok_ && files_seen_; }
+
+  bool null() override { return false; }
+  bool boolean(bool) override { return false; }
+  bool number_integer(number_integer_t v) override { return Integer(v, v < 0); }
+  bool number_unsigned(number_unsigned_t v) override {
+    return Integer(static_cast<int64_t>(std::min<uint64_t>(v, INT64_MAX)), false, v);
+  }
+  bool number_float(number_float_t, const string_t&) override { return false; }
+  bool binary(binary_t&) override { return false; }
+  bool string(string_t& v) override {
+    if (depth_ == 1 && top_key_ == "format") {
+      format_ok_ = v == "srfkit-digests";
+      return true;
+    }
+    if (depth_ != 3 || field_ != 0 || !IsHexDigest(v)) return false;
+    entry_.sha256 = std::move(v);
+    ++field_;
+    return true;
+  }
+  bool start_object(std::size_t) override {
+    if (depth_ == 1 && top_key_ == "files" && !files_seen_)
+      files_seen_ = true;
+    else if (depth_ != 0)
+      return false;
+    ++depth_;
+    return true;
+  }
+  bool key(string_t& k) override {
+    if (depth_ == 1)
+      top_key_ = k;
+    else
+      path_ = std::move(k);
+    return true;
+  }
+  bool end_object() override {
+    --depth_;
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    if (depth_ != 2) return false;
+    ++depth_;
+    field_ = 0;
+    return true;
+  }
+  bool end_array() override {
+    if (field_ != 6) return false;
+    --depth_;
+    (*entries_)[path_] = std::move(entry_);
+    entry_ = Entry{};
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+
+ private:
+  // A number at its place: format_version at the top; in an entry, size, inode and device
+  // (non-negative) and the two times.
+  bool Integer(int64_t v, bool negative, uint64_t unsigned_value = 0) {
+    if (depth_ == 1 && top_key_ == "format_version") {
+      version_ok_ = !negative && v == kCacheFormatVersion;
+      return true;
+    }
+    if (depth_ != 3 || field_ < 1 || field_ > 5) return false;
+    FileStat& st = entry_.stat;
+    if (field_ <= 3) {
+      if (negative) return false;
+      (field_ == 1 ? st.size : field_ == 2 ? st.inode : st.device) = unsigned_value;
+    } else {
+      if (!negative && unsigned_value > uint64_t(INT64_MAX)) return false;
+      (field_ == 4 ? st.mtime_ns : st.ctime_ns) = v;
+    }
+    ++field_;
+    return true;
+  }
+
+  std::map<std::string, Entry>* entries_;
+  int depth_ = 0, field_ = 0;
+  std::string top_key_, path_;
+  Entry entry_;
+  bool format_ok_ = false, version_ok_ = false, files_seen_ = false;
+};
+
 DigestCache DigestCache::Load(const fs::path& scan_root) {
   DigestCache cache;
   const fs::path file = scan_root / layout::kDigestCache;
   if (!fs::exists(file)) return cache;
+  std::ifstream in(file, std::ios::binary);
+  Reader reader(&cache.entries_);
+  bool ok = false;
   try {
-    const nlohmann::json j = nlohmann::json::parse(ReadFile(file));
-    if (!j.is_object() || j.value("format", "") != "srfkit-digests" ||
-        j.value("format_version", 0) != kCacheFormatVersion || !j.contains("files") ||
-        !j["files"].is_object())
-      throw InputError(file.string(), "format", "expected a srfkit-digests cache, version 1");
-    for (const auto& [rel, e] : j["files"].items()) {
-      // [sha256, size, inode, device, mtime_ns, ctime_ns]
-      if (!e.is_array() || e.size() != 6 || !IsHexDigest(e[0]))
-        throw InputError(file.string(), rel,
-                         "expected [sha256, size, inode, device, mtime, ctime]");
-      for (int k = 1; k < 6; ++k)
-        if (!e[k].is_number_integer())
-          throw InputError(file.string(), rel, "expected integer stat fields");
-      Entry entry;
-      entry.sha256 = e[0].get<std::string>();
-      entry.stat.size = e[1].get<uint64_t>();
-      entry.stat.inode = e[2].get<uint64_t>();
-      entry.stat.device = e[3].get<uint64_t>();
-      entry.stat.mtime_ns = e[4].get<int64_t>();
-      entry.stat.ctime_ns = e[5].get<int64_t>();
-      cache.entries_[rel] = std::move(entry);
-    }
-  } catch (const std::exception& e) {  // malformed JSON, a wrong field: start afresh
-    spdlog::debug("{}: ignored ({}); every file is digested again", file.string(), e.what());
+    ok = in && nlohmann::json::sax_parse(in, &reader) && reader.Complete();
+  } catch (const std::exception&) {  // an I/O failure inside the parse
+    ok = false;
+  }
+  if (!ok) {  // malformed JSON, a wrong field: start afresh
+    spdlog::debug(
+        "{}: ignored (expected a srfkit-digests cache, version 1); every file is "
+        "digested again",
+        file.string());
     cache.entries_.clear();
   }
   return cache;

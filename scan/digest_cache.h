@@ -59,6 +59,7 @@ class DigestCache {
     FileStat stat;
     std::string sha256;
   };
+  class Reader;  // Load's SAX handler (digest_cache.cc)
   std::map<std::string, Entry> entries_;
   bool dirty_ = false;
   int64_t read_last_ = 0, reused_last_ = 0;

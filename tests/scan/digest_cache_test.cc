@@ -96,14 +96,50 @@ TEST_F(DigestCacheTest, AReplacedOrRemovedFileIsNotTakenFromTheCache) {
   EXPECT_EQ(second[3], "missing");
 }
 
+// A cache of one file with the given stat fields (after the digest) and format version.
+std::string Entry(const std::string& path, const std::string& fields,
+                  const std::string& version = "1") {
+  return fmt::format(
+      "{{\"format\": \"srfkit-digests\", \"format_version\": {}, \"files\": "
+      "{{\"{}\": [\"{}\", {}]}}}}",
+      version, path, std::string(64, 'a'), fields);
+}
+
 TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
+  // The well-formed case of the helper is read, in any key order: with the file's own stat, its
+  // digest ("aaa...") is taken as remembered.
+  FileStat st;
+  ASSERT_TRUE(StatFile(dir_ / files_[0], &st));
+  const std::string fields =
+      fmt::format("{}, {}, {}, {}, {}", st.size, st.inode, st.device, st.mtime_ns, st.ctime_ns);
+  WriteFileAtomic(dir_ / layout::kDigestCache, Entry(files_[0], fields));
+  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, files_)[0], std::string(64, 'a'));
+  WriteFileAtomic(dir_ / layout::kDigestCache,
+                  fmt::format("{{\"files\": {{\"{}\": [\"{}\", {}]}}, \"format_version\": 1, "
+                              "\"format\": \"srfkit-digests\"}}",
+                              files_[0], std::string(64, 'b'), fields));
+  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, files_)[0], std::string(64, 'b'));
+
   for (const std::string& bad : std::vector<std::string>{
            "not json", "{\"format\": \"srfkit-digests\", \"format_version\": 1}",
            "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
            "{\"hdr/f0.exr\": [\"abc\", 1, 2, 3, 4, 5]}}",
            "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
            "{\"hdr/f0.exr\": [\"" +
-               std::string(64, 'a') + "\", \"x\", 2, 3, 4, 5]}}"}) {
+               std::string(64, 'a') + "\", \"x\", 2, 3, 4, 5]}}",
+           // Read as SAX events: each wrong shape must stop the parse.
+           Entry("hdr/f0.exr", "1, 2, 3, 4, 5", "2"), Entry("hdr/f0.exr", "-1, 2, 3, 4, 5"),
+           Entry("hdr/f0.exr", "1, 2, 3, 4"), Entry("hdr/f0.exr", "1, 2, 3, 4, 5, 6"),
+           Entry("hdr/f0.exr", "1, 2, 3, [4], 5"), Entry("hdr/f0.exr", "1, 2, 3, 4, 1.5"),
+           Entry("hdr/f0.exr", "1, 2, 3, 4, 99999999999999999999"),
+           Entry("hdr/f0.exr", "1, 2, 3, 4, null"),
+           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": []}",
+           "{\"format\": \"other\", \"format_version\": 1, \"files\": {}}",
+           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {}, "
+           "\"files\": {}}",
+           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {\"a\": "
+           "{}}}",
+           "[]", "", "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {"}) {
     WriteFileAtomic(dir_ / layout::kDigestCache, bad);
     DigestCache cache = DigestCache::Load(dir_);
     const auto d = cache.Digest(dir_, files_);
