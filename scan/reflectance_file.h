@@ -128,7 +128,8 @@ class ReflectanceFile {
   // Verifies view i's chunk on first use (thread-safe; InputError when it is damaged, again on
   // every later call) and returns its handle. i out of range is an InputError too.
   const ReflectanceView& View(int i) const;
-  // Verifies every chunk (srf verify).
+  // Verifies every chunk (srf verify): every view checked as View(i) does, its pages given back
+  // after its check (the resident memory of a check of the whole file is about one view's chunk).
   void VerifyAll() const;
 
  private:
