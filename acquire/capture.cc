@@ -963,7 +963,12 @@ CaptureSummary Capturer::Run() {
   StageRecord record = scan_->BeginStage("acquire", OptionsToJson(options_), {layout::kRig});
   // A finished capture resumed again has nothing to do: no device is opened and its record,
   // with the capture's own time, stays as it was.
-  if (pending.empty() && scan_->IsUpToDate(record, /*same_tool=*/false)) return sum_;
+  if (pending.empty() && scan_->IsUpToDate(record, /*same_tool=*/false)) {
+    if (scan_->UpgradeOutputs("acquire", CaptureOutputs()))
+      spdlog::info("{}: the capture's record is rewritten in scan format {}", scan_root_.string(),
+                   kScanFormatVersion);
+    return sum_;
+  }
 
   dev_ = hw::OpenRig(rig_, *req_.registry, req_.clock);
   const double start = WallNow();
@@ -1017,8 +1022,7 @@ CaptureSummary Capturer::Run() {
     spdlog::warn("stopped on request{}", hint);
     return sum_;
   }
-  scan_->FinishStage(record, {layout::kJournal, layout::kResponses, layout::kBackgrounds,
-                              layout::kTargets, layout::kHdr});
+  scan_->FinishStage(record, CaptureOutputs());
   return sum_;
 }
 
@@ -1041,6 +1045,11 @@ extern "C" void OnInterrupt(int sig) {
 }
 
 }  // namespace
+
+std::vector<std::string> CaptureOutputs() {
+  return {layout::kJournal, layout::kResponses, layout::kBackgrounds, layout::kTargets,
+          layout::kHdr};
+}
 
 std::string CaptureSummary::Describe() const {
   std::string s = fmt::format("units: {} written, {} already done, {} in the plan\n", units_written,

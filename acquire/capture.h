@@ -95,6 +95,10 @@ struct CaptureSummary {
 // error after the capture started ends with how to resume.
 CaptureSummary Capture(const CaptureRequest& request);
 
+// What a capture records as its outputs (the journal, and the folders of responses, background
+// plates, targets and HDR images).
+std::vector<std::string> CaptureOutputs();
+
 // The command that resumes `scan`.
 std::string ResumeCommand(const fs::path& scan);
 

@@ -323,10 +323,9 @@ void ScanSection(Page& page, const fs::path& root, const ScanFolder& scan,
   std::vector<std::vector<std::string>> stages;
   try {
     for (const json* s : scan.StagesInPipelineOrder())
-      stages.push_back({s->value("stage", "?"), s->value("status", "?"),
-                        s->value("started_utc", "?"),
-                        fmt::format("{:.1f}", s->value("seconds", 0.0)),
-                        std::to_string(s->value("outputs", json::object()).size())});
+      stages.push_back(
+          {s->value("stage", "?"), s->value("status", "?"), s->value("started_utc", "?"),
+           fmt::format("{:.1f}", s->value("seconds", 0.0)), std::to_string(OutputFiles(*s))});
   } catch (const json::exception& e) {
     throw InputError(scan.Path(layout::kManifest).string(), "stages",
                      fmt::format("expected stage records ({})", e.what()));
@@ -421,8 +420,8 @@ void ReflectanceSection(Page& page, const ScanFolder& scan, const std::string& n
   page.EndSection();
 }
 
-// `srf sim score`'s report/score.json (pipeline/score.h): the renders against the simulator's truth.
-// Only for a scan of a simulated rig; one that has not been scored says how.
+// `srf sim score`'s report/score.json (pipeline/score.h): the renders against the simulator's
+// truth. Only for a scan of a simulated rig; one that has not been scored says how.
 void ScoreSection(Page& page, const ScanFolder& scan, const std::string& name) {
   const fs::path file = scan.Path(layout::kScoreReport);
   const bool exists = fs::exists(file);

@@ -61,11 +61,27 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   // Producer of each output: path -> (digest, stage).
   std::map<std::string, std::pair<std::string, std::string>> produced;
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> consumed;
+  // Output folders ("<folder>/", format 3) whose files their stage's listing cannot name: each
+  // is checked as one listing digest, like an input folder.
+  std::vector<std::pair<std::string, std::pair<std::string, std::string>>> unnamed;
   for (const auto& rec : stages) {
     const std::string stage = rec.value("stage", "?");
+    const OutputListing listing = scan.ReadListing(rec);
+    if (!listing.problem.empty())
+      report.problems.push_back(
+          {ListingPath(stage).empty() ? layout::kManifest : ListingPath(stage).generic_string(),
+           fmt::format("{}; {}", listing.problem, RerunCommand(stage, scan_root.string()))});
     if (rec.contains("outputs"))
-      for (const auto& [path, digest] : rec["outputs"].items())
+      for (const auto& [path, digest] : rec["outputs"].items()) {
+        if (path.size() > 1 && path.back() == '/') {
+          if (const auto f = listing.files.find(path); f != listing.files.end())
+            for (const auto& [file, d] : f->second) produced[file] = {d, stage};
+          else
+            unnamed.push_back({path, {digest.get<std::string>(), stage}});
+          continue;
+        }
         produced[path] = {digest.get<std::string>(), stage};
+      }
     if (rec.contains("inputs"))
       for (const auto& [path, digest] : rec["inputs"].items())
         consumed[path].push_back({digest.get<std::string>(), stage});
@@ -99,6 +115,12 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
     for (const auto& [want, stage] : uses)
       if (want != "missing" && !(prod != produced.end() && prod->second.first == want))
         wanted.insert(path);
+  }
+  std::map<std::string, std::vector<std::string>> unnamed_files;
+  for (const auto& [path, rec] : unnamed) {
+    std::vector<std::string> files = scan.ListFiles(path.substr(0, path.size() - 1));
+    wanted.insert(files.begin(), files.end());
+    unnamed_files.emplace(path, std::move(files));
   }
   const std::vector<std::string> needed(wanted.begin(), wanted.end());
   std::vector<std::string> digests(needed.size());
@@ -143,6 +165,18 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
                                  "changed); {}",
                                  stage, RerunCommand(stage, scan_root.string()))});
     }
+  }
+  for (const auto& [folder, rec] : unnamed) {
+    const std::vector<std::string>& files = unnamed_files.at(folder);
+    std::vector<std::string> now;
+    for (const std::string& f : files) now.push_back(digest(f));
+    if (files.empty())
+      report.problems.push_back({folder, fmt::format("missing (written by {})", rec.second)});
+    else if (FolderDigest(files, now) != rec.first)
+      report.problems.push_back(
+          {folder, fmt::format("changed since {} ran (a file below it was added, removed or "
+                               "changed); {}",
+                               rec.second, RerunCommand(rec.second, scan_root.string()))});
   }
   for (const auto& [path, uses] : consumed) {
     if (folder_files.contains(path)) continue;

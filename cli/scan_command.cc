@@ -32,7 +32,7 @@ int ScanInfo(const std::string& root) {
           s->value("started_utc", "?"),
           fmt::format("{:.1f}", s->value("seconds", 0.0)),
           std::to_string(s->contains("inputs") ? (*s)["inputs"].size() : 0),
-          std::to_string(s->contains("outputs") ? (*s)["outputs"].size() : 0)};
+          std::to_string(OutputFiles(*s))};
     widen(&wide.stage, r.stage);
     widen(&wide.status, r.status);
     widen(&wide.started, r.started);

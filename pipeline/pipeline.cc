@@ -103,6 +103,10 @@ void Acquire(Chain& chain, AcquireResult* out) {
                       "(capture into a new --out folder, or run --from calibrate)",
                       same_rig ? "its options or files differ"
                                : "its rig.yaml differs from " + o.rig.string()));
+    {  // A record of an older srf is written again in the current format (a capture is kept).
+      ScanLock lock(scan);
+      ScanFolder::Open(scan).UpgradeOutputs("acquire", acquire::CaptureOutputs());
+    }
     out->status = StageStatus::kSkipped;
     return;
   }

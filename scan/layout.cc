@@ -72,6 +72,10 @@ std::string ShardMarkerFile(const Shard& shard) {
   return fmt::format("{}/shard-{}-of-{}.json", kParts, shard.index, shard.count);
 }
 
+std::string Listing(const std::string& stage) {
+  return fmt::format("{}/{}.sha256", kListings, stage);
+}
+
 std::string RenderFrames(const std::string& anim) { return fmt::format("{}/{}", kRender, anim); }
 
 std::string RenderVideo(const std::string& anim) { return RenderFrames(anim) + ".mp4"; }

@@ -25,8 +25,10 @@ namespace srf::layout {
 inline constexpr char kManifest[] = "scan.json";         // stage records (scan/scan_folder.h)
 inline constexpr char kLock[] = ".lock";                 // ScanLock's file
 inline constexpr char kDigestCache[] = ".digests.json";  // file digests by stat (digest_cache.h)
-inline constexpr char kRig[] = "rig.yaml";               // the rig file of the capture
-inline constexpr char kJournal[] = "journal.jsonl";      // the capture's journal
+inline constexpr char kListings[] = "listings";      // each stage's output files (scan_folder.h)
+std::string Listing(const std::string& stage);       // listings/<stage>.sha256
+inline constexpr char kRig[] = "rig.yaml";           // the rig file of the capture
+inline constexpr char kJournal[] = "journal.jsonl";  // the capture's journal
 
 // The capture (srf acquire).
 inline constexpr char kResponses[] = "response";

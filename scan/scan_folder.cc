@@ -102,11 +102,9 @@ void CheckRecordFiles(const fs::path& mf, const fs::path& canonical_root,
       if (!digest.is_string())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
                          "expected a SHA-256 as a string");
-      // An input folder is "<folder>/": the folder's own path must stay inside.
+      // A folder is "<folder>/": the folder's own path must stay inside.
       const std::string path =
-          std::string(key) == "inputs" && entry.size() > 1 && entry.back() == '/'
-              ? entry.substr(0, entry.size() - 1)
-              : entry;
+          entry.size() > 1 && entry.back() == '/' ? entry.substr(0, entry.size() - 1) : entry;
       const std::string why = OutsideTheScan(canonical_root, path, folders);
       if (!why.empty())
         throw InputError(mf.string(), fmt::format("{}: \"{}\"", field, entry),
@@ -134,6 +132,14 @@ bool SameDigests(const nlohmann::json& record, const char* key,
   return true;
 }
 
+// The files a record's outputs stand for: its folders' lines in the listing and its files.
+int64_t CountOutputFiles(const std::map<std::string, std::string>& outputs,
+                         const std::string& listing) {
+  int64_t n = std::count(listing.begin(), listing.end(), '\n');
+  for (const auto& [key, digest] : outputs) n += key.back() != '/' && digest != "missing";
+  return n;
+}
+
 }  // namespace
 
 std::string FolderDigest(const std::vector<std::string>& files,
@@ -142,10 +148,29 @@ std::string FolderDigest(const std::vector<std::string>& files,
     throw RuntimeError("FolderDigest: one digest per file expected");
   Sha256 listing;
   for (size_t i = 0; i < files.size(); ++i) {
-    const std::string line = fmt::format("{}  {}\n", digests[i], files[i]);
+    const std::string line = ListingLine(digests[i], files[i]);
     listing.Update(line.data(), line.size());
   }
   return listing.FinalHex();
+}
+
+int64_t OutputFiles(const nlohmann::json& record) {
+  const auto n = record.find("output_files");
+  if (n != record.end() && n->is_number_unsigned()) return n->get<int64_t>();
+  const auto o = record.find("outputs");
+  return o != record.end() && o->is_object() ? int64_t(o->size()) : 0;
+}
+
+std::string ListingLine(const std::string& digest, const std::string& file) {
+  return fmt::format("{}  {}\n", digest, file);
+}
+
+fs::path ListingPath(const std::string& stage) {
+  const bool plain = !stage.empty() && std::all_of(stage.begin(), stage.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-' || c == '_';
+  });
+  if (!plain) return {};
+  return layout::Listing(stage);
 }
 
 std::string NowUtc() {
@@ -232,22 +257,12 @@ DigestCache& ScanFolder::Digests() const {
   return *digests_;
 }
 
-std::map<std::string, std::string> ScanFolder::Digest(const std::vector<std::string>& paths) const {
-  std::map<std::string, std::string> d;
-  std::vector<std::string> files;
-  for (const auto& rel : paths) {
-    auto under = ListFiles(rel);
-    if (under.empty()) d[rel] = "missing";
-    files.insert(files.end(), under.begin(), under.end());
-  }
-  const std::vector<std::string> digests = Digests().Digest(root_, files);
-  for (size_t i = 0; i < files.size(); ++i) d[files[i]] = digests[i];
-  return d;
-}
-
-void ScanFolder::DigestInputs(const std::vector<std::string>& paths, StageRecord* record) const {
-  std::map<std::string, std::string>& d = record->inputs;
-  // Every file of every input, digested in one batch on the program's threads; then each folder's
+void ScanFolder::DigestPaths(const std::vector<std::string>& paths,
+                             std::map<std::string, std::string>* entries,
+                             std::map<std::string, std::string>* files_out,
+                             std::string* listing) const {
+  std::map<std::string, std::string>& d = *entries;
+  // Every file of every path, digested in one batch on the program's threads; then each folder's
   // files folded into its listing digest.
   std::vector<std::string> files;
   std::vector<std::pair<std::string, std::pair<size_t, size_t>>> folders;  // key -> [begin, end)
@@ -271,23 +286,94 @@ void ScanFolder::DigestInputs(const std::vector<std::string>& paths, StageRecord
     const auto b = std::ptrdiff_t(range.first), e = std::ptrdiff_t(range.second);
     d[key] = FolderDigest({files.begin() + b, files.begin() + e},
                           {digests.begin() + b, digests.begin() + e});
+    if (listing)
+      for (auto i = b; i < e; ++i) *listing += ListingLine(digests[i], files[i]);
   }
-  for (size_t i = 0; i < files.size(); ++i)
-    record->input_files.emplace(std::move(files[i]), digests[i]);
+  if (files_out)
+    for (size_t i = 0; i < files.size(); ++i) files_out->emplace(std::move(files[i]), digests[i]);
+}
+
+OutputListing ScanFolder::ReadListing(const nlohmann::json& record) const {
+  OutputListing out;
+  std::map<std::string, std::string> folders;  // "<folder>/" -> recorded digest
+  const nlohmann::json outputs = record.value("outputs", nlohmann::json::object());
+  for (const auto& [key, digest] : outputs.items())
+    if (key.size() > 1 && key.back() == '/' && digest.is_string())
+      folders[key] = digest.get<std::string>();
+  if (folders.empty()) return out;
+  const std::string stage = record.value("stage", "");
+  const fs::path rel = ListingPath(stage);
+  std::vector<std::pair<std::string, std::string>> lines;  // (path, digest)
+  if (rel.empty()) {
+    out.problem = fmt::format("no listing for stage \"{}\" (not a plain name)", stage);
+  } else if (!fs::is_regular_file(root_ / rel)) {
+    out.problem = "missing";
+  } else {
+    std::error_code ec;
+    fs::path canonical_root = fs::canonical(root_, ec);
+    if (ec) canonical_root = fs::absolute(root_).lexically_normal();
+    ResolvedFolders resolved;
+    const std::string text = ReadFile(root_ / rel);
+    size_t at = 0;
+    for (int line = 1; at < text.size() && out.problem.empty(); ++line) {
+      const size_t end = text.find('\n', at);
+      const std::string_view l(text.data() + at,
+                               (end == std::string::npos ? text.size() : end) - at);
+      const bool hex = l.size() > 66 && std::all_of(l.begin(), l.begin() + 64, [](char c) {
+                         return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+                       });
+      const std::string path(hex ? l.substr(66) : std::string_view());
+      if (end == std::string::npos || !hex || l.substr(64, 2) != "  " ||
+          !OutsideTheScan(canonical_root, path, &resolved).empty())
+        out.problem = fmt::format("line {}: expected \"<sha256>  <path inside the scan>\"", line);
+      else
+        lines.emplace_back(path, std::string(l.substr(0, 64)));
+      at = end == std::string::npos ? text.size() : end + 1;
+    }
+  }
+  for (const auto& [folder, digest] : folders) {
+    std::vector<std::string> paths, digests;
+    if (out.problem.empty())
+      for (const auto& [path, d] : lines)
+        if (path.starts_with(folder)) {
+          paths.push_back(path);
+          digests.push_back(d);
+        }
+    if (out.problem.empty() && FolderDigest(paths, digests) == digest) {
+      auto& files = out.files[folder];
+      for (size_t i = 0; i < paths.size(); ++i) files.emplace_back(paths[i], digests[i]);
+      continue;
+    }
+    out.unnamed.push_back(folder);
+    if (out.problem.empty())
+      out.problem = fmt::format("its files below {} are not those scan.json records", folder);
+  }
+  return out;
 }
 
 std::vector<LeftTemporary> ScanFolder::FindTemporaries() const {
   // Who writes what: a recorded output by its path, else by its folder (the first stage in
   // pipeline order with an output there).
-  std::map<std::string, std::string> by_file, by_folder;
+  // A recorded output folder ("<folder>/") writes everything below it.
+  std::map<std::string, std::string> by_file, by_folder, by_tree;
   for (const nlohmann::json* rec : StagesInPipelineOrder()) {
     const std::string stage = rec->value("stage", "");
     const nlohmann::json outputs = rec->value("outputs", nlohmann::json::object());
     for (const auto& [path, digest] : outputs.items()) {
+      if (path.size() > 1 && path.back() == '/') {
+        by_tree.emplace(path.substr(0, path.size() - 1), stage);
+        continue;
+      }
       by_file.emplace(path, stage);
       by_folder.emplace(fs::path(path).parent_path().generic_string(), stage);
     }
   }
+  const auto tree_writer = [&](fs::path folder) -> std::string {
+    for (; !folder.empty(); folder = folder.parent_path())
+      if (const auto t = by_tree.find(folder.generic_string()); t != by_tree.end())
+        return t->second;
+    return "";
+  };
   std::vector<LeftTemporary> out;
   std::error_code ec;
   for (auto it = fs::recursive_directory_iterator(root_, ec); !ec && it != fs::end(it);
@@ -305,6 +391,8 @@ std::vector<LeftTemporary> ScanFolder::FindTemporaries() const {
       t.stage = f->second;
     else if (const auto d = by_folder.find(rel.generic_string()); d != by_folder.end())
       t.stage = d->second;
+    else
+      t.stage = tree_writer(rel);
     out.push_back(std::move(t));
   }
   std::sort(out.begin(), out.end(),
@@ -323,7 +411,7 @@ StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::jso
   StageRecord r;
   r.stage = stage;
   r.options = options;
-  DigestInputs(inputs, &r);
+  DigestPaths(inputs, &r.inputs, &r.input_files, nullptr);
   r.started_utc = NowUtc();
   r.start_steady = SteadySeconds();
   return r;
@@ -360,34 +448,82 @@ bool ScanFolder::IsUpToDate(const StageRecord& begun, bool same_tool) const {
   if (same_tool &&
       last->value("tool_version", "") != fmt::format("{} ({})", kVersion, kGitRevision))
     return false;
-  std::vector<std::string> files, recorded;
-  for (const auto& [rel, digest] : (*last)["outputs"].items()) {
-    // An output recorded as missing (a capture without targets) is as it was while still absent.
-    if (digest.get<std::string>() == "missing") {
-      if (fs::exists(root_ / rel)) return false;
+  // Every output as recorded: a file by its digest, a folder ("<folder>/", format 3) by its
+  // listing's, one recorded "missing" (a capture without targets) as still absent.
+  std::vector<std::string> paths;
+  for (const auto& [rel, digest] : (*last)["outputs"].items()) paths.push_back(rel);
+  std::map<std::string, std::string> now;
+  DigestPaths(paths, &now, nullptr, nullptr);
+  Digests().Save(root_);
+  return SameDigests(*last, "outputs", now);
+}
+
+bool ScanFolder::UpgradeOutputs(const std::string& stage, const std::vector<std::string>& outputs) {
+  nlohmann::json* last = nullptr;
+  for (auto& rec : manifest_["stages"])
+    if (rec.value("stage", "") == stage) last = &rec;
+  const fs::path listing_rel = ListingPath(stage);
+  if (!last || listing_rel.empty() || !last->contains("outputs") || !(*last)["outputs"].is_object())
+    return false;
+  std::map<std::string, std::string> now;
+  std::string listing;
+  DigestPaths(outputs, &now, nullptr, &listing);
+  if (nlohmann::json(now) == (*last)["outputs"]) return false;
+  const auto& old = (*last)["outputs"].get_ref<const nlohmann::json::object_t&>();
+  // Every entry now must be what the old record says: a file with its recorded digest, a folder
+  // with exactly the files the old record listed below it, with their digests.
+  for (const auto& [key, digest] : now) {
+    if (key.back() != '/') {
+      const auto it = old.find(key);
+      if (it == old.end() || it->second != digest) return false;
       continue;
     }
-    files.push_back(rel);
-    recorded.push_back(digest.get<std::string>());
+    std::vector<std::string> files, digests;
+    for (auto it = old.lower_bound(key); it != old.end() && it->first.starts_with(key); ++it) {
+      if (!it->second.is_string()) return false;
+      files.push_back(it->first);
+      digests.push_back(it->second.get<std::string>());
+    }
+    if (FolderDigest(files, digests) != digest) return false;
   }
-  const std::vector<std::string> now = Digests().Digest(root_, files);
-  Digests().Save(root_);
-  for (size_t i = 0; i < files.size(); ++i)
-    if (now[i] != recorded[i]) return false;
+  if (!listing.empty()) WriteFileAtomic(root_ / listing_rel, listing);
+  (*last)["output_files"] = CountOutputFiles(now, listing);
+  (*last)["outputs"] = now;
+  manifest_["format_version"] = kScanFormatVersion;
+  Save();
   return true;
 }
 
 void ScanFolder::FinishStage(StageRecord r, const std::vector<std::string>& outputs,
                              const std::string& status) {
-  r.outputs = Digest(outputs);
+  const fs::path listing_rel = ListingPath(r.stage);
+  if (listing_rel.empty())
+    throw RuntimeError(
+        fmt::format("stage \"{}\": expected a name of lower-case letters, digits, "
+                    "'-' and '_'",
+                    r.stage));
+  std::string listing;
+  DigestPaths(outputs, &r.outputs, nullptr, &listing);
+  const int64_t output_files = CountOutputFiles(r.outputs, listing);
   r.status = status;
-  manifest_["format_version"] = kScanFormatVersion;  // a version 1 scan is version 2 from here
+  // The files of the output folders, in sha256sum's format, before the record that names their
+  // folders' digests.
+  const fs::path listing_file = root_ / listing_rel;
+  if (!listing.empty())
+    WriteFileAtomic(listing_file, listing);
+  else if (fs::exists(listing_file))
+    fs::remove(listing_file);
+  manifest_["format_version"] = kScanFormatVersion;  // an older scan is version 3 from here
   r.seconds = SteadySeconds() - r.start_steady;
-  nlohmann::json rec = {
-      {"stage", r.stage},     {"options", r.options},
-      {"inputs", r.inputs},   {"outputs", r.outputs},
-      {"status", r.status},   {"started_utc", r.started_utc},
-      {"seconds", r.seconds}, {"tool_version", fmt::format("{} ({})", kVersion, kGitRevision)}};
+  nlohmann::json rec = {{"stage", r.stage},
+                        {"options", r.options},
+                        {"inputs", r.inputs},
+                        {"outputs", r.outputs},
+                        {"status", r.status},
+                        {"started_utc", r.started_utc},
+                        {"seconds", r.seconds},
+                        {"tool_version", fmt::format("{} ({})", kVersion, kGitRevision)},
+                        {"output_files", output_files}};
   // One record per stage: the latest run replaces the previous one.
   auto& stages = manifest_["stages"];
   for (auto it = stages.begin(); it != stages.end();) {

@@ -11,9 +11,10 @@
 //
 // scan.json holds the format version, the tool version and one record per stage (its effective
 // options, the digests of its inputs and outputs, status, start time and duration). Inputs and
-// outputs are paths relative to the scan folder. An output folder stands for every file below it,
-// each with its SHA-256; an input folder is one digest of its listing (FolderDigest), so a stage
-// that reads 25,920 images records one entry, not 25,920 (the producer's outputs name each file).
+// outputs are paths relative to the scan folder. A folder, input or output, is one digest of its
+// listing (FolderDigest), so a capture of 25,920 images records one entry, not 25,920; the
+// listing itself, each file with its SHA-256, is the stage's file under listings/ (ListingPath),
+// which `srf verify` reads to name a changed file. So every stage holds a manifest of a few KB.
 // BeginStage, IsUpToDate and FinishStage take a file's digest from the scan's digest cache while
 // its stat is unchanged (scan/digest_cache.h), so an up-to-date stage reads no image again;
 // `srf verify` reads every file.
@@ -31,7 +32,9 @@
 namespace srf {
 
 // 2: an input folder is recorded as "<folder>/" -> FolderDigest (1: every file below it).
-inline constexpr int kScanFormatVersion = 2;
+// 3: an output folder too, with its files in the stage's listing (ListingPath); 2 listed every
+// output file in scan.json (55,000 entries, 5.9 MB at 432 views, held by every stage).
+inline constexpr int kScanFormatVersion = 3;
 
 // The stages in pipeline order, as listings show them (`srf scan info`, the report): a stage
 // rerun later keeps its place. Stages not named here follow in record order.
@@ -53,7 +56,9 @@ struct StageRecord {
   // An input file -> its SHA-256; an input folder, as "<folder>/" -> FolderDigest of the files
   // below it; an input with no file -> "missing".
   std::map<std::string, std::string> inputs;
-  std::map<std::string, std::string> outputs;  // every output file -> its SHA-256 (or "missing")
+  // An output file -> its SHA-256; an output folder, as "<folder>/" -> FolderDigest of the files
+  // below it (each listed in ListingPath(stage)); an output with no file -> "missing".
+  std::map<std::string, std::string> outputs;
   // Every input file -> its SHA-256, as BeginStage read them; not stored (a stage's shards key
   // their parts by the files of their views).
   std::map<std::string, std::string> input_files;
@@ -69,6 +74,27 @@ struct StageRecord {
 // prints the digest recorded for input "hdr/".
 std::string FolderDigest(const std::vector<std::string>& files,
                          const std::vector<std::string>& digests);
+// One line of a listing: "<sha256>  <path>\n".
+std::string ListingLine(const std::string& digest, const std::string& file);
+// Where a stage's output folders have their files listed, one ListingLine each (what `sha256sum`
+// prints, so `cd SCAN && sha256sum -c listings/acquire.sha256` checks a capture), relative to the
+// scan; empty for a stage name that is not lower-case letters, digits, '-' and '_'.
+fs::path ListingPath(const std::string& stage);
+
+// How many files a stage record wrote: its "output_files" (format 3), else its outputs' count.
+int64_t OutputFiles(const nlohmann::json& record);
+
+// What a stage's listing says of its recorded output folders (ScanFolder::ReadListing).
+struct OutputListing {
+  // Each output folder ("<folder>/") whose lines in the listing hash to its recorded digest ->
+  // its files with their digests, in the listing's order.
+  std::map<std::string, std::vector<std::pair<std::string, std::string>>> files;
+  // The output folders it cannot name the files of, and why (the listing is missing, malformed,
+  // or not of the recorded run), a phrase to follow the listing's path; empty when every folder's
+  // files are named.
+  std::vector<std::string> unnamed;
+  std::string problem;
+};
 
 class ScanFolder {
  public:
@@ -98,10 +124,21 @@ class ScanFolder {
   // Digests the outputs and writes scan.json atomically with the record in place of the old one.
   void FinishStage(StageRecord record, const std::vector<std::string>& outputs,
                    const std::string& status = "ok");
+  // For a stage just found up to date whose record an older srf wrote (format 2 listed every
+  // output file in scan.json): records its outputs again as FinishStage would now, an output
+  // folder as one digest with its files in the listing, keeping the rest of the record (its
+  // time, options, inputs). Only when the folders' files and digests are exactly those the old
+  // record listed; returns whether the record was rewritten. A capture is never repeated to
+  // make its record smaller, so `srf acquire` and `srf run` call this where they skip it.
+  bool UpgradeOutputs(const std::string& stage, const std::vector<std::string>& outputs);
   // The last record of a stage, or null.
   const nlohmann::json* LastRecord(const std::string& stage) const;
   // The stage records in kStageOrder, others after them in record order.
   std::vector<const nlohmann::json*> StagesInPipelineOrder() const;
+  // Reads the listing of a stage record's output folders (ListingPath). Its lines are outside
+  // input: each must be "<sha256>  <path>" with a path inside the scan; a record without output
+  // folders reads nothing.
+  OutputListing ReadListing(const nlohmann::json& record) const;
   // Every temporary file of AtomicOutput in the scan, sorted by path.
   std::vector<LeftTemporary> FindTemporaries() const;
 
@@ -111,9 +148,12 @@ class ScanFolder {
 
  private:
   explicit ScanFolder(fs::path root) : root_(std::move(root)) {}
-  std::map<std::string, std::string> Digest(const std::vector<std::string>& paths) const;
-  // The record's inputs (files, folders' listings, "missing") and every input file's digest.
-  void DigestInputs(const std::vector<std::string>& paths, StageRecord* record) const;
+  // The digests of paths as a record keeps them: a file -> its SHA-256, a folder -> "<folder>/"
+  // -> FolderDigest, a path with no file -> "missing". When given, files gets every file's
+  // digest and listing the ListingLines of the folders' files.
+  void DigestPaths(const std::vector<std::string>& paths,
+                   std::map<std::string, std::string>* entries,
+                   std::map<std::string, std::string>* files, std::string* listing) const;
   DigestCache& Digests() const;
   void Save() const;
   fs::path root_;

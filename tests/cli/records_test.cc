@@ -125,6 +125,33 @@ TEST(CliRecords, VerifyNamesAnInputFolderThatChangedSinceItsReaderRan) {
   EXPECT_NE(r.out.find("verified, 1 problem\n"), std::string::npos) << r.out;
 }
 
+// The files of an output folder are named through the stage's listing; a listing that is not of
+// the record (edited here) is itself a problem, and the folder is then checked as one digest.
+TEST(CliRecords, VerifyReportsADamagedListingAndStillChecksItsFolder) {
+  TempDir dir("verify_listing");
+  const fs::path root = dir.path / "scan";
+  ScanWithRecordsOutOfOrder(root);
+  const fs::path listing = root / layout::Listing("build-silhouettes");
+  ASSERT_TRUE(fs::exists(listing));
+  EXPECT_EQ(Srf(fmt::format("verify {}", root.string())).code, 0);
+  std::string text = ReadFile(listing);
+  text[0] = text[0] == '0' ? '1' : '0';
+  WriteFileAtomic(listing, text);
+  auto r = Srf(fmt::format("verify {}", root.string()));
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("listings/build-silhouettes.sha256: its files below hull/masks/ are not "
+                       "those scan.json records; rerun build-silhouettes"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("verified, 1 problem\n"), std::string::npos) << r.out;
+  WriteFileAtomic(root / "hull/masks/f3.png", "changed");
+  r = Srf(fmt::format("verify {}", root.string()));
+  EXPECT_NE(r.out.find("hull/masks/: changed since build-silhouettes ran (a file below it was "
+                       "added, removed or changed)"),
+            std::string::npos)
+      << r.out;
+}
+
 // A temporary file of a killed writer is a warning (the real file is intact, the scan verifies),
 // naming the stage whose next run removes it.
 TEST(CliRecords, VerifyListsTheTemporaryFileAKilledStageLeft) {

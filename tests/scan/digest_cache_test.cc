@@ -164,7 +164,8 @@ TEST_F(DigestCacheTest, AStageSeesAnInputChangedInPlace) {
   DigestCache remembered = DigestCache::Load(dir_);
   remembered.Digest(dir_, files_);
   EXPECT_EQ(remembered.read_last(), 0);
-  EXPECT_EQ(scan.ListFiles(".").size(), files_.size() + 2);  // the files, out.bin, scan.json
+  // The files, out.bin, scan.json and the stage's listing.
+  EXPECT_EQ(scan.ListFiles(".").size(), files_.size() + 3);
 
   FlipByteKeepingMtime(files_[4]);
   ScanFolder changed = ScanFolder::Open(dir_);

@@ -10,6 +10,7 @@ TEST(Layout, PathsAreTheDocumentedOnes) {
   EXPECT_STREQ(kManifest, "scan.json");
   EXPECT_STREQ(kLock, ".lock");
   EXPECT_STREQ(kDigestCache, ".digests.json");
+  EXPECT_EQ(Listing("build-hull"), "listings/build-hull.sha256");
   EXPECT_STREQ(kRig, "rig.yaml");
   EXPECT_STREQ(kJournal, "journal.jsonl");
   EXPECT_EQ(Response("cam0"), "response/cam0.json");

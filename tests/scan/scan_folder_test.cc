@@ -46,7 +46,10 @@ TEST_F(ScanTest, CreateOpenAndStageUpToDate) {
   WriteFileAtomic(scan.Path("calib/rig.json"), "{\"changed\": 1}");
   EXPECT_FALSE(again.IsUpToDate(again.BeginStage("build", opts, {"calib"})));
   EXPECT_EQ(again.manifest()["stages"].size(), 1u);
-  EXPECT_EQ(again.manifest()["stages"][0]["outputs"].begin().key(), "hull/surfels.ply");
+  // The output folder is one entry; its files are in the stage's listing.
+  EXPECT_EQ(again.manifest()["stages"][0]["outputs"].begin().key(), "hull/");
+  EXPECT_EQ(ReadFile(scan.Path("listings/build.sha256")),
+            Sha256Hex("ply...") + "  hull/surfels.ply\n");
 
   // A record made by another version of srf is stale, unless the caller accepts any tool.
   WriteFileAtomic(scan.Path("calib/rig.json"), "{}");
@@ -103,8 +106,8 @@ TEST_F(ScanTest, AnInputFolderIsOneDigestOfItsListingAsSha256sumPrintsIt) {
 }
 
 // A version 1 scan (every file of an input folder recorded) opens; its stages with folder inputs
-// run again once, and the scan is version 2 from its next record.
-TEST_F(ScanTest, AVersion1ScanOpensAndBecomesVersion2) {
+// run again once, and the scan is of the current version from its next record.
+TEST_F(ScanTest, AVersion1ScanOpensAndBecomesTheCurrentVersion) {
   ScanFolder::Create(dir_);
   WriteFileAtomic(dir_ / "hdr/a.exr", "a");
   WriteFileAtomic(dir_ / "calib/rig.json", "{}");
@@ -125,8 +128,131 @@ TEST_F(ScanTest, AVersion1ScanOpensAndBecomesVersion2) {
       scan.BeginStage("build-hull", nlohmann::json::object(), {"calib/rig.json", "hdr"});
   EXPECT_FALSE(scan.IsUpToDate(r));
   scan.FinishStage(r, {});
-  EXPECT_EQ(ScanFolder::Open(dir_).manifest()["format_version"], 2);
+  EXPECT_EQ(ScanFolder::Open(dir_).manifest()["format_version"], kScanFormatVersion);
   EXPECT_TRUE(ScanFolder::Open(dir_).IsUpToDate(r));
+}
+
+// An output folder is recorded as one entry, "<folder>/", the digest of its listing, and the
+// listing itself is the stage's file under listings/, which coreutils' sha256sum checks.
+TEST_F(ScanTest, AnOutputFolderIsOneDigestWithItsFilesInTheStagesListing) {
+  ScanFolder scan = ScanFolder::Create(dir_);
+  WriteFileAtomic(scan.Path("rig.yaml"), "rig");
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l00.exr"), "a");
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "b");
+  WriteFileAtomic(scan.Path("hdr/cam1/s000_l00.exr"), "c");
+  WriteFileAtomic(scan.Path("journal.jsonl"), "{}\n");
+  StageRecord r = scan.BeginStage("acquire", {}, {"rig.yaml"});
+  scan.FinishStage(r, {"hdr", "journal.jsonl", "targets"});
+  const ProcessResult folder =
+      RunProcess({"sh", "-c",
+                  fmt::format("cd '{}' && find hdr -type f | LC_ALL=C sort | xargs sha256sum | "
+                              "sha256sum && sha256sum -c --quiet listings/acquire.sha256",
+                              dir_.string())},
+                 "coreutils");
+  ASSERT_EQ(folder.exit_code, 0) << folder.output;
+  ScanFolder again = ScanFolder::Open(dir_);
+  const nlohmann::json& rec = again.manifest()["stages"][0];
+  EXPECT_EQ(rec["outputs"], nlohmann::json({{"hdr/", folder.output.substr(0, 64)},
+                                            {"journal.jsonl", Sha256Hex("{}\n")},
+                                            {"targets", "missing"}}));
+  EXPECT_EQ(OutputFiles(rec), 4);
+  const OutputListing listing = again.ReadListing(rec);
+  EXPECT_EQ(listing.problem, "");
+  ASSERT_EQ(listing.files.at("hdr/").size(), 3u);
+  EXPECT_EQ(listing.files.at("hdr/")[2],
+            std::make_pair(std::string("hdr/cam1/s000_l00.exr"), Sha256Hex("c")));
+
+  const auto up_to_date = [&] {
+    return again.IsUpToDate(again.BeginStage("acquire", {}, {"rig.yaml"}));
+  };
+  EXPECT_TRUE(up_to_date());
+  // A file added below an output folder, one changed, one removed: each makes the stage stale.
+  WriteFileAtomic(scan.Path("hdr/cam1/s000_l01.exr"), "d");
+  EXPECT_FALSE(up_to_date());
+  fs::remove(scan.Path("hdr/cam1/s000_l01.exr"));
+  EXPECT_TRUE(up_to_date());
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "B");
+  EXPECT_FALSE(up_to_date());
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l01.exr"), "b");
+  EXPECT_TRUE(up_to_date());
+  WriteFileAtomic(scan.Path("targets/t.exr"), "t");  // recorded missing, now present
+  EXPECT_FALSE(up_to_date());
+  fs::remove_all(scan.Path("targets"));
+  EXPECT_TRUE(up_to_date());
+
+  // The listing is outside input: each way it can be wrong leaves the folder's files unnamed.
+  const std::string good = ReadFile(scan.Path("listings/acquire.sha256"));
+  std::string edited = good;
+  edited[0] = edited[0] == '0' ? '1' : '0';
+  for (const std::string& bad : {edited, good.substr(0, good.size() - 1), good + "zz  hdr/x\n",
+                                 good + std::string(64, 'a') + "  hdr/../../etc/passwd\n",
+                                 good + std::string(64, 'a') + "  /etc/passwd\n",
+                                 std::string(64, 'a') + " hdr/x\n", std::string("")}) {
+    WriteFileAtomic(scan.Path("listings/acquire.sha256"), bad);
+    const OutputListing l = again.ReadListing(rec);
+    EXPECT_NE(l.problem, "") << bad;
+    EXPECT_EQ(l.unnamed, std::vector<std::string>{"hdr/"}) << bad;
+    EXPECT_TRUE(l.files.empty()) << bad;
+  }
+  fs::remove(scan.Path("listings/acquire.sha256"));
+  EXPECT_NE(again.ReadListing(rec).problem.find("missing"), std::string::npos);
+  EXPECT_TRUE(up_to_date());  // the listing names files; the record alone decides staleness
+
+  // A version 2 record, every output file listed in scan.json, is still checked file by file.
+  auto m = nlohmann::json::parse(ReadFile(scan.Path(layout::kManifest)));
+  m["format_version"] = 2;
+  m["stages"][0]["outputs"] = {{"hdr/cam0/s000_l00.exr", Sha256Hex("a")},
+                               {"journal.jsonl", Sha256Hex("{}\n")}};
+  WriteFileAtomic(scan.Path(layout::kManifest), m.dump());
+  ScanFolder v2 = ScanFolder::Open(dir_);
+  EXPECT_TRUE(v2.IsUpToDate(v2.BeginStage("acquire", {}, {"rig.yaml"})));
+  WriteFileAtomic(scan.Path("hdr/cam0/s000_l00.exr"), "A");
+  EXPECT_FALSE(v2.IsUpToDate(v2.BeginStage("acquire", {}, {"rig.yaml"})));
+}
+
+// A capture recorded by an older srf (format 2: every output file in scan.json) is recorded
+// again in the current form, only where its files are exactly those the old record listed.
+TEST_F(ScanTest, AnOlderRecordsOutputsAreRecordedAgainAsFolders) {
+  ScanFolder created = ScanFolder::Create(dir_);
+  WriteFileAtomic(dir_ / "hdr/cam0/a.exr", "a");
+  WriteFileAtomic(dir_ / "hdr/cam1/b.exr", "b");
+  WriteFileAtomic(dir_ / "journal.jsonl", "j");
+  auto m = nlohmann::json::parse(ReadFile(dir_ / layout::kManifest));
+  m["format_version"] = 2;
+  m["stages"] = {{{"stage", "acquire"},
+                  {"options", nlohmann::json::object()},
+                  {"inputs", nlohmann::json::object()},
+                  {"outputs",
+                   {{"hdr/cam0/a.exr", Sha256Hex("a")},
+                    {"hdr/cam1/b.exr", Sha256Hex("b")},
+                    {"journal.jsonl", Sha256Hex("j")},
+                    {"targets", "missing"}}},
+                  {"status", "ok"},
+                  {"started_utc", "2026-01-01T00:00:00Z"},
+                  {"seconds", 12.5}}};
+  WriteFileAtomic(dir_ / layout::kManifest, m.dump());
+  const std::vector<std::string> outputs = {"journal.jsonl", "targets", "hdr"};
+  {  // A file below the folder that the old record does not list: left as it is.
+    WriteFileAtomic(dir_ / "hdr/cam1/c.exr", "c");
+    ScanFolder scan = ScanFolder::Open(dir_);
+    EXPECT_FALSE(scan.UpgradeOutputs("acquire", outputs));
+    fs::remove(dir_ / "hdr/cam1/c.exr");
+  }
+  ScanFolder scan = ScanFolder::Open(dir_);
+  EXPECT_TRUE(scan.UpgradeOutputs("acquire", outputs));
+  EXPECT_FALSE(scan.UpgradeOutputs("acquire", outputs));  // already current
+  const ScanFolder again = ScanFolder::Open(dir_);
+  EXPECT_EQ(again.manifest()["format_version"], kScanFormatVersion);
+  const nlohmann::json& rec = again.manifest()["stages"][0];
+  EXPECT_EQ(rec["outputs"].size(), 3u);
+  EXPECT_TRUE(rec["outputs"].contains("hdr/"));
+  EXPECT_EQ(rec["started_utc"], "2026-01-01T00:00:00Z");
+  EXPECT_EQ(rec["seconds"], 12.5);
+  EXPECT_EQ(OutputFiles(rec), 3);
+  EXPECT_EQ(ReadFile(dir_ / "listings/acquire.sha256"),
+            Sha256Hex("a") + "  hdr/cam0/a.exr\n" + Sha256Hex("b") + "  hdr/cam1/b.exr\n");
+  EXPECT_TRUE(again.IsUpToDate(again.BeginStage("acquire", nlohmann::json::object(), {}),
+                               /*same_tool=*/false));
 }
 
 TEST_F(ScanTest, CreateRefusesNonEmptyAndOpenRejectsBadManifest) {
