@@ -10,6 +10,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "calibrate/covariance.h"
 #include "core/error.h"
 #include "core/file_extension.h"
 #include "core/fs.h"
@@ -137,7 +138,8 @@ void CeresRefine(const std::vector<View>& views, const IntrinsicsOptions& o, Fit
     const int n_res = summary.num_residuals, n_par = summary.num_effective_parameters;
     const double sigma2 = n_res > n_par ? 2.0 * summary.final_cost / (n_res - n_par) : 0.0;
     for (int i = 0; i < kCameraNumParams; ++i)
-      (*stddev)[i] = std::sqrt(std::max(0.0, C[i * kCameraNumParams + i] * sigma2));
+      (*stddev)[i] =
+          ReproducibleSigma(std::sqrt(std::max(0.0, C[i * kCameraNumParams + i] * sigma2)));
   }
 }
 

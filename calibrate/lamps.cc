@@ -9,6 +9,7 @@
 #include <ceres/sphere_manifold.h>
 #include <fmt/format.h>
 
+#include "calibrate/covariance.h"
 #include "core/error.h"
 
 namespace srf::calibrate {
@@ -452,7 +453,7 @@ double AxisSigmaDeg(double* axis, ceres::Problem* problem) {
   problem->Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
   const double dof = std::max(1, problem->NumResiduals() - problem->NumParameters());
   const double s2 = std::max(1e-12, 2 * cost / dof);
-  return std::sqrt(std::max(0.0, (C[0] + C[3]) * s2)) / kDeg;
+  return ReproducibleSigma(std::sqrt(std::max(0.0, (C[0] + C[3]) * s2)) / kDeg);
 }
 
 // Lamp direction d (arm position · lamps + lamp) from the solved arm model.

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
 
+#include "calibrate/covariance.h"
 #include "core/error.h"
 
 namespace srf::calibrate {
@@ -284,8 +285,8 @@ void CheckDeterminacy(const Rig& rig, const RigBaOptions& o, const ceres::Solver
       cov.GetCovarianceBlock(res->intrinsics[c].params.data(), res->intrinsics[c].params.data(), K);
       f_sigma = std::sqrt(std::max(0.0, K[0] * sigma2)) / res->intrinsics[c].fx();
     }
-    res->position_sigma_m.push_back(pos_sigma);
-    res->focal_sigma_rel.push_back(f_sigma);
+    res->position_sigma_m.push_back(ReproducibleSigma(pos_sigma));
+    res->focal_sigma_rel.push_back(ReproducibleSigma(f_sigma));
     if (!(pos_sigma < o.max_position_sigma_m) || !(f_sigma < o.max_focal_sigma_rel))
       throw RuntimeError(fmt::format(
           "rig calibration is degenerate: camera {} is not determined by its views (position "
