@@ -147,6 +147,16 @@ cv::Mat CleanMask(const cv::Mat& raw, const SilhouetteOptions& options) {
   return out;
 }
 
+int ContactSheetPreviewSide(int views, int columns, int width, int height, int max_side) {
+  CHECK(views >= 1 && columns >= 1 && width >= 1 && height >= 1 && max_side >= 1);
+  const int rows = (views + columns - 1) / columns;
+  const double s = double(max_side) / std::max(width, height);  // Preview(max_side)'s scale
+  const double tw = std::max(1.0, std::floor(width * s)),
+               th = std::max(1.0, std::floor(height * s));
+  const double scale = std::min({1.0, 4096.0 / (tw * columns), 4096.0 / (th * rows)});
+  return std::max(1, int(std::ceil(max_side * scale)));
+}
+
 cv::Mat ContactSheet(const std::vector<cv::Mat>& previews, const std::vector<cv::Mat>& masks,
                      int columns) {
   CHECK(previews.size() == masks.size());

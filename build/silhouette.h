@@ -108,5 +108,9 @@ cv::Mat CleanMask(const cv::Mat& raw, const SilhouetteOptions& options);
 // mask's edge in red, scaled so that the sheet is at most 4096 pixels on a side.
 cv::Mat ContactSheet(const std::vector<cv::Mat>& previews, const std::vector<cv::Mat>& masks,
                      int columns);
+// The longest side of a preview worth keeping for that sheet of `views` images of width x height:
+// max_side, or less where the sheet would pass 4096 pixels (at the paper's 432 views, 76 of
+// 128), so that the previews held for it do not grow with the views.
+int ContactSheetPreviewSide(int views, int columns, int width, int height, int max_side = 128);
 
 }  // namespace srf::build

@@ -256,6 +256,9 @@ int CompressOrMerge(const ScanFolder& scan, const Scan& s, const PcaOptions& opt
 void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions& o) {
   Progress progress("silhouettes", s.views);
   std::vector<cv::Mat> previews(size_t(s.views)), thumbs(size_t(s.views));
+  const CameraIntrinsics& k0 = s.rig.Intrinsics(0);
+  const int preview_side =
+      ContactSheetPreviewSide(int(s.views), s.rig.NumCameras(), k0.width, k0.height);
   std::atomic<int> backlit_views{0};
   ParallelFor(s.views, [&](int64_t v) {
     const std::string bg_rel = layout::BackgroundImage(s.Cam(int(v)), s.Step(int(v)));
@@ -282,7 +285,7 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
     }
     const cv::Mat mask = builder.Finish();
     WritePng(scan.Path(s.Mask(int(v))), mask);
-    previews[v] = builder.Preview(128);
+    previews[v] = builder.Preview(preview_side);
     cv::resize(mask, thumbs[v], previews[v].size(), 0, 0, cv::INTER_AREA);
     progress.Advance();
   });

@@ -89,6 +89,24 @@ TEST(Silhouette, MatchesTheTrueMasksOfTheDoll) {
   fs::remove_all(dir);
 }
 
+// The previews held for the contact sheet are of the size the sheet shows them: 128 pixels while
+// the sheet fits 4096, less beyond, so their memory does not grow with the views.
+TEST(Silhouette, ContactSheetPreviewsShrinkToTheSheet) {
+  EXPECT_EQ(ContactSheetPreviewSide(72, 6, 340, 258), 128);
+  EXPECT_EQ(ContactSheetPreviewSide(12, 6, 1360, 1032), 128);
+  for (const int views : {432, 864, 1728}) {
+    const int side = ContactSheetPreviewSide(views, 6, 340, 258);
+    EXPECT_LT(side, 128) << views;
+    const cv::Mat preview(side * 258 / 340, side, CV_8UC3, cv::Scalar(90, 90, 90));
+    const cv::Mat mask(preview.size(), CV_8UC1, cv::Scalar(255));
+    const cv::Mat sheet = ContactSheet(std::vector<cv::Mat>(size_t(views), preview),
+                                       std::vector<cv::Mat>(size_t(views), mask), 6);
+    EXPECT_LE(sheet.rows, 4096 + views / 6 + 1) << views;  // cells of at most 4096 in all
+    // The sheet shrinks them by less than a tenth: nothing much larger is held than it shows.
+    EXPECT_GT(double((sheet.rows - 1) / (views / 6) - 1), 0.9 * preview.rows) << views;
+  }
+}
+
 TEST(Silhouette, GlassNeedsTheBacklight) {
   // The mug (configs/scenes/mug.yaml): under the lamps its glass shows the dark backdrop and is
   // lost; against the backlit plate it passes less light than the plate (and none near its rim),
