@@ -59,17 +59,34 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
                                          const std::vector<cv::Mat>& masks,
                                          const SurfelSet& surfels, const Rigid3d& est_from_true,
                                          int stride) {
-  CHECK(stride >= 1);
   if (int(masks.size()) != rig.NumViews())
     throw InputError("<hull masks>", "views", fmt::format("{} masks", rig.NumViews()));
+  return CompareHullWithTruth(
+      world, rig, [&](int v) { return masks[size_t(v)]; }, surfels, est_from_true, stride);
+}
+
+HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
+                                         const MaskOfView& mask_of_view, const SurfelSet& surfels,
+                                         const Rigid3d& est_from_true, int stride) {
+  CHECK(stride >= 1);
   if (surfels.size() == 0) throw InputError("<surfels>", "vertex", "at least one surfel");
   HullTruthComparison out;
 
+  // The true surface points of every view. The vector is reserved to its bound (every sample of
+  // every view) once the first view tells its samples: pages never written cost no memory, and
+  // the vector never doubles (at 432 views it holds 6.9 M points, 166 MB).
   const Rig& truth = world.true_rig();
   std::vector<Eigen::Vector3d> truth_points;
   for (int s = 0; s < truth.turntable.steps; ++s)
     for (int c = 0; c < int(truth.cameras.size()); ++c) {
       const auto geo = world.View(c, truth.turntable.AngleDeg(s));
+      if (truth_points.capacity() == 0) {
+        size_t pixels = 0;
+        for (const CameraConfig& cam : truth.cameras)
+          pixels = std::max(pixels, size_t(cam.intrinsics.width) * cam.intrinsics.height);
+        truth_points.reserve(size_t(truth.turntable.steps) * truth.cameras.size() *
+                             (pixels * size_t(geo->spp) / size_t(stride) + 1));
+      }
       for (size_t i = 0; i < geo->NumSamples(); i += size_t(stride))
         if (geo->material[i] >= 0)
           truth_points.push_back(est_from_true *
@@ -77,24 +94,22 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
     }
   out.points = int64_t(truth_points.size());
 
-  // Distance outside each silhouette, in pixels (0 inside).
-  std::vector<cv::Mat> outside_px(masks.size());
-  for (size_t v = 0; v < masks.size(); ++v) {
-    const CameraIntrinsics& K = rig.Intrinsics(int(v));
-    if (masks[v].type() != CV_8UC1 || masks[v].cols != K.width || masks[v].rows != K.height)
-      throw InputError("<hull masks>", fmt::format("view {}", v),
-                       fmt::format("an 8-bit mask of {}x{}", K.width, K.height));
-    cv::Mat background = masks[v] == 0;
-    cv::distanceTransform(background, outside_px[v], cv::DIST_L2, cv::DIST_MASK_PRECISE);
-  }
+  // Each point's distance outside the silhouettes: the largest over the views, each view's
+  // distance field (pixels outside its mask, 0 inside) made and used in turn.
   // A sample near the rim of its pixel rounds to the next pixel, diagonally at most sqrt 2 away.
   constexpr double kTolerancePx = 1.5;
   std::vector<double> distance(truth_points.size(), 0.0);
-  ParallelFor(int64_t(truth_points.size()), [&](int64_t i) {
-    double worst = 0;
-    for (int v = 0; v < rig.NumViews(); ++v) {
-      const CameraIntrinsics& K = rig.Intrinsics(v);
-      const Eigen::Vector3d pc = rig.cam_from_acq[v] * truth_points[i];
+  for (int v = 0; v < rig.NumViews(); ++v) {
+    const CameraIntrinsics& K = rig.Intrinsics(v);
+    const cv::Mat mask = mask_of_view(v);
+    if (mask.type() != CV_8UC1 || mask.cols != K.width || mask.rows != K.height)
+      throw InputError("<hull masks>", fmt::format("view {}", v),
+                       fmt::format("an 8-bit mask of {}x{}", K.width, K.height));
+    cv::Mat outside_px;
+    cv::distanceTransform(mask == 0, outside_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    const Rigid3d& cam_from_acq = rig.cam_from_acq[v];
+    ParallelFor(int64_t(truth_points.size()), [&](int64_t i) {
+      const Eigen::Vector3d pc = cam_from_acq * truth_points[i];
       Eigen::Vector2d uv;
       const int x = K.Project(pc, &uv) ? int(std::lround(uv.x())) : -1;
       const int y = int(std::lround(uv.y()));
@@ -102,11 +117,11 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
       if (x < 0 || y < 0 || x >= K.width || y >= K.height)
         px = 1e9;  // outside the image: outside the hull, by an unknown amount
       else
-        px = outside_px[v].at<float>(y, x);
-      if (px > kTolerancePx) worst = std::max(worst, px >= 1e9 ? 1.0 : px * pc.z() / K.fx());
-    }
-    distance[i] = worst;
-  });
+        px = outside_px.at<float>(y, x);
+      if (px > kTolerancePx)
+        distance[i] = std::max(distance[i], px >= 1e9 ? 1.0 : px * pc.z() / K.fx());
+    });
+  }
   std::vector<double> outside;
   for (double d : distance)
     if (d > 0) outside.push_back(d);
@@ -137,16 +152,23 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
 
 HullTruthComparison CompareScanHull(const fs::path& scan, SimWorld& world, const CalibratedRig& rig,
                                     const Rigid3d& est_from_true, int stride) {
-  std::vector<cv::Mat> masks;
-  masks.reserve(size_t(rig.NumViews()));
-  for (int v = 0; v < rig.NumViews(); ++v) {
-    const fs::path p = scan / layout::Mask(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
-    cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
-    if (m.empty()) throw InputError(p.string(), "", "a silhouette PNG (run `srf build`)");
-    masks.push_back(m);
-  }
-  return CompareHullWithTruth(world, rig, masks, ReadSurfelsPly(scan / layout::kSurfels),
-                              est_from_true, stride);
+  // Each mask is read when its view is compared; a missing one is found before any tracing.
+  const auto mask_path = [&](int v) {
+    return scan / layout::Mask(rig.cameras[rig.CameraOfView(v)].id, rig.StepOfView(v));
+  };
+  for (int v = 0; v < rig.NumViews(); ++v)
+    if (!fs::is_regular_file(mask_path(v)))
+      throw InputError(mask_path(v).string(), "", "a silhouette PNG (run `srf build`)");
+  const SurfelSet surfels = ReadSurfelsPly(scan / layout::kSurfels);
+  return CompareHullWithTruth(
+      world, rig,
+      [&](int v) {
+        cv::Mat m = cv::imread(mask_path(v).string(), cv::IMREAD_GRAYSCALE);
+        if (m.empty())
+          throw InputError(mask_path(v).string(), "", "a silhouette PNG (run `srf build`)");
+        return m;
+      },
+      surfels, est_from_true, stride);
 }
 
 Rig LoadSimulatedScanRig(const fs::path& scan, const std::string& what) {

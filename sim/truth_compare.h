@@ -14,6 +14,7 @@
 // radii, and the surfels with none that near (concavities a visual hull cannot carve).
 
 #include <cstdint>
+#include <functional>
 
 #include <optional>
 #include <vector>
@@ -42,7 +43,13 @@ struct HullTruthComparison {
   double Fraction() const { return points ? double(outside) / double(points) : 0; }
 };
 
-// masks[v]: view v's silhouette (CV_8UC1, non-zero inside) in `rig`'s view order.
+// mask(v): view v's silhouette (CV_8UC1, non-zero inside) in `rig`'s view order, asked for once
+// per view in view order, so that one mask and its distance field are held at a time.
+using MaskOfView = std::function<cv::Mat(int view)>;
+HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
+                                         const MaskOfView& mask, const SurfelSet& surfels,
+                                         const Rigid3d& est_from_true, int stride = 4);
+// The same with every mask given: masks[v] is view v's.
 HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
                                          const std::vector<cv::Mat>& masks,
                                          const SurfelSet& surfels, const Rigid3d& est_from_true,
