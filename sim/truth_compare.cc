@@ -72,25 +72,21 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
   if (surfels.size() == 0) throw InputError("<surfels>", "vertex", "at least one surfel");
   HullTruthComparison out;
 
-  // The true surface points of every view. The vector is reserved to its bound (every sample of
-  // every view) once the first view tells its samples: pages never written cost no memory, and
-  // the vector never doubles (at 432 views it holds 6.9 M points, 166 MB).
+  // The true surface points of every view. Once the first view is in, the vector is reserved for
+  // every view at a quarter more than the first one's count (the object turns on the table, so
+  // its views are alike): it does not double on the way (at 432 views it holds 6.9 M points,
+  // 166 MB), and a view with more points only grows it.
   const Rig& truth = world.true_rig();
   std::vector<Eigen::Vector3d> truth_points;
+  const size_t views = size_t(truth.turntable.steps) * truth.cameras.size();
   for (int s = 0; s < truth.turntable.steps; ++s)
     for (int c = 0; c < int(truth.cameras.size()); ++c) {
       const auto geo = world.View(c, truth.turntable.AngleDeg(s));
-      if (truth_points.capacity() == 0) {
-        size_t pixels = 0;
-        for (const CameraConfig& cam : truth.cameras)
-          pixels = std::max(pixels, size_t(cam.intrinsics.width) * cam.intrinsics.height);
-        truth_points.reserve(size_t(truth.turntable.steps) * truth.cameras.size() *
-                             (pixels * size_t(geo->spp) / size_t(stride) + 1));
-      }
       for (size_t i = 0; i < geo->NumSamples(); i += size_t(stride))
         if (geo->material[i] >= 0)
           truth_points.push_back(est_from_true *
                                  Eigen::Vector3d(geo->px[i], geo->py[i], geo->pz[i]));
+      if (s == 0 && c == 0) truth_points.reserve(truth_points.size() * views * 5 / 4 + 1024);
     }
   out.points = int64_t(truth_points.size());
 
