@@ -471,11 +471,14 @@ bool ScanFolder::UpgradeOutputs(const std::string& stage, const std::vector<std:
   if (nlohmann::json(now) == (*last)["outputs"]) return false;
   const auto& old = (*last)["outputs"].get_ref<const nlohmann::json::object_t&>();
   // Every entry now must be what the old record says: a file with its recorded digest, a folder
-  // with exactly the files the old record listed below it, with their digests.
+  // with exactly the files the old record listed below it, with their digests; and every old
+  // entry must be one of those.
+  size_t covered = 0;
   for (const auto& [key, digest] : now) {
     if (key.back() != '/') {
       const auto it = old.find(key);
       if (it == old.end() || it->second != digest) return false;
+      ++covered;
       continue;
     }
     std::vector<std::string> files, digests;
@@ -485,7 +488,9 @@ bool ScanFolder::UpgradeOutputs(const std::string& stage, const std::vector<std:
       digests.push_back(it->second.get<std::string>());
     }
     if (FolderDigest(files, digests) != digest) return false;
+    covered += files.size();
   }
+  if (covered != old.size()) return false;
   if (!listing.empty()) WriteFileAtomic(root_ / listing_rel, listing);
   (*last)["output_files"] = CountOutputFiles(now, listing);
   (*last)["outputs"] = now;

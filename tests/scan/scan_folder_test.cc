@@ -238,6 +238,10 @@ TEST_F(ScanTest, AnOlderRecordsOutputsAreRecordedAgainAsFolders) {
     EXPECT_FALSE(scan.UpgradeOutputs("acquire", outputs));
     fs::remove(dir_ / "hdr/cam1/c.exr");
   }
+  {  // An old entry that the outputs named now do not cover: left as it is.
+    ScanFolder scan = ScanFolder::Open(dir_);
+    EXPECT_FALSE(scan.UpgradeOutputs("acquire", {"journal.jsonl", "hdr"}));
+  }
   ScanFolder scan = ScanFolder::Open(dir_);
   EXPECT_TRUE(scan.UpgradeOutputs("acquire", outputs));
   EXPECT_FALSE(scan.UpgradeOutputs("acquire", outputs));  // already current
