@@ -169,6 +169,7 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   for (const auto& [folder, rec] : unnamed) {
     const std::vector<std::string>& files = unnamed_files.at(folder);
     std::vector<std::string> now;
+    now.reserve(files.size());
     for (const std::string& f : files) now.push_back(digest(f));
     if (files.empty())
       report.problems.push_back({folder, fmt::format("missing (written by {})", rec.second)});

@@ -418,13 +418,13 @@ void ReflectanceFile::VerifyAll() const {
   // One view's pages at a time: a checked chunk's pages are given back (MADV_DONTNEED drops the
   // pages of a private read-only map; a later read faults them in from the file again), so the
   // check of a 1 GB file holds about one chunk, not the file.
-  const uintptr_t page = uintptr_t(::sysconf(_SC_PAGESIZE));
+  const auto page = uintptr_t(::sysconf(_SC_PAGESIZE));
   for (int i = 0; i < num_views_; ++i) {
     View(i);
     const Entry& en = entries_[size_t(i)];
-    const uintptr_t begin = (uintptr_t(data_) + en.offset) & ~(page - 1);
-    const uintptr_t end = uintptr_t(data_) + en.offset + en.bytes;
-    ::madvise(reinterpret_cast<void*>(begin), size_t(end - begin), MADV_DONTNEED);
+    const uint8_t* chunk = data_ + en.offset;
+    const uint8_t* begin = chunk - reinterpret_cast<uintptr_t>(chunk) % page;  // page-aligned
+    ::madvise(const_cast<uint8_t*>(begin), size_t(chunk + en.bytes - begin), MADV_DONTNEED);
   }
 }
 

@@ -103,7 +103,8 @@ TEST(Silhouette, ContactSheetPreviewsShrinkToTheSheet) {
                                        std::vector<cv::Mat>(size_t(views), mask), 6);
     EXPECT_LE(sheet.rows, 4096 + views / 6 + 1) << views;  // cells of at most 4096 in all
     // The sheet shrinks them by less than a tenth: nothing much larger is held than it shows.
-    EXPECT_GT(double((sheet.rows - 1) / (views / 6) - 1), 0.9 * preview.rows) << views;
+    const int cell = (sheet.rows - 1) / (views / 6) - 1;
+    EXPECT_GT(cell, 0.9 * preview.rows) << views;
   }
 }
 

@@ -126,20 +126,31 @@ TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
            "{\"hdr/f0.exr\": [\"abc\", 1, 2, 3, 4, 5]}}",
            "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
            "{\"hdr/f0.exr\": [\"" +
-               std::string(64, 'a') + "\", \"x\", 2, 3, 4, 5]}}",
-           // Read as SAX events: each wrong shape must stop the parse.
-           Entry("hdr/f0.exr", "1, 2, 3, 4, 5", "2"), Entry("hdr/f0.exr", "-1, 2, 3, 4, 5"),
-           Entry("hdr/f0.exr", "1, 2, 3, 4"), Entry("hdr/f0.exr", "1, 2, 3, 4, 5, 6"),
-           Entry("hdr/f0.exr", "1, 2, 3, [4], 5"), Entry("hdr/f0.exr", "1, 2, 3, 4, 1.5"),
-           Entry("hdr/f0.exr", "1, 2, 3, 4, 99999999999999999999"),
-           Entry("hdr/f0.exr", "1, 2, 3, 4, null"),
-           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": []}",
-           "{\"format\": \"other\", \"format_version\": 1, \"files\": {}}",
-           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {}, "
-           "\"files\": {}}",
-           "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {\"a\": "
-           "{}}}",
-           "[]", "", "{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": {"}) {
+               std::string(64, 'a') + "\", \"x\", 2, 3, 4, 5]}}"}) {
+    WriteFileAtomic(dir_ / layout::kDigestCache, bad);
+    DigestCache cache = DigestCache::Load(dir_);
+    const auto d = cache.Digest(dir_, files_);
+    EXPECT_EQ(cache.read_last(), 5) << bad;
+    EXPECT_EQ(d[0], Sha256File(dir_ / files_[0])) << bad;
+  }
+  // Read as SAX events: each wrong shape must stop the parse.
+  const std::vector<std::string> shapes = {
+      Entry("hdr/f0.exr", "1, 2, 3, 4, 5", "2"),
+      Entry("hdr/f0.exr", "-1, 2, 3, 4, 5"),
+      Entry("hdr/f0.exr", "1, 2, 3, 4"),
+      Entry("hdr/f0.exr", "1, 2, 3, 4, 5, 6"),
+      Entry("hdr/f0.exr", "1, 2, 3, [4], 5"),
+      Entry("hdr/f0.exr", "1, 2, 3, 4, 1.5"),
+      Entry("hdr/f0.exr", "1, 2, 3, 4, 99999999999999999999"),
+      Entry("hdr/f0.exr", "1, 2, 3, 4, null"),
+      R"({"format": "srfkit-digests", "format_version": 1, "files": []})",
+      R"({"format": "other", "format_version": 1, "files": {}})",
+      R"({"format": "srfkit-digests", "format_version": 1, "files": {}, "files": {}})",
+      R"({"format": "srfkit-digests", "format_version": 1, "files": {"a": {}}})",
+      "[]",
+      "",
+      R"({"format": "srfkit-digests", "format_version": 1, "files": {)"};
+  for (const std::string& bad : shapes) {
     WriteFileAtomic(dir_ / layout::kDigestCache, bad);
     DigestCache cache = DigestCache::Load(dir_);
     const auto d = cache.Digest(dir_, files_);
