@@ -19,6 +19,7 @@ srf_add_fuzzer(image LIBS srf_core)
 srf_add_fuzzer(colmap LIBS srf_calibrate)
 srf_add_fuzzer(json LIBS srf_acquire)
 srf_add_fuzzer(view_request LIBS srf_view_server)
+srf_add_fuzzer(scan_records LIBS srf_scan)
 # Not a fuzzer: srf view's server tests (tests/view/server_test.cc, the hostile-input checks among
 # them) under the same sanitizers; scripts/fuzz runs it after the fuzzers.
 find_package(GTest REQUIRED)
