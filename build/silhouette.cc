@@ -147,14 +147,22 @@ cv::Mat CleanMask(const cv::Mat& raw, const SilhouetteOptions& options) {
   return out;
 }
 
+namespace {
+
+// The factor that keeps a sheet of rows x columns cells of tw x th pixels within 4096 a side.
+double SheetScale(double tw, double th, int columns, int rows) {
+  return std::min({1.0, 4096.0 / (tw * columns), 4096.0 / (th * rows)});
+}
+
+}  // namespace
+
 int ContactSheetPreviewSide(int views, int columns, int width, int height, int max_side) {
   CHECK(views >= 1 && columns >= 1 && width >= 1 && height >= 1 && max_side >= 1);
   const int rows = (views + columns - 1) / columns;
   const double s = double(max_side) / std::max(width, height);  // Preview(max_side)'s scale
   const double tw = std::max(1.0, std::floor(width * s)),
                th = std::max(1.0, std::floor(height * s));
-  const double scale = std::min({1.0, 4096.0 / (tw * columns), 4096.0 / (th * rows)});
-  return std::max(1, int(std::ceil(max_side * scale)));
+  return std::max(1, int(std::ceil(max_side * SheetScale(tw, th, columns, rows))));
 }
 
 cv::Mat ContactSheet(const std::vector<cv::Mat>& previews, const std::vector<cv::Mat>& masks,
@@ -165,7 +173,7 @@ cv::Mat ContactSheet(const std::vector<cv::Mat>& previews, const std::vector<cv:
   const int rows = (int(masks.size()) + columns - 1) / columns;
   int tw = 0, th = 0;
   for (const cv::Mat& m : masks) tw = std::max(tw, m.cols), th = std::max(th, m.rows);
-  const double scale = std::min({1.0, 4096.0 / (tw * columns), 4096.0 / (th * rows)});
+  const double scale = SheetScale(tw, th, columns, rows);
   tw = std::max(1, int(tw * scale)), th = std::max(1, int(th * scale));
   cv::Mat sheet(rows * (th + 1) + 1, columns * (tw + 1) + 1, CV_8UC3, cv::Scalar(40, 40, 40));
   for (size_t i = 0; i < masks.size(); ++i) {

@@ -463,7 +463,10 @@ bool ScanFolder::UpgradeOutputs(const std::string& stage, const std::vector<std:
   for (auto& rec : manifest_["stages"])
     if (rec.value("stage", "") == stage) last = &rec;
   const fs::path listing_rel = ListingPath(stage);
-  if (!last || listing_rel.empty() || !last->contains("outputs") || !(*last)["outputs"].is_object())
+  // A record with output_files was written in format 3: nothing to do, and nothing digested
+  // again on the skip path of every `srf run`.
+  if (!last || listing_rel.empty() || last->contains("output_files") ||
+      !last->contains("outputs") || !(*last)["outputs"].is_object())
     return false;
   std::map<std::string, std::string> now;
   std::string listing;
