@@ -1,9 +1,15 @@
 #include "build/hull.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 
 #include <fmt/format.h>
@@ -13,6 +19,7 @@
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/progress.h"
 #include "scan/layout.h"
 
 namespace srf::build {
@@ -156,13 +163,69 @@ double SilhouetteView::PointValue(const Eigen::Vector3d& p_in_acq) const {
   return sd * z / f_max_;
 }
 
-Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, double floor_z) {
-  if (views.empty()) throw InputError("<hull>", "views", "at least one view");
+SilhouettesOnDisk::SilhouettesOnDisk(int views, const std::function<SilhouetteView(int)>& make,
+                                     const std::filesystem::path& dir)
+    : geometry_(size_t(std::max(views, 0))), offset_(size_t(std::max(views, 0))), dir_(dir) {
+  fd_ = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+  if (fd_ < 0) {  // a file system without O_TMPFILE: a named file, unlinked at once
+    std::string name = (dir / ".silhouettes-XXXXXX").string();
+    fd_ = ::mkostemp(name.data(), O_CLOEXEC);
+    if (fd_ >= 0) ::unlink(name.c_str());
+  }
+  if (fd_ < 0)
+    throw RuntimeError(fmt::format("{}: cannot make a temporary file for the distance fields: {}",
+                                   dir.string(), std::strerror(errno)));
+  std::atomic<int64_t> end{0};
+  try {
+    ParallelFor(views, [&](int64_t v) {
+      SilhouetteView view = make(int(v));
+      const std::vector<int8_t>& field = view.sd_;
+      const int64_t at = end.fetch_add(int64_t(field.size()));
+      for (size_t done = 0; done < field.size();) {
+        const ssize_t n =
+            ::pwrite(fd_, field.data() + done, field.size() - done, off_t(at + int64_t(done)));
+        if (n <= 0)
+          throw RuntimeError(fmt::format("{}: cannot write the distance fields: {}", dir.string(),
+                                         n < 0 ? std::strerror(errno) : "nothing written"));
+        done += size_t(n);
+      }
+      offset_[v] = at;
+      std::vector<int8_t>().swap(view.sd_);  // its memory given back
+      geometry_[v] = std::move(view);
+    });
+  } catch (...) {
+    ::close(fd_);
+    throw;
+  }
+  bytes_ = end;
+}
+
+SilhouettesOnDisk::~SilhouettesOnDisk() { ::close(fd_); }
+
+const SilhouetteView& SilhouettesOnDisk::Field(int v, SilhouetteView* scratch) const {
+  std::vector<int8_t> field = std::move(scratch->sd_);  // its buffer, used again
+  *scratch = geometry_[size_t(v)];
+  field.resize(size_t(scratch->w_) * size_t(scratch->h_));
+  for (size_t done = 0; done < field.size();) {
+    const ssize_t n =
+        ::pread(fd_, field.data() + done, field.size() - done, off_t(offset_[v] + int64_t(done)));
+    if (n <= 0)
+      throw RuntimeError(fmt::format("{}: cannot read the distance fields back: {}", dir_.string(),
+                                     n < 0 ? std::strerror(errno) : "the file is short"));
+    done += size_t(n);
+  }
+  scratch->sd_ = std::move(field);
+  return *scratch;
+}
+
+Eigen::AlignedBox3d CommonViewBox(const SilhouetteViews& views, double floor_z) {
+  if (views.size() == 0) throw InputError("<hull>", "views", "at least one view");
   // The point nearest to every optical axis (least squares).
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> centres;
-  for (const SilhouetteView& v : views) {
+  for (int n = 0; n < views.size(); ++n) {
+    const SilhouetteView& v = views.Geometry(n);
     const Eigen::Vector3d centre = v.Centre(), dir = v.Axis();
     const Eigen::Matrix3d m = Eigen::Matrix3d::Identity() - dir * dir.transpose();
     a += m;
@@ -184,7 +247,8 @@ Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, doub
                                -half + step * (double(gz) + 0.5));
       if (p.z() < floor_z) continue;
       bool seen = true;
-      for (const SilhouetteView& v : views) {
+      for (int n = 0; n < views.size(); ++n) {
+        const SilhouetteView& v = views.Geometry(n);
         Eigen::Vector2d uv;
         double z;
         if (!v.Project(p, &uv, &z) || uv.x() < -0.5 || uv.y() < -0.5 ||
@@ -209,161 +273,146 @@ Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, doub
 
 namespace {
 
-// View lists: a cell carries the views still undecided for it and, flagged, the views that
-// reject it (a view that keeps the parent wholly keeps every child, and one that rejects it
-// rejects every child), so a cell is tested only against the views its parent left open.
-constexpr uint16_t kRejected = 0x8000;
-
-// The (M+1)-th largest of the listed views' values at p (flagged views included).
-double ListValue(const std::vector<SilhouetteView>& views, const uint16_t* list, int n, int keep,
-                 const Eigen::Vector3d& p) {
-  std::array<double, 16> top;
-  int count = 0;
-  for (int i = 0; i < n; ++i) {
-    const double x = views[list[i] & ~kRejected].PointValue(p);
-    if (count < keep) {
-      int k = count++;
-      while (k > 0 && top[k - 1] < x) top[k] = top[k - 1], --k;
-      top[k] = x;
-    } else if (x > top[keep - 1]) {
-      int k = keep - 1;
-      while (k > 0 && top[k - 1] < x) top[k] = top[k - 1], --k;
-      top[k] = x;
-    }
-  }
-  // Views not listed keep the cell wholly: their values are below zero there.
-  return count >= keep ? top[keep - 1] : -1e-9;
+// Adds x to the `keep` largest values seen so far: top[0 .. min(count, keep)) in descending
+// order, count the values seen before x. Values are added in view order.
+inline void KeepLargest(double* top, int count, int keep, double x) {
+  int k;
+  if (count < keep)
+    k = count;
+  else if (x > top[keep - 1])
+    k = keep - 1;
+  else
+    return;
+  while (k > 0 && top[k - 1] < x) top[k] = top[k - 1], --k;
+  top[k] = x;
 }
 
-// One carving of the cube (origin, size) to `depth`. leaf_lists (optional) gets each finest
-// undecided cell's view list, in the order of hull.boundary.
-VisualHull CarveCube(const std::vector<SilhouetteView>& views, const HullOptions& o,
-                     const Eigen::Vector3d& origin, double size, int depth,
-                     std::vector<std::vector<uint16_t>>* leaf_lists) {
+// The cube being carved and a cell's ball at a level.
+struct CubeFrame {
+  Eigen::Vector3d origin;
+  double size = 0, margin_px = 0;
+  double Side(int level) const { return size / double(int64_t(1) << level); }
+  Eigen::Vector3d Centre(uint64_t key, double h) const {
+    int64_t i, j, k;
+    VisualHull::Unpack(key, &i, &j, &k);
+    return origin + h * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+  }
+};
+
+// A view's verdict on a cell: its parent's when that is not undecided (a view that rejects a
+// cell rejects its children, one that keeps it wholly keeps them), else the cell's own test.
+int8_t Verdict(const SilhouetteView& view, const CubeFrame& f, uint64_t key, int level,
+               int8_t parent) {
+  if (parent != 0) return parent;
+  const double h = f.Side(level);
+  return int8_t(view.ClassifyBall(f.Centre(key, h), h * std::sqrt(3.0) / 2, f.margin_px));
+}
+
+// The view's verdicts on the split cells of levels 0 .. below-1 of the hull's tree, top down:
+// (*verdicts)[l][s] for split_keys[l][s]. The parent of level l's tested cell t is split cell
+// t / 8 of level l-1.
+void SplitVerdicts(const SilhouetteView& view, const CubeFrame& f, const VisualHull& tree,
+                   int below, std::vector<std::vector<int8_t>>* verdicts) {
+  verdicts->resize(size_t(below));
+  for (int l = 0; l < below; ++l) {
+    const std::vector<uint64_t>& keys = tree.split_keys[l];
+    const std::vector<uint32_t>& tested = tree.split_tested[l];
+    std::vector<int8_t>& out = (*verdicts)[l];
+    out.resize(keys.size());
+    const int8_t* parent = l > 0 ? (*verdicts)[l - 1].data() : nullptr;
+    ParallelFor(int64_t(keys.size()), [&](int64_t s) {
+      out[s] = Verdict(view, f, keys[s], l, parent ? parent[tested[s] / 8] : int8_t(0));
+    });
+  }
+}
+
+// Parent verdict of level l's tested cell t.
+int8_t ParentVerdict(const std::vector<std::vector<int8_t>>& verdicts, int level, uint32_t t) {
+  return level > 0 ? verdicts[level - 1][t / 8] : int8_t(0);
+}
+
+// One carving of the cube (origin, size) to `depth`: each level is one pass over the views,
+// counting per cell the views that reject it and those left undecided.
+VisualHull CarveCube(const SilhouetteViews& views, const HullOptions& o,
+                     const Eigen::Vector3d& origin, double size, int depth, Progress* progress) {
   VisualHull hull;
   hull.origin = origin;
   hull.size = size;
   hull.depth = depth;
   hull.tolerance_views = o.tolerance_views;
   hull.floor_z = o.floor_z;
+  hull.margin_px = o.margin_px;
   hull.interior.resize(size_t(depth) + 1);
   hull.levels.resize(size_t(depth) + 1);
-  const int nv = int(views.size());
+  const CubeFrame frame{origin, size, o.margin_px};
+  const int nv = views.size();
   const int m = o.tolerance_views;
-  CHECK(nv < int(kRejected));
-  std::vector<uint64_t> cells = {VisualHull::Pack(0, 0, 0)};
-  // Per cell: its list in `pool` (shared by the eight children of one parent).
-  std::vector<uint16_t> pool(static_cast<size_t>(nv));
-  for (int v = 0; v < nv; ++v) pool[v] = uint16_t(v);
-  std::vector<uint32_t> list_start = {0}, list_len = {uint32_t(nv)};
-  std::vector<std::pair<uint64_t, std::vector<uint16_t>>> leaves;
+  CHECK(nv < 65536);
+  std::vector<uint64_t> cells = {VisualHull::Pack(0, 0, 0)};  // the level's tested cells
+  std::vector<std::pair<uint64_t, uint32_t>> leaves;          // key, place among the tested
+  std::vector<std::vector<int8_t>> verdicts;
+  SilhouetteView scratch;
+  std::vector<uint16_t> rejects, undecided;
+  std::vector<uint8_t> below_floor;
   for (int level = 0; level <= depth && !cells.empty(); ++level) {
-    const double h = size / double(int64_t(1) << level);
-    const double radius = h * std::sqrt(3.0) / 2;
-    const int chunks = NumChunks(int64_t(cells.size()));
-    struct Out {
-      std::vector<uint64_t> next, interior;
-      std::vector<uint32_t> next_start, next_len;
-      std::vector<uint16_t> pool;
-      std::vector<std::pair<uint64_t, std::vector<uint16_t>>> leaves;
-      HullLevelStats stats;
-    };
-    std::vector<Out> out(chunks);
-    ParallelForChunks(int64_t(cells.size()), [&](int64_t begin, int64_t end, int t) {
-      Out& o_t = out[t];
-      HullLevelStats& st = o_t.stats;
-      std::vector<uint16_t> list;
-      int hint = 0;  // the view that carved the last cell often carves its neighbours
-      for (int64_t ci = begin; ci < end; ++ci) {
-        int64_t i, j, k;
-        VisualHull::Unpack(cells[ci], &i, &j, &k);
-        const Eigen::Vector3d c = origin + h * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
-        ++st.tested;
-        if (c.z() + h / 2 <= o.floor_z) {
-          ++st.carved;
-          continue;
-        }
-        const uint16_t* parent = &pool[list_start[ci]];
-        const int n = int(list_len[ci]);
-        int rejects = 0, undecided = 0;
-        for (int a = 0; a < n; ++a) rejects += (parent[a] & kRejected) != 0;
-        bool carved = rejects > m;
-        list.clear();
-        // Start at the hint's place in the (sorted) list.
-        int first = 0;
-        while (first < n && (parent[first] & ~kRejected) < hint) ++first;
-        for (int a = 0; a < n && !carved; ++a) {
-          const uint16_t e = parent[(first + a) % n];
-          if (e & kRejected) {
-            list.push_back(e);
-            continue;
-          }
-          const int r = views[e].ClassifyBall(c, radius, o.margin_px);
-          if (r < 0) {
-            list.push_back(e | kRejected);
-            if (++rejects > m) {
-              hint = e;
-              carved = true;
-            }
-          } else if (r == 0) {
-            list.push_back(e);
-            ++undecided;
-          }
-        }
-        if (carved) {
-          ++st.carved;
-          continue;
-        }
-        std::sort(list.begin(), list.end(),
-                  [](uint16_t x, uint16_t y) { return (x & ~kRejected) < (y & ~kRejected); });
-        if (undecided == 0 && c.z() - h / 2 >= o.floor_z) {
-          ++st.interior;
-          o_t.interior.push_back(cells[ci]);
-        } else if (level == depth) {
-          ++st.kept;
-          o_t.leaves.emplace_back(cells[ci], list);
-        } else {
-          ++st.split;
-          const uint32_t start = uint32_t(o_t.pool.size());
-          o_t.pool.insert(o_t.pool.end(), list.begin(), list.end());
-          for (int d = 0; d < 8; ++d) {
-            o_t.next.push_back(
-                VisualHull::Pack(2 * i + (d & 1), 2 * j + ((d >> 1) & 1), 2 * k + ((d >> 2) & 1)));
-            o_t.next_start.push_back(start);
-            o_t.next_len.push_back(uint32_t(list.size()));
-          }
-        }
-      }
-    });
-    cells.clear();
-    std::vector<uint16_t> next_pool;
-    list_start.clear();
-    list_len.clear();
-    for (int t = 0; t < chunks; ++t) {
-      Out& o_t = out[t];
-      const uint32_t shift = uint32_t(next_pool.size());
-      next_pool.insert(next_pool.end(), o_t.pool.begin(), o_t.pool.end());
-      cells.insert(cells.end(), o_t.next.begin(), o_t.next.end());
-      for (size_t a = 0; a < o_t.next.size(); ++a) {
-        list_start.push_back(o_t.next_start[a] + shift);
-        list_len.push_back(o_t.next_len[a]);
-      }
-      hull.interior[level].insert(hull.interior[level].end(), o_t.interior.begin(),
-                                  o_t.interior.end());
-      for (auto& leaf : o_t.leaves) leaves.push_back(std::move(leaf));
-      HullLevelStats& s2 = hull.levels[level];
-      s2.tested += o_t.stats.tested, s2.carved += o_t.stats.carved;
-      s2.interior += o_t.stats.interior, s2.split += o_t.stats.split, s2.kept += o_t.stats.kept;
+    const double h = frame.Side(level);
+    const int64_t n = int64_t(cells.size());
+    below_floor.assign(size_t(n), 0);
+    ParallelFor(
+        n, [&](int64_t t) { below_floor[t] = frame.Centre(cells[t], h).z() + h / 2 <= o.floor_z; });
+    rejects.assign(size_t(n), 0);
+    undecided.assign(size_t(n), 0);
+    for (int v = 0; v < nv; ++v) {
+      const SilhouetteView& view = views.Field(v, &scratch);
+      SplitVerdicts(view, frame, hull, level, &verdicts);
+      ParallelFor(n, [&](int64_t t) {
+        if (below_floor[t]) return;
+        const int8_t r =
+            Verdict(view, frame, cells[t], level, ParentVerdict(verdicts, level, uint32_t(t)));
+        if (r < 0)
+          ++rejects[t];
+        else if (r == 0)
+          ++undecided[t];
+      });
+      if (progress) progress->Advance();
     }
-    pool = std::move(next_pool);
+    HullLevelStats& st = hull.levels[level];
+    std::vector<uint64_t> next;
+    if (level < depth) hull.split_keys.emplace_back(), hull.split_tested.emplace_back();
+    for (int64_t t = 0; t < n; ++t) {
+      ++st.tested;
+      if (below_floor[t] || rejects[t] > m) {
+        ++st.carved;
+        continue;
+      }
+      int64_t i, j, k;
+      VisualHull::Unpack(cells[t], &i, &j, &k);
+      if (undecided[t] == 0 && frame.Centre(cells[t], h).z() - h / 2 >= o.floor_z) {
+        ++st.interior;
+        hull.interior[level].push_back(cells[t]);
+      } else if (level == depth) {
+        ++st.kept;
+        leaves.emplace_back(cells[t], uint32_t(t));
+      } else {
+        ++st.split;
+        hull.split_keys[level].push_back(cells[t]);
+        hull.split_tested[level].push_back(uint32_t(t));
+        for (int d = 0; d < 8; ++d)
+          next.push_back(
+              VisualHull::Pack(2 * i + (d & 1), 2 * j + ((d >> 1) & 1), 2 * k + ((d >> 2) & 1)));
+      }
+    }
     std::sort(hull.interior[level].begin(), hull.interior[level].end());
+    CHECK(next.size() < (size_t(1) << 32));
+    cells = std::move(next);
   }
-  std::sort(leaves.begin(), leaves.end(),
-            [](const auto& x, const auto& y) { return x.first < y.first; });
+  std::sort(leaves.begin(), leaves.end());
   hull.boundary.reserve(leaves.size());
-  for (const auto& leaf : leaves) hull.boundary.push_back(leaf.first);
-  if (leaf_lists)
-    for (auto& leaf : leaves) leaf_lists->push_back(std::move(leaf.second));
+  hull.boundary_tested.reserve(leaves.size());
+  for (const auto& leaf : leaves) {
+    hull.boundary.push_back(leaf.first);
+    hull.boundary_tested.push_back(leaf.second);
+  }
   return hull;
 }
 
@@ -385,16 +434,21 @@ Eigen::AlignedBox3d KeptBox(const VisualHull& hull) {
 
 }  // namespace
 
-VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions& options) {
+int HullViewPasses(const HullOptions& options) {
+  // The coarse carving's levels, the final carving's, and the surface's two passes.
+  return std::min(5, options.depth) + 1 + options.depth + 1 + 2;
+}
+
+VisualHull CarveHull(const SilhouetteViews& views, const HullOptions& options, Progress* progress) {
   const std::string problem = options.Check();
   if (!problem.empty()) throw InputError("<options>", "", problem);
-  if (views.empty()) throw InputError("<hull>", "views", "at least one view");
+  if (views.size() == 0) throw InputError("<hull>", "views", "at least one view");
   const double start = Seconds();
   const Eigen::AlignedBox3d common = CommonViewBox(views, options.floor_z);
   const double side0 = common.sizes().maxCoeff();
   const Eigen::Vector3d origin0 = common.center() - Eigen::Vector3d::Constant(side0 / 2);
   const VisualHull coarse =
-      CarveCube(views, options, origin0, side0, std::min(5, options.depth), nullptr);
+      CarveCube(views, options, origin0, side0, std::min(5, options.depth), progress);
   if (coarse.KeptCells() == 0)
     throw InputError(layout::kMasks, "silhouettes",
                      "silhouettes that agree on some region (nothing survived carving)");
@@ -403,15 +457,17 @@ VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions
   box.max() += Eigen::Vector3d::Constant(coarse.CellSize());
   const double side = box.sizes().maxCoeff();
   const Eigen::Vector3d origin = box.center() - Eigen::Vector3d::Constant(side / 2);
-  std::vector<std::vector<uint16_t>> lists;
-  VisualHull hull = CarveCube(views, options, origin, side, options.depth, &lists);
-  hull.boundary_views = std::move(lists);
+  VisualHull hull = CarveCube(views, options, origin, side, options.depth, progress);
   hull.common_view = common;
   hull.seconds = Seconds() - start;
   if (hull.KeptCells() == 0)
     throw InputError(layout::kMasks, "silhouettes",
                      "silhouettes that agree on some region (nothing survived carving)");
   return hull;
+}
+
+VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions& options) {
+  return CarveHull(SilhouettesInMemory(views), options);
 }
 
 bool VisualHull::Contains(const Eigen::Vector3d& p) const {
@@ -445,19 +501,7 @@ double HullValue(const VisualHull& hull, const std::vector<SilhouetteView>& view
   const int keep = hull.tolerance_views + 1;
   std::array<double, 16> top;
   int count = 0;
-  const int cap = keep;
-  for (const SilhouetteView& v : views) {
-    const double x = v.PointValue(p);
-    if (count < cap) {
-      int i = count++;
-      while (i > 0 && top[i - 1] < x) top[i] = top[i - 1], --i;
-      top[i] = x;
-    } else if (x > top[cap - 1]) {
-      int i = cap - 1;
-      while (i > 0 && top[i - 1] < x) top[i] = top[i - 1], --i;
-      top[i] = x;
-    }
-  }
+  for (const SilhouetteView& v : views) KeepLargest(top.data(), count++, keep, v.PointValue(p));
   return ClipToCube(hull, p, count >= keep ? top[keep - 1] : -1.0);
 }
 
@@ -493,28 +537,13 @@ constexpr int kEdge[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
 
 class SurfaceNets {
  public:
-  SurfaceNets(const VisualHull& hull, const std::vector<SilhouetteView>& views)
-      : hull_(hull), views_(views), h_(hull.CellSize()) {}
+  SurfaceNets(const VisualHull& hull, const SilhouetteViews& views, Progress* progress)
+      : hull_(hull), views_(views), progress_(progress), h_(hull.CellSize()) {}
 
   TriangleMeshF Run() {
-    // phi at every corner of the finest undecided cells, in parallel, over each cell's views;
-    // a corner shared by cells takes the largest value.
-    const bool lists = hull_.boundary_views.size() == hull_.boundary.size();
-    std::vector<std::pair<uint64_t, float>> corner(hull_.boundary.size() * 8);
-    ParallelFor(int64_t(hull_.boundary.size()), [&](int64_t n) {
-      int64_t i, j, k;
-      VisualHull::Unpack(hull_.boundary[n], &i, &j, &k);
-      for (int c = 0; c < 8; ++c) {
-        const uint64_t key = PointKey(i + kCorner[c][0], j + kCorner[c][1], k + kCorner[c][2]);
-        const Eigen::Vector3d p = PointPosition(key);
-        const double v = lists ? ClipToCube(hull_, p,
-                                            ListValue(views_, hull_.boundary_views[n].data(),
-                                                      int(hull_.boundary_views[n].size()),
-                                                      hull_.tolerance_views + 1, p))
-                               : HullValue(hull_, views_, p);
-        corner[8 * n + c] = {key, float(v)};
-      }
-    });
+    // phi at every corner of the finest undecided cells, over each cell's views; a corner shared
+    // by cells takes the largest value.
+    std::vector<std::pair<uint64_t, float>> corner = CornerValues();
     std::sort(corner.begin(), corner.end());
     phi_.reserve(corner.size() / 2);
     for (size_t n = 0; n < corner.size(); ++n)
@@ -538,24 +567,16 @@ class SurfaceNets {
     }
     std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    AddPointsAroundEdges(edges);
 
     for (uint64_t e : edges) {
-      const int axis = int(e & 3);
       const uint64_t p = e >> 2;
-      const int64_t pi = int64_t(p >> 40), pj = int64_t((p >> 20) & 0xfffff),
-                    pk = int64_t(p & 0xfffff);
-      const int64_t q[3] = {pi, pj, pk};
-      const int b = (axis + 1) % 3, c = (axis + 2) % 3;
+      int64_t cells[4][3];
+      CellsAroundEdge(e, cells);
       int32_t quad[4];
-      // Cells around the edge, counter-clockwise seen from +axis: (-,-) (+,-) (+,+) (-,+).
-      const int offs[4][2] = {{1, 1}, {0, 1}, {0, 0}, {1, 0}};
-      for (int n = 0; n < 4; ++n) {
-        int64_t cell[3] = {q[0], q[1], q[2]};
-        cell[b] -= offs[n][0];
-        cell[c] -= offs[n][1];
-        quad[n] = CellVertex(cell[0], cell[1], cell[2]);
-      }
-      const bool inside_first = Phi(q[0], q[1], q[2]) < 0;
+      for (int n = 0; n < 4; ++n) quad[n] = CellVertex(cells[n][0], cells[n][1], cells[n][2]);
+      const bool inside_first =
+          Phi(int64_t(p >> 40), int64_t((p >> 20) & 0xfffff), int64_t(p & 0xfffff)) < 0;
       if (!inside_first) std::swap(quad[1], quad[3]);
       // Split along the shorter diagonal.
       const float d02 = Dist2(quad[0], quad[2]), d13 = Dist2(quad[1], quad[3]);
@@ -593,13 +614,98 @@ class SurfaceNets {
     return hull_.origin + h_ * Eigen::Vector3d(double(key >> 40), double((key >> 20) & 0xfffff),
                                                double(key & 0xfffff));
   }
-  float Phi(int64_t i, int64_t j, int64_t k) {
-    const uint64_t key = PointKey(i, j, k);
-    auto it = phi_.find(key);
-    if (it != phi_.end()) return it->second;
-    const float v = float(HullValue(hull_, views_, PointPosition(key)));
-    phi_.emplace(key, v);
-    return v;
+  // The cells around an edge, counter-clockwise seen from +axis: (-,-) (+,-) (+,+) (-,+).
+  static void CellsAroundEdge(uint64_t e, int64_t cells[4][3]) {
+    const int axis = int(e & 3);
+    const uint64_t p = e >> 2;
+    const int b = (axis + 1) % 3, c = (axis + 2) % 3;
+    const int offs[4][2] = {{1, 1}, {0, 1}, {0, 0}, {1, 0}};
+    for (int n = 0; n < 4; ++n) {
+      cells[n][0] = int64_t(p >> 40), cells[n][1] = int64_t((p >> 20) & 0xfffff),
+      cells[n][2] = int64_t(p & 0xfffff);
+      cells[n][b] -= offs[n][0];
+      cells[n][c] -= offs[n][1];
+    }
+  }
+
+  // phi at the corners of the finest undecided cells: one pass over the views, each adding its
+  // value at a cell's corners where it did not keep the cell wholly (the cell's view list, found
+  // by descending the carving's tree). Listed views are added in view order.
+  std::vector<std::pair<uint64_t, float>> CornerValues() {
+    const int64_t cells = int64_t(hull_.boundary.size());
+    const int keep = hull_.tolerance_views + 1;
+    const CubeFrame frame{hull_.origin, hull_.size, hull_.margin_px};
+    const int depth = hull_.depth;
+    std::vector<double> top(size_t(cells) * 8 * size_t(keep));
+    std::vector<uint8_t> listed(size_t(cells), 0);  // views listed so far, up to keep
+    std::vector<std::vector<int8_t>> verdicts;
+    SilhouetteView scratch;
+    for (int v = 0; v < views_.size(); ++v) {
+      const SilhouetteView& view = views_.Field(v, &scratch);
+      SplitVerdicts(view, frame, hull_, depth, &verdicts);
+      ParallelFor(cells, [&](int64_t n) {
+        const int8_t parent = ParentVerdict(verdicts, depth, hull_.boundary_tested[n]);
+        if (Verdict(view, frame, hull_.boundary[n], depth, parent) > 0) return;
+        int64_t i, j, k;
+        VisualHull::Unpack(hull_.boundary[n], &i, &j, &k);
+        for (int c = 0; c < 8; ++c) {
+          const Eigen::Vector3d p =
+              PointPosition(PointKey(i + kCorner[c][0], j + kCorner[c][1], k + kCorner[c][2]));
+          KeepLargest(&top[(size_t(n) * 8 + c) * keep], listed[n], keep, view.PointValue(p));
+        }
+        if (listed[n] < keep) ++listed[n];
+      });
+      if (progress_) progress_->Advance();
+    }
+    std::vector<std::pair<uint64_t, float>> corner(size_t(cells) * 8);
+    ParallelFor(cells, [&](int64_t n) {
+      int64_t i, j, k;
+      VisualHull::Unpack(hull_.boundary[n], &i, &j, &k);
+      for (int c = 0; c < 8; ++c) {
+        const uint64_t key = PointKey(i + kCorner[c][0], j + kCorner[c][1], k + kCorner[c][2]);
+        // Views not listed keep the cell wholly: their values are below zero there.
+        const double phi = listed[n] >= keep ? top[(size_t(n) * 8 + c) * keep + keep - 1] : -1e-9;
+        corner[8 * n + c] = {key, float(ClipToCube(hull_, PointPosition(key), phi))};
+      }
+    });
+    return corner;
+  }
+
+  // phi, over every view, at the corners of the cells around the edges that the corner values
+  // do not cover (cells beside the undecided ones): one more pass over the views.
+  void AddPointsAroundEdges(const std::vector<uint64_t>& edges) {
+    std::vector<uint64_t> points;
+    for (uint64_t e : edges) {
+      int64_t cells[4][3];
+      CellsAroundEdge(e, cells);
+      for (const auto& cell : cells)
+        for (const auto& c : kCorner) {
+          const uint64_t key = PointKey(cell[0] + c[0], cell[1] + c[1], cell[2] + c[2]);
+          if (!phi_.contains(key)) points.push_back(key);
+        }
+    }
+    std::sort(points.begin(), points.end());
+    points.erase(std::unique(points.begin(), points.end()), points.end());
+    const int keep = hull_.tolerance_views + 1;
+    std::vector<double> top(points.size() * size_t(keep));
+    SilhouetteView scratch;
+    for (int v = 0; v < views_.size(); ++v) {
+      const SilhouetteView& view = views_.Field(v, &scratch);
+      ParallelFor(int64_t(points.size()), [&](int64_t n) {
+        KeepLargest(&top[size_t(n) * keep], v, keep, view.PointValue(PointPosition(points[n])));
+      });
+      if (progress_) progress_->Advance();
+    }
+    for (size_t n = 0; n < points.size(); ++n) {
+      const double phi = views_.size() >= keep ? top[n * keep + keep - 1] : -1.0;
+      phi_.emplace(points[n], float(ClipToCube(hull_, PointPosition(points[n]), phi)));
+    }
+  }
+
+  float Phi(int64_t i, int64_t j, int64_t k) const {
+    const auto it = phi_.find(PointKey(i, j, k));
+    CHECK(it != phi_.end());  // every point a vertex needs was added before
+    return it->second;
   }
   int32_t CellVertex(int64_t i, int64_t j, int64_t k) {
     const uint64_t key = PointKey(i, j, k);
@@ -641,7 +747,8 @@ class SurfaceNets {
   }
 
   const VisualHull& hull_;
-  const std::vector<SilhouetteView>& views_;
+  const SilhouetteViews& views_;
+  Progress* progress_;
   double h_;
   std::unordered_map<uint64_t, float> phi_;
   std::unordered_map<uint64_t, int32_t> vertex_;
@@ -650,9 +757,15 @@ class SurfaceNets {
 
 }  // namespace
 
-TriangleMeshF ExtractHullSurface(const VisualHull& hull, const std::vector<SilhouetteView>& views) {
+TriangleMeshF ExtractHullSurface(const VisualHull& hull, const SilhouetteViews& views,
+                                 Progress* progress) {
   CHECK(hull.depth <= 12);
-  return SurfaceNets(hull, views).Run();
+  CHECK(hull.boundary_tested.size() == hull.boundary.size());
+  return SurfaceNets(hull, views, progress).Run();
+}
+
+TriangleMeshF ExtractHullSurface(const VisualHull& hull, const std::vector<SilhouetteView>& views) {
+  return ExtractHullSurface(hull, SilhouettesInMemory(views));
 }
 
 }  // namespace srf::build

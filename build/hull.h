@@ -20,9 +20,16 @@
 // point that projects inside all silhouettes but at most M is inside the kept cells: the hull
 // contains the object whenever the masks contain it.
 //
-// Each cell carries the views its parent left undecided: a view that keeps a cell wholly keeps
-// its children, one that rejects it rejects them, so near the surface a cell meets only the few
-// views whose silhouette edge it straddles.
+// A view that keeps a cell wholly keeps its children, one that rejects it rejects them: a cell
+// is tested only by the views its parent left undecided, so near the surface a cell meets only
+// the few views whose silhouette edge it straddles.
+//
+// The views are streamed: each level is one pass over the views, in view order, and a pass
+// holds one view's distance field. A view's verdict on a cell is found by descending the tree
+// carved so far (the split cells of every level above, which the pass tests again where the
+// parent left the view undecided), so no cell keeps a list of views and nothing held grows with
+// the number of views but their cameras. The fields live in a temporary file
+// (SilhouettesOnDisk) and are read back once per pass.
 //
 // The root cube: the region every camera sees (grid points in front of every camera, inside
 // every image, above the table top z = floor_z) gives a box; a carving to depth 5 inside it
@@ -36,12 +43,15 @@
 //
 // (phi < 0 inside) is sampled at the corners of the finest undecided cells (over the views that
 // left the cell undecided or rejected it: the others hold it inside, so they cannot change the
-// sign; a corner shared by cells takes the largest of their values), and the surface is
+// sign; a corner shared by cells takes the largest of their values; one more pass over the
+// views), and the surface is
 // extracted by naive surface nets: one vertex per finest cell whose corners change sign, at the
 // mean of its edges' zero crossings; one quad per sign-changing lattice edge, joining the four
 // cells around it, split into two triangles, facing outwards. The mesh is closed.
 
 #include <cstdint>
+#include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -51,6 +61,10 @@
 
 #include "core/camera.h"
 #include "core/geometry.h"
+
+namespace srf {
+class Progress;
+}
 
 namespace srf::build {
 
@@ -99,6 +113,59 @@ class SilhouetteView {
   double f_max_ = 0, stretch_ = 1;
   int x0_ = 0, y0_ = 0, w_ = 0, h_ = 0;  // the crop in pixel coordinates (may pass the edge)
   std::vector<int8_t> sd_;               // quarter pixels, row-major over the crop
+
+  friend class SilhouettesOnDisk;
+};
+
+// The views as the carving and the surface read them: Field(v) one at a time, in view order, and
+// Geometry(v) (camera and pose: Project, Centre, Axis) at any time.
+class SilhouetteViews {
+ public:
+  virtual ~SilhouetteViews() = default;
+  virtual int size() const = 0;
+  // View v; its distance field may be missing (SignedDistance, ClassifyBall and PointValue are
+  // not to be called on it).
+  virtual const SilhouetteView& Geometry(int v) const = 0;
+  // View v whole. `scratch` may be used to hold it: the reference lasts until scratch's next use.
+  virtual const SilhouetteView& Field(int v, SilhouetteView* scratch) const = 0;
+};
+
+// Views held in memory by the caller (tests, benchmarks, small rigs).
+class SilhouettesInMemory final : public SilhouetteViews {
+ public:
+  explicit SilhouettesInMemory(const std::vector<SilhouetteView>& views) : views_(views) {}
+  int size() const override { return int(views_.size()); }
+  const SilhouetteView& Geometry(int v) const override { return views_[size_t(v)]; }
+  const SilhouetteView& Field(int v, SilhouetteView*) const override { return views_[size_t(v)]; }
+
+ private:
+  const std::vector<SilhouetteView>& views_;
+};
+
+// Every view's distance field in an unnamed temporary file in `dir` (O_TMPFILE, or a file
+// unlinked as soon as it is made: nothing is left behind, even by a killed process); Field(v)
+// reads one view's back. Only the cameras stay in memory.
+class SilhouettesOnDisk final : public SilhouetteViews {
+ public:
+  // make(v): view v's silhouette, called once per view, on several threads. RuntimeError when
+  // the file cannot be made, written or read.
+  SilhouettesOnDisk(int views, const std::function<SilhouetteView(int)>& make,
+                    const std::filesystem::path& dir);
+  ~SilhouettesOnDisk() override;
+  SilhouettesOnDisk(const SilhouettesOnDisk&) = delete;
+  SilhouettesOnDisk& operator=(const SilhouettesOnDisk&) = delete;
+
+  int size() const override { return int(geometry_.size()); }
+  const SilhouetteView& Geometry(int v) const override { return geometry_[size_t(v)]; }
+  const SilhouetteView& Field(int v, SilhouetteView* scratch) const override;
+  int64_t FileBytes() const { return bytes_; }
+
+ private:
+  std::vector<SilhouetteView> geometry_;  // sd_ empty
+  std::vector<int64_t> offset_;           // of each view's field in the file
+  std::filesystem::path dir_;
+  int fd_ = -1;
+  int64_t bytes_ = 0;
 };
 
 // The largest singular value of the lens distortion's Jacobian (normalized to distorted
@@ -116,14 +183,19 @@ struct VisualHull {
   int depth = 0;
   int tolerance_views = 0;
   double floor_z = 0;
+  double margin_px = 0;
   Eigen::AlignedBox3d common_view;  // the box every camera sees
   // Kept leaves as packed integer coordinates at their level (Pack below), sorted, per level:
   // interior[k] at level k, and the undecided cells of the finest level.
   std::vector<std::vector<uint64_t>> interior;
   std::vector<uint64_t> boundary;
-  // Per cell of `boundary`: the views that did not keep it wholly (bit 15 set: the view rejects
-  // it); the other views see it inside their silhouettes, so phi there is theirs to decide.
-  std::vector<std::vector<uint16_t>> boundary_views;
+  // The tree as carved, for the passes that find a view's verdict on a cell by descending it.
+  // Level l's tested cells are the children of level l-1's split cells, eight each in order
+  // (level 0: the root). split_keys[l] are level l's split cells, split_tested[l] their places
+  // among its tested cells; boundary_tested[n] is boundary[n]'s place among the finest level's.
+  std::vector<std::vector<uint64_t>> split_keys;
+  std::vector<std::vector<uint32_t>> split_tested;
+  std::vector<uint32_t> boundary_tested;
   std::vector<HullLevelStats> levels;
   double seconds = 0;
 
@@ -143,10 +215,17 @@ struct VisualHull {
 };
 
 // The box that every view sees above floor_z (see the header comment).
-Eigen::AlignedBox3d CommonViewBox(const std::vector<SilhouetteView>& views, double floor_z);
+Eigen::AlignedBox3d CommonViewBox(const SilhouetteViews& views, double floor_z);
 
-// Carves the hull from the views' silhouettes (parallel over cells, deterministic).
-// InputError when there is no view, or when nothing survives (the masks do not agree).
+// The passes over the views that CarveHull and ExtractHullSurface make together, for a progress
+// count of views (the carving may end a level or two early, when no cell is left undecided).
+int HullViewPasses(const HullOptions& options);
+
+// Carves the hull from the views' silhouettes (views streamed, parallel over cells,
+// deterministic). InputError when there is no view, or when nothing survives (the masks do not
+// agree). `progress`, when given, advances by one per view of each pass.
+VisualHull CarveHull(const SilhouetteViews& views, const HullOptions& options,
+                     Progress* progress = nullptr);
 VisualHull CarveHull(const std::vector<SilhouetteView>& views, const HullOptions& options);
 
 // A triangle mesh: positions and unit normals per vertex, three vertex indices per face.
@@ -160,7 +239,9 @@ struct TriangleMeshF {
   double Area() const;
 };
 
-// The hull's surface by surface nets over phi (header comment).
+// The hull's surface by surface nets over phi (header comment): two passes over the views.
+TriangleMeshF ExtractHullSurface(const VisualHull& hull, const SilhouetteViews& views,
+                                 Progress* progress = nullptr);
 TriangleMeshF ExtractHullSurface(const VisualHull& hull, const std::vector<SilhouetteView>& views);
 
 // The hull's implicit function phi at p (metres, negative inside), over every view.

@@ -1,6 +1,7 @@
 #include "build/stage.h"
 
 #include <atomic>
+#include <memory>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -303,15 +304,15 @@ void Silhouettes(const ScanFolder& scan, const Scan& s, const SilhouetteOptions&
   WritePng(scan.Path(layout::kMaskSheet), ContactSheet(previews, thumbs, s.rig.NumCameras()));
 }
 
-std::vector<SilhouetteView> LoadSilhouetteViews(const ScanFolder& scan, const Scan& s) {
-  // Each mask is turned into its distance field as it is read: one mask per thread is held, not
-  // every view's.
-  std::vector<SilhouetteView> views(size_t(s.views));
-  ParallelFor(s.views, [&](int64_t v) {
-    views[v] =
-        SilhouetteView(s.rig.Intrinsics(int(v)), s.rig.cam_from_acq[v], LoadMask(scan, s, int(v)));
-  });
-  return views;
+// Each mask is turned into its distance field as it is read (one mask per thread is held) and
+// the field goes to a temporary file beside the hull: the carving reads one view's at a time.
+std::unique_ptr<SilhouettesOnDisk> LoadSilhouetteViews(const ScanFolder& scan, const Scan& s) {
+  return std::make_unique<SilhouettesOnDisk>(
+      s.views,
+      [&](int v) {
+        return SilhouetteView(s.rig.Intrinsics(v), s.rig.cam_from_acq[v], LoadMask(scan, s, v));
+      },
+      scan.Path(layout::kHullMesh).parent_path());
 }
 
 }  // namespace
@@ -346,9 +347,11 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
 
   step(BuildStep::kHull, OptionsToJson(options.hull), {layout::kCalibratedRig, layout::kMasks},
        {layout::kHullMesh}, [&] {
-         const std::vector<SilhouetteView> views = LoadSilhouetteViews(scan, s);
-         const VisualHull hull = CarveHull(views, options.hull);
-         const TriangleMeshF mesh = ExtractHullSurface(hull, views);
+         const std::unique_ptr<SilhouettesOnDisk> views = LoadSilhouetteViews(scan, s);
+         Progress progress("hull", int64_t(s.views) * HullViewPasses(options.hull));
+         const VisualHull hull = CarveHull(*views, options.hull, &progress);
+         const TriangleMeshF mesh = ExtractHullSurface(hull, *views, &progress);
+         progress.Finish();
          WriteMeshPly(scan.Path(layout::kHullMesh), mesh);
          report.hull_levels = hull.levels;
          report.hull_seconds = hull.seconds;

@@ -1,5 +1,6 @@
 #include "build/hull.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
@@ -286,6 +287,98 @@ TEST(Hull, ToleranceKeepsTheObjectWhenOneMaskIsCut) {
   EXPECT_GT(outside(CarveHull(views, o)), 100);  // the bad mask cuts the sphere
   o.tolerance_views = 1;
   EXPECT_EQ(outside(CarveHull(views, o)), 0);
+  fs::remove_all(dir);
+}
+
+// SilhouettesOnDisk, with the order of the views it is asked for.
+class RecordingViews final : public SilhouetteViews {
+ public:
+  RecordingViews(const std::vector<SilhouetteView>& views, const fs::path& dir)
+      : disk_(
+            int(views.size()), [&](int v) { return views[size_t(v)]; }, dir) {}
+  int size() const override { return disk_.size(); }
+  const SilhouetteView& Geometry(int v) const override { return disk_.Geometry(v); }
+  const SilhouetteView& Field(int v, SilhouetteView* scratch) const override {
+    asked.push_back(v);
+    return disk_.Field(v, scratch);
+  }
+  int64_t FileBytes() const { return disk_.FileBytes(); }
+  mutable std::vector<int> asked;
+
+ private:
+  SilhouettesOnDisk disk_;
+};
+
+// The carving's rule written directly, cell by cell with each cell's verdicts in hand (the
+// parent's where it is not undecided, else the cell's own test): interior and boundary cells of
+// the cube that `hull` was carved in.
+void CarveByRecursion(const std::vector<SilhouetteView>& views, const VisualHull& hull,
+                      const HullOptions& o, uint64_t key, int level, const std::vector<int>& parent,
+                      std::vector<std::vector<uint64_t>>* interior,
+                      std::vector<uint64_t>* boundary) {
+  int64_t i, j, k;
+  VisualHull::Unpack(key, &i, &j, &k);
+  const double h = hull.size / double(int64_t(1) << level);
+  const Eigen::Vector3d c = hull.origin + h * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
+  if (c.z() + h / 2 <= o.floor_z) return;
+  std::vector<int> verdict(views.size());
+  int rejects = 0, undecided = 0;
+  for (size_t v = 0; v < views.size(); ++v) {
+    verdict[v] =
+        parent[v] != 0 ? parent[v] : views[v].ClassifyBall(c, h * std::sqrt(3.0) / 2, o.margin_px);
+    rejects += verdict[v] < 0, undecided += verdict[v] == 0;
+  }
+  if (rejects > o.tolerance_views) return;
+  if (undecided == 0 && c.z() - h / 2 >= o.floor_z) {
+    (*interior)[size_t(level)].push_back(key);
+  } else if (level == hull.depth) {
+    boundary->push_back(key);
+  } else {
+    for (int d = 0; d < 8; ++d)
+      CarveByRecursion(
+          views, hull, o,
+          VisualHull::Pack(2 * i + (d & 1), 2 * j + ((d >> 1) & 1), 2 * k + ((d >> 2) & 1)),
+          level + 1, verdict, interior, boundary);
+  }
+}
+
+TEST(Hull, StreamedViewsCarveAsEachCellsOwnVerdictsWould) {
+  const fs::path dir = fs::temp_directory_path() / fmt::format("srf_hull_stream_{}", ::getpid());
+  fs::create_directories(dir);
+  Carved c = CarveTrueMasks("doll", 4, 64, 6);
+  for (int tolerance : {0, 2}) {
+    HullOptions o;
+    o.depth = 6;
+    o.tolerance_views = tolerance;
+    const RecordingViews disk(c.views, dir);
+    EXPECT_GT(disk.FileBytes(), 0);
+    EXPECT_TRUE(fs::is_empty(dir));  // the fields' file has no name
+    const VisualHull hull = CarveHull(disk, o);
+    const TriangleMeshF mesh = ExtractHullSurface(hull, disk);
+    // Each pass asks for every view once, in order: one field is held at a time.
+    const int n = int(c.views.size());
+    ASSERT_EQ(disk.asked.size() % size_t(n), 0u);
+    EXPECT_LE(int(disk.asked.size()) / n, HullViewPasses(o));
+    for (size_t a = 0; a < disk.asked.size(); ++a) EXPECT_EQ(disk.asked[a], int(a % size_t(n)));
+    // The fields read back from the file carve and mesh as the views in memory do.
+    const VisualHull in_memory = CarveHull(c.views, o);
+    EXPECT_EQ(hull.boundary, in_memory.boundary);
+    EXPECT_EQ(hull.interior, in_memory.interior);
+    const TriangleMeshF mesh_in_memory = ExtractHullSurface(in_memory, c.views);
+    EXPECT_EQ(mesh.xyz, mesh_in_memory.xyz);
+    EXPECT_EQ(mesh.faces, mesh_in_memory.faces);
+    // And as the rule applied cell by cell, with every cell's verdicts in hand.
+    std::vector<std::vector<uint64_t>> interior(size_t(hull.depth) + 1);
+    std::vector<uint64_t> boundary;
+    CarveByRecursion(c.views, hull, o, 0, 0, std::vector<int>(c.views.size(), 0), &interior,
+                     &boundary);
+    for (auto& level : interior) std::sort(level.begin(), level.end());
+    std::sort(boundary.begin(), boundary.end());
+    EXPECT_EQ(hull.boundary, boundary) << "tolerance " << tolerance;
+    EXPECT_EQ(hull.interior, interior) << "tolerance " << tolerance;
+    EXPECT_GT(hull.boundary.size(), 100u);
+  }
+  EXPECT_THROW(RecordingViews(c.views, dir / "missing"), RuntimeError);
   fs::remove_all(dir);
 }
 
