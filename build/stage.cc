@@ -330,7 +330,9 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
                   const std::function<void()>& run) {
     if (!steps.Wants(which)) return;
     const std::string name = StepRecordName(which);
-    StageRecord rec = scan.BeginStage(name, opts, inputs);
+    // Only the compression keys its views' parts by their files' digests.
+    StageRecord rec =
+        scan.BeginStage(name, opts, inputs, /*keep_input_files=*/which == BuildStep::kReflectance);
     if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
       report.skipped.push_back(name);
       return;

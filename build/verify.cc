@@ -1,5 +1,6 @@
 #include "build/verify.h"
 
+#include <algorithm>
 #include <map>
 #include <set>
 
@@ -9,6 +10,7 @@
 #include "build/mesh_ply.h"
 #include "build/shard.h"
 #include "core/calibrated_rig.h"
+#include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "core/progress.h"
@@ -87,10 +89,11 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
         consumed[path].push_back({digest.get<std::string>(), stage});
   }
   // Every file whose digest a check below compares, read on the program's threads (OpenSSL's
-  // SHA-256 runs at about a GB/s a core: a doll-scale scan is hundreds of gigabytes).
-  std::set<std::string> wanted;
+  // SHA-256 runs at about a GB/s a core: a doll-scale scan is hundreds of gigabytes). One sorted
+  // list of paths and one of digests: at 432 views they are 55,000 files.
+  std::vector<std::string> wanted;
   for (const auto& [path, rec] : produced)
-    if (rec.first != "missing") wanted.insert(path);
+    if (rec.first != "missing") wanted.push_back(path);
   // An input folder ("<folder>/", format 2) is recorded as one listing digest. The listing it
   // should have is that of the files below it now and those a stage recorded writing there, each
   // with its producer's digest (the producer check names a changed or missing file) or, for a
@@ -101,7 +104,7 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
     std::set<std::string> files;
     for (std::string& f : scan.ListFiles(path.substr(0, path.size() - 1))) {
       const auto prod = produced.find(f);
-      if (prod == produced.end() || prod->second.first == "missing") wanted.insert(f);
+      if (prod == produced.end() || prod->second.first == "missing") wanted.push_back(f);
       files.insert(std::move(f));
     }
     for (auto it = produced.lower_bound(path); it != produced.end() && it->first.starts_with(path);
@@ -114,15 +117,17 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
     const auto prod = produced.find(path);
     for (const auto& [want, stage] : uses)
       if (want != "missing" && !(prod != produced.end() && prod->second.first == want))
-        wanted.insert(path);
+        wanted.push_back(path);
   }
   std::map<std::string, std::vector<std::string>> unnamed_files;
   for (const auto& [path, rec] : unnamed) {
     std::vector<std::string> files = scan.ListFiles(path.substr(0, path.size() - 1));
-    wanted.insert(files.begin(), files.end());
+    wanted.insert(wanted.end(), files.begin(), files.end());
     unnamed_files.emplace(path, std::move(files));
   }
-  const std::vector<std::string> needed(wanted.begin(), wanted.end());
+  std::sort(wanted.begin(), wanted.end());
+  wanted.erase(std::unique(wanted.begin(), wanted.end()), wanted.end());
+  const std::vector<std::string>& needed = wanted;
   std::vector<std::string> digests(needed.size());
   {
     Progress progress("verify", static_cast<int64_t>(needed.size()));
@@ -132,10 +137,12 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
       progress.Advance();
     });
   }
-  std::map<std::string, std::string> actual;
-  for (size_t i = 0; i < needed.size(); ++i) actual.emplace(needed[i], std::move(digests[i]));
-  report.files_checked = static_cast<int64_t>(actual.size());
-  auto digest = [&](const std::string& path) -> const std::string& { return actual.at(path); };
+  report.files_checked = static_cast<int64_t>(needed.size());
+  auto digest = [&](const std::string& path) -> const std::string& {
+    const auto it = std::lower_bound(needed.begin(), needed.end(), path);
+    CHECK(it != needed.end() && *it == path);
+    return digests[size_t(it - needed.begin())];
+  };
   for (const auto& [path, rec] : produced) {
     if (rec.first == "missing") continue;
     const std::string& d = digest(path);

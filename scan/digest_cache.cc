@@ -36,11 +36,31 @@ bool SafeToRemember(const FileStat& stat, int64_t began_ns) {
   return stat.ctime_ns + margin < began_ns;
 }
 
-bool IsHexDigest(const std::string& s) {
+int HexValue(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  return -1;
+}
+
+// A SHA-256 written as 64 lower-case hex digits, as bytes; false for anything else.
+bool ParseHexDigest(const std::string& s, std::array<uint8_t, 32>* out) {
   if (s.size() != 64) return false;
-  for (char c : s)
-    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  for (size_t i = 0; i < 32; ++i) {
+    const int hi = HexValue(s[2 * i]), lo = HexValue(s[2 * i + 1]);
+    if (hi < 0 || lo < 0) return false;
+    (*out)[i] = uint8_t(hi * 16 + lo);
+  }
   return true;
+}
+
+std::string HexDigest(const std::array<uint8_t, 32>& bytes) {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string s(64, '0');
+  for (size_t i = 0; i < 32; ++i) {
+    s[2 * i] = kDigits[bytes[i] >> 4];
+    s[2 * i + 1] = kDigits[bytes[i] & 15];
+  }
+  return s;
 }
 
 }  // namespace
@@ -78,8 +98,7 @@ class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
       format_ok_ = v == "srfkit-digests";
       return true;
     }
-    if (depth_ != 3 || field_ != 0 || !IsHexDigest(v)) return false;
-    entry_.sha256 = std::move(v);
+    if (depth_ != 3 || field_ != 0 || !ParseHexDigest(v, &entry_.sha256)) return false;
     ++field_;
     return true;
   }
@@ -183,7 +202,7 @@ std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
     }
     const auto it = entries_.find(relative[i]);
     if (it != entries_.end() && it->second.stat == stats[i]) {
-      digests[i] = it->second.sha256;
+      digests[i] = HexDigest(it->second.sha256);
       ++reused_last_;
     } else {
       to_read.push_back(i);
@@ -202,8 +221,9 @@ std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
   });
   for (size_t k = 0; k < to_read.size(); ++k) {
     const int64_t i = to_read[k];
-    if (remember[k]) {
-      entries_[relative[i]] = Entry{stats[i], digests[i]};
+    Entry entry{stats[i], {}};
+    if (remember[k] && ParseHexDigest(digests[i], &entry.sha256)) {
+      entries_[relative[i]] = entry;
       dirty_ = true;
     } else if (entries_.erase(relative[i]) > 0) {
       dirty_ = true;
@@ -222,9 +242,9 @@ void DigestCache::Save(const fs::path& scan_root) {
       o << "{\"files\":{";
       bool first = true;
       for (const auto& [rel, e] : entries_) {
-        o << (first ? "" : ",") << nlohmann::json(rel).dump() << ":[\"" << e.sha256 << "\","
-          << e.stat.size << ',' << e.stat.inode << ',' << e.stat.device << ',' << e.stat.mtime_ns
-          << ',' << e.stat.ctime_ns << ']';
+        o << (first ? "" : ",") << nlohmann::json(rel).dump() << ":[\"" << HexDigest(e.sha256)
+          << "\"," << e.stat.size << ',' << e.stat.inode << ',' << e.stat.device << ','
+          << e.stat.mtime_ns << ',' << e.stat.ctime_ns << ']';
         first = false;
       }
       o << "},\"format\":\"srfkit-digests\",\"format_version\":" << kCacheFormatVersion << "}\n";

@@ -17,6 +17,7 @@
 // The cache is SCAN/.digests.json (layout::kDigestCache); it is not part of any stage's record
 // and not in scan.json: deleting it costs one full digest. A malformed cache is ignored.
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -57,7 +58,7 @@ class DigestCache {
  private:
   struct Entry {
     FileStat stat;
-    std::string sha256;
+    std::array<uint8_t, 32> sha256{};  // binary: 55,000 entries at 432 views
   };
   class Reader;  // Load's SAX handler (digest_cache.cc)
   std::map<std::string, Entry> entries_;

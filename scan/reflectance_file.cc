@@ -417,13 +417,19 @@ const ReflectanceView& ReflectanceFile::View(int i) const {
 void ReflectanceFile::VerifyAll() const {
   // One view's pages at a time: a checked chunk's pages are given back (MADV_DONTNEED drops the
   // pages of a private read-only map; a later read faults them in from the file again), so the
-  // check of a 1 GB file holds about one chunk, not the file.
+  // check of a 1 GB file holds about one chunk, not the file. The range given back starts up to
+  // 2 MB before the chunk: a fault maps the cached pages of its whole aligned fault-around window
+  // (mm/memory.c, do_fault_around; fault_around_bytes, 64 KB by default and at most a page
+  // table's 2 MB), so the first read of a chunk maps the previous chunk's last pages again; given
+  // back only from the chunk's start, 56 KB a view stayed (24 MB at 432 views).
   const auto page = uintptr_t(::sysconf(_SC_PAGESIZE));
+  constexpr uint64_t kFaultAroundMax = uint64_t(2) << 20;
   for (int i = 0; i < num_views_; ++i) {
     View(i);
     const Entry& en = entries_[size_t(i)];
     const uint8_t* chunk = data_ + en.offset;
-    const uint8_t* begin = chunk - reinterpret_cast<uintptr_t>(chunk) % page;  // page-aligned
+    const uint8_t* from = data_ + (en.offset > kFaultAroundMax ? en.offset - kFaultAroundMax : 0);
+    const uint8_t* begin = from - reinterpret_cast<uintptr_t>(from) % page;  // page-aligned
     ::madvise(const_cast<uint8_t*>(begin), size_t(chunk + en.bytes - begin), MADV_DONTNEED);
   }
 }

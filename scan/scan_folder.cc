@@ -401,7 +401,8 @@ std::vector<LeftTemporary> ScanFolder::FindTemporaries() const {
 }
 
 StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::json& options,
-                                   const std::vector<std::string>& inputs) const {
+                                   const std::vector<std::string>& inputs,
+                                   bool keep_input_files) const {
   for (const LeftTemporary& t : FindTemporaries()) {
     if (t.stage != stage || t.running) continue;
     std::error_code ec;
@@ -411,7 +412,7 @@ StageRecord ScanFolder::BeginStage(const std::string& stage, const nlohmann::jso
   StageRecord r;
   r.stage = stage;
   r.options = options;
-  DigestPaths(inputs, &r.inputs, &r.input_files, nullptr);
+  DigestPaths(inputs, &r.inputs, keep_input_files ? &r.input_files : nullptr, nullptr);
   r.started_utc = NowUtc();
   r.start_steady = SteadySeconds();
   return r;

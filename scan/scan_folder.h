@@ -59,8 +59,8 @@ struct StageRecord {
   // An output file -> its SHA-256; an output folder, as "<folder>/" -> FolderDigest of the files
   // below it (each listed in ListingPath(stage)); an output with no file -> "missing".
   std::map<std::string, std::string> outputs;
-  // Every input file -> its SHA-256, as BeginStage read them; not stored (a stage's shards key
-  // their parts by the files of their views).
+  // Every input file -> its SHA-256, as BeginStage read them, when it was asked to keep them;
+  // not stored (a stage's shards key their parts by the files of their views).
   std::map<std::string, std::string> input_files;
   std::string status;  // "ok" or "failed"
   std::string started_utc;
@@ -114,8 +114,11 @@ class ScanFolder {
   // this stage left, as SQLite rolls back a hot journal: the temporaries beside the outputs it
   // last recorded whose writer is no longer running (shards on other machines write only to
   // their own files, never to a stage's recorded outputs).
+  // `keep_input_files`: fill the record's input_files (25,920 entries for a paper-count
+  // capture, so only for the stage that uses them).
   StageRecord BeginStage(const std::string& stage, const nlohmann::json& options,
-                         const std::vector<std::string>& inputs) const;
+                         const std::vector<std::string>& inputs,
+                         bool keep_input_files = false) const;
   // True when the last run of this stage succeeded with the same options, input digests and tool
   // version (unless `same_tool` is false: a capture stays valid whichever srf made it), and
   // every output it recorded still has its recorded digest (one recorded "missing" is still

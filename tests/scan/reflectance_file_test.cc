@@ -1,5 +1,6 @@
 #include "scan/reflectance_file.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -333,6 +334,41 @@ TEST_F(ReflectanceFileTest, CompressReflectanceWritesTheFileAndReports) {
                InputError);
   EXPECT_FALSE(fs::exists(*dir_ / "bad.srfr"));
   std::printf("%s", report.Summary().c_str());
+}
+
+// Resident pages of the mapping of `file` in this process (/proc/self/smaps), KB.
+int64_t MappedResidentKb(const fs::path& file) {
+  std::ifstream smaps("/proc/self/smaps");
+  std::string line;
+  bool in = false;
+  int64_t kb = 0;
+  while (std::getline(smaps, line)) {
+    if (!line.empty() && std::isxdigit(static_cast<unsigned char>(line[0])) &&
+        line.find('-') != std::string::npos && line.find(' ') != std::string::npos)
+      in = line.ends_with(file.string());
+    else if (in && line.starts_with("Rss:"))
+      kb += std::stoll(line.substr(4));
+  }
+  return kb;
+}
+
+TEST_F(ReflectanceFileTest, VerifyAllGivesEachViewsPagesBack) {
+  // Chunks larger than the fault-around window (64 KB), enough of them that 56 KB left mapped a
+  // view (the first read of a chunk maps the previous chunk's tail again) would show.
+  const SyntheticView in = MakeSphereView(128, 128, 24, 0);
+  const CompressedView one = CompressView(in.lamps, in.mask, PcaOptions{});
+  const std::vector<CompressedView> views(160, one);
+  const fs::path p = *dir_ / "many.srfr";
+  WriteReflectanceFile(p, views);
+  const int64_t chunk_kb = int64_t(fs::file_size(p) / views.size() / 1024);
+  ASSERT_GT(chunk_kb, 128);
+  ReflectanceFile f(p);
+  f.VerifyAll();
+  const int64_t kb = MappedResidentKb(fs::canonical(p));
+  std::printf("%lld KB of the %lld KB file still mapped, chunks of %lld KB\n", (long long)kb,
+              (long long)(fs::file_size(p) / 1024), (long long)chunk_kb);
+  EXPECT_LE(kb, 2048 + 2 * chunk_kb);
+  fs::remove(p);
 }
 
 }  // namespace
