@@ -56,6 +56,59 @@ std::string VerifyReport::Summary() const {
   return s;
 }
 
+namespace {
+
+// The files with their own structure and checksums, the temporaries left by killed runs and an
+// unfinished sharded compression.
+void CheckStructuresAndLeftovers(const ScanFolder& scan, VerifyReport* report) {
+  // Files with their own structure and checksums.
+  auto check = [&](const std::string& rel, const std::function<void(const fs::path&)>& fn) {
+    if (!fs::exists(scan.Path(rel))) return;
+    try {
+      fn(scan.Path(rel));
+    } catch (const Error& e) {
+      report->problems.push_back({rel, fmt::format("damaged: {}", e.what())});
+    }
+  };
+  check(layout::kReflectance, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
+  check(layout::kSurfels, [](const fs::path& p) { (void)ReadSurfelsPly(p); });
+  check(layout::kHullMesh, [](const fs::path& p) { (void)ReadMeshPly(p); });
+  for (const LeftTemporary& t : scan.FindTemporaries())
+    report->warnings.push_back(
+        {t.path,
+         t.running ? fmt::format("a temporary file of process {}, which is running (a "
+                                 "write in progress?)",
+                                 t.pid)
+         : t.stage.empty()
+             ? fmt::format("a temporary file left by a killed srf (pid {}); delete it", t.pid)
+             : fmt::format("a temporary file left by a killed run of {} (pid {}); its "
+                           "next run removes it",
+                           t.stage, t.pid)});
+  // A sharded compression in progress: which shards have not finished (build/shard.h).
+  if (fs::is_directory(scan.Path(layout::kParts)) &&
+      fs::is_regular_file(scan.Path(layout::kCalibratedRig))) {
+    const int views = LoadCalibratedRig(scan.Path(layout::kCalibratedRig)).NumViews();
+    const auto progress = ReadShardProgress(scan.root(), views);
+    if (progress && !progress->problem.empty())
+      report->problems.push_back({layout::kParts, progress->problem});
+    else if (progress)
+      for (const auto& [i, missing] : progress->missing) {
+        const Shard shard{i, progress->shards};
+        report->problems.push_back(
+            {layout::ShardMarkerFile(shard),
+             missing.empty()
+                 ? fmt::format("shard {} missing: its views have parts but it has not finished "
+                               "(rerun: srf build SCAN --shard {})",
+                               shard.Name(), shard.Name())
+                 : fmt::format("shard {} missing: no intact part for views {} (rerun: srf build "
+                               "SCAN --shard {})",
+                               shard.Name(), fmt::join(missing, ","), shard.Name())});
+      }
+  }
+}
+
+}  // namespace
+
 VerifyReport VerifyScan(const fs::path& scan_root) {
   const ScanFolder scan = ScanFolder::Open(scan_root);
   VerifyReport report;
@@ -200,50 +253,7 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
                                                      RerunCommand(stage, scan_root.string()))});
     }
   }
-  // Files with their own structure and checksums.
-  auto check = [&](const std::string& rel, const std::function<void(const fs::path&)>& fn) {
-    if (!fs::exists(scan.Path(rel))) return;
-    try {
-      fn(scan.Path(rel));
-    } catch (const Error& e) {
-      report.problems.push_back({rel, fmt::format("damaged: {}", e.what())});
-    }
-  };
-  check(layout::kReflectance, [](const fs::path& p) { ReflectanceFile(p).VerifyAll(); });
-  check(layout::kSurfels, [](const fs::path& p) { (void)ReadSurfelsPly(p); });
-  check(layout::kHullMesh, [](const fs::path& p) { (void)ReadMeshPly(p); });
-  for (const LeftTemporary& t : scan.FindTemporaries())
-    report.warnings.push_back(
-        {t.path,
-         t.running ? fmt::format("a temporary file of process {}, which is running (a "
-                                 "write in progress?)",
-                                 t.pid)
-         : t.stage.empty()
-             ? fmt::format("a temporary file left by a killed srf (pid {}); delete it", t.pid)
-             : fmt::format("a temporary file left by a killed run of {} (pid {}); its "
-                           "next run removes it",
-                           t.stage, t.pid)});
-  // A sharded compression in progress: which shards have not finished (build/shard.h).
-  if (fs::is_directory(scan.Path(layout::kParts)) &&
-      fs::is_regular_file(scan.Path(layout::kCalibratedRig))) {
-    const int views = LoadCalibratedRig(scan.Path(layout::kCalibratedRig)).NumViews();
-    const auto progress = ReadShardProgress(scan.root(), views);
-    if (progress && !progress->problem.empty())
-      report.problems.push_back({layout::kParts, progress->problem});
-    else if (progress)
-      for (const auto& [i, missing] : progress->missing) {
-        const Shard shard{i, progress->shards};
-        report.problems.push_back(
-            {layout::ShardMarkerFile(shard),
-             missing.empty()
-                 ? fmt::format("shard {} missing: its views have parts but it has not finished "
-                               "(rerun: srf build SCAN --shard {})",
-                               shard.Name(), shard.Name())
-                 : fmt::format("shard {} missing: no intact part for views {} (rerun: srf build "
-                               "SCAN --shard {})",
-                               shard.Name(), fmt::join(missing, ","), shard.Name())});
-      }
-  }
+  CheckStructuresAndLeftovers(scan, &report);
   return report;
 }
 
