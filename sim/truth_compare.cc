@@ -67,81 +67,93 @@ HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& r
 
 HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
                                          const MaskOfView& mask_of_view, const SurfelSet& surfels,
-                                         const Rigid3d& est_from_true, int stride) {
-  CHECK(stride >= 1);
+                                         const Rigid3d& est_from_true, int stride,
+                                         int64_t batch_points) {
+  CHECK(stride >= 1 && batch_points >= 1);
   if (surfels.size() == 0) throw InputError("<surfels>", "vertex", "at least one surfel");
   HullTruthComparison out;
 
-  // The true surface points of every view. Once the first view is in, the vector is reserved for
-  // every view at a quarter more than the first one's count (the object turns on the table, so
-  // its views are alike): it does not double on the way (at 432 views it holds 6.9 M points,
-  // 166 MB), and a view with more points only grows it.
+  // The surfels' reach: four median radii.
+  out.surfels = surfels.size();
+  std::vector<double> radii(surfels.radius.data(), surfels.radius.data() + surfels.size());
+  std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
+  out.reach_m = 4 * radii[radii.size() / 2];
+
+  // The true surface points of every view, in batches of about batch_points (views whole): a
+  // batch is tested against every view's mask and searched for each surfel's nearest point,
+  // then dropped, so at 432 views (6.9 M points) memory holds a batch, not every point. The
+  // figures are those of one batch of all the points: a point's distance is its own, the
+  // outside distances are sorted together, and a surfel's nearest point is the nearest of each
+  // batch's nearest.
   const Rig& truth = world.true_rig();
-  std::vector<Eigen::Vector3d> truth_points;
-  const size_t views = size_t(truth.turntable.steps) * truth.cameras.size();
+  const double reach2 = out.reach_m * out.reach_m;
+  std::vector<double> nearest2(size_t(surfels.size()), reach2);  // reach2: none within reach
+  std::vector<double> outside;
+  std::vector<Eigen::Vector3d> batch;
+  // Each point's distance outside the silhouettes: the largest over the views, each view's
+  // distance field (pixels outside its mask, 0 inside) made and used in turn.
+  // A sample near the rim of its pixel rounds to the next pixel, diagonally at most sqrt 2 away.
+  constexpr double kTolerancePx = 1.5;
+  auto test_batch = [&] {
+    std::vector<double> distance(batch.size(), 0.0);
+    for (int v = 0; v < rig.NumViews(); ++v) {
+      const CameraIntrinsics& K = rig.Intrinsics(v);
+      const cv::Mat mask = mask_of_view(v);
+      if (mask.type() != CV_8UC1 || mask.cols != K.width || mask.rows != K.height)
+        throw InputError("<hull masks>", fmt::format("view {}", v),
+                         fmt::format("an 8-bit mask of {}x{}", K.width, K.height));
+      cv::Mat outside_px;
+      cv::distanceTransform(mask == 0, outside_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+      const Rigid3d& cam_from_acq = rig.cam_from_acq[v];
+      ParallelFor(int64_t(batch.size()), [&](int64_t i) {
+        const Eigen::Vector3d pc = cam_from_acq * batch[i];
+        Eigen::Vector2d uv;
+        const int x = K.Project(pc, &uv) ? int(std::lround(uv.x())) : -1;
+        const int y = int(std::lround(uv.y()));
+        double px = 0;
+        if (x < 0 || y < 0 || x >= K.width || y >= K.height)
+          px = 1e9;  // outside the image: outside the hull, by an unknown amount
+        else
+          px = outside_px.at<float>(y, x);
+        if (px > kTolerancePx)
+          distance[i] = std::max(distance[i], px >= 1e9 ? 1.0 : px * pc.z() / K.fx());
+      });
+    }
+    for (double d : distance)
+      if (d > 0) outside.push_back(d);
+    const PointTree tree(batch, out.reach_m);
+    for (int64_t i = 0; i < surfels.size(); ++i) {
+      double d2 = 0;
+      if (tree.Nearest(surfels.p0.col(i), &d2) >= 0)
+        nearest2[size_t(i)] = std::min(nearest2[size_t(i)], d2);
+    }
+    out.points += int64_t(batch.size());
+    batch.clear();
+  };
   for (int s = 0; s < truth.turntable.steps; ++s)
     for (int c = 0; c < int(truth.cameras.size()); ++c) {
       const auto geo = world.View(c, truth.turntable.AngleDeg(s));
       for (size_t i = 0; i < geo->NumSamples(); i += size_t(stride))
         if (geo->material[i] >= 0)
-          truth_points.push_back(est_from_true *
-                                 Eigen::Vector3d(geo->px[i], geo->py[i], geo->pz[i]));
-      if (s == 0 && c == 0) truth_points.reserve(truth_points.size() * views * 5 / 4 + 1024);
+          batch.push_back(est_from_true * Eigen::Vector3d(geo->px[i], geo->py[i], geo->pz[i]));
+      // Reserved once the first view is in: a batch's views are alike (the object turns).
+      if (s == 0 && c == 0) batch.reserve(size_t(batch_points) + 2 * batch.size() + 1024);
+      if (batch.size() >= size_t(batch_points)) test_batch();
     }
-  out.points = int64_t(truth_points.size());
-
-  // Each point's distance outside the silhouettes: the largest over the views, each view's
-  // distance field (pixels outside its mask, 0 inside) made and used in turn.
-  // A sample near the rim of its pixel rounds to the next pixel, diagonally at most sqrt 2 away.
-  constexpr double kTolerancePx = 1.5;
-  std::vector<double> distance(truth_points.size(), 0.0);
-  for (int v = 0; v < rig.NumViews(); ++v) {
-    const CameraIntrinsics& K = rig.Intrinsics(v);
-    const cv::Mat mask = mask_of_view(v);
-    if (mask.type() != CV_8UC1 || mask.cols != K.width || mask.rows != K.height)
-      throw InputError("<hull masks>", fmt::format("view {}", v),
-                       fmt::format("an 8-bit mask of {}x{}", K.width, K.height));
-    cv::Mat outside_px;
-    cv::distanceTransform(mask == 0, outside_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    const Rigid3d& cam_from_acq = rig.cam_from_acq[v];
-    ParallelFor(int64_t(truth_points.size()), [&](int64_t i) {
-      const Eigen::Vector3d pc = cam_from_acq * truth_points[i];
-      Eigen::Vector2d uv;
-      const int x = K.Project(pc, &uv) ? int(std::lround(uv.x())) : -1;
-      const int y = int(std::lround(uv.y()));
-      double px = 0;
-      if (x < 0 || y < 0 || x >= K.width || y >= K.height)
-        px = 1e9;  // outside the image: outside the hull, by an unknown amount
-      else
-        px = outside_px.at<float>(y, x);
-      if (px > kTolerancePx)
-        distance[i] = std::max(distance[i], px >= 1e9 ? 1.0 : px * pc.z() / K.fx());
-    });
-  }
-  std::vector<double> outside;
-  for (double d : distance)
-    if (d > 0) outside.push_back(d);
+  if (!batch.empty() || out.points == 0) test_batch();
   out.outside = int64_t(outside.size());
   if (!outside.empty()) {
     std::sort(outside.begin(), outside.end());
     out.outside_p99_m = outside[std::min(outside.size() - 1, size_t(0.99 * outside.size()))];
     out.outside_max_m = outside.back();
   }
-
-  out.surfels = surfels.size();
-  std::vector<double> radii(surfels.radius.data(), surfels.radius.data() + surfels.size());
-  std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
-  out.reach_m = 4 * radii[radii.size() / 2];
-  const PointTree truth_tree(truth_points, out.reach_m);
   double sum = 0;
   int64_t near = 0;
-  for (int64_t i = 0; i < surfels.size(); ++i) {
-    double d2 = 0;
-    if (truth_tree.Nearest(surfels.p0.col(i), &d2) >= 0)
+  for (double d2 : nearest2)
+    if (d2 < reach2)
       sum += std::sqrt(d2), ++near;
     else
       ++out.surfels_far;
-  }
   out.surfel_mean_m = near ? sum / double(near) : 0;
   return out;
 }

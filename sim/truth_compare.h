@@ -43,12 +43,16 @@ struct HullTruthComparison {
   double Fraction() const { return points ? double(outside) / double(points) : 0; }
 };
 
-// mask(v): view v's silhouette (CV_8UC1, non-zero inside) in `rig`'s view order, asked for once
-// per view in view order, so that one mask and its distance field are held at a time.
+// mask(v): view v's silhouette (CV_8UC1, non-zero inside) in `rig`'s view order, asked for in
+// view order once per batch of about `batch_points` true points (whole views; one batch up to
+// about 120 views of sim-paper.yaml, four at 432), so that one mask and its distance field, and
+// one batch of points, are held at a time. The figures do not depend on the batch size.
 using MaskOfView = std::function<cv::Mat(int view)>;
+constexpr int64_t kTruthBatchPoints = int64_t(1) << 21;
 HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
                                          const MaskOfView& mask, const SurfelSet& surfels,
-                                         const Rigid3d& est_from_true, int stride = 4);
+                                         const Rigid3d& est_from_true, int stride = 4,
+                                         int64_t batch_points = kTruthBatchPoints);
 // The same with every mask given: masks[v] is view v's.
 HullTruthComparison CompareHullWithTruth(SimWorld& world, const CalibratedRig& rig,
                                          const std::vector<cv::Mat>& masks,

@@ -70,6 +70,28 @@ TEST(TruthCompare, HullMeasureSeesACalibrationError) {
   EXPECT_GT(off.Fraction(), 0.01);
   EXPECT_GT(off.outside_max_m, 0.002);
   EXPECT_LT(off.outside_max_m, 0.006);
+
+  // In batches of about 1000 points, the masks asked for once per batch in view order: the same
+  // figures to the bit.
+  std::vector<int> asked;
+  const HullTruthComparison batched = CompareHullWithTruth(
+      *world, shifted,
+      [&](int v) {
+        asked.push_back(v);
+        return masks[size_t(v)];
+      },
+      surfels, Rigid3d(), 8, 1000);
+  const size_t views = masks.size();
+  ASSERT_GT(asked.size(), 4 * views);
+  ASSERT_EQ(asked.size() % views, 0u);
+  for (size_t a = 0; a < asked.size(); ++a) EXPECT_EQ(asked[a], int(a % views));
+  EXPECT_EQ(batched.points, off.points);
+  EXPECT_EQ(batched.outside, off.outside);
+  EXPECT_EQ(batched.outside_p99_m, off.outside_p99_m);
+  EXPECT_EQ(batched.outside_max_m, off.outside_max_m);
+  EXPECT_EQ(batched.reach_m, off.reach_m);
+  EXPECT_EQ(batched.surfel_mean_m, off.surfel_mean_m);
+  EXPECT_EQ(batched.surfels_far, off.surfels_far);
 }
 
 // `srf sim compare`'s library side on a scan folder holding the true calibration, the true
