@@ -235,6 +235,12 @@ std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
 
 void DigestCache::Save(const fs::path& scan_root) {
   if (!dirty_) return;
+  // Entries of files that are gone (a merge's parts, an earlier render's frames) are dropped:
+  // one stat per entry, only when the cache is written anyway.
+  std::erase_if(entries_, [&](const auto& entry) {
+    FileStat st;
+    return !StatFile(scan_root / entry.first, &st);
+  });
   try {
     // The bytes of nlohmann's dump() of {"files": {...}, "format", "format_version"} (keys in
     // order, as its objects keep them), written entry by entry: no second copy of the cache.

@@ -47,8 +47,9 @@ class DigestCache {
   // files not remembered are read on the program's threads.
   std::vector<std::string> Digest(const fs::path& scan_root,
                                   const std::vector<std::string>& relative);
-  // Writes the cache atomically when Digest added or changed an entry; a failure to write is
-  // only a warning (the cache saves time, it holds no result).
+  // Writes the cache atomically when Digest added or changed an entry, without the entries of
+  // files that no longer exist; a failure to write is only a warning (the cache saves time, it
+  // holds no result).
   void Save(const fs::path& scan_root);
 
   // How many digests the last Digest call read from disk, and how many it took from the cache.

@@ -105,6 +105,23 @@ std::string Entry(const std::string& path, const std::string& fields,
       version, path, std::string(64, 'a'), fields);
 }
 
+TEST_F(DigestCacheTest, ASavedCacheForgetsFilesThatAreGone) {
+  DigestCache cache = DigestCache::Load(dir_);
+  cache.Digest(dir_, files_);
+  cache.Save(dir_);
+  ASSERT_NE(ReadFile(dir_ / layout::kDigestCache).find(files_[4]), std::string::npos);
+  fs::remove(dir_ / files_[4]);
+  cache.Save(dir_);  // nothing changed: not written
+  EXPECT_NE(ReadFile(dir_ / layout::kDigestCache).find(files_[4]), std::string::npos);
+  FlipByteKeepingMtime(files_[0]);
+  cache.Digest(dir_, {files_[0]});  // a changed entry: the cache is written again
+  cache.Save(dir_);
+  const std::string text = ReadFile(dir_ / layout::kDigestCache);
+  EXPECT_EQ(text.find(files_[4]), std::string::npos);
+  EXPECT_NE(text.find(files_[1]), std::string::npos);
+  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, {files_[1]})[0], Sha256File(dir_ / files_[1]));
+}
+
 TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
   // The well-formed case of the helper is read, in any key order: with the file's own stat, its
   // digest ("aaa...") is taken as remembered.
