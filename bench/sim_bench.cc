@@ -54,6 +54,9 @@ int main(int argc, char** argv) {
     const int views = views_wanted > 0 ? std::min(views_wanted, all_views) : all_views;
     double trace_s = 0, shade_s = 0;
     double checksum = 0;
+    // Every rendered image's bytes: two builds of the tracer render the same images exactly when
+    // their digests agree (a change for speed must not change one bit).
+    srf::Sha256 images_digest;
     const std::clock_t cpu0 = std::clock();
     srf::Progress progress("sim bench", views);
     for (int k = 0; k < views; ++k) {
@@ -75,6 +78,7 @@ int main(int argc, char** argv) {
                                   world->scene().lamp_intensity, rgb.data());
         world->tracer().AddBackground(view, world->scene().backdrop_radiance, rgb.data());
         checksum += rgb[rgb.size() / 2];
+        images_digest.Update(rgb.data(), rgb.size() * sizeof(float));
       }
       shade_s += Seconds(t0);
       progress.Advance();
@@ -105,6 +109,7 @@ int main(int argc, char** argv) {
     j["full_rig_s"] = total * scale;
     j["full_rig_extrapolated"] = views < all_views;
     j["checksum"] = checksum;
+    j["images_sha256"] = images_digest.FinalHex();
     srf::WriteFileAtomic(out, j.dump(2) + "\n");
     fmt::print(
         "{}: {} views x {} lamps, {}x{}, {} spp, {} threads: {:.2f} s ({:.1f} images/s), "

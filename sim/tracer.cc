@@ -931,46 +931,73 @@ Eigen::Vector3f Transmittance(const TraceContext& c, Eigen::Vector3d org, const 
   return Eigen::Vector3f::Zero();
 }
 
-// The radiance one light adds at a surface point (primary or chain vertex), before the pixel's
-// 1/spp. light(p, &wi, &scale, &tmax) gives the unit direction to the light, the irradiance
-// factor per unit intensity at normal incidence (1/d^2, or 1), and how far the shadow ray goes.
+// A sample's shadow ray towards one light, and what its shading needs once the ray is traced.
+struct ShadowQuery {
+  RTCRay ray;  // tfar < 0 once traced: something is in the way
+  Eigen::Vector3d org, wi;
+  double ci = 0, scale = 0, tmax = 0;
+};
+
+// The first half of the radiance one light adds at a surface point: false when none can arrive
+// (a dielectric, whose lobes are deltas that chains carry, or a point facing away); else the
+// shadow ray to trace. light(p, &wi, &scale, &tmax) gives the unit direction to the light, the
+// irradiance factor per unit intensity at normal incidence (1/d^2, or 1), and how far the
+// shadow ray goes.
+template <typename Light>
+bool ShadowRay(const TraceContext& c, const Material& m, const Eigen::Vector3d& p,
+               const Eigen::Vector3d& g, const Eigen::Vector3d& n, Light&& light, ShadowQuery* q) {
+  if (m.dielectric()) return false;
+  light(p, &q->wi, &q->scale, &q->tmax);
+  q->ci = n.dot(q->wi);
+  if (q->ci <= 0 && !(q->ci < 0 && m.translucent())) return false;
+  const double eps = c.options.shadow_offset_m;
+  q->org = p + (g.dot(q->wi) >= 0 ? eps : -eps) * g;
+  q->ray = MakeRay(q->org, q->wi, float(q->tmax)).ray;
+  return true;
+}
+
+// The second half, once the shadow ray is traced: the radiance before the pixel's 1/spp.
+Eigen::Vector3f ShadeLit(const TraceContext& c, int mi, const Eigen::Vector3d& n,
+                         const Eigen::Vector3d& t, const Eigen::Vector3f& albedo,
+                         const Eigen::Vector3d& wo, const Eigen::Vector3f& intensity,
+                         const ShadowQuery& q) {
+  const Material& m = c.scene.materials[mi];
+  Eigen::Vector3f tr = Eigen::Vector3f::Ones();
+  if (q.ray.tfar < 0) {
+    // Something is in the way; through glass (or the translucent sheet itself) some light passes.
+    if (!c.impl.transmissive) return Eigen::Vector3f::Zero();
+    tr = Transmittance(c, q.org, q.wi, q.tmax, mi);
+    if (tr.maxCoeff() <= 0) return Eigen::Vector3f::Zero();
+  }
+  const Eigen::Vector3d b = n.cross(t);
+  const Eigen::Vector3d wi_l(q.wi.dot(t), q.wi.dot(b), q.ci);
+  const Eigen::Vector3d wo_l(wo.dot(t), wo.dot(b), wo.dot(n));
+  const Eigen::Vector3f f = EvalBrdf(m, albedo, wi_l, wo_l);
+  Eigen::Vector3f r = f.cwiseProduct(intensity) * float(std::abs(q.ci) * q.scale);
+  if (c.impl.transmissive) r = r.cwiseProduct(tr);
+  return r;
+}
+
+// The radiance one light adds at a surface point (a chain vertex), its shadow ray traced alone.
 template <typename Light>
 Eigen::Vector3f ShadePoint(const TraceContext& c, int mi, const Eigen::Vector3d& p,
                            const Eigen::Vector3d& g, const Eigen::Vector3d& n,
                            const Eigen::Vector3d& t, const Eigen::Vector3f& albedo,
                            const Eigen::Vector3d& wo, const Eigen::Vector3f& intensity,
                            RTCIntersectContext* ctx, Light&& light) {
-  const Material& m = c.scene.materials[mi];
-  if (m.dielectric()) return Eigen::Vector3f::Zero();  // its lobes are deltas: chains carry them
-  Eigen::Vector3d wi;
-  double scale, tmax;
-  light(p, &wi, &scale, &tmax);
-  const double ci = n.dot(wi);
-  if (ci <= 0 && !(ci < 0 && m.translucent())) return Eigen::Vector3f::Zero();
-  const double eps = c.options.shadow_offset_m;
-  const Eigen::Vector3d org = p + (g.dot(wi) >= 0 ? eps : -eps) * g;
-  Eigen::Vector3f tr = Eigen::Vector3f::Ones();
-  RTCRay ray = MakeRay(org, wi, float(tmax)).ray;
+  ShadowQuery q;
+  if (!ShadowRay(c, c.scene.materials[mi], p, g, n, light, &q)) return Eigen::Vector3f::Zero();
   rtcInitIntersectContext(ctx);
-  rtcOccluded1(c.impl.scene, ctx, &ray);
-  if (ray.tfar < 0) {
-    // Something is in the way; through glass (or the translucent sheet itself) some light passes.
-    if (!c.impl.transmissive) return Eigen::Vector3f::Zero();
-    tr = Transmittance(c, org, wi, tmax, mi);
-    if (tr.maxCoeff() <= 0) return Eigen::Vector3f::Zero();
-  }
-  const Eigen::Vector3d b = n.cross(t);
-  const Eigen::Vector3d wi_l(wi.dot(t), wi.dot(b), ci);
-  const Eigen::Vector3d wo_l(wo.dot(t), wo.dot(b), wo.dot(n));
-  const Eigen::Vector3f f = EvalBrdf(m, albedo, wi_l, wo_l);
-  Eigen::Vector3f r = f.cwiseProduct(intensity) * float(std::abs(ci) * scale);
-  if (c.impl.transmissive) r = r.cwiseProduct(tr);
-  return r;
+  rtcOccluded1(c.impl.scene, ctx, &q.ray);
+  return ShadeLit(c, mi, n, t, albedo, wo, intensity, q);
 }
 
 Eigen::Vector3d Vec(const float* v) { return Eigen::Vector3d(v[0], v[1], v[2]); }
 
-// One light's contribution to every sample of a view, chain vertices included.
+// One light's contribution to every sample of a view, chain vertices included. A row's primary
+// samples send their shadow rays to Embree as one coherent stream (rtcOccluded1M: the rays of
+// neighbouring samples towards one light traverse the scene together); each sample's radiance is
+// then added to its pixel in sample order, as one ray at a time would.
 template <typename Light>
 void ShadeSamples(const TraceContext& c, const ViewGeometry& v, const Eigen::Vector3f& intensity,
                   float* rgb, Light&& light) {
@@ -978,21 +1005,43 @@ void ShadeSamples(const TraceContext& c, const ViewGeometry& v, const Eigen::Vec
   const float inv_spp = 1.f / v.spp;
   ParallelFor(v.height, [&](int64_t y) {
     RTCIntersectContext ctx;
+    struct {
+      std::vector<ShadowQuery> queries;
+      std::vector<size_t> sample;  // the sample index of each query
+      std::vector<Eigen::Vector3f> sums;
+    } row;
+    row.queries.reserve(size_t(v.width) * v.spp);
+    row.sample.reserve(size_t(v.width) * v.spp);
+    const size_t first = size_t(y) * v.width * v.spp;
+    for (size_t i = first; i < first + size_t(v.width) * v.spp; ++i) {
+      const int mi = v.material[i];
+      if (mi < 0) continue;
+      ShadowQuery q;
+      if (!ShadowRay(c, c.scene.materials[mi], Eigen::Vector3d(v.px[i], v.py[i], v.pz[i]),
+                     Eigen::Vector3d(v.gx[i], v.gy[i], v.gz[i]),
+                     Eigen::Vector3d(v.nx[i], v.ny[i], v.nz[i]), light, &q))
+        continue;
+      row.queries.push_back(q);
+      row.sample.push_back(i);
+    }
+    if (!row.queries.empty()) {
+      rtcInitIntersectContext(&ctx);
+      ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      rtcOccluded1M(c.impl.scene, &ctx, &row.queries[0].ray, unsigned(row.queries.size()),
+                    sizeof(ShadowQuery));
+    }
+    row.sums.assign(size_t(v.width), Eigen::Vector3f::Zero());
+    for (size_t k = 0; k < row.queries.size(); ++k) {
+      const size_t i = row.sample[k];
+      const Eigen::Vector3d p(v.px[i], v.py[i], v.pz[i]);
+      row.sums[(i - first) / size_t(v.spp)] += ShadeLit(
+          c, v.material[i], Eigen::Vector3d(v.nx[i], v.ny[i], v.nz[i]),
+          Eigen::Vector3d(v.tx[i], v.ty[i], v.tz[i]), Eigen::Vector3f(v.ar[i], v.ag[i], v.ab[i]),
+          (cam - p).normalized(), intensity, row.queries[k]);
+    }
     for (int x = 0; x < v.width; ++x) {
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      for (int s = 0; s < v.spp; ++s) {
-        const size_t i = (size_t(y) * v.width + x) * v.spp + s;
-        const int mi = v.material[i];
-        if (mi < 0) continue;
-        const Eigen::Vector3d p(v.px[i], v.py[i], v.pz[i]);
-        sum += ShadePoint(c, mi, p, Eigen::Vector3d(v.gx[i], v.gy[i], v.gz[i]),
-                          Eigen::Vector3d(v.nx[i], v.ny[i], v.nz[i]),
-                          Eigen::Vector3d(v.tx[i], v.ty[i], v.tz[i]),
-                          Eigen::Vector3f(v.ar[i], v.ag[i], v.ab[i]), (cam - p).normalized(),
-                          intensity, &ctx, light);
-      }
       float* out = rgb + 3 * (size_t(y) * v.width + x);
-      for (int k = 0; k < 3; ++k) out[k] += sum[k] * inv_spp;
+      for (int k = 0; k < 3; ++k) out[k] += row.sums[size_t(x)][k] * inv_spp;
     }
     if (v.chain_row.empty()) return;
     for (uint32_t k = v.chain_row[y]; k < v.chain_row[y + 1]; ++k) {
