@@ -540,10 +540,18 @@ void ViewGeometry::Resize(int w, int h, int samples) {
   height = h;
   spp = samples;
   const size_t n = size_t(w) * h * samples;
-  material.assign(n, -1);
-  for (auto* v : {&px, &py, &pz, &gx, &gy, &gz, &nx, &ny, &nz, &tx, &ty, &tz, &ar, &ag, &ab})
-    v->assign(n, 0.f);
-  alpha.assign(size_t(w) * h, 0.f);
+  // The arrays are allocated and zero-filled side by side, one a task: 24 MB a view at
+  // sim-paper's 340x258 with 4 samples, whose page faults one thread took about 50 ms to serve,
+  // the serial part of a view's trace.
+  std::vector<float>* arrays[] = {&px, &py, &pz, &gx, &gy, &gz, &nx, &ny,
+                                  &nz, &tx, &ty, &tz, &ar, &ag, &ab, &alpha};
+  constexpr int64_t kArrays = int64_t(std::size(arrays));
+  ParallelFor(kArrays + 1, [&](int64_t k) {
+    if (k == kArrays)
+      material.assign(n, -1);
+    else
+      arrays[k]->assign(arrays[k] == &alpha ? size_t(w) * h : n, 0.f);
+  });
   chain.clear();
   escapes.clear();
   chain_row.clear();
