@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <map>
-#include <set>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -107,46 +106,127 @@ void CheckStructuresAndLeftovers(const ScanFolder& scan, VerifyReport* report) {
   }
 }
 
-}  // namespace
+// A digest as a stage recorded it: a SHA-256, "missing", or anything else (a hand-edited
+// scan.json), which matches no file.
+struct Recorded {
+  enum Kind : uint8_t { kSha256, kMissing, kOther };
+  Sha256Digest sha256;
+  Kind kind = kOther;
+  static Recorded FromText(const std::string& text) {
+    Recorded r;
+    if (text == "missing")
+      r.kind = kMissing;
+    else if (Sha256Digest::FromHex(text, &r.sha256))
+      r.kind = kSha256;
+    return r;
+  }
+  bool Matches(const FileDigest& now) const { return kind == kSha256 && now && *now == sha256; }
+  bool operator==(const Recorded& o) const {
+    return kind == o.kind && (kind != kSha256 || sha256 == o.sha256);
+  }
+  // As a listing line has it; a digest that is not a SHA-256 as "missing" (it matches no file).
+  FileDigest AsFile() const { return kind == kSha256 ? FileDigest(sha256) : std::nullopt; }
+};
 
-VerifyReport VerifyScan(const fs::path& scan_root) {
-  const ScanFolder scan = ScanFolder::Open(scan_root);
-  VerifyReport report;
-  const nlohmann::json& stages = scan.manifest().value("stages", nlohmann::json::array());
-  // Producer of each output: path -> (digest, stage).
-  std::map<std::string, std::pair<std::string, std::string>> produced;
+// The producer of each file a stage recorded writing, sorted by path: at 432 views 55,000
+// files, about 100 bytes each. A file recorded by several stages is the last one's (a stage
+// rerun later wrote it again).
+struct Produced {
+  std::string path;
+  Recorded digest;
+  uint16_t stage = 0;  // into Producers::stages
+};
+class Producers {
+ public:
+  void Add(std::string path, Recorded digest, const std::string& stage) {
+    if (stages_.empty() || stages_.back() != stage) stages_.push_back(stage);
+    files_.push_back({std::move(path), digest, uint16_t(stages_.size() - 1)});
+  }
+  void Sort() {  // after the last Add: the last record of a path wins
+    std::stable_sort(files_.begin(), files_.end(),
+                     [](const Produced& a, const Produced& b) { return a.path < b.path; });
+    size_t kept = 0;
+    for (size_t i = 0; i < files_.size(); ++i)
+      if (i + 1 == files_.size() || files_[i].path != files_[i + 1].path) {
+        if (kept != i) files_[kept] = std::move(files_[i]);  // not onto itself: that empties it
+        ++kept;
+      }
+    files_.resize(kept);
+    files_.shrink_to_fit();
+  }
+  const std::vector<Produced>& files() const { return files_; }
+  const std::string& StageOf(const Produced& p) const { return stages_[p.stage]; }
+  const Produced* Find(const std::string& path) const {
+    const auto it = LowerBound(path);
+    return it != files_.end() && it->path == path ? &*it : nullptr;
+  }
+  std::vector<Produced>::const_iterator LowerBound(const std::string& path) const {
+    return std::lower_bound(files_.begin(), files_.end(), path,
+                            [](const Produced& p, const std::string& s) { return p.path < s; });
+  }
+
+ private:
+  std::vector<Produced> files_;
+  std::vector<std::string> stages_;
+};
+
+// What each stage recorded: the files it wrote (with their stage's listing), the inputs it read.
+struct StageFiles {
+  Producers produced;
+  // An input path -> (recorded digest, stage) for each stage that read it.
   std::map<std::string, std::vector<std::pair<std::string, std::string>>> consumed;
   // Output folders ("<folder>/", format 3) whose files their stage's listing cannot name: each
-  // is checked as one listing digest, like an input folder.
+  // is checked as one listing digest, like an input folder. (folder, (digest, stage))
   std::vector<std::pair<std::string, std::pair<std::string, std::string>>> unnamed;
+};
+
+StageFiles ReadStageFiles(const ScanFolder& scan, const fs::path& scan_root, VerifyReport* report) {
+  StageFiles out;
+  const nlohmann::json& stages = scan.manifest().value("stages", nlohmann::json::array());
   for (const auto& rec : stages) {
     const std::string stage = rec.value("stage", "?");
-    const OutputListing listing = scan.ReadListing(rec);
+    OutputListing listing = scan.ReadListing(rec);
     if (!listing.problem.empty())
-      report.problems.push_back(
+      report->problems.push_back(
           {ListingPath(stage).empty() ? layout::kManifest : ListingPath(stage).generic_string(),
            fmt::format("{}; {}", listing.problem, RerunCommand(stage, scan_root.string()))});
     if (rec.contains("outputs"))
       for (const auto& [path, digest] : rec["outputs"].items()) {
         if (path.size() > 1 && path.back() == '/') {
-          if (const auto f = listing.files.find(path); f != listing.files.end())
-            for (const auto& [file, d] : f->second) produced[file] = {d, stage};
-          else
-            unnamed.push_back({path, {digest.get<std::string>(), stage}});
+          if (const auto f = listing.files.find(path); f != listing.files.end()) {
+            for (auto& [file, d] : f->second)
+              out.produced.Add(std::move(file), {d, Recorded::kSha256}, stage);
+            f->second = {};  // given back before the next stage's listing is read
+          } else {
+            out.unnamed.push_back({path, {digest.get<std::string>(), stage}});
+          }
           continue;
         }
-        produced[path] = {digest.get<std::string>(), stage};
+        out.produced.Add(path, Recorded::FromText(digest.get<std::string>()), stage);
       }
     if (rec.contains("inputs"))
       for (const auto& [path, digest] : rec["inputs"].items())
-        consumed[path].push_back({digest.get<std::string>(), stage});
+        out.consumed[path].push_back({digest.get<std::string>(), stage});
   }
+  out.produced.Sort();
+  return out;
+}
+
+}  // namespace
+
+VerifyReport VerifyScan(const fs::path& scan_root) {
+  const ScanFolder scan = ScanFolder::Open(scan_root);
+  VerifyReport report;
+  StageFiles recorded = ReadStageFiles(scan, scan_root, &report);
+  const Producers& produced = recorded.produced;
+  const auto& consumed = recorded.consumed;
+  const auto& unnamed = recorded.unnamed;
   // Every file whose digest a check below compares, read on the program's threads (OpenSSL's
   // SHA-256 runs at about a GB/s a core: a doll-scale scan is hundreds of gigabytes). One sorted
   // list of paths and one of digests: at 432 views they are 55,000 files.
   std::vector<std::string> wanted;
-  for (const auto& [path, rec] : produced)
-    if (rec.first != "missing") wanted.push_back(path);
+  for (const Produced& p : produced.files())
+    if (p.digest.kind != Recorded::kMissing) wanted.push_back(p.path);
   // An input folder ("<folder>/", format 2) is recorded as one listing digest. The listing it
   // should have is that of the files below it now and those a stage recorded writing there, each
   // with its producer's digest (the producer check names a changed or missing file) or, for a
@@ -154,22 +234,23 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   std::map<std::string, std::vector<std::string>> folder_files;
   for (const auto& [path, uses] : consumed) {
     if (path.size() < 2 || path.back() != '/') continue;
-    std::set<std::string> files;
-    for (std::string& f : scan.ListFiles(path.substr(0, path.size() - 1))) {
-      const auto prod = produced.find(f);
-      if (prod == produced.end() || prod->second.first == "missing") wanted.push_back(f);
-      files.insert(std::move(f));
+    std::vector<std::string> files = scan.ListFiles(path.substr(0, path.size() - 1));
+    for (const std::string& f : files) {
+      const Produced* prod = produced.Find(f);
+      if (!prod || prod->digest.kind == Recorded::kMissing) wanted.push_back(f);
     }
-    for (auto it = produced.lower_bound(path); it != produced.end() && it->first.starts_with(path);
-         ++it)
-      if (it->second.first != "missing") files.insert(it->first);
-    folder_files.emplace(path, std::vector<std::string>(files.begin(), files.end()));
+    for (auto it = produced.LowerBound(path);
+         it != produced.files().end() && it->path.starts_with(path); ++it)
+      if (it->digest.kind != Recorded::kMissing) files.push_back(it->path);
+    std::sort(files.begin(), files.end());
+    files.erase(std::unique(files.begin(), files.end()), files.end());
+    folder_files.emplace(path, std::move(files));
   }
   for (const auto& [path, uses] : consumed) {
     if (folder_files.contains(path)) continue;
-    const auto prod = produced.find(path);
+    const Produced* prod = produced.Find(path);
     for (const auto& [want, stage] : uses)
-      if (want != "missing" && !(prod != produced.end() && prod->second.first == want))
+      if (want != "missing" && !(prod && prod->digest == Recorded::FromText(want)))
         wanted.push_back(path);
   }
   std::map<std::string, std::vector<std::string>> unnamed_files;
@@ -181,39 +262,40 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   std::sort(wanted.begin(), wanted.end());
   wanted.erase(std::unique(wanted.begin(), wanted.end()), wanted.end());
   const std::vector<std::string>& needed = wanted;
-  std::vector<std::string> digests(needed.size());
+  std::vector<FileDigest> digests(needed.size());
   {
     Progress progress("verify", static_cast<int64_t>(needed.size()));
     ParallelFor(static_cast<int64_t>(needed.size()), [&](int64_t i) {
       const fs::path full = scan.Path(needed[i]);
-      digests[i] = fs::is_regular_file(full) ? Sha256File(full) : "missing";
+      if (fs::is_regular_file(full)) digests[i] = Sha256FileDigest(full);
       progress.Advance();
     });
   }
   report.files_checked = static_cast<int64_t>(needed.size());
-  auto digest = [&](const std::string& path) -> const std::string& {
+  auto digest = [&](const std::string& path) -> const FileDigest& {
     const auto it = std::lower_bound(needed.begin(), needed.end(), path);
     CHECK(it != needed.end() && *it == path);
     return digests[size_t(it - needed.begin())];
   };
-  for (const auto& [path, rec] : produced) {
-    if (rec.first == "missing") continue;
-    const std::string& d = digest(path);
-    if (d == "missing")
-      report.problems.push_back({path, fmt::format("missing (written by {})", rec.second)});
-    else if (d != rec.first)
+  for (const Produced& p : produced.files()) {
+    if (p.digest.kind == Recorded::kMissing) continue;
+    const FileDigest& d = digest(p.path);
+    const std::string& stage = produced.StageOf(p);
+    if (!d)
+      report.problems.push_back({p.path, fmt::format("missing (written by {})", stage)});
+    else if (!p.digest.Matches(d))
       report.problems.push_back(
-          {path, fmt::format("changed since {} ran (its SHA-256 differs from the one recorded); {}",
-                             rec.second, RerunCommand(rec.second, scan_root.string()))});
+          {p.path,
+           fmt::format("changed since {} ran (its SHA-256 differs from the one recorded); {}",
+                       stage, RerunCommand(stage, scan_root.string()))});
   }
   for (const auto& [folder, files] : folder_files) {
-    std::vector<std::string> expected;
+    std::vector<FileDigest> expected;
     expected.reserve(files.size());
     for (const std::string& f : files) {
-      const auto prod = produced.find(f);
-      expected.push_back(prod != produced.end() && prod->second.first != "missing"
-                             ? prod->second.first
-                             : digest(f));
+      const Produced* prod = produced.Find(f);
+      expected.push_back(prod && prod->digest.kind != Recorded::kMissing ? prod->digest.AsFile()
+                                                                         : digest(f));
     }
     const std::string listing = FolderDigest(files, expected);
     for (const auto& [want, stage] : consumed.at(folder)) {
@@ -228,7 +310,7 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   }
   for (const auto& [folder, rec] : unnamed) {
     const std::vector<std::string>& files = unnamed_files.at(folder);
-    std::vector<std::string> now;
+    std::vector<FileDigest> now;
     now.reserve(files.size());
     for (const std::string& f : files) now.push_back(digest(f));
     if (files.empty())
@@ -241,14 +323,14 @@ VerifyReport VerifyScan(const fs::path& scan_root) {
   }
   for (const auto& [path, uses] : consumed) {
     if (folder_files.contains(path)) continue;
-    auto prod = produced.find(path);
+    const Produced* prod = produced.Find(path);
     for (const auto& [want, stage] : uses) {
       if (want == "missing") continue;
-      if (prod != produced.end() && prod->second.first == want) continue;  // checked above
-      const std::string& d = digest(path);
-      if (d == "missing")
+      if (prod && prod->digest == Recorded::FromText(want)) continue;  // checked above
+      const FileDigest& d = digest(path);
+      if (!d)
         report.problems.push_back({path, fmt::format("missing (read by {})", stage)});
-      else if (d != want)
+      else if (d->Hex() != want)
         report.problems.push_back({path, fmt::format("changed since {} ran; {}", stage,
                                                      RerunCommand(stage, scan_root.string()))});
     }

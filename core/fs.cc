@@ -158,18 +158,39 @@ void Sha256::Update(const void* data, size_t size) {
   if (size > 0 && EVP_DigestUpdate(ctx_.get(), data, size) != 1) ThrowOpenSsl("EVP_DigestUpdate");
 }
 
-std::string Sha256::FinalHex() {
+Sha256Digest Sha256::Final() {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;
   if (EVP_DigestFinal_ex(ctx_.get(), md, &len) != 1 || len != 32)
     ThrowOpenSsl("EVP_DigestFinal_ex");
+  Sha256Digest d;
+  std::memcpy(d.bytes.data(), md, 32);
+  return d;
+}
+
+std::string Sha256Digest::Hex() const {
   static constexpr char kHex[] = "0123456789abcdef";
-  std::string hex(2 * len, '0');
-  for (unsigned int i = 0; i < len; ++i) {
-    hex[2 * i] = kHex[md[i] >> 4];
-    hex[2 * i + 1] = kHex[md[i] & 0xf];
+  std::string hex(64, '0');
+  for (size_t i = 0; i < 32; ++i) {
+    hex[2 * i] = kHex[bytes[i] >> 4];
+    hex[2 * i + 1] = kHex[bytes[i] & 0xf];
   }
   return hex;
+}
+
+bool Sha256Digest::FromHex(std::string_view hex, Sha256Digest* out) {
+  if (hex.size() != 64) return false;
+  const auto value = [](char c) {
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+  };
+  Sha256Digest d;
+  for (size_t i = 0; i < 32; ++i) {
+    const int hi = value(hex[2 * i]), lo = value(hex[2 * i + 1]);
+    if (hi < 0 || lo < 0) return false;
+    d.bytes[i] = uint8_t(hi * 16 + lo);
+  }
+  *out = d;
+  return true;
 }
 
 std::string Sha256Hex(std::string_view bytes) {
@@ -178,7 +199,7 @@ std::string Sha256Hex(std::string_view bytes) {
   return s.FinalHex();
 }
 
-std::string Sha256File(const fs::path& path) {
+Sha256Digest Sha256FileDigest(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path.string(), "", "cannot open the file to compute its digest");
   Sha256 s;
@@ -188,7 +209,9 @@ std::string Sha256File(const fs::path& path) {
     s.Update(buf.data(), static_cast<size_t>(in.gcount()));
   }
   if (in.bad()) throw InputError(path.string(), "", "read error while computing its digest");
-  return s.FinalHex();
+  return s.Final();
 }
+
+std::string Sha256File(const fs::path& path) { return Sha256FileDigest(path).Hex(); }
 
 }  // namespace srf

@@ -10,6 +10,7 @@
 //   WriteExr(out.temp_path(), image);   // any writer that takes a path
 //   out.Commit();                        // fsync + rename; without it the temp file is removed
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -63,18 +64,30 @@ std::string ReadFile(const fs::path& path);
 void RequireFile(const fs::path& path, const std::string& what);
 void RequireFolder(const fs::path& path, const std::string& what);
 
+// A SHA-256 as its 32 bytes: what the scan's bookkeeping holds for each of its files (55,000 at
+// the paper's counts), written as hex only where a person or sha256sum reads it.
+struct Sha256Digest {
+  std::array<uint8_t, 32> bytes{};
+  std::string Hex() const;  // 64 lower-case hex digits
+  // From 64 lower-case hex digits; false (and *out unchanged) for anything else.
+  static bool FromHex(std::string_view hex, Sha256Digest* out);
+  auto operator<=>(const Sha256Digest&) const = default;
+};
+
 // SHA-256 (FIPS 180-4) of bytes or of a file's contents, as lowercase hex. Computed by OpenSSL
 // (EVP_sha256), which uses the CPU's SHA extensions where it has them.
 std::string Sha256Hex(std::string_view bytes);
 std::string Sha256File(const fs::path& path);
+Sha256Digest Sha256FileDigest(const fs::path& path);  // the same, as bytes
 
-// Incremental SHA-256: Update any number of times, then FinalHex once. RuntimeError when OpenSSL
-// fails (out of memory, a provider configuration without SHA-256).
+// Incremental SHA-256: Update any number of times, then Final or FinalHex once. RuntimeError when
+// OpenSSL fails (out of memory, a provider configuration without SHA-256).
 class Sha256 {
  public:
   Sha256();
   void Update(const void* data, size_t size);
-  std::string FinalHex();
+  Sha256Digest Final();
+  std::string FinalHex() { return Final().Hex(); }
 
  private:
   struct CtxDeleter {

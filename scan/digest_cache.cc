@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <fstream>
+#include <string_view>
 
 #include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
@@ -36,33 +37,6 @@ bool SafeToRemember(const FileStat& stat, int64_t began_ns) {
   return stat.ctime_ns + margin < began_ns;
 }
 
-int HexValue(char c) {
-  if (c >= '0' && c <= '9') return c - '0';
-  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  return -1;
-}
-
-// A SHA-256 written as 64 lower-case hex digits, as bytes; false for anything else.
-bool ParseHexDigest(const std::string& s, std::array<uint8_t, 32>* out) {
-  if (s.size() != 64) return false;
-  for (size_t i = 0; i < 32; ++i) {
-    const int hi = HexValue(s[2 * i]), lo = HexValue(s[2 * i + 1]);
-    if (hi < 0 || lo < 0) return false;
-    (*out)[i] = uint8_t(hi * 16 + lo);
-  }
-  return true;
-}
-
-std::string HexDigest(const std::array<uint8_t, 32>& bytes) {
-  static constexpr char kDigits[] = "0123456789abcdef";
-  std::string s(64, '0');
-  for (size_t i = 0; i < 32; ++i) {
-    s[2 * i] = kDigits[bytes[i] >> 4];
-    s[2 * i + 1] = kDigits[bytes[i] & 15];
-  }
-  return s;
-}
-
 }  // namespace
 
 bool StatFile(const fs::path& path, FileStat* out) {
@@ -82,7 +56,7 @@ bool StatFile(const fs::path& path, FileStat* out) {
 // "srfkit-digests", "format_version": 1} stops the parse.
 class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
  public:
-  explicit Reader(std::map<std::string, Entry>* entries) : entries_(entries) {}
+  explicit Reader(DigestCache* cache) : cache_(cache) {}
   bool Complete() const { return format_ok_ && version_ok_ && files_seen_; }
 
   bool null() override { return false; }
@@ -98,7 +72,7 @@ class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
       format_ok_ = v == "srfkit-digests";
       return true;
     }
-    if (depth_ != 3 || field_ != 0 || !ParseHexDigest(v, &entry_.sha256)) return false;
+    if (depth_ != 3 || field_ != 0 || !Sha256Digest::FromHex(v, &entry_.sha256)) return false;
     ++field_;
     return true;
   }
@@ -113,6 +87,8 @@ class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
   bool key(string_t& k) override {
     if (depth_ == 1)
       top_key_ = k;
+    else if (k.size() > UINT32_MAX)
+      return false;
     else
       path_ = std::move(k);
     return true;
@@ -130,7 +106,10 @@ class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
   bool end_array() override {
     if (field_ != 6) return false;
     --depth_;
-    (*entries_)[path_] = std::move(entry_);
+    entry_.path_at = cache_->paths_.size();
+    entry_.path_size = static_cast<uint32_t>(path_.size());
+    cache_->paths_ += path_;
+    cache_->entries_.push_back(entry_);
     entry_ = Entry{};
     return true;
   }
@@ -159,7 +138,7 @@ class DigestCache::Reader : public nlohmann::json_sax<nlohmann::json> {
     return true;
   }
 
-  std::map<std::string, Entry>* entries_;
+  DigestCache* cache_;
   int depth_ = 0, field_ = 0;
   std::string top_key_, path_;
   Entry entry_;
@@ -171,7 +150,7 @@ DigestCache DigestCache::Load(const fs::path& scan_root) {
   const fs::path file = scan_root / layout::kDigestCache;
   if (!fs::exists(file)) return cache;
   std::ifstream in(file, std::ios::binary);
-  Reader reader(&cache.entries_);
+  Reader reader(&cache);
   bool ok = false;
   try {
     ok = in && nlohmann::json::sax_parse(in, &reader) && reader.Complete();
@@ -184,25 +163,48 @@ DigestCache DigestCache::Load(const fs::path& scan_root) {
         "digested again",
         file.string());
     cache.entries_.clear();
+    cache.paths_.clear();
   }
+  cache.SortUnique();
   return cache;
 }
 
-std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
-                                             const std::vector<std::string>& relative) {
+std::string DigestText(const FileDigest& digest) { return digest ? digest->Hex() : "missing"; }
+
+const DigestCache::Entry* DigestCache::Find(std::string_view path, size_t sorted) const {
+  const auto end = entries_.begin() + std::ptrdiff_t(std::min(sorted, entries_.size()));
+  const auto it =
+      std::lower_bound(entries_.begin(), end, path,
+                       [&](const Entry& e, std::string_view p) { return PathOf(e) < p; });
+  return it != end && PathOf(*it) == path ? &*it : nullptr;
+}
+
+void DigestCache::SortUnique() {
+  if (std::is_sorted(entries_.begin(), entries_.end(),
+                     [&](const Entry& a, const Entry& b) { return PathOf(a) <= PathOf(b); }))
+    return;  // strictly increasing: what Save writes
+  std::stable_sort(entries_.begin(), entries_.end(),
+                   [&](const Entry& a, const Entry& b) { return PathOf(a) < PathOf(b); });
+  // Of equal paths, the last read wins: keep the last of each run.
+  size_t kept = 0;
+  for (size_t i = 0; i < entries_.size(); ++i)
+    if (i + 1 == entries_.size() || PathOf(entries_[i]) != PathOf(entries_[i + 1]))
+      entries_[kept++] = entries_[i];
+  entries_.resize(kept);
+}
+
+std::vector<FileDigest> DigestCache::Digest(const fs::path& scan_root,
+                                            const std::vector<std::string>& relative) {
   const int64_t n = static_cast<int64_t>(relative.size());
-  std::vector<std::string> digests(n);
+  std::vector<FileDigest> digests(n);
   std::vector<FileStat> stats(n);
   std::vector<int64_t> to_read;
   reused_last_ = 0;
   for (int64_t i = 0; i < n; ++i) {
-    if (!StatFile(scan_root / relative[i], &stats[i])) {
-      digests[i] = "missing";
-      continue;
-    }
-    const auto it = entries_.find(relative[i]);
-    if (it != entries_.end() && it->second.stat == stats[i]) {
-      digests[i] = HexDigest(it->second.sha256);
+    if (!StatFile(scan_root / relative[i], &stats[i])) continue;  // nullopt: missing
+    const Entry* e = Find(relative[i]);
+    if (e && e->stat == stats[i]) {
+      digests[i] = e->sha256;
       ++reused_last_;
     } else {
       to_read.push_back(i);
@@ -213,22 +215,42 @@ std::vector<std::string> DigestCache::Digest(const fs::path& scan_root,
     const int64_t i = to_read[k];
     const fs::path path = scan_root / relative[i];
     const int64_t began = CoarseNowNs();
-    digests[i] = Sha256File(path);
+    digests[i] = Sha256FileDigest(path);
     FileStat after;
     // Remembered only when the file did not change while it was read, and no later write in the
     // same tick could leave the same stat.
     remember[k] = StatFile(path, &after) && after == stats[i] && SafeToRemember(after, began);
   });
+  // Entries changed in place, forgotten (a file that changed while it was read) or added.
+  std::vector<char> forget(entries_.size(), 0);
+  bool forgot = false;
+  const size_t old_size = entries_.size();
   for (size_t k = 0; k < to_read.size(); ++k) {
     const int64_t i = to_read[k];
-    Entry entry{stats[i], {}};
-    if (remember[k] && ParseHexDigest(digests[i], &entry.sha256)) {
-      entries_[relative[i]] = entry;
+    const Entry* found = Find(relative[i], old_size);  // the tail added here is not sorted yet
+    const size_t at = found ? size_t(found - entries_.data()) : old_size;
+    if (remember[k]) {
+      if (at < old_size) {
+        entries_[at].stat = stats[i];
+        entries_[at].sha256 = *digests[i];
+      } else {
+        entries_.push_back(
+            {paths_.size(), static_cast<uint32_t>(relative[i].size()), stats[i], *digests[i]});
+        paths_ += relative[i];
+      }
       dirty_ = true;
-    } else if (entries_.erase(relative[i]) > 0) {
-      dirty_ = true;
+    } else if (at < old_size && !forget[at]) {
+      forget[at] = 1;
+      forgot = dirty_ = true;
     }
   }
+  if (forgot) {
+    size_t w = 0;
+    for (size_t r = 0; r < entries_.size(); ++r)
+      if (r >= old_size || !forget[r]) entries_[w++] = entries_[r];
+    entries_.resize(w);
+  }
+  SortUnique();
   read_last_ = static_cast<int64_t>(to_read.size());
   return digests;
 }
@@ -237,9 +259,9 @@ void DigestCache::Save(const fs::path& scan_root) {
   if (!dirty_) return;
   // Entries of files that are gone (a merge's parts, an earlier render's frames) are dropped:
   // one stat per entry, only when the cache is written anyway.
-  std::erase_if(entries_, [&](const auto& entry) {
+  std::erase_if(entries_, [&](const Entry& entry) {
     FileStat st;
-    return !StatFile(scan_root / entry.first, &st);
+    return !StatFile(scan_root / std::string(PathOf(entry)), &st);
   });
   try {
     // The bytes of nlohmann's dump() of {"files": {...}, "format", "format_version"} (keys in
@@ -247,10 +269,10 @@ void DigestCache::Save(const fs::path& scan_root) {
     WriteStreamAtomic(scan_root / layout::kDigestCache, [&](std::ostream& o) {
       o << "{\"files\":{";
       bool first = true;
-      for (const auto& [rel, e] : entries_) {
-        o << (first ? "" : ",") << nlohmann::json(rel).dump() << ":[\"" << HexDigest(e.sha256)
-          << "\"," << e.stat.size << ',' << e.stat.inode << ',' << e.stat.device << ','
-          << e.stat.mtime_ns << ',' << e.stat.ctime_ns << ']';
+      for (const Entry& e : entries_) {
+        o << (first ? "" : ",") << nlohmann::json(std::string(PathOf(e))).dump() << ":[\""
+          << e.sha256.Hex() << "\"," << e.stat.size << ',' << e.stat.inode << ',' << e.stat.device
+          << ',' << e.stat.mtime_ns << ',' << e.stat.ctime_ns << ']';
         first = false;
       }
       o << "},\"format\":\"srfkit-digests\",\"format_version\":" << kCacheFormatVersion << "}\n";

@@ -154,6 +154,17 @@ std::string FolderDigest(const std::vector<std::string>& files,
   return listing.FinalHex();
 }
 
+std::string FolderDigest(std::span<const std::string> files, std::span<const FileDigest> digests) {
+  if (files.size() != digests.size())
+    throw RuntimeError("FolderDigest: one digest per file expected");
+  Sha256 listing;
+  for (size_t i = 0; i < files.size(); ++i) {
+    const std::string line = ListingLine(DigestText(digests[i]), files[i]);
+    listing.Update(line.data(), line.size());
+  }
+  return listing.FinalHex();
+}
+
 int64_t OutputFiles(const nlohmann::json& record) {
   const auto n = record.find("output_files");
   if (n != record.end() && n->is_number_unsigned()) return n->get<int64_t>();
@@ -276,21 +287,27 @@ void ScanFolder::DigestPaths(const std::vector<std::string>& paths,
     } else {
       d[rel] = "";  // filled below
     }
-    files.insert(files.end(), std::make_move_iterator(under.begin()),
-                 std::make_move_iterator(under.end()));
+    if (files.empty())
+      files = std::move(under);  // one folder's 25,920 files are not copied
+    else
+      files.insert(files.end(), std::make_move_iterator(under.begin()),
+                   std::make_move_iterator(under.end()));
   }
-  const std::vector<std::string> digests = Digests().Digest(root_, files);
+  const std::vector<FileDigest> digests = Digests().Digest(root_, files);
   for (size_t i = 0; i < files.size(); ++i)
-    if (auto it = d.find(files[i]); it != d.end() && it->second.empty()) it->second = digests[i];
+    if (auto it = d.find(files[i]); it != d.end() && it->second.empty())
+      it->second = DigestText(digests[i]);
+  const std::span<const std::string> all_files(files);
+  const std::span<const FileDigest> all_digests(digests);
   for (const auto& [key, range] : folders) {
-    const auto b = std::ptrdiff_t(range.first), e = std::ptrdiff_t(range.second);
-    d[key] = FolderDigest({files.begin() + b, files.begin() + e},
-                          {digests.begin() + b, digests.begin() + e});
+    const size_t b = range.first, n = range.second - range.first;
+    d[key] = FolderDigest(all_files.subspan(b, n), all_digests.subspan(b, n));
     if (listing)
-      for (auto i = b; i < e; ++i) *listing += ListingLine(digests[i], files[i]);
+      for (size_t i = b; i < b + n; ++i) *listing += ListingLine(DigestText(digests[i]), files[i]);
   }
   if (files_out)
-    for (size_t i = 0; i < files.size(); ++i) files_out->emplace(std::move(files[i]), digests[i]);
+    for (size_t i = 0; i < files.size(); ++i)
+      files_out->emplace(std::move(files[i]), DigestText(digests[i]));
 }
 
 OutputListing ScanFolder::ReadListing(const nlohmann::json& record) const {
@@ -303,7 +320,7 @@ OutputListing ScanFolder::ReadListing(const nlohmann::json& record) const {
   if (folders.empty()) return out;
   const std::string stage = record.value("stage", "");
   const fs::path rel = ListingPath(stage);
-  std::vector<std::pair<std::string, std::string>> lines;  // (path, digest)
+  std::vector<std::pair<std::string, Sha256Digest>> lines;  // (path, digest)
   if (rel.empty()) {
     out.problem = fmt::format("no listing for stage \"{}\" (not a plain name)", stage);
   } else if (!fs::is_regular_file(root_ / rel)) {
@@ -319,34 +336,46 @@ OutputListing ScanFolder::ReadListing(const nlohmann::json& record) const {
       const size_t end = text.find('\n', at);
       const std::string_view l(text.data() + at,
                                (end == std::string::npos ? text.size() : end) - at);
-      const bool hex = l.size() > 66 && std::all_of(l.begin(), l.begin() + 64, [](char c) {
-                         return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
-                       });
+      Sha256Digest digest;
+      const bool hex = l.size() > 66 && Sha256Digest::FromHex(l.substr(0, 64), &digest);
       const std::string path(hex ? l.substr(66) : std::string_view());
       if (end == std::string::npos || !hex || l.substr(64, 2) != "  " ||
           !OutsideTheScan(canonical_root, path, &resolved).empty())
         out.problem = fmt::format("line {}: expected \"<sha256>  <path inside the scan>\"", line);
       else
-        lines.emplace_back(path, std::string(l.substr(0, 64)));
+        lines.emplace_back(path, digest);
       at = end == std::string::npos ? text.size() : end + 1;
     }
   }
+  // Each folder's lines hashed where they lie (no copy of 25,920 lines to compare), then handed
+  // to the folders they prove.
+  std::vector<std::string> proven;
   for (const auto& [folder, digest] : folders) {
-    std::vector<std::string> paths, digests;
-    if (out.problem.empty())
+    if (out.problem.empty()) {
+      Sha256 listing;
       for (const auto& [path, d] : lines)
         if (path.starts_with(folder)) {
-          paths.push_back(path);
-          digests.push_back(d);
+          const std::string line = ListingLine(d.Hex(), path);
+          listing.Update(line.data(), line.size());
         }
-    if (out.problem.empty() && FolderDigest(paths, digests) == digest) {
-      auto& files = out.files[folder];
-      for (size_t i = 0; i < paths.size(); ++i) files.emplace_back(paths[i], digests[i]);
-      continue;
+      if (listing.FinalHex() == digest) {
+        proven.push_back(folder);
+        continue;
+      }
     }
     out.unnamed.push_back(folder);
     if (out.problem.empty())
       out.problem = fmt::format("its files below {} are not those scan.json records", folder);
+  }
+  for (const std::string& folder : proven) out.files[folder];
+  for (auto& line : lines) {
+    std::vector<std::pair<std::string, Sha256Digest>>* last = nullptr;
+    for (const std::string& folder : proven)
+      if (line.first.starts_with(folder)) {
+        if (last) last->push_back(line);
+        last = &out.files[folder];
+      }
+    if (last) last->push_back(std::move(line));
   }
   return out;
 }

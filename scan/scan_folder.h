@@ -21,6 +21,7 @@
 
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -74,6 +75,8 @@ struct StageRecord {
 // prints the digest recorded for input "hdr/".
 std::string FolderDigest(const std::vector<std::string>& files,
                          const std::vector<std::string>& digests);
+// The same over digests as bytes, nullopt written "missing".
+std::string FolderDigest(std::span<const std::string> files, std::span<const FileDigest> digests);
 // One line of a listing: "<sha256>  <path>\n".
 std::string ListingLine(const std::string& digest, const std::string& file);
 // Where a stage's output folders have their files listed, one ListingLine each (what `sha256sum`
@@ -88,7 +91,7 @@ int64_t OutputFiles(const nlohmann::json& record);
 struct OutputListing {
   // Each output folder ("<folder>/") whose lines in the listing hash to its recorded digest ->
   // its files with their digests, in the listing's order.
-  std::map<std::string, std::vector<std::pair<std::string, std::string>>> files;
+  std::map<std::string, std::vector<std::pair<std::string, Sha256Digest>>> files;
   // The output folders it cannot name the files of, and why (the listing is missing, malformed,
   // or not of the recorded run), a phrase to follow the listing's path; empty when every folder's
   // files are named.

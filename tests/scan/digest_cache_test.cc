@@ -61,7 +61,8 @@ TEST_F(DigestCacheTest, ReadsOnceThenReusesAcrossSaveAndLoad) {
   const auto first = cache.Digest(dir_, files_);
   EXPECT_EQ(cache.read_last(), 5);
   EXPECT_EQ(cache.reused_last(), 0);
-  for (size_t i = 0; i < files_.size(); ++i) EXPECT_EQ(first[i], Sha256File(dir_ / files_[i]));
+  for (size_t i = 0; i < files_.size(); ++i)
+    EXPECT_EQ(DigestText(first[i]), Sha256File(dir_ / files_[i]));
   EXPECT_EQ(cache.Digest(dir_, files_), first);
   EXPECT_EQ(cache.read_last(), 0);
   EXPECT_EQ(cache.reused_last(), 5);
@@ -80,7 +81,7 @@ TEST_F(DigestCacheTest, AFlippedByteIsReadAgainEvenWithTheMtimePutBack) {
   const auto second = cache.Digest(dir_, files_);
   EXPECT_EQ(cache.read_last(), 1);
   EXPECT_NE(second[2], first[2]);
-  EXPECT_EQ(second[2], Sha256File(dir_ / files_[2]));
+  EXPECT_EQ(DigestText(second[2]), Sha256File(dir_ / files_[2]));
   EXPECT_EQ(second[0], first[0]);
 }
 
@@ -91,9 +92,9 @@ TEST_F(DigestCacheTest, AReplacedOrRemovedFileIsNotTakenFromTheCache) {
   WriteFileAtomic(dir_ / files_[1], std::string(1001, 'q'));
   fs::remove(dir_ / files_[3]);
   const auto second = cache.Digest(dir_, files_);
-  EXPECT_EQ(second[1], Sha256File(dir_ / files_[1]));
+  EXPECT_EQ(DigestText(second[1]), Sha256File(dir_ / files_[1]));
   EXPECT_NE(second[1], first[1]);
-  EXPECT_EQ(second[3], "missing");
+  EXPECT_EQ(DigestText(second[3]), "missing");
 }
 
 // A cache of one file with the given stat fields (after the digest) and format version.
@@ -119,7 +120,8 @@ TEST_F(DigestCacheTest, ASavedCacheForgetsFilesThatAreGone) {
   const std::string text = ReadFile(dir_ / layout::kDigestCache);
   EXPECT_EQ(text.find(files_[4]), std::string::npos);
   EXPECT_NE(text.find(files_[1]), std::string::npos);
-  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, {files_[1]})[0], Sha256File(dir_ / files_[1]));
+  EXPECT_EQ(DigestText(DigestCache::Load(dir_).Digest(dir_, {files_[1]})[0]),
+            Sha256File(dir_ / files_[1]));
 }
 
 TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
@@ -130,12 +132,36 @@ TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
   const std::string fields =
       fmt::format("{}, {}, {}, {}, {}", st.size, st.inode, st.device, st.mtime_ns, st.ctime_ns);
   WriteFileAtomic(dir_ / layout::kDigestCache, Entry(files_[0], fields));
-  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, files_)[0], std::string(64, 'a'));
+  EXPECT_EQ(DigestText(DigestCache::Load(dir_).Digest(dir_, files_)[0]), std::string(64, 'a'));
   WriteFileAtomic(dir_ / layout::kDigestCache,
                   fmt::format("{{\"files\": {{\"{}\": [\"{}\", {}]}}, \"format_version\": 1, "
                               "\"format\": \"srfkit-digests\"}}",
                               files_[0], std::string(64, 'b'), fields));
-  EXPECT_EQ(DigestCache::Load(dir_).Digest(dir_, files_)[0], std::string(64, 'b'));
+  EXPECT_EQ(DigestText(DigestCache::Load(dir_).Digest(dir_, files_)[0]), std::string(64, 'b'));
+  // Paths out of order and one twice (the cache is held sorted): each is found, and of two
+  // entries for a path the last is kept, as JSON's last key wins.
+  FileStat st1;
+  ASSERT_TRUE(StatFile(dir_ / files_[1], &st1));
+  const std::string fields1 = fmt::format("{}, {}, {}, {}, {}", st1.size, st1.inode, st1.device,
+                                          st1.mtime_ns, st1.ctime_ns);
+  WriteFileAtomic(
+      dir_ / layout::kDigestCache,
+      fmt::format("{{\"format\": \"srfkit-digests\", \"format_version\": 1, \"files\": "
+                  "{{\"{}\": [\"{}\", {}], \"{}\": [\"{}\", {}], \"{}\": [\"{}\", {}]}}}}",
+                  files_[1], std::string(64, 'd'), fields1, files_[0], std::string(64, 'b'), fields,
+                  files_[0], std::string(64, 'c'), fields));
+  {
+    DigestCache cache = DigestCache::Load(dir_);
+    const auto d = cache.Digest(dir_, files_);
+    EXPECT_EQ(DigestText(d[0]), std::string(64, 'c'));
+    EXPECT_EQ(DigestText(d[1]), std::string(64, 'd'));
+    EXPECT_EQ(cache.reused_last(), 2);
+    EXPECT_EQ(cache.read_last(), 3);
+    // Added entries join the sorted ones: a second call reads nothing.
+    const auto again = cache.Digest(dir_, files_);
+    EXPECT_EQ(again, d);
+    EXPECT_EQ(cache.read_last(), 0);
+  }
 
   for (const std::string& bad : std::vector<std::string>{
            "not json", "{\"format\": \"srfkit-digests\", \"format_version\": 1}",
@@ -148,7 +174,7 @@ TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
     DigestCache cache = DigestCache::Load(dir_);
     const auto d = cache.Digest(dir_, files_);
     EXPECT_EQ(cache.read_last(), 5) << bad;
-    EXPECT_EQ(d[0], Sha256File(dir_ / files_[0])) << bad;
+    EXPECT_EQ(DigestText(d[0]), Sha256File(dir_ / files_[0])) << bad;
   }
   // Read as SAX events: each wrong shape must stop the parse.
   const std::vector<std::string> shapes = {
@@ -172,7 +198,7 @@ TEST_F(DigestCacheTest, AMalformedCacheIsIgnored) {
     DigestCache cache = DigestCache::Load(dir_);
     const auto d = cache.Digest(dir_, files_);
     EXPECT_EQ(cache.read_last(), 5) << bad;
-    EXPECT_EQ(d[0], Sha256File(dir_ / files_[0])) << bad;
+    EXPECT_EQ(DigestText(d[0]), Sha256File(dir_ / files_[0])) << bad;
   }
 }
 
@@ -209,7 +235,7 @@ TEST_F(DigestCacheTest, DigestCacheFileIsTheDumpOfItsEntries) {
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(50));  // as in SetUp
   DigestCache cache = DigestCache::Load(dir_);
-  const std::vector<std::string> digests = cache.Digest(dir_, files);
+  const std::vector<FileDigest> digests = cache.Digest(dir_, files);
   cache.Save(dir_);
   const std::string text = ReadFile(dir_ / layout::kDigestCache);
   const nlohmann::json parsed = nlohmann::json::parse(text);
@@ -218,7 +244,7 @@ TEST_F(DigestCacheTest, DigestCacheFileIsTheDumpOfItsEntries) {
   for (size_t i = 0; i < files.size(); ++i) {
     const nlohmann::json& e = parsed["files"][files[i]];
     ASSERT_EQ(e.size(), 6u);
-    EXPECT_EQ(e[0], digests[i]);
+    EXPECT_EQ(e[0], DigestText(digests[i]));
     EXPECT_EQ(e[1], 100 + i);
   }
   // And it loads back: every file is taken from the cache.

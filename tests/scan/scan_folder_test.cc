@@ -159,8 +159,8 @@ TEST_F(ScanTest, AnOutputFolderIsOneDigestWithItsFilesInTheStagesListing) {
   const OutputListing listing = again.ReadListing(rec);
   EXPECT_EQ(listing.problem, "");
   ASSERT_EQ(listing.files.at("hdr/").size(), 3u);
-  EXPECT_EQ(listing.files.at("hdr/")[2],
-            std::make_pair(std::string("hdr/cam1/s000_l00.exr"), Sha256Hex("c")));
+  EXPECT_EQ(listing.files.at("hdr/")[2].first, "hdr/cam1/s000_l00.exr");
+  EXPECT_EQ(listing.files.at("hdr/")[2].second.Hex(), Sha256Hex("c"));
 
   const auto up_to_date = [&] {
     return again.IsUpToDate(again.BeginStage("acquire", {}, {"rig.yaml"}));
