@@ -1,9 +1,14 @@
 #include "sim/sensor.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
@@ -99,11 +104,97 @@ bool ParsePixelFormat(const std::string& name, PixelFormatInfo* info) {
   return false;
 }
 
+struct Sensor::Steps {
+  static constexpr int kCells = 1 << 16;  // a dark frame's signals near 0 span few DN a cell
+  struct Cell {
+    uint16_t first, last;  // the DN at a cell's first x, and the most below its end
+  };
+  std::vector<double> step;  // step[k]: the least x whose DN exceeds k
+  std::vector<Cell> cells;
+};
+
+namespace {
+
+// The next double above a positive x, and the one below.
+double Up(double x) { return std::nextafter(x, std::numeric_limits<double>::infinity()); }
+double Down(double x) { return std::nextafter(x, 0.0); }
+
+// The least x in (0, 1] with dn(x) > k, given dn non-decreasing; +infinity where dn(1) <= k.
+// Starts from the inverse curve's guess and walks to the exact double; bisects over the doubles'
+// bit patterns (ordered as the values are, for positive doubles) when the guess is far.
+template <class DnOf>
+double LeastAbove(const DnOf& dn, double k, double guess) {
+  const double tiny = std::numeric_limits<double>::denorm_min();
+  if (dn(tiny) > k) return 0;
+  if (dn(1.0) <= k) return std::numeric_limits<double>::infinity();
+  double x = std::clamp(guess, tiny, 1.0);
+  for (int i = 0; i < 64; ++i) {
+    if (dn(x) <= k) {
+      x = Up(x);
+    } else if (x > tiny && dn(Down(x)) > k) {
+      x = Down(x);
+    } else {
+      return x;
+    }
+  }
+  uint64_t lo = std::bit_cast<uint64_t>(tiny), hi = std::bit_cast<uint64_t>(1.0);  // dn(hi) > k
+  while (hi - lo > 1) {
+    const uint64_t mid = lo + (hi - lo) / 2;
+    (dn(std::bit_cast<double>(mid)) > k ? hi : lo) = mid;
+  }
+  return std::bit_cast<double>(hi);
+}
+
+}  // namespace
+
 Sensor::Sensor(SensorConfig config, int bit_depth)
     : config_(std::move(config)), bit_depth_(bit_depth) {
   CHECK_MSG(config_.Check().empty(), "{}", config_.Check());
   CHECK(bit_depth >= 1 && bit_depth <= 16);
   max_dn_ = double((1 << bit_depth) - 1);
+  // One table per curve, black level and depth, for the process's lifetime (a handful).
+  static std::mutex mutex;
+  static std::map<std::string, std::shared_ptr<const Steps>> tables;
+  const std::string key = fmt::format(
+      "{}|{:a}|{:a}|{}|{:a}|{:a}", int(config_.response), config_.gamma, config_.black_level,
+      bit_depth, fmt::join(config_.table_x, ","), fmt::join(config_.table_y, ","));
+  const std::lock_guard<std::mutex> lock(mutex);
+  auto& table = tables[key];
+  if (!table) {
+    auto s = std::make_shared<Steps>();
+    const int steps = int(max_dn_);
+    s->step.resize(size_t(steps));
+    const double black = BlackDn(), span = max_dn_ - black;
+    const auto dn = [this](double x) { return DnOfSignal(x); };
+    for (int k = 0; k < steps; ++k)
+      s->step[size_t(k)] = LeastAbove(dn, k, InverseResponse((k + 0.5 - black) / span));
+    s->cells.resize(Steps::kCells);
+    for (int c = 0; c < Steps::kCells; ++c) {
+      const double x0 = double(c) / Steps::kCells, x1 = double(c + 1) / Steps::kCells;
+      // DN(x) = the number of steps at or below x; for x in [x0, x1) it lies in [first, last].
+      s->cells[size_t(c)].first =
+          uint16_t(std::upper_bound(s->step.begin(), s->step.end(), x0) - s->step.begin());
+      s->cells[size_t(c)].last =
+          uint16_t(std::lower_bound(s->step.begin(), s->step.end(), x1) - s->step.begin());
+    }
+    table = std::move(s);
+  }
+  steps_ = table;
+}
+
+double Sensor::DnOfSignal(double x) const {
+  const double black = BlackDn();
+  const double v = black + Response(std::min(x, 1.0)) * (max_dn_ - black);
+  return std::clamp(std::round(v), 0.0, max_dn_);
+}
+
+double Sensor::DnOfSignalFromTable(double x) const {
+  if (!(x > 0 && x < 1)) return DnOfSignal(x);  // below zero R is the identity; above, 1
+  const Steps& s = *steps_;
+  const Steps::Cell cell = s.cells[size_t(x * Steps::kCells)];
+  const double* b = s.step.data() + cell.first;
+  const double* e = s.step.data() + cell.last;
+  return double(std::upper_bound(b, e, x) - s.step.data());
 }
 
 double Sensor::Response(double x) const {
@@ -180,8 +271,6 @@ cv::Mat Sensor::ExposeRaw(const Image& radiance, double exposure_s, double gain_
   const int w = radiance.width, h = radiance.height;
   const double to_e = config_.electrons_per_radiance_s * exposure_s;
   const double to_x = std::pow(10.0, gain_db / 20) / config_.full_well_e;
-  const double black = BlackDn();
-  const double span = max_dn_ - black;
   const bool mono = format.layout == SampleLayout::kMono;
   const bool bayer = !mono && format.layout != SampleLayout::kRgb;
   // Bayer: which colour channel (0 R, 1 G, 2 B) sits at (x & 1, y & 1), per GenICam's naming
@@ -218,8 +307,7 @@ cv::Mat Sensor::ExposeRaw(const Image& radiance, double exposure_s, double gain_
         const double mean_e = std::max(0.0, l) * to_e;
         double e = config_.shot_noise ? rng.Poisson(mean_e) : mean_e;
         e += config_.read_noise_e * rng.Normal();
-        const double v = black + Response(std::min(e * to_x, 1.0)) * span;
-        out[x * channels + c] = float(std::clamp(std::round(v), 0.0, max_dn_));
+        out[x * channels + c] = float(DnOfSignalFromTable(e * to_x));
       }
     }
   });

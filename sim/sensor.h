@@ -12,6 +12,7 @@
 // byte-identical on every rerun and for every thread count.
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -73,10 +74,26 @@ class Sensor {
   cv::Mat ExposeRaw(const Image& radiance, double exposure_s, double gain_db,
                     const PixelFormatInfo& format, uint64_t seed) const;
 
+  // The DN of a signal x (electrons x gain / full well): clamp(round(black + R(min(x, 1)) *
+  // (max_dn - black)), 0, max_dn), the chain above, evaluated directly (R's pow for a gamma
+  // curve) ...
+  double DnOfSignal(double x) const;
+  // ... and the same through the thresholds where the DN steps (ExposeRaw's way, no pow): equal
+  // to DnOfSignal for every double x where the chain is monotonic in x, as it is for
+  // a monotonic R (tests/sim/sensor_test.cc checks both at and beside every threshold).
+  double DnOfSignalFromTable(double x) const;
+
+  // For each DN step k (0 <= k < max_dn), the smallest signal x in (0, 1] whose DN exceeds k
+  // (0 where every positive signal does, +infinity where none does), found by evaluating the
+  // chain itself; and a grid over (0, 1) of the DN range each cell spans. Shared by sensors of
+  // the same curve, black level and bit depth: a camera makes a sensor for every frame.
+  struct Steps;
+
  private:
   SensorConfig config_;
   int bit_depth_;
   double max_dn_;
+  std::shared_ptr<const Steps> steps_;
 };
 
 // 64-bit mixing (SplitMix64 finaliser, Steele et al. 2014): seeds derived from several values.

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <iostream>
+#include <limits>
+#include <random>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -32,6 +34,45 @@ TEST(Sensor, ResponseCurvesInvert) {
   }
   SensorConfig c;
   EXPECT_NEAR(Sensor(c, 12).Response(0.5), std::pow(0.5, 1 / 2.2), 1e-12);  // non-linear
+}
+
+// ExposeRaw quantises through the thresholds where the DN steps (no pow a sample). The judge is
+// the chain itself, evaluated directly: equal at and beside every step, for every curve, black
+// level and bit depth, and at random signals below zero, in range and saturated.
+TEST(Sensor, TabulatedDnIsTheChainsDnAtEveryStep) {
+  int64_t checked = 0;
+  for (ResponseKind k : {ResponseKind::kLinear, ResponseKind::kGamma, ResponseKind::kTable})
+    for (int depth : {8, 12, 16})
+      for (double black : {0.0, 0.02, 0.1}) {
+        SensorConfig c;
+        c.response = k;
+        c.gamma = 2.2;
+        c.black_level = black;
+        c.table_x = {0, 0.2, 0.6, 1};
+        c.table_y = {0, 0.45, 0.8, 1};
+        const Sensor s(c, depth);
+        const double span = s.MaxDn() - s.BlackDn();
+        const int stride = depth == 16 ? 7 : 1;  // every 7th of 65,535 steps: 1 s, not 7
+        for (int dn = 0; dn < int(s.MaxDn()); dn += stride) {
+          // Where the DN steps from dn to dn + 1, by the inverse curve, and 40 doubles either side.
+          double x = s.InverseResponse((dn + 0.5 - s.BlackDn()) / span);
+          if (!(x > 0 && x < 1)) continue;
+          for (int i = 0; i < 40; ++i) x = std::nextafter(x, 0.0);
+          for (int i = 0; i < 81; ++i, x = std::nextafter(x, 2.0), ++checked)
+            ASSERT_EQ(s.DnOfSignalFromTable(x), s.DnOfSignal(x))
+                << "curve " << int(k) << ", " << depth << " bits, black " << black << ", x " << x;
+        }
+        std::mt19937_64 rng(uint64_t(depth) * 7 + uint64_t(k));
+        std::uniform_real_distribution<double> u(-0.1, 1.1);
+        for (int i = 0; i < 20000; ++i, ++checked) {
+          const double x = u(rng);
+          ASSERT_EQ(s.DnOfSignalFromTable(x), s.DnOfSignal(x)) << x;
+        }
+        for (double x : {-1.0, 0.0, std::numeric_limits<double>::denorm_min(), 1e-300, 0.5, 1.0,
+                         std::nextafter(1.0, 0.0), 1.5, 1e9})
+          EXPECT_EQ(s.DnOfSignalFromTable(x), s.DnOfSignal(x)) << x;
+      }
+  EXPECT_GT(checked, 5000000);
 }
 
 TEST(Sensor, ExposeAndInvertReturnsRadianceWithinTheNoise) {
