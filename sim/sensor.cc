@@ -137,7 +137,7 @@ double LeastAbove(const DnOf& dn, double k, double guess) {
       return x;
     }
   }
-  uint64_t lo = std::bit_cast<uint64_t>(tiny), hi = std::bit_cast<uint64_t>(1.0);  // dn(hi) > k
+  auto lo = std::bit_cast<uint64_t>(tiny), hi = std::bit_cast<uint64_t>(1.0);  // dn(hi) > k
   while (hi - lo > 1) {
     const uint64_t mid = lo + (hi - lo) / 2;
     (dn(std::bit_cast<double>(mid)) > k ? hi : lo) = mid;
