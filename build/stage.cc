@@ -330,13 +330,16 @@ BuildReport RunBuild(const fs::path& scan_root, const BuildOptions& options, For
                   const std::function<void()>& run) {
     if (!steps.Wants(which)) return;
     const std::string name = StepRecordName(which);
-    // Only the compression keys its views' parts by their files' digests.
-    StageRecord rec =
-        scan.BeginStage(name, opts, inputs, /*keep_input_files=*/which == BuildStep::kReflectance);
+    StageRecord rec = scan.BeginStage(name, opts, inputs);
     if (force == Force::kIfStale && scan.IsUpToDate(rec)) {
       report.skipped.push_back(name);
       return;
     }
+    // Only the compression keys its views' parts by their files' digests: those (25,920 at the
+    // paper's counts, the largest thing a skipped `srf run` held) are kept only when it runs,
+    // taken again from the digest cache.
+    if (which == BuildStep::kReflectance)
+      rec = scan.BeginStage(name, opts, inputs, /*keep_input_files=*/true);
     current = &rec;
     run();
     scan.FinishStage(rec, outputs);
