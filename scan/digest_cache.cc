@@ -180,8 +180,9 @@ const DigestCache::Entry* DigestCache::Find(std::string_view path, size_t sorted
 }
 
 void DigestCache::SortUnique() {
-  if (std::is_sorted(entries_.begin(), entries_.end(),
-                     [&](const Entry& a, const Entry& b) { return PathOf(a) <= PathOf(b); }))
+  if (std::adjacent_find(entries_.begin(), entries_.end(), [&](const Entry& a, const Entry& b) {
+        return PathOf(a) >= PathOf(b);
+      }) == entries_.end())
     return;  // strictly increasing: what Save writes
   std::stable_sort(entries_.begin(), entries_.end(),
                    [&](const Entry& a, const Entry& b) { return PathOf(a) < PathOf(b); });
