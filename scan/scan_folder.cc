@@ -146,22 +146,16 @@ std::string FolderDigest(const std::vector<std::string>& files,
                          const std::vector<std::string>& digests) {
   if (files.size() != digests.size())
     throw RuntimeError("FolderDigest: one digest per file expected");
-  Sha256 listing;
-  for (size_t i = 0; i < files.size(); ++i) {
-    const std::string line = ListingLine(digests[i], files[i]);
-    listing.Update(line.data(), line.size());
-  }
+  ListingDigest listing;
+  for (size_t i = 0; i < files.size(); ++i) listing.Add(digests[i], files[i]);
   return listing.FinalHex();
 }
 
 std::string FolderDigest(std::span<const std::string> files, std::span<const FileDigest> digests) {
   if (files.size() != digests.size())
     throw RuntimeError("FolderDigest: one digest per file expected");
-  Sha256 listing;
-  for (size_t i = 0; i < files.size(); ++i) {
-    const std::string line = ListingLine(DigestText(digests[i]), files[i]);
-    listing.Update(line.data(), line.size());
-  }
+  ListingDigest listing;
+  for (size_t i = 0; i < files.size(); ++i) listing.Add(DigestText(digests[i]), files[i]);
   return listing.FinalHex();
 }
 
@@ -172,8 +166,22 @@ int64_t OutputFiles(const nlohmann::json& record) {
   return o != record.end() && o->is_object() ? int64_t(o->size()) : 0;
 }
 
-std::string ListingLine(const std::string& digest, const std::string& file) {
-  return fmt::format("{}  {}\n", digest, file);
+namespace {
+void AppendListingLine(std::string* out, std::string_view digest, std::string_view file) {
+  out->append(digest).append("  ").append(file).push_back('\n');
+}
+}  // namespace
+
+std::string ListingLine(std::string_view digest, std::string_view file) {
+  std::string line;
+  AppendListingLine(&line, digest, file);
+  return line;
+}
+
+void ListingDigest::Add(std::string_view digest, std::string_view file) {
+  line_.clear();
+  AppendListingLine(&line_, digest, file);
+  sha_.Update(line_.data(), line_.size());
 }
 
 fs::path ListingPath(const std::string& stage) {
@@ -303,7 +311,8 @@ void ScanFolder::DigestPaths(const std::vector<std::string>& paths,
     const size_t b = range.first, n = range.second - range.first;
     d[key] = FolderDigest(all_files.subspan(b, n), all_digests.subspan(b, n));
     if (listing)
-      for (size_t i = b; i < b + n; ++i) *listing += ListingLine(DigestText(digests[i]), files[i]);
+      for (size_t i = b; i < b + n; ++i)
+        AppendListingLine(listing, DigestText(digests[i]), files[i]);
   }
   if (files_out)
     for (size_t i = 0; i < files.size(); ++i)
@@ -352,12 +361,9 @@ OutputListing ScanFolder::ReadListing(const nlohmann::json& record) const {
   std::vector<std::string> proven;
   for (const auto& [folder, digest] : folders) {
     if (out.problem.empty()) {
-      Sha256 listing;
+      ListingDigest listing;
       for (const auto& [path, d] : lines)
-        if (path.starts_with(folder)) {
-          const std::string line = ListingLine(d.Hex(), path);
-          listing.Update(line.data(), line.size());
-        }
+        if (path.starts_with(folder)) listing.Add(d.Hex(), path);
       if (listing.FinalHex() == digest) {
         proven.push_back(folder);
         continue;

@@ -78,7 +78,17 @@ std::string FolderDigest(const std::vector<std::string>& files,
 // The same over digests as bytes, nullopt written "missing".
 std::string FolderDigest(std::span<const std::string> files, std::span<const FileDigest> digests);
 // One line of a listing: "<sha256>  <path>\n".
-std::string ListingLine(const std::string& digest, const std::string& file);
+std::string ListingLine(std::string_view digest, std::string_view file);
+// The digest of a listing, its lines added one at a time (what FolderDigest folds).
+class ListingDigest {
+ public:
+  void Add(std::string_view digest, std::string_view file);  // the line ListingLine gives
+  std::string FinalHex() { return sha_.FinalHex(); }
+
+ private:
+  Sha256 sha_;
+  std::string line_;  // reused for each line
+};
 // Where a stage's output folders have their files listed, one ListingLine each (what `sha256sum`
 // prints, so `cd SCAN && sha256sum -c listings/acquire.sha256` checks a capture), relative to the
 // scan; empty for a stage name that is not lower-case letters, digits, '-' and '_'.
