@@ -4,8 +4,6 @@
 #include <cmath>
 #include <limits>
 
-#include <fmt/format.h>
-
 #include "core/check.h"
 #include "core/error.h"
 #include "core/parallel.h"
@@ -14,10 +12,6 @@ namespace srf::acquire {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-// A sample's state (bracket.h): 5 bits per bound's slot, so at most 31 frames a bracket.
-constexpr int kSlotBits = 5, kMaxFrames = (1 << kSlotBits) - 1;
-constexpr uint16_t kSlotMask = kMaxFrames;
-constexpr int kLowerShift = 1, kUpperShift = 1 + kSlotBits;
 
 }  // namespace
 
@@ -36,8 +30,7 @@ struct AdaptiveBracket::PassResult {
 AdaptiveBracket::AdaptiveBracket(const ResponseCurve& response, const AdaptiveLimits& limits)
     : response_(response), limits_(limits) {
   CHECK(response.levels > 0 && response.channels() > 0);
-  CHECK(limits.min_s > 0 && limits.max_s >= limits.min_s && limits.max_exposures >= 1 &&
-        limits.max_exposures <= kMaxFrames);
+  CHECK(limits.min_s > 0 && limits.max_s >= limits.min_s && limits.max_exposures >= 1);
   const int black = response.black_level, sat = response.saturation_level;
   // The hat weight min(z - black, sat - z) / half reaches well_weight at half * well_weight from
   // either end.
@@ -63,83 +56,61 @@ AdaptiveBracket::AdaptiveBracket(const ResponseCurve& response, const AdaptiveLi
 template <typename T, int kChannels>
 AdaptiveBracket::PassResult AdaptiveBracket::Pass(const T* frame, double inv_t) {
   const int channels = kChannels > 0 ? kChannels : channels_;
-  const int64_t pixels = int64_t(state_.size()) / channels;
+  const int64_t pixels = int64_t(covered_.size()) / channels;
   const int black = response_.black_level, sat = response_.saturation_level;
   const int top_level = response_.levels - 1, z_lo = z_lo_, z_hi = z_hi_;
   const int z_est = black + (z_lo - black) / 2;  // below this, noise dominates the value
-  // This frame's bounds go to slot taken_ + 1 (Add has made room for them).
-  const uint16_t slot = uint16_t(taken_ + 1);
-  float* lower_c = lower_.data() + size_t(slot) * channels;
-  float* upper_c = upper_.data() + size_t(slot) * channels;
+  std::vector<const double*> x(channels);
+  std::vector<float> lower_c(channels), upper_c(channels);
   for (int c = 0; c < channels; ++c) {
+    x[c] = x_[c].data();
     lower_c[c] = float(x_[c][z_hi] * inv_t);  // a clipped sample's radiance is at least this
     upper_c[c] = float(x_[c][z_lo] * inv_t);  // a dark one's at most this
   }
+  uint8_t* covered = covered_.data();
+  float* estimate = estimate_.data();
+  float* lower = lower_.data();
+  float* upper = upper_.data();
   // Chunks of at least 2^16 pixels: below that a thread costs more than it saves.
   const int chunks = int(std::min<int64_t>(NumChunks(pixels), std::max<int64_t>(1, pixels >> 16)));
   std::vector<PassResult> part(chunks);
-  // The samples of pixels [p0, p1) into the accumulators `least` and `greatest` (a channel
-  // each): with kChannels fixed they are local arrays the compiler keeps in registers, where a
-  // vector's elements would be stored back at every sample (they might alias the state).
-  auto samples = [&](int64_t p0, int64_t p1, auto& least, auto& greatest, PassResult& r) {
-    const float* lower = lower_.data();
-    const float* upper = upper_.data();
-    uint16_t* state = state_.data();
-    float* estimate = estimate_.data();
+  auto run = [&](int t) {
+    PassResult& r = part[t];
+    r.least_over.assign(channels, kInf);
+    r.greatest_under.assign(channels, 0.f);
     float top = 0;
     int64_t newly = 0;
+    const int64_t p0 = pixels * t / chunks, p1 = pixels * (t + 1) / chunks;
     for (int64_t p = p0; p < p1; ++p) {
       for (int c = 0; c < channels; ++c) {
         const int64_t i = p * channels + c;
         const int z = std::min(int(frame[i]), top_level);
         const bool well = z >= z_lo && z <= z_hi, over = z > z_hi, under = z < z_lo;
-        const float value = float(x_[c][z] * inv_t);
-        const uint16_t s0 = state[i];
-        const bool k0 = s0 & 1;
-        uint16_t lo_slot = (s0 >> kLowerShift) & kSlotMask;
-        uint16_t up_slot = (s0 >> kUpperShift) & kSlotMask;
-        float e = estimate[i], lo = lower[lo_slot * channels + c],
-              up = upper[up_slot * channels + c];
+        const float value = float(x[c][z] * inv_t);
+        const uint8_t k0 = covered[i];
+        float e = estimate[i], lo = lower[i], up = upper[i];
         newly += well & !k0;
-        const bool k = k0 | well;
-        // lo = max(lo, lower_c), up = min(up, upper_c), keeping the slot of the bound chosen.
-        const float lc = lower_c[c], uc = upper_c[c];
-        const bool raise = over && lo < lc, drop = under && uc < up;
-        lo = raise ? lc : lo;
-        lo_slot = raise ? slot : lo_slot;
-        up = drop ? uc : up;
-        up_slot = drop ? slot : up_slot;
+        const uint8_t k = k0 | uint8_t(well);
+        lo = over ? std::max(lo, lower_c[c]) : lo;
+        up = under ? std::min(up, upper_c[c]) : up;
         // Well exposed: the estimate; clipped or dark but not lost: a first estimate.
         const bool first = e == 0 && ((over && z < sat) || (under && z > z_est));
         e = well || first ? value : e;
-        state[i] = uint16_t(uint16_t(k) | lo_slot << kLowerShift | up_slot << kUpperShift);
+        covered[i] = k;
         estimate[i] = e;
+        lower[i] = lo;
+        upper[i] = up;
         top = std::max(top, std::max(e, lo));
         const bool open = !k;
         const bool all_over = open && lo > 0 && up == kInf, all_under = open && lo == 0;
         const float lo_or_e = e > 0 ? e : lo, up_or_e = e > 0 ? e : up;
-        least[c] = std::min(least[c], all_over ? lo_or_e : kInf);
-        greatest[c] = std::max(greatest[c], all_under ? up_or_e : 0.f);
+        r.least_over[c] = all_over ? std::min(r.least_over[c], lo_or_e) : r.least_over[c];
+        r.greatest_under[c] =
+            all_under ? std::max(r.greatest_under[c], up_or_e) : r.greatest_under[c];
       }
     }
     r.newly = newly;
     r.top = top;
-  };
-  auto run = [&](int t) {
-    PassResult& r = part[t];
-    r.least_over.assign(channels, kInf);
-    r.greatest_under.assign(channels, 0.f);
-    const int64_t p0 = pixels * t / chunks, p1 = pixels * (t + 1) / chunks;
-    if constexpr (kChannels > 0) {
-      float least[kChannels], greatest[kChannels];
-      std::fill_n(least, kChannels, kInf);
-      std::fill_n(greatest, kChannels, 0.f);
-      samples(p0, p1, least, greatest, r);
-      std::copy_n(least, kChannels, r.least_over.begin());
-      std::copy_n(greatest, kChannels, r.greatest_under.begin());
-    } else {
-      samples(p0, p1, r.least_over, r.greatest_under, r);
-    }
   };
   if (chunks == 1) {
     run(0);
@@ -166,19 +137,14 @@ bool AdaptiveBracket::Add(const cv::Mat& frame, double exposure_s) {
     throw InputError("frame", "channels",
                      "expected a continuous 8- or 16-bit frame with the response's channels");
   const int64_t n = int64_t(frame.total()) * channels_;
-  if (state_.empty()) {
-    state_.assign(n, 0);
+  if (covered_.empty()) {
+    covered_.assign(n, 0);
     estimate_.assign(n, 0.f);
-    lower_.assign(channels_, 0.f);  // slot 0: no bound
-    upper_.assign(channels_, kInf);
-  } else if (int64_t(state_.size()) != n) {
+    lower_.assign(n, 0.f);
+    upper_.assign(n, kInf);
+  } else if (int64_t(covered_.size()) != n) {
     throw InputError("frame", "size", "expected every frame of a bracket to have one size");
   }
-  if (taken_ >= kMaxFrames)
-    throw InputError("frame", "count",
-                     fmt::format("expected at most {} frames in one bracket", kMaxFrames));
-  lower_.resize(lower_.size() + channels_);
-  upper_.resize(upper_.size() + channels_);
   const double inv_t = 1.0 / exposure_s;
   PassResult pass;
   const bool bytes = frame.depth() == CV_8U;
@@ -204,19 +170,14 @@ bool AdaptiveBracket::Add(const cv::Mat& frame, double exposure_s) {
 }
 
 int64_t AdaptiveBracket::Uncovered() const {
-  const auto bound = [&](const std::vector<float>& bounds, size_t i, int shift) {
-    return bounds[((state_[i] >> shift) & kSlotMask) * channels_ + i % channels_];
-  };
   float top = 0;
-  for (size_t i = 0; i < state_.size(); ++i)
-    top = std::max({top, estimate_[i], bound(lower_, i, kLowerShift)});
+  for (size_t i = 0; i < covered_.size(); ++i) top = std::max({top, estimate_[i], lower_[i]});
   const double floor = top / limits_.dynamic_range;
   int64_t n = 0;
-  for (size_t i = 0; i < state_.size(); ++i) {
-    if (state_[i] & 1) continue;
-    const float lower = bound(lower_, i, kLowerShift), upper = bound(upper_, i, kUpperShift);
-    const float v = estimate_[i] > 0 ? estimate_[i] : (lower > 0 ? lower : upper);
-    n += lower > 0 || v >= floor;
+  for (size_t i = 0; i < covered_.size(); ++i) {
+    if (covered_[i]) continue;
+    const float v = estimate_[i] > 0 ? estimate_[i] : (lower_[i] > 0 ? lower_[i] : upper_[i]);
+    n += lower_[i] > 0 || v >= floor;
   }
   return n;
 }

@@ -63,14 +63,10 @@ class AdaptiveBracket {
   int z_lo_ = 0, z_hi_ = 0;
   std::vector<std::vector<double>> x_;  // [channel][level] exp(g)
   int channels_ = 0;
-  // Per sample: the best radiance estimate (0: none), and in state_ bit 0 "well exposed in some
-  // frame", bits 1-5 and 6-10 the slots (frame taken + 1, 0: none) whose clipped observation
-  // bounds the radiance from below and above. A bound is the same for every sample of a channel
-  // in one frame, so the samples keep 2 bytes for both instead of 8, and the bounds themselves
-  // sit in lower_ and upper_, [slot][channel] (slot 0: 0 and infinity).
-  std::vector<float> estimate_;
-  std::vector<uint16_t> state_;
-  std::vector<float> lower_, upper_;
+  // Per sample: well exposed in a kept frame; best radiance estimate (0: none); bounds from
+  // clipped observations (0 / infinity: none).
+  std::vector<uint8_t> covered_;
+  std::vector<float> estimate_, lower_, upper_;
   double shortest_taken_ = 0, longest_taken_ = 0;
   int taken_ = 0;
   double next_s_ = 0;
