@@ -38,10 +38,20 @@ class Rng {
     return r;
   }
   double Uniform() { return (Next() >> 11) * 0x1.0p-53; }  // [0, 1)
+  // Box-Muller (1958), both of its outputs: the radius sqrt(-2 ln u) and angle 2 pi v of two
+  // uniforms give two independent standard normals, r cos and r sin; the second is kept for the
+  // next call, so a sample's shot and read noise cost one log and one sincos between them, not
+  // two of each. 1 - u keeps the log finite.
   double Normal() {
-    // Box-Muller; 1 - u keeps the log finite.
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
     const double u = 1.0 - Uniform(), v = Uniform();
-    return std::sqrt(-2 * std::log(u)) * std::cos(6.283185307179586 * v);
+    const double r = std::sqrt(-2 * std::log(u)), a = 6.283185307179586 * v;
+    spare_ = r * std::sin(a);
+    has_spare_ = true;
+    return r * std::cos(a);
   }
   // Poisson: Knuth's product method for small means, the normal approximation above 40, where
   // its error is far below the read noise.
@@ -60,6 +70,8 @@ class Rng {
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   uint64_t s_[4];
+  double spare_ = 0;  // Normal's second output
+  bool has_spare_ = false;
 };
 
 }  // namespace

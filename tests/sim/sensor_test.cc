@@ -4,6 +4,7 @@
 #include <iostream>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -100,6 +101,50 @@ TEST(Sensor, ExposeAndInvertReturnsRadianceWithinTheNoise) {
     EXPECT_GT(within, 0.99 * n) << L;
     // The mean of the estimates is within its standard error (plus the curvature bias of R^-1).
     EXPECT_NEAR(mean, L, 4 * sigma / std::sqrt(n) + 0.002 * L) << L;
+  }
+}
+
+// The noise against its physics, not against the generator: on a flat field a linear sensor's
+// electrons have the variance mean + read_noise^2 (Poisson shot noise, EMVA 1288's photon
+// transfer), about normal well above 40 electrons, and no sample's noise tells of the next one's.
+TEST(Sensor, NoiseHasThePhotonTransfersVarianceAndNoCorrelation) {
+  SensorConfig c;
+  c.response = ResponseKind::kLinear;  // the electrons come back from the DN, up to a 0.3 e step
+  const Sensor s(c, 16);
+  PixelFormatInfo rgb16;
+  ASSERT_TRUE(ParsePixelFormat("RGB16", &rgb16));
+  const double t = 0.001, per_radiance = c.electrons_per_radiance_s * t;
+  const int w = 256, h = 256, n = w * h * 3;
+  for (double mean_e : {20.0, 1000.0, 8000.0}) {
+    const float L = float(mean_e / per_radiance);
+    const cv::Mat dn = s.Expose(Constant(w, h, L, L, L), t, 0, rgb16, 11);
+    std::vector<double> e(n);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w * 3; ++x)
+        e[size_t(y) * w * 3 + x] = s.RadianceFromDn(dn.ptr<uint16_t>(y)[x], t, 0) * per_radiance;
+    double sum = 0, sq = 0;
+    for (double v : e) sum += v;
+    const double mean = sum / n;
+    for (double v : e) sq += (v - mean) * (v - mean);
+    const double var = sq / (n - 1), expected = mean_e + c.read_noise_e * c.read_noise_e;
+    double lag = 0;  // successive samples of a row: channels of a pixel, then the next pixel
+    int within1 = 0, within2 = 0;
+    for (int i = 0; i < n; ++i) {
+      if ((i + 1) % (w * 3) != 0) lag += (e[i] - mean) * (e[i + 1] - mean);
+      within1 += std::abs(e[i] - mean) <= std::sqrt(var);
+      within2 += std::abs(e[i] - mean) <= 2 * std::sqrt(var);
+    }
+    const double rho = lag / (n - h) / var;
+    std::cout << "[ figure ] sensor noise at " << mean_e << " e: mean " << mean << ", variance "
+              << var << " (model " << expected << "), lag-1 correlation " << rho << ", "
+              << 100.0 * within1 / n << " % within 1 sigma\n";
+    EXPECT_NEAR(mean, mean_e, 4 * std::sqrt(expected / n) + 0.5) << mean_e;
+    EXPECT_NEAR(var / expected, 1.0, 0.03) << mean_e;
+    EXPECT_LT(std::abs(rho), 0.015) << mean_e;
+    if (mean_e >= 1000) {  // normal: 68.27 % within 1 sigma, 95.45 % within 2
+      EXPECT_NEAR(double(within1) / n, 0.6827, 0.01) << mean_e;
+      EXPECT_NEAR(double(within2) / n, 0.9545, 0.005) << mean_e;
+    }
   }
 }
 
