@@ -116,7 +116,7 @@ TEST(Sensor, NoiseHasThePhotonTransfersVarianceAndNoCorrelation) {
   const double t = 0.001, per_radiance = c.electrons_per_radiance_s * t;
   const int w = 256, h = 256, n = w * h * 3;
   for (double mean_e : {20.0, 1000.0, 8000.0}) {
-    const float L = float(mean_e / per_radiance);
+    const auto L = float(mean_e / per_radiance);
     const cv::Mat dn = s.Expose(Constant(w, h, L, L, L), t, 0, rgb16, 11);
     std::vector<double> e(n);
     for (int y = 0; y < h; ++y)
