@@ -41,8 +41,22 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
   const uint64_t size = uint64_t(in.tellg());
   in.seekg(0);
   constexpr uint64_t kMaxHeader = 1 << 20;
-  std::string buf(std::min(size, kMaxHeader), '\0');
-  in.read(buf.data(), std::streamsize(buf.size()));
+  // The header is read as far as the walk needs it, up to 1 MiB: a camera's header is a few
+  // hundred bytes, and reading 1 MiB up front read most of a 1.2 MB image twice (once here, once
+  // by OpenEXR).
+  const uint64_t limit = std::min(size, kMaxHeader);
+  std::string buf;
+  auto have = [&](uint64_t end) {
+    if (end <= buf.size()) return true;
+    if (end > limit) return false;
+    const uint64_t old = buf.size();
+    const uint64_t want = std::min(limit, std::max({end, old * 2, uint64_t(16) << 10}));
+    buf.resize(want);
+    in.read(buf.data() + old, std::streamsize(want - old));
+    buf.resize(old + uint64_t(std::max<std::streamsize>(in.gcount(), 0)));
+    return end <= buf.size();
+  };
+  have(8);
   auto u32 = [&](uint64_t at) {
     uint32_t v;
     std::memcpy(&v, buf.data() + at, 4);
@@ -60,7 +74,8 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     throw InputError(where, "header", "expected a scan-line image, not a tiled one");
   uint64_t pos = 8;
   auto token = [&](const char* what) {
-    const size_t end = buf.find('\0', pos);
+    size_t end = buf.find('\0', pos);
+    while (end == std::string::npos && have(buf.size() + 1)) end = buf.find('\0', pos);
     if (end == std::string::npos || end - pos > 255)
       throw InputError(where, "header",
                        fmt::format("{} at byte {} is not a terminated name within the header "
@@ -77,14 +92,14 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     const std::string name = token("attribute name");
     if (name.empty()) break;
     const std::string type = token("attribute type");
-    if (pos + 4 > buf.size()) throw InputError(where, name, "header ends inside the attribute");
+    if (!have(pos + 4)) throw InputError(where, name, "header ends inside the attribute");
     const int32_t bytes = int32_t(u32(pos));
     pos += 4;
     if (bytes < 0 || pos + uint64_t(bytes) > size)
       throw InputError(
           where, name,
           fmt::format("attribute of {} bytes runs past the end of the {}-byte file", bytes, size));
-    if (pos + uint64_t(bytes) > buf.size())
+    if (!have(pos + uint64_t(bytes)))
       throw InputError(where, name, "expected a header under 1 MiB");
     // OpenEXR reads a known type's own size whatever the attribute declares, so a mismatch
     // would make it read the rest of the header from another offset than this walk checked.

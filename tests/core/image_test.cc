@@ -115,6 +115,38 @@ TEST_F(ImageTest, ExrWithInflatedHeaderSizesIsRejectedBeforeAllocation) {
   rejects(std::string("\x76\x2f\x31\x01\x02\x10\x00\x00", 8), "multi-part");
 }
 
+// Bytes this process has read through read calls (Linux /proc/self/io "rchar").
+int64_t BytesReadSoFar() {
+  std::ifstream io("/proc/self/io");
+  std::string key;
+  int64_t value = 0;
+  while (io >> key >> value)
+    if (key == "rchar:") return value;
+  return -1;
+}
+
+// The header walk reads only as far as the header, not 1 MiB up front: at the half-resolution
+// rig's 1.2 MB images the build read every image almost twice. A header longer than the first
+// read (a 200 kB attribute) is still walked to its end.
+TEST_F(ImageTest, ExrReaderReadsTheFileAboutOnceWhateverItsHeader) {
+  Image noise = Ramp(400, 300, 3);  // float noise: ZIP leaves it near 1.4 MB
+  const fs::path p = dir_ / "n.exr";
+  WriteExr(p, noise, ExrPixelType::kFloat);
+  const int64_t size = int64_t(fs::file_size(p));
+  ASSERT_GT(size, int64_t(1) << 20);
+  const int64_t before = BytesReadSoFar();
+  ASSERT_GE(before, 0) << "no /proc/self/io";
+  const Image back = ReadExr(p);
+  const int64_t read = BytesReadSoFar() - before;
+  EXPECT_EQ(back.data, noise.data);
+  EXPECT_GE(read, size);
+  EXPECT_LT(read, size + size / 10) << "read " << read << " bytes of a " << size << "-byte file";
+
+  noise.metadata["notes"] = std::string(200'000, 'n');
+  WriteExr(p, noise, ExrPixelType::kFloat);
+  EXPECT_EQ(ReadExr(p).metadata.at("notes").size(), 200'000u);
+}
+
 TEST_F(ImageTest, Png8And16RoundTrip) {
   cv::Mat m16(20, 30, CV_16UC3), m8(20, 30, CV_8UC1);
   cv::randu(m16, 0, 65535);
