@@ -93,7 +93,7 @@ void CheckExrHeader(const fs::path& path, const std::string& where) {
     if (name.empty()) break;
     const std::string type = token("attribute type");
     if (!have(pos + 4)) throw InputError(where, name, "header ends inside the attribute");
-    const int32_t bytes = int32_t(u32(pos));
+    const auto bytes = int32_t(u32(pos));
     pos += 4;
     if (bytes < 0 || pos + uint64_t(bytes) > size)
       throw InputError(
@@ -323,7 +323,7 @@ cv::Mat ReadPng(const fs::path& path) {
 
 namespace srf {
 cv::Mat TonemapToSrgb8(const Image& image, double exposure_stops) {
-  const float scale = float(std::exp2(exposure_stops));
+  const auto scale = float(std::exp2(exposure_stops));
   cv::Mat out(image.height, image.width, image.channels == 1 ? CV_8UC1 : CV_8UC3);
   auto encode = [scale](float v) {
     float x = std::clamp(v * scale, 0.f, 1.f);
@@ -331,7 +331,7 @@ cv::Mat TonemapToSrgb8(const Image& image, double exposure_stops) {
     return uchar(std::lround(x * 255.f));
   };
   for (int y = 0; y < image.height; ++y) {
-    uchar* row = out.ptr<uchar>(y);
+    auto* row = out.ptr<uchar>(y);
     for (int x = 0; x < image.width; ++x) {
       if (image.channels == 1) {
         row[x] = encode(image.at(x, y, 0));

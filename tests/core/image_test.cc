@@ -132,7 +132,7 @@ TEST_F(ImageTest, ExrReaderReadsTheFileAboutOnceWhateverItsHeader) {
   Image noise = Ramp(400, 300, 3);  // float noise: ZIP leaves it near 1.4 MB
   const fs::path p = dir_ / "n.exr";
   WriteExr(p, noise, ExrPixelType::kFloat);
-  const int64_t size = int64_t(fs::file_size(p));
+  const auto size = int64_t(fs::file_size(p));
   ASSERT_GT(size, int64_t(1) << 20);
   const int64_t before = BytesReadSoFar();
   ASSERT_GE(before, 0) << "no /proc/self/io";
